@@ -1,0 +1,23 @@
+# Source this file to use the built workspace from a shell:
+#   source scripts/env.sh
+# It puts the virtual environment (rclpy, message packages, colcon) and the
+# colcon install space on the path, the way a ROS 2 Jazzy underlay + overlay would.
+_cea_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# The PyPI wheels install their ament index into the venv prefix.
+export AMENT_PREFIX_PATH="$_cea_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export PATH="$_cea_root/.venv/bin:$PATH"
+# shellcheck disable=SC1091
+source "$_cea_root/install/setup.bash"
+# Keep DDS discovery on this machine.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+unset _cea_root
+
+# ros2run PKG EXE [ARGS...]: start an executable exactly as `ros2 run` resolves it
+# (package prefix from the ament index, then lib/PKG/EXE). With ROS 2 Jazzy
+# installed, `ros2 run PKG EXE` does the same.
+ros2run() {
+  local pkg="$1" exe="$2"; shift 2
+  local prefix
+  prefix="$(python -c 'import sys; from ament_index_python.packages import get_package_prefix; print(get_package_prefix(sys.argv[1]))' "$pkg")" || return 1
+  "$prefix/lib/$pkg/$exe" "$@"
+}

@@ -1,0 +1,28 @@
+"""ament_python package cea_arm_control."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "cea_arm_control"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["data/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", glob("config/*")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="cea-arm developers",
+    maintainer_email="cea-arm-dev@example.com",
+    description="1 kHz PD + gravity-compensation joint controller node for the CEA-LIST 6R arm.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+    },
+)

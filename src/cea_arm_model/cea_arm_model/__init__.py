@@ -1,0 +1,50 @@
+"""The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics,
+trajectories, gain design and the reproduction of the tutorial report.
+
+Pure numpy/scipy: nothing here imports ROS. Units SI, angles in radians, ``q`` the
+report's joint coordinate. See ``load_params`` for the parameter conventions.
+"""
+
+from .dynamics import (
+    coriolis_torque,
+    forward_dynamics,
+    friction_torque,
+    gravity_torque,
+    inertia_and_gravity,
+    inertia_matrix,
+    inverse_dynamics,
+)
+from .integrate import rk4_step
+from .kinematics import (
+    Manipulability,
+    axis_angle_to_rotation,
+    com_jacobians,
+    euler_zxz_to_rotation,
+    forward_kinematics,
+    jacobian,
+    link_frames,
+    mdh_transform,
+    rotation_to_axis_angle,
+    rotation_to_euler_zxz,
+    tool_position,
+    velocity_manipulability,
+)
+from .params import ArmParams, ParamsError, load_params
+from .trajectory import (
+    TorqueCheck,
+    acceleration_bound,
+    check_torques,
+    minimum_time,
+    minimum_time_per_joint,
+    quintic,
+)
+
+__all__ = [
+    "ArmParams", "ParamsError", "load_params",
+    "mdh_transform", "link_frames", "forward_kinematics", "tool_position", "jacobian", "com_jacobians",
+    "rotation_to_axis_angle", "axis_angle_to_rotation", "rotation_to_euler_zxz", "euler_zxz_to_rotation",
+    "Manipulability", "velocity_manipulability",
+    "inertia_matrix", "gravity_torque", "inertia_and_gravity", "inverse_dynamics", "coriolis_torque",
+    "friction_torque", "forward_dynamics", "rk4_step",
+    "quintic", "acceleration_bound", "minimum_time_per_joint", "minimum_time", "TorqueCheck", "check_torques",
+]

@@ -1,0 +1,156 @@
+"""Dynamic model: ``A(q) qddot + C(q, qdot) + G(q) + Fv qdot = Gamma``.
+
+A(q) includes the reflected rotor inertia ``Jm r_red^2`` on its diagonal. Every
+function is vectorised: ``q`` of shape (6,) or (N, 6) [rad], velocities [rad/s],
+accelerations [rad/s^2], torques [N m] at the joints (after the gears).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .checks import joint_array, matching_batch
+from .kinematics import _link_frames, com_jacobians_from_frames
+from .params import ArmParams
+
+_CHUNK = 8192  # configurations per vectorised block (keeps temporaries in cache)
+
+
+def _world_inertia(params: ArmParams, frames: np.ndarray) -> np.ndarray:
+    """Body tensors about G_i in frame 0, (N, 6, 3, 3)."""
+    rot = frames[:, :6, :3, :3]
+    return rot @ params.inertia_com[None] @ np.swapaxes(rot, -1, -2)
+
+
+def _mass_and_gravity(params: ArmParams, q: np.ndarray, want_a=True, want_g=True):
+    frames = _link_frames(params, q)
+    jv, jw = com_jacobians_from_frames(params, frames)
+    a = g = None
+    if want_a:
+        inertia0 = _world_inertia(params, frames)
+        a = np.einsum("b,nbki,nbkj->nij", params.mass, jv, jv, optimize=True)
+        a += np.einsum("nbki,nbkl,nblj->nij", jw, inertia0, jw, optimize=True)
+        a[:, np.arange(6), np.arange(6)] += params.reflected_inertia
+    if want_g:
+        g = -np.einsum("b,nbki,k->ni", params.mass, jv, params.gravity, optimize=True)
+    return a, g
+
+
+def _chunked(fn, q: np.ndarray, n_out: int):
+    """Apply ``fn`` to blocks of ``q`` (N, 6) and concatenate each of its outputs."""
+    if q.shape[0] <= _CHUNK:
+        return fn(q)
+    parts = [fn(q[i : i + _CHUNK]) for i in range(0, q.shape[0], _CHUNK)]
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(n_out))
+
+
+def inertia_matrix(params: ArmParams, q) -> np.ndarray:
+    """A(q) [kg m^2], (6, 6) [batch], symmetric positive definite, with rotor inertia.
+
+    ``sum_i m_i Jv_Gi^T Jv_Gi + Jw_i^T (R_0i I_Gi R_0i^T) Jw_i + diag(Jm r_red^2)``.
+    """
+    qa, batched = joint_array(q)
+    (a,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_g=False)[0],), qa, 1)
+    return a if batched else a[0]
+
+
+def gravity_torque(params: ArmParams, q) -> np.ndarray:
+    """G(q) = -sum_i m_i Jv_Gi^T g [N m], (6,) [batch]."""
+    qa, batched = joint_array(q)
+    (g,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_a=False)[1],), qa, 1)
+    return g if batched else g[0]
+
+
+def inertia_and_gravity(params: ArmParams, q) -> tuple[np.ndarray, np.ndarray]:
+    """(A(q), G(q)) in one pass, shapes (6, 6) and (6,) [batch]."""
+    qa, batched = joint_array(q)
+    a, g = _chunked(lambda x: _mass_and_gravity(params, x), qa, 2)
+    return (a, g) if batched else (a[0], g[0])
+
+
+def _rnea(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
+    """Recursive Newton-Euler in frame 0 for arrays (N, 6); joint torques (N, 6)."""
+    frames = _link_frames(params, q)
+    n = q.shape[0]
+    z = frames[:, :6, :3, 2]
+    p = frames[:, :6, :3, 3]
+    rot = frames[:, :6, :3, :3]
+    c = np.einsum("nbij,bj->nbi", rot, params.com)  # O_i G_i in frame 0
+    inertia0 = _world_inertia(params, frames)
+
+    w_prev = np.zeros((n, 3))
+    dw_prev = np.zeros((n, 3))
+    a_prev = np.broadcast_to(-params.gravity if gravity else np.zeros(3), (n, 3))
+    p_prev = np.zeros((n, 3))
+    forces = np.empty((n, 6, 3))
+    moments = np.empty((n, 6, 3))
+    for i in range(6):
+        lever = p[:, i] - p_prev
+        a_i = a_prev + np.cross(dw_prev, lever) + np.cross(w_prev, np.cross(w_prev, lever))
+        spin = qd[:, i, None] * z[:, i]
+        w_i = w_prev + spin
+        dw_i = dw_prev + qdd[:, i, None] * z[:, i] + np.cross(w_prev, spin)
+        a_g = a_i + np.cross(dw_i, c[:, i]) + np.cross(w_i, np.cross(w_i, c[:, i]))
+        forces[:, i] = params.mass[i] * a_g
+        iw = np.einsum("nij,nj->ni", inertia0[:, i], w_i)
+        moments[:, i] = np.einsum("nij,nj->ni", inertia0[:, i], dw_i) + np.cross(w_i, iw)
+        w_prev, dw_prev, a_prev, p_prev = w_i, dw_i, a_i, p[:, i]
+
+    tau = np.empty((n, 6))
+    f_next = np.zeros((n, 3))
+    n_next = np.zeros((n, 3))
+    p_next = p[:, 5]
+    for i in range(5, -1, -1):
+        f_i = forces[:, i] + f_next
+        n_i = moments[:, i] + np.cross(c[:, i], forces[:, i]) + n_next + np.cross(p_next - p[:, i], f_next)
+        tau[:, i] = np.einsum("ni,ni->n", n_i, z[:, i])
+        f_next, n_next, p_next = f_i, n_i, p[:, i]
+    return tau + params.reflected_inertia * qdd
+
+
+def _states(q, qdot, qddot=None):
+    qa, batched = joint_array(q, "q")
+    qda, bd = joint_array(qdot, "qdot")
+    qda = matching_batch(qa, qda, "qdot")
+    out = [qa, qda]
+    if qddot is not None:
+        qdda, bdd = joint_array(qddot, "qddot")
+        out.append(matching_batch(qa, qdda, "qddot"))
+        bd = bd or bdd
+    n = max(a.shape[0] for a in out)
+    out = [np.broadcast_to(a, (n, 6)) for a in out]
+    return out, batched or bd
+
+
+def inverse_dynamics(params: ArmParams, q, qdot, qddot, *, gravity: bool = True) -> np.ndarray:
+    """``A(q) qddot + C(q, qdot) [+ G(q)]`` by recursive Newton-Euler [N m], (6,) [batch].
+
+    Viscous friction is not included (see ``friction_torque``).
+    """
+    (qa, qda, qdda), batched = _states(q, qdot, qddot)
+    tau = _rnea(params, qa, qda, qdda, gravity)
+    return tau if batched else tau[0]
+
+
+def coriolis_torque(params: ArmParams, q, qdot) -> np.ndarray:
+    """C(q, qdot) [N m]: Coriolis and centrifugal torques, no gravity, no friction [batch]."""
+    (qa, qda), batched = _states(q, qdot)
+    tau = _rnea(params, qa, qda, np.zeros_like(qa), gravity=False)
+    return tau if batched else tau[0]
+
+
+def friction_torque(params: ArmParams, qdot) -> np.ndarray:
+    """Viscous friction ``Fv qdot`` [N m], (6,) [batch]."""
+    qda, _ = joint_array(qdot, "qdot")
+    out = params.viscous_friction * qda
+    return out if np.ndim(qdot) == 2 else out[0]
+
+
+def forward_dynamics(params: ArmParams, q, qdot, tau) -> np.ndarray:
+    """qddot = A^-1 (tau - C - G - Fv qdot) [rad/s^2], (6,) [batch]."""
+    (qa, qda, ta), batched = _states(q, qdot, tau)
+    a, g = _mass_and_gravity(params, qa)
+    bias = _rnea(params, qa, qda, np.zeros_like(qa), gravity=False) + g
+    rhs = ta - bias - params.viscous_friction * qda
+    qdd = np.linalg.solve(a, rhs[..., None])[..., 0]
+    return qdd if batched else qdd[0]

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>cea_arm_model</name>
+  <version>0.1.0</version>
+  <description>The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, gain design and the reproduction of the tutorial report. Pure numpy/scipy, no ROS import.</description>
+  <maintainer email="cea-arm-dev@example.com">cea-arm developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

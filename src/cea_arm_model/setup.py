@@ -1,0 +1,28 @@
+"""ament_python package cea_arm_model."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "cea_arm_model"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={PACKAGE: ["data/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", glob("config/*")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="cea-arm developers",
+    maintainer_email="cea-arm-dev@example.com",
+    description="The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, gain design and the reproduction of the tutorial report. Pure numpy/scipy, no ROS import.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+    },
+)

@@ -1,0 +1,123 @@
+"""pytest fixtures for topic-based tests (loaded by the workspace's root conftest.py).
+
+* ``ros_domain_id``: a ROS_DOMAIN_ID no other test on this machine holds right now
+  (an exclusive file lock per id), so concurrent tests cannot hear each other.
+* ``ros_env``: the environment for processes of this test (LOCALHOST discovery, the id).
+* ``processes``: a ``ProcessGroup`` whose processes all end at teardown, pass or fail;
+  logs go to the test's tmp_path and are printed when a test fails.
+* ``ros_node``: an rclpy node of the test process in its own context on that domain,
+  with ``spin(seconds)`` and ``spin_until(predicate, timeout)`` helpers.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from .processes import ProcessGroup, ros_environment
+
+DOMAIN_RANGE = range(20, 100)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "cea_arm_domains"
+
+
+def acquire_domain_id():
+    """Lock and return (domain_id, lock_file) for the first free id in DOMAIN_RANGE."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % len(DOMAIN_RANGE)
+    ids = list(DOMAIN_RANGE)
+    for k in range(len(ids)):
+        did = ids[(start + k) % len(ids)]
+        fh = open(_LOCK_DIR / f"{did}.lock", "w")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.close()
+            continue
+        return did, fh
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
+
+
+@pytest.fixture
+def ros_domain_id():
+    did, fh = acquire_domain_id()
+    try:
+        yield did
+    finally:
+        fh.close()
+
+
+@pytest.fixture
+def ros_env(ros_domain_id):
+    return ros_environment(ros_domain_id)
+
+
+@pytest.fixture
+def processes(ros_env, tmp_path, request):
+    group = ProcessGroup(env=ros_env, log_dir=tmp_path / "logs")
+    try:
+        yield group
+    finally:
+        group.close()
+        failed = getattr(request.node, "rep_call", None)
+        if failed is not None and failed.failed:
+            for proc in group.processes:
+                print(f"----- {proc.name} (exit {proc.popen.returncode}) -----\n{proc.log_text()[-4000:]}")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, "rep_" + rep.when, rep)
+
+
+class TestNode:
+    """An rclpy node in a private context on the test's domain."""
+
+    def __init__(self, domain_id: int, name: str = "cea_arm_test_probe"):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self, seconds: float) -> None:
+        """Process callbacks for ``seconds`` of wall time."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        """Process callbacks until ``predicate()`` is true or ``timeout`` [s] passes."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return bool(predicate())
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def ros_node(ros_domain_id):
+    probe = TestNode(ros_domain_id)
+    try:
+        yield probe
+    finally:
+        probe.close()
