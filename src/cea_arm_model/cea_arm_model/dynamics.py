@@ -3,12 +3,17 @@
 A(q) includes the reflected rotor inertia ``Jm r_red^2`` on its diagonal. Every
 function is vectorised: ``q`` of shape (6,) or (N, 6) [rad], velocities [rad/s],
 accelerations [rad/s^2], torques [N m] at the joints (after the gears).
+
+When numba is available the public functions run the compiled kernels of ``fast``
+(same formulas); the numpy functions here (``_mass_and_gravity``, ``_rnea``) are the
+fallback and the reference the kernels are tested against.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import accel
 from .checks import joint_array, matching_batch
 from .kinematics import _link_frames, com_jacobians_from_frames
 from .params import ArmParams
@@ -44,27 +49,51 @@ def _chunked(fn, q: np.ndarray, n_out: int):
     return tuple(np.concatenate([p[k] for p in parts]) for k in range(n_out))
 
 
+def _fast_inertia_gravity(params: ArmParams, qa: np.ndarray, want_a: bool, want_g: bool):
+    """A (N, 6, 6) / G (N, 6) by the numba kernel, or None without numba."""
+    fast = accel.kernels()
+    if fast is None:
+        return None
+    n = qa.shape[0]
+    a = np.empty((n if want_a else 1, 6, 6))
+    g = np.empty((n if want_g else 1, 6))
+    fast.inertia_gravity_batch(fast.pack(params), np.ascontiguousarray(qa), a, g, want_a, want_g)
+    return a, g
+
+
 def inertia_matrix(params: ArmParams, q) -> np.ndarray:
     """A(q) [kg m^2], (6, 6) [batch], symmetric positive definite, with rotor inertia.
 
     ``sum_i m_i Jv_Gi^T Jv_Gi + Jw_i^T (R_0i I_Gi R_0i^T) Jw_i + diag(Jm r_red^2)``.
     """
     qa, batched = joint_array(q)
-    (a,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_g=False)[0],), qa, 1)
+    out = _fast_inertia_gravity(params, qa, True, False)
+    if out is not None:
+        a = out[0]
+    else:
+        (a,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_g=False)[0],), qa, 1)
     return a if batched else a[0]
 
 
 def gravity_torque(params: ArmParams, q) -> np.ndarray:
     """G(q) = -sum_i m_i Jv_Gi^T g [N m], (6,) [batch]."""
     qa, batched = joint_array(q)
-    (g,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_a=False)[1],), qa, 1)
+    out = _fast_inertia_gravity(params, qa, False, True)
+    if out is not None:
+        g = out[1]
+    else:
+        (g,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_a=False)[1],), qa, 1)
     return g if batched else g[0]
 
 
 def inertia_and_gravity(params: ArmParams, q) -> tuple[np.ndarray, np.ndarray]:
     """(A(q), G(q)) in one pass, shapes (6, 6) and (6,) [batch]."""
     qa, batched = joint_array(q)
-    a, g = _chunked(lambda x: _mass_and_gravity(params, x), qa, 2)
+    out = _fast_inertia_gravity(params, qa, True, True)
+    if out is not None:
+        a, g = out
+    else:
+        a, g = _chunked(lambda x: _mass_and_gravity(params, x), qa, 2)
     return (a, g) if batched else (a[0], g[0])
 
 
@@ -108,6 +137,17 @@ def _rnea(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
     return tau + params.reflected_inertia * qdd
 
 
+def _inverse_dynamics(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
+    """RNEA for validated (N, 6) arrays by the numba kernel when available, else numpy."""
+    fast = accel.kernels()
+    if fast is None:
+        return _rnea(params, q, qd, qdd, gravity)
+    tau = np.empty(q.shape)
+    c = np.ascontiguousarray
+    fast.rnea_batch(fast.pack(params), c(q), c(qd), c(qdd), gravity, tau)
+    return tau
+
+
 def _states(q, qdot, qddot=None):
     qa, batched = joint_array(q, "q")
     qda, bd = joint_array(qdot, "qdot")
@@ -128,14 +168,14 @@ def inverse_dynamics(params: ArmParams, q, qdot, qddot, *, gravity: bool = True)
     Viscous friction is not included (see ``friction_torque``).
     """
     (qa, qda, qdda), batched = _states(q, qdot, qddot)
-    tau = _rnea(params, qa, qda, qdda, gravity)
+    tau = _inverse_dynamics(params, qa, qda, qdda, gravity)
     return tau if batched else tau[0]
 
 
 def coriolis_torque(params: ArmParams, q, qdot) -> np.ndarray:
     """C(q, qdot) [N m]: Coriolis and centrifugal torques, no gravity, no friction [batch]."""
     (qa, qda), batched = _states(q, qdot)
-    tau = _rnea(params, qa, qda, np.zeros_like(qa), gravity=False)
+    tau = _inverse_dynamics(params, qa, qda, np.zeros_like(qa), gravity=False)
     return tau if batched else tau[0]
 
 
@@ -146,11 +186,29 @@ def friction_torque(params: ArmParams, qdot) -> np.ndarray:
     return out if np.ndim(qdot) == 2 else out[0]
 
 
-def forward_dynamics(params: ArmParams, q, qdot, tau) -> np.ndarray:
-    """qddot = A^-1 (tau - C - G - Fv qdot) [rad/s^2], (6,) [batch]."""
-    (qa, qda, ta), batched = _states(q, qdot, tau)
+def _forward_dynamics_numpy(params: ArmParams, qa, qda, ta) -> np.ndarray:
+    """The numpy forward dynamics for validated (N, 6) arrays: qddot (N, 6)."""
     a, g = _mass_and_gravity(params, qa)
     bias = _rnea(params, qa, qda, np.zeros_like(qa), gravity=False) + g
     rhs = ta - bias - params.viscous_friction * qda
-    qdd = np.linalg.solve(a, rhs[..., None])[..., 0]
+    return np.linalg.solve(a, rhs[..., None])[..., 0]
+
+
+def forward_dynamics(params: ArmParams, q, qdot, tau) -> np.ndarray:
+    """qddot = A^-1 (tau - C - G - Fv qdot) [rad/s^2], (6,) [batch]."""
+    fast = accel.kernels()
+    if fast is not None and accel.is_state(q) and accel.is_state(qdot) and accel.is_state(tau):
+        qdd = np.empty(6)
+        if fast.forward_dynamics_one(fast.pack(params), q, qdot, tau, qdd):
+            return qdd
+        # not finite (or A not SPD): the validating path below names the problem
+    (qa, qda, ta), batched = _states(q, qdot, tau)
+    qdd = None
+    if fast is not None:
+        qdd = np.empty(qa.shape)
+        c = np.ascontiguousarray
+        if not fast.forward_dynamics_batch(fast.pack(params), c(qa), c(qda), c(ta), qdd):
+            qdd = None
+    if qdd is None:
+        qdd = _forward_dynamics_numpy(params, qa, qda, ta)
     return qdd if batched else qdd[0]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import accel
 from .dynamics import forward_dynamics
 from .params import ArmParams
 
@@ -17,8 +18,15 @@ from .params import ArmParams
 def rk4_step(params: ArmParams, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray, dt: float):
     """One RK4 step of length ``dt`` [s] with ``tau`` (6,) [N m] held; returns (q, qdot).
 
-    Shapes (6,) or (N, 6) (a batch of independent arms).
+    Shapes (6,) or (N, 6) (a batch of independent arms). One (6,) state of float64
+    arrays runs as a single compiled kernel when numba is available.
     """
+    fast = accel.kernels()
+    if fast is not None and accel.is_state(q) and accel.is_state(qdot) and accel.is_state(tau):
+        q_next, qdot_next = np.empty(6), np.empty(6)
+        if fast.rk4_one(fast.pack(params), q, qdot, tau, float(dt), q_next, qdot_next):
+            return q_next, qdot_next
+        # bad input: the path below raises the ValueError that names it
     k1v = forward_dynamics(params, q, qdot, tau)
     k1q = qdot
     k2q = qdot + 0.5 * dt * k1v
