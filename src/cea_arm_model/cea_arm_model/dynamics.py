@@ -148,14 +148,16 @@ def _inverse_dynamics(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarra
     return tau
 
 
-def _states(q, qdot, qddot=None):
+def _states(q, qdot, qddot=None, third: str = "qddot"):
+    """Validate (q, qdot[, third]) and broadcast them to one batch (N, 6); ``third`` names
+    the optional third array in error messages ("qddot" or "tau")."""
     qa, batched = joint_array(q, "q")
     qda, bd = joint_array(qdot, "qdot")
     qda = matching_batch(qa, qda, "qdot")
     out = [qa, qda]
     if qddot is not None:
-        qdda, bdd = joint_array(qddot, "qddot")
-        out.append(matching_batch(qa, qdda, "qddot"))
+        qdda, bdd = joint_array(qddot, third)
+        out.append(matching_batch(qa, qdda, third))
         bd = bd or bdd
     n = max(a.shape[0] for a in out)
     out = [np.broadcast_to(a, (n, 6)) for a in out]
@@ -202,7 +204,7 @@ def forward_dynamics(params: ArmParams, q, qdot, tau) -> np.ndarray:
         if fast.forward_dynamics_one(fast.pack(params), q, qdot, tau, qdd):
             return qdd
         # not finite (or A not SPD): the validating path below names the problem
-    (qa, qda, ta), batched = _states(q, qdot, tau)
+    (qa, qda, ta), batched = _states(q, qdot, tau, "tau")
     qdd = None
     if fast is not None:
         qdd = np.empty(qa.shape)

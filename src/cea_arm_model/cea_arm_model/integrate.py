@@ -21,6 +21,8 @@ def rk4_step(params: ArmParams, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray
     Shapes (6,) or (N, 6) (a batch of independent arms). One (6,) state of float64
     arrays runs as a single compiled kernel when numba is available.
     """
+    if not np.isfinite(dt):
+        raise ValueError(f"dt: must be a finite step [s], got {dt!r}")
     fast = accel.kernels()
     if fast is not None and accel.is_state(q) and accel.is_state(qdot) and accel.is_state(tau):
         q_next, qdot_next = np.empty(6), np.empty(6)
