@@ -5,6 +5,15 @@ Pure numpy/scipy: nothing here imports ROS. Units SI, angles in radians, ``q`` t
 report's joint coordinate. See ``load_params`` for the parameter conventions.
 """
 
+from .bounds import BoxBounds, grid_bounds, joint_grid, refine_bounds
+from .cartesian import (
+    DEFAULT_ALPHA,
+    CartesianPlan,
+    OpenLoopLine,
+    line_samples,
+    plan_cartesian_line,
+    plan_line_open_loop,
+)
 from .dynamics import (
     coriolis_torque,
     forward_dynamics,
@@ -47,4 +56,6 @@ __all__ = [
     "inertia_matrix", "gravity_torque", "inertia_and_gravity", "inverse_dynamics", "coriolis_torque",
     "friction_torque", "forward_dynamics", "rk4_step",
     "quintic", "acceleration_bound", "minimum_time_per_joint", "minimum_time", "TorqueCheck", "check_torques",
+    "line_samples", "plan_line_open_loop", "OpenLoopLine", "plan_cartesian_line", "CartesianPlan", "DEFAULT_ALPHA",
+    "joint_grid", "grid_bounds", "refine_bounds", "BoxBounds",
 ]
