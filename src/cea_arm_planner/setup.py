@@ -23,6 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "planner = cea_arm_planner.planner_node:main",
         ],
     },
 )

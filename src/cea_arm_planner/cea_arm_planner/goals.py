@@ -1,0 +1,106 @@
+"""Checks on what the planner is asked: joint goals, Cartesian goals, the measured start.
+
+Each check returns clean numpy values or raises ``GoalError`` (a ValueError) whose text
+is the reason the planner reports in its ERROR status. No ROS import here: the node
+hands in plain numbers taken from the messages.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cea_arm_model import ArmParams
+from cea_arm_model.cartesian import workspace_shell
+
+N_JOINTS = 6
+
+
+class GoalError(ValueError):
+    """A goal (or the state it would start from) the planner refuses; str() is the reason."""
+
+
+def _finite_vector(values, name: str, length: int) -> np.ndarray:
+    """``values`` as a float (length,) array, or GoalError naming the wrong length / NaN."""
+    try:
+        arr = np.asarray(list(values), dtype=float)
+    except (TypeError, ValueError) as err:
+        raise GoalError(f"{name}: expected {length} numbers ({err})") from err
+    if arr.shape != (length,):
+        raise GoalError(f"{name}: expected {length} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        bad = [int(i) for i in np.flatnonzero(~np.isfinite(arr))]
+        raise GoalError(f"{name}: holds NaN or infinite values (at index {bad})")
+    return arr
+
+
+def _outside_limits(params: ArmParams, q: np.ndarray, tolerance: float = 0.0) -> list[str]:
+    """Descriptions of every joint of q (6,) outside [q_min - tol, q_max + tol]."""
+    out = []
+    for j, name in enumerate(params.joint_names):
+        lo, hi = params.q_min[j] - tolerance, params.q_max[j] + tolerance
+        if not lo <= q[j] <= hi:
+            out.append(f"{name}={q[j]:.4f} rad not in [{params.q_min[j]:.4f}, {params.q_max[j]:.4f}]")
+    return out
+
+
+def duration_seconds(sec: int, nanosec: int) -> float:
+    """A builtin_interfaces/Duration (sec, nanosec) as seconds [s]."""
+    return float(sec) + float(nanosec) * 1e-9
+
+
+def validate_joint_goal(params: ArmParams, positions, duration: float, velocities=(), accelerations=()) -> tuple[np.ndarray, float]:
+    """Check a joint goal: 6 finite positions inside the joint limits, a duration >= 0 [s].
+
+    ``velocities`` / ``accelerations`` of the goal point must be empty or all zero: the
+    planner plans rest-to-rest moves. Returns (q_goal (6,) [rad], duration [s];
+    0 means minimum time).
+    """
+    q_goal = _finite_vector(positions, "joint_goal positions", N_JOINTS)
+    for field_name, values in (("velocities", velocities), ("accelerations", accelerations)):
+        values = list(values)
+        if values and (len(values) != N_JOINTS or not all(v == 0.0 for v in values)):
+            raise GoalError(f"joint_goal {field_name}: must be empty or {N_JOINTS} zeros (moves are rest-to-rest)")
+    if not (math.isfinite(duration) and duration >= 0.0):
+        raise GoalError(f"joint_goal time_from_start: must be >= 0 s (0 = minimum time), got {duration!r}")
+    outside = _outside_limits(params, q_goal)
+    if outside:
+        raise GoalError("joint_goal outside the joint limits: " + "; ".join(outside))
+    return q_goal, float(duration)
+
+
+def validate_start(params: ArmParams, q_measured, tolerance: float) -> np.ndarray:
+    """The measured configuration (6,) as a plan's start, clipped into the joint limits.
+
+    A state up to ``tolerance`` [rad] outside a limit (sensor noise, a joint resting on
+    its limit) is clipped onto it; further out the planner refuses to plan from it.
+    """
+    if q_measured is None:
+        raise GoalError("no joint_states received yet: cannot plan without the current state")
+    q = _finite_vector(q_measured, "measured joint state", N_JOINTS)
+    outside = _outside_limits(params, q, tolerance)
+    if outside:
+        raise GoalError(f"current state outside the joint limits (by more than {tolerance} rad): " + "; ".join(outside))
+    return np.clip(q, params.q_min, params.q_max)
+
+
+def validate_cartesian_goal(params: ArmParams, point, frame_id: str, base_frame: str) -> np.ndarray:
+    """Check a Cartesian goal: frame '' or ``base_frame``, 3 finite coordinates, inside
+    the shell of positions the tool can reach (``cea_arm_model.cartesian.workspace_shell``,
+    joint limits ignored).
+
+    Returns x_goal (3,) [m] in frame 0. Reachability along the line inside the joint
+    limits is decided later, by planning it.
+    """
+    if frame_id not in ("", base_frame):
+        raise GoalError(f"cartesian_goal frame_id '{frame_id}': expected '{base_frame}' (or empty for it)")
+    x_goal = _finite_vector(point, "cartesian_goal point", 3)
+    centre, inner, outer = workspace_shell(params)
+    distance = float(np.linalg.norm(x_goal - centre))
+    if not inner <= distance <= outer:
+        raise GoalError(
+            f"cartesian_goal ({x_goal[0]:.4f}, {x_goal[1]:.4f}, {x_goal[2]:.4f}) m is outside the reachable "
+            f"workspace: {distance:.4f} m from the shoulder O_2, reachable is {inner:.4f} to {outer:.4f} m"
+        )
+    return x_goal

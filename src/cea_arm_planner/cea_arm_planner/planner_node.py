@@ -1,0 +1,279 @@
+"""The planner node ``cea_arm_planner``: goals in, joint trajectories out.
+
+Subscribes ``joint_states`` (the measured start), ``joint_goal``
+(trajectory_msgs/JointTrajectoryPoint) and ``cartesian_goal`` (geometry_msgs/PointStamped);
+publishes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, zero stamp = start on
+receipt) and ``planner_status`` (diagnostic_msgs/DiagnosticStatus: OK with the plan's
+numbers, ERROR with the reason a goal was refused). See the package README.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from cea_arm_model import load_params, tool_position
+from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
+
+from .goals import GoalError, duration_seconds, validate_cartesian_goal, validate_joint_goal, validate_start
+from .inertia_bound import inertia_bound
+from .joint_plan import plan_joint_move
+from .line_plan import plan_line
+from .trajectory_arrays import TrajectoryArrays, trajectory_arrays
+
+NODE_NAME = "cea_arm_planner"
+
+
+def _check_positive(value) -> str:
+    return "" if isinstance(value, (int, float)) and math.isfinite(value) and value > 0 else "must be > 0"
+
+
+def _check_non_negative(value) -> str:
+    return "" if isinstance(value, (int, float)) and math.isfinite(value) and value >= 0 else "must be >= 0"
+
+
+def _check_fraction(value) -> str:
+    return "" if isinstance(value, (int, float)) and 0.0 < value <= 1.0 else "must be in (0, 1]"
+
+
+def _check_frame(value) -> str:
+    return "" if isinstance(value, str) and value.strip() == value and value else "must be a non-empty frame name"
+
+
+def _check_samples(value) -> str:
+    return "" if isinstance(value, int) and 2 <= value <= 12 else "must be an integer in [2, 12]"
+
+
+#: name -> (default, description, validator returning '' or the reason, read_only)
+PARAMETERS = {
+    "base_frame": ("base", "Name of frame 0 (the arm's base); cartesian_goal must use it or an empty frame_id.",
+                   _check_frame, False),
+    "cartesian_speed": (1.0, "Cruise speed of the tool along a Cartesian line [m/s], > 0.", _check_positive, False),
+    "sample_period": (0.001, "Sample period of Cartesian lines [s], > 0.", _check_positive, False),
+    "joint_sample_period": (0.01, "Spacing of the published samples of a quintic joint move [s], > 0 "
+                            "(quintic interpolation between them is exact).", _check_positive, False),
+    "avoidance_gain": (float(DEFAULT_ALPHA), "Gain alpha of the null-space joint-limit avoidance on Cartesian "
+                       "lines, >= 0 (0 turns it off).", _check_non_negative, False),
+    "ramp_time": (0.2, "Time [s] the tool takes to reach cartesian_speed from rest and to stop again, >= 0 "
+                  "(0 = the report's velocity step, which no controller can follow).", _check_non_negative, False),
+    "path_tolerance": (1e-4, "Largest accepted distance of a Cartesian plan from the straight line [m], > 0.",
+                       _check_positive, False),
+    "torque_fraction": (0.9, "Joint moves are timed so inverse dynamics stays within this fraction of each "
+                        "torque limit, in (0, 1]; the rest is left to the controller's feedback.",
+                        _check_fraction, False),
+    "start_tolerance": (0.01, "A measured state up to this far outside a joint limit [rad] is clipped onto it "
+                        "as a plan's start; further out goals are refused, >= 0.", _check_non_negative, False),
+    "inertia_bound_samples": (4, "Grid samples per joint for the inertia bound mu2 that seeds the minimum "
+                              "time (read at start-up).", _check_samples, True),
+}
+
+
+def trajectory_message(joint_names, arrays: TrajectoryArrays) -> JointTrajectory:
+    """A JointTrajectory with zero header.stamp (start on receipt) holding ``arrays``."""
+    msg = JointTrajectory()
+    msg.joint_names = list(joint_names)
+    points = []
+    for k in range(len(arrays)):
+        point = JointTrajectoryPoint()
+        point.positions = arrays.positions[k].tolist()
+        point.velocities = arrays.velocities[k].tolist()
+        point.accelerations = arrays.accelerations[k].tolist()
+        point.time_from_start.sec = int(arrays.sec[k])
+        point.time_from_start.nanosec = int(arrays.nanosec[k])
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+class PlannerNode(Node):
+    """Turns joint and Cartesian goals into trajectories from the measured state."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        self._params = load_params()
+        samples = PARAMETERS["inertia_bound_samples"][0]
+        for name, (default, description, check, read_only) in PARAMETERS.items():
+            # dynamic_typing: a wrong type given at start-up is reported and replaced, not fatal.
+            descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
+            value = self.declare_parameter(name, default, descriptor).value
+            reason = self._check(name, value)
+            if reason:
+                # Bad values given at start-up (-p / --params-file) fall back to the default.
+                self.get_logger().error(f"parameter {reason}; using the default {default!r}")
+                if not read_only:
+                    self.set_parameters([Parameter(name, value=default)])
+            elif name == "inertia_bound_samples":
+                samples = value
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        started = time.perf_counter()
+        self._mu2, source = inertia_bound(self._params, samples)
+        self._warm_up()
+        self.get_logger().info(f"inertia bound mu2 = {self._mu2:.4f} kg m^2 ({samples} samples per joint, {source}); "
+                               f"ready in {time.perf_counter() - started:.2f} s")
+
+        self._q_measured = None
+        self._index_cache = (None, None)
+        self._joint_names = list(self._params.joint_names)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state, 10)
+        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
+        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
+
+    def _warm_up(self) -> None:
+        """Plan one small move of each kind, so the model's compiled kernels are loaded
+        (or compiled once, then cached on disk) before the first goal arrives."""
+        q_mid = np.asarray(self._params.q_mid)
+        plan_joint_move(self._params, q_mid, q_mid + 0.01, duration=0.0, mu2=self._mu2, sample_period=0.01)
+        x_mid = tool_position(self._params, q_mid)
+        plan_cartesian_line(self._params, x_mid + 0.005, q_mid, speed=1.0, sample_period=0.001, ramp_time=0.002)
+
+    # ----- parameters -------------------------------------------------------------------
+    @staticmethod
+    def _check(name: str, value) -> str:
+        """'' if ``value`` suits parameter ``name``, else the reason (naming both)."""
+        default, _, check, _ = PARAMETERS[name]
+        if isinstance(default, float) and type(value) is int:
+            value = float(value)
+        if type(value) is not type(default):
+            return f"{name}={value!r}: expected a {type(default).__name__}"
+        reason = check(value)
+        return f"{name}={value!r}: {reason}" if reason else ""
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        for param in parameters:
+            if param.name in PARAMETERS:
+                reason = self._check(param.name, param.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _value(self, name: str):
+        value = self.get_parameter(name).value
+        return float(value) if isinstance(PARAMETERS[name][0], float) else value
+
+    # ----- measured state ---------------------------------------------------------------
+    def _on_joint_state(self, msg: JointState) -> None:
+        names = tuple(msg.name)
+        if self._index_cache[0] != names:
+            try:
+                index = [names.index(j) for j in self._joint_names]
+            except ValueError:
+                self.get_logger().warn(f"joint_states ignored: expected joints {self._joint_names}, got {list(names)}",
+                                       throttle_duration_sec=5.0)
+                return
+            self._index_cache = (names, index)
+        index = self._index_cache[1]
+        if len(msg.position) != len(names):
+            self.get_logger().warn(f"joint_states ignored: {len(msg.position)} positions for {len(names)} names",
+                                   throttle_duration_sec=5.0)
+            return
+        q = np.asarray(msg.position, dtype=float)[index]
+        if not np.all(np.isfinite(q)):
+            self.get_logger().warn("joint_states ignored: NaN or infinite positions", throttle_duration_sec=5.0)
+            return
+        self._q_measured = q
+
+    # ----- goals ------------------------------------------------------------------------
+    def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
+        started = time.perf_counter()
+        try:
+            q_goal, duration = validate_joint_goal(
+                self._params, msg.positions, duration_seconds(msg.time_from_start.sec, msg.time_from_start.nanosec),
+                msg.velocities, msg.accelerations)
+            q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
+            plan = plan_joint_move(self._params, q_start, q_goal, duration=duration, mu2=self._mu2,
+                                   sample_period=self._value("joint_sample_period"),
+                                   torque_fraction=self._value("torque_fraction"))
+            arrays = trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
+        except (GoalError, ValueError) as err:
+            self._refuse("joint_goal", err)
+            return
+        planning_time = time.perf_counter() - started
+        self._publish_trajectory(arrays)
+        values = {
+            "kind": "joint", "duration": plan.duration, "samples": len(arrays),
+            "peak_torque_ratio": float(np.max(plan.torque.ratio)), "requested_duration": plan.requested,
+            "report_bound": plan.report_bound, "torque_bound": plan.torque_bound,
+            "stretched": str(plan.stretched).lower(), "planning_time": planning_time,
+        }
+        message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}"
+        if plan.stretched:
+            self.get_logger().warn(message)
+        else:
+            self.get_logger().info(message)
+        self._publish_status(DiagnosticStatus.OK, message, values)
+
+    def _on_cartesian_goal(self, msg: PointStamped) -> None:
+        started = time.perf_counter()
+        try:
+            x_goal = validate_cartesian_goal(self._params, (msg.point.x, msg.point.y, msg.point.z),
+                                             msg.header.frame_id, self._value("base_frame"))
+            q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
+            line = plan_line(self._params, x_goal, q_start, speed=self._value("cartesian_speed"),
+                             sample_period=self._value("sample_period"), alpha=self._value("avoidance_gain"),
+                             ramp_time=self._value("ramp_time"), path_tolerance=self._value("path_tolerance"))
+            plan = line.plan
+            arrays = trajectory_arrays(np.asarray(plan.t) - plan.t[0], plan.q, plan.qdot, plan.qddot)
+        except (GoalError, ValueError) as err:
+            self._refuse("cartesian_goal", err)
+            return
+        planning_time = time.perf_counter() - started
+        self._publish_trajectory(arrays)
+        values = {
+            "kind": "cartesian", "duration": line.duration, "samples": len(arrays),
+            "peak_torque_ratio": float(np.max(line.torque.ratio)), "path_error": float(plan.max_path_error),
+            "limit_margin": float(np.min(plan.limit_margin)), "length": line.length,
+            "planning_time": planning_time,
+        }
+        message = (f"Cartesian line planned: {line.length:.4f} m in {line.duration:.4f} s, {len(arrays)} samples, "
+                   f"path error {plan.max_path_error * 1e3:.4f} mm")
+        self.get_logger().info(message)
+        self._publish_status(DiagnosticStatus.OK, message, values)
+
+    # ----- output -----------------------------------------------------------------------
+    def _refuse(self, goal: str, err: Exception) -> None:
+        reason = str(err)
+        if not reason.startswith(goal):
+            reason = f"{goal}: {reason}"
+        self.get_logger().error(f"goal refused: {reason}")
+        self._publish_status(DiagnosticStatus.ERROR, reason, {"kind": goal.split("_")[0], "reason": reason})
+
+    def _publish_trajectory(self, arrays: TrajectoryArrays) -> None:
+        self._trajectory_pub.publish(trajectory_message(self._joint_names, arrays))
+
+    def _publish_status(self, level, message: str, values: dict) -> None:
+        status = DiagnosticStatus(level=level, name=self.get_name(), message=message)
+        status.values = [KeyValue(key=k, value=(f"{v:.6g}" if isinstance(v, float) else str(v)))
+                         for k, v in values.items()]
+        self._status_pub.publish(status)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

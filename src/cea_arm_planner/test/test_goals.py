@@ -1,0 +1,84 @@
+"""Goal and start-state checks of the planner (no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cea_arm_model import load_params
+from cea_arm_planner.goals import GoalError, duration_seconds, validate_cartesian_goal, validate_joint_goal, validate_start
+
+PARAMS = load_params()
+# robot.md: the report's configurations and its Q8 case-2 target.
+Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
+Q_F = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
+X_GOAL = (0.64, -0.10, 1.14)
+
+
+def test_good_joint_goal_passes_unchanged():
+    q, duration = validate_joint_goal(PARAMS, Q_F.tolist(), 0.5, [], [0.0] * 6)
+    np.testing.assert_array_equal(q, Q_F)
+    assert duration == 0.5
+
+
+def test_goal_on_the_limits_is_accepted():
+    q, _ = validate_joint_goal(PARAMS, PARAMS.q_min.tolist(), 0.0)
+    np.testing.assert_array_equal(q, PARAMS.q_min)
+
+
+@pytest.mark.parametrize(
+    "positions, duration, velocities, match",
+    [
+        (Q_F[:5], 0.0, [], "expected 6 values, got 5"),
+        (list(Q_F) + [0.0], 0.0, [], "expected 6 values, got 7"),
+        ([0, math.nan, 0, 0, 0, 0], 0.0, [], r"NaN or infinite values \(at index \[1\]\)"),
+        ([0, 0, 0, 0, math.inf, 0], 0.0, [], "NaN or infinite"),
+        ([0.5, 0, 0, 0, 0, 0], 0.0, [], r"outside the joint limits: joint1=0.5000 rad not in \[-3.1416, 0.0000\]"),
+        (Q_F, -0.1, [], "time_from_start: must be >= 0"),
+        (Q_F, math.nan, [], "time_from_start: must be >= 0"),
+        (Q_F, 0.0, [0.1] * 6, "velocities: must be empty or 6 zeros"),
+    ],
+)
+def test_bad_joint_goals_are_refused_with_their_reason(positions, duration, velocities, match):
+    with pytest.raises(GoalError, match=match):
+        validate_joint_goal(PARAMS, positions, duration, velocities)
+
+
+def test_duration_from_sec_and_nanosec():
+    assert duration_seconds(1, 500_000_000) == pytest.approx(1.5, abs=1e-12)
+
+
+def test_no_state_is_refused():
+    with pytest.raises(GoalError, match="no joint_states received yet"):
+        validate_start(PARAMS, None, 0.01)
+
+
+def test_start_slightly_outside_is_clipped_onto_the_limit_and_far_outside_refused():
+    q = Q_I.copy()
+    q[4] -= 1e-3  # joint 5 rests on its lower limit at q_i; a little noise puts it past
+    start = validate_start(PARAMS, q, 0.01)
+    assert start[4] == PARAMS.q_min[4]
+    np.testing.assert_array_equal(np.delete(start, 4), np.delete(q, 4))
+    q[4] -= 0.1
+    with pytest.raises(GoalError, match="current state outside the joint limits.*joint5"):
+        validate_start(PARAMS, q, 0.01)
+
+
+def test_good_cartesian_goal_in_base_frame_or_empty():
+    for frame in ("", "base"):
+        np.testing.assert_array_equal(validate_cartesian_goal(PARAMS, X_GOAL, frame, "base"), X_GOAL)
+
+
+@pytest.mark.parametrize(
+    "point, frame, match",
+    [
+        (X_GOAL, "tool", "frame_id 'tool': expected 'base'"),
+        ((0.64, math.nan, 1.14), "", "NaN or infinite"),
+        ((0.64, 1.14), "", "expected 3 values, got 2"),
+        ((1.5, 0.0, 0.5), "", r"outside the reachable workspace: 1.5000 m from the shoulder"),
+        ((0.0, 0.1, 0.6), "", r"outside the reachable workspace: 0.1414 m from the shoulder"),
+    ],
+)
+def test_bad_cartesian_goals_are_refused_with_their_reason(point, frame, match):
+    with pytest.raises(GoalError, match=match):
+        validate_cartesian_goal(PARAMS, point, frame, "base")

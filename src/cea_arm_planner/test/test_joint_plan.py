@@ -1,0 +1,97 @@
+"""Quintic joint moves: minimum time from the report's bound, stretched by inverse dynamics."""
+
+import numpy as np
+import pytest
+
+from cea_arm_model import check_torques, load_params, minimum_time, quintic
+from cea_arm_planner.joint_plan import (
+    TORQUE_CHECK_SAMPLES,
+    plan_joint_move,
+    sample_times,
+    torque_minimum_time,
+    torque_profile,
+)
+
+PARAMS = load_params()
+# robot.md / reference.md, Q14 and Q18: mu2, the quintic's end points, its minimum time.
+MU2 = 10.1986
+Q_DI = np.array([-1.0, 0, -1, -1, -1, -1])
+Q_DF = np.array([0.0, 1, 0, 0, 0, 0])
+REPORT_T_MIN = 0.4102
+
+
+def _checked(q0, q1, duration):
+    """check_torques on the planner's check grid, computed from the quintic at ``duration``."""
+    t = np.linspace(0.0, duration, TORQUE_CHECK_SAMPLES)
+    return check_torques(PARAMS, *quintic(q0, q1, duration, t))
+
+
+@pytest.mark.parametrize("duration", [0.3, 0.5, 2.0])
+def test_torque_profile_matches_inverse_dynamics_at_any_duration(duration):
+    profile = torque_profile(PARAMS, Q_DI, Q_DF)
+    np.testing.assert_allclose(profile.check(PARAMS, duration).peak, _checked(Q_DI, Q_DF, duration).peak,
+                               rtol=1e-12, atol=1e-9)
+
+
+def test_torque_minimum_time_puts_the_binding_joint_exactly_on_its_limit():
+    fraction = 0.9
+    t_star = torque_minimum_time(PARAMS, torque_profile(PARAMS, Q_DI, Q_DF), fraction)
+    ratio = _checked(Q_DI, Q_DF, t_star).ratio
+    assert np.max(ratio) == pytest.approx(fraction, rel=1e-9)
+    assert np.max(_checked(Q_DI, Q_DF, 0.99 * t_star).ratio) > fraction
+    assert np.all(_checked(Q_DI, Q_DF, 1.5 * t_star).ratio < fraction)
+
+
+def test_minimum_time_starts_at_the_report_bound_and_is_stretched_only_when_torques_need_it():
+    assert minimum_time(PARAMS, Q_DI, Q_DF, MU2) == pytest.approx(REPORT_T_MIN, abs=5e-5)
+    for fraction in (1.0, 0.9, 0.5):
+        plan = plan_joint_move(PARAMS, Q_DI, Q_DF, duration=0.0, mu2=MU2, sample_period=0.01, torque_fraction=fraction)
+        needs_more = np.max(_checked(Q_DI, Q_DF, plan.report_bound).ratio) > fraction
+        assert plan.stretched == needs_more
+        assert plan.duration >= plan.report_bound
+        assert np.max(plan.torque.ratio) <= fraction * (1 + 1e-9)
+        if plan.stretched:
+            assert plan.duration == pytest.approx(plan.torque_bound)
+            assert "stretched from the report's bound" in plan.note
+        else:
+            assert plan.duration == pytest.approx(plan.report_bound)
+
+
+def test_plan_ends_at_the_goal_at_rest_with_uniform_samples():
+    plan = plan_joint_move(PARAMS, Q_DI, Q_DF, duration=0.0, mu2=MU2, sample_period=0.01)
+    np.testing.assert_allclose(plan.q[0], Q_DI, atol=1e-12)
+    np.testing.assert_allclose(plan.q[-1], Q_DF, atol=1e-12)
+    for end in (0, -1):
+        np.testing.assert_allclose(plan.qdot[end], 0.0, atol=1e-12)
+        np.testing.assert_allclose(plan.qddot[end], 0.0, atol=1e-9)
+    steps = np.diff(plan.t)
+    assert plan.t[-1] == pytest.approx(plan.duration)
+    assert np.all(steps <= 0.01 + 1e-12) and np.ptp(steps) < 1e-12
+
+
+def test_feasible_requested_duration_is_kept_and_too_short_one_stretched():
+    long = plan_joint_move(PARAMS, Q_DI, Q_DF, duration=1.0, mu2=MU2, sample_period=0.01)
+    assert long.duration == 1.0 and not long.stretched
+    short = plan_joint_move(PARAMS, Q_DI, Q_DF, duration=0.1, mu2=MU2, sample_period=0.01)
+    assert short.stretched and short.duration == pytest.approx(short.torque_bound)
+    assert "stretched from the requested 0.1000 s" in short.note
+    # The report's bound is only a starting point: a shorter feasible request is honoured.
+    # A wrist joint has far less inertia than mu2: moving joint 6 alone is faster than the bound.
+    wrist = plan_joint_move(PARAMS, Q_DI, Q_DI + [0, 0, 0, 0, 0, 1.0], duration=0.15, mu2=MU2, sample_period=0.01)
+    assert wrist.duration == 0.15 < wrist.report_bound and not wrist.stretched
+
+
+def test_a_move_to_where_the_arm_is_holds_it():
+    plan = plan_joint_move(PARAMS, Q_DI, Q_DI, duration=0.0, mu2=MU2, sample_period=0.01)
+    assert plan.duration == 0.01 and len(plan.t) == 2
+    np.testing.assert_array_equal(plan.q, np.vstack([Q_DI, Q_DI]))
+
+
+def test_no_duration_fits_when_gravity_alone_exceeds_the_allowed_torque():
+    with pytest.raises(ValueError, match="against gravity"):
+        plan_joint_move(PARAMS, Q_DI, Q_DF, duration=0.0, mu2=MU2, sample_period=0.01, torque_fraction=0.01)
+
+
+def test_sample_times_cover_the_duration_in_equal_steps():
+    t = sample_times(0.4418, 0.01)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(0.4418) and len(t) == 46

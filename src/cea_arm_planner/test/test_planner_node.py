@@ -1,0 +1,240 @@
+"""The planner node over its topics, in its own process, on the test's ROS_DOMAIN_ID.
+
+The test node plays the arm: it publishes ``joint_states`` at a fixed configuration,
+sends goals and checks what comes back on ``joint_trajectory`` and ``planner_status``
+by recomputing it with the model (forward kinematics, inverse dynamics).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from cea_arm_model import check_torques, load_params, tool_position
+
+PARAMS = load_params()
+JOINTS = [f"joint{i}" for i in range(1, 7)]
+# robot.md: the report's configurations, Q8 case-2 point = the end of the Q9 line.
+Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
+Q_F = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
+X_GOAL = np.array([0.64, -0.10, 1.14])
+START_TIMEOUT = 30.0  # the machine is shared: generous
+REPLY_TIMEOUT = 20.0
+
+
+class ArmProbe:
+    """Test-side topics: a fake joint_states source, goal publishers, reply recorders."""
+
+    def __init__(self, ros_node, q_state=None):
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from geometry_msgs.msg import PointStamped
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+        self.ros = ros_node
+        node = ros_node.node
+        self.trajectories, self.statuses = [], []
+        node.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, 10)
+        node.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, 10)
+        self.joint_goal_pub = node.create_publisher(JointTrajectoryPoint, "joint_goal", 10)
+        self.cartesian_goal_pub = node.create_publisher(PointStamped, "cartesian_goal", 10)
+        self.state_pub = node.create_publisher(JointState, "joint_states", 10)
+        self.q_state = None if q_state is None else np.asarray(q_state, dtype=float)
+        self._state_msg = JointState
+        node.create_timer(0.01, self._publish_state)
+
+    def _publish_state(self):
+        if self.q_state is not None:
+            msg = self._state_msg(name=JOINTS, position=self.q_state.tolist(), velocity=[0.0] * 6)
+            msg.header.stamp = self.ros.node.get_clock().now().to_msg()
+            self.state_pub.publish(msg)
+
+    def wait_for_planner(self):
+        ok = self.ros.spin_until(lambda: self.joint_goal_pub.get_subscription_count() > 0
+                                 and self.cartesian_goal_pub.get_subscription_count() > 0
+                                 and self.state_pub.get_subscription_count() > 0
+                                 and self.ros.node.count_publishers("planner_status") > 0, START_TIMEOUT)
+        assert ok, "the planner did not come up"
+        self.ros.spin(0.3)  # let a few joint_states arrive
+
+    def joint_goal(self, positions, duration=0.0):
+        from trajectory_msgs.msg import JointTrajectoryPoint
+
+        msg = JointTrajectoryPoint(positions=[float(v) for v in positions])
+        msg.time_from_start.sec = int(math.floor(duration))
+        msg.time_from_start.nanosec = int(round((duration - math.floor(duration)) * 1e9))
+        return self._send(self.joint_goal_pub, msg)
+
+    def cartesian_goal(self, point, frame_id=""):
+        from geometry_msgs.msg import PointStamped
+
+        msg = PointStamped()
+        msg.header.frame_id = frame_id
+        msg.point.x, msg.point.y, msg.point.z = (float(v) for v in point)
+        return self._send(self.cartesian_goal_pub, msg)
+
+    def _send(self, pub, msg):
+        n = len(self.statuses)
+        pub.publish(msg)
+        assert self.ros.spin_until(lambda: len(self.statuses) > n, REPLY_TIMEOUT), "no planner_status reply"
+        return self.statuses[n]
+
+
+def trajectory_arrays(msg):
+    """(t (M,), q, qdot, qddot (M, 6)) of a received JointTrajectory."""
+    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    q = np.array([list(p.positions) for p in msg.points])
+    qd = np.array([list(p.velocities) for p in msg.points])
+    qdd = np.array([list(p.accelerations) for p in msg.points])
+    return t, q, qd, qdd
+
+
+def status_values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
+def _start_planner(processes, *args):
+    return processes.start("cea_arm_planner", "planner", ["--ros-args", "-p", "inertia_bound_samples:=4", *args])
+
+
+@pytest.mark.slow
+def test_joint_goal_gives_a_rest_to_rest_trajectory_inside_the_torque_limits(processes, ros_node):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    planner = _start_planner(processes)
+    probe = ArmProbe(ros_node, Q_I)
+    probe.wait_for_planner()
+    status = probe.joint_goal(Q_F, 0.0)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert probe.ros.spin_until(lambda: probe.trajectories, REPLY_TIMEOUT)
+    msg = probe.trajectories[-1]
+    assert list(msg.joint_names) == JOINTS
+    assert msg.header.stamp.sec == 0 and msg.header.stamp.nanosec == 0  # start on receipt
+    t, q, qd, qdd = trajectory_arrays(msg)
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(q[0], Q_I, atol=1e-9)
+    np.testing.assert_allclose(q[-1], Q_F, atol=1e-9)
+    for end in (0, -1):
+        np.testing.assert_allclose(qd[end], 0.0, atol=1e-9)
+        np.testing.assert_allclose(qdd[end], 0.0, atol=1e-6)
+    torque = check_torques(PARAMS, q, qd, qdd)
+    assert torque.ok, f"peak torques {torque.peak} above {torque.limit}"
+    values = status_values(status)
+    assert values["kind"] == "joint"
+    assert float(values["duration"]) == pytest.approx(t[-1], abs=1e-6)
+    assert int(values["samples"]) == len(t)
+    assert float(values["peak_torque_ratio"]) == pytest.approx(np.max(torque.ratio), rel=0.05)
+    assert planner.running
+
+
+@pytest.mark.slow
+def test_report_cartesian_goal_stays_within_a_tenth_of_a_millimetre_of_the_line(processes, ros_node):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    _start_planner(processes, "-p", "base_frame:=world")
+    probe = ArmProbe(ros_node, Q_I)
+    probe.wait_for_planner()
+    status = probe.cartesian_goal(X_GOAL, "world")
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert probe.ros.spin_until(lambda: probe.trajectories, REPLY_TIMEOUT)
+    t, q, qd, qdd = trajectory_arrays(probe.trajectories[-1])
+    x = tool_position(PARAMS, q)
+    x_start = tool_position(PARAMS, Q_I)
+    u = (X_GOAL - x_start) / np.linalg.norm(X_GOAL - x_start)
+    distance = np.linalg.norm(np.cross(x - x_start, u), axis=1)  # to the line through both ends
+    along = (x - x_start) @ u
+    assert np.max(distance) <= 1e-4
+    assert np.all(along >= -1e-4) and np.all(along <= np.linalg.norm(X_GOAL - x_start) + 1e-4)
+    np.testing.assert_allclose(x[-1], X_GOAL, atol=1e-4)
+    assert np.all(q >= PARAMS.q_min) and np.all(q <= PARAMS.q_max), "a joint leaves its limits"
+    assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) == pytest.approx(1e-3, abs=1e-9)
+    values = status_values(status)
+    assert values["kind"] == "cartesian" and float(values["path_error"]) <= 1e-4
+    assert float(values["duration"]) == pytest.approx(t[-1], abs=1e-6)
+
+
+@pytest.mark.slow
+def test_each_bad_goal_gives_an_error_status_naming_its_reason(processes, ros_node):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    planner = _start_planner(processes)
+    probe = ArmProbe(ros_node, None)  # no joint_states yet
+    probe.wait_for_planner()
+    status = probe.joint_goal(Q_F)
+    assert status.level == DiagnosticStatus.ERROR and "no joint_states received yet" in status.message
+    status = probe.cartesian_goal(X_GOAL)
+    assert status.level == DiagnosticStatus.ERROR and "no joint_states received yet" in status.message
+
+    probe.q_state = Q_I
+    probe.ros.spin(0.3)
+    outside = Q_F.copy()
+    outside[0] = 0.5
+    bad = [
+        (probe.joint_goal, (Q_F[:5],), "expected 6 values, got 5"),
+        (probe.joint_goal, ([0, math.nan, 0, 0, 0, 0],), "NaN"),
+        (probe.joint_goal, (outside,), "outside the joint limits: joint1=0.5000"),
+        (probe.cartesian_goal, (X_GOAL, "tool0"), "frame_id 'tool0': expected 'base'"),
+        (probe.cartesian_goal, ((math.nan, 0.0, 1.0),), "NaN"),
+        (probe.cartesian_goal, ((1.5, 0.0, 0.5),), "outside the reachable workspace"),
+        # inside the reachable shell, but the straight line to it crosses the unreachable inner ball
+        (probe.cartesian_goal, ((0.0, 0.6, 0.3),), "inside the unreachable inner ball"),
+    ]
+    for send, args, reason in bad:
+        status = send(*args)
+        assert status.level == DiagnosticStatus.ERROR, (args, status.message)
+        assert reason in status.message, (reason, status.message)
+        assert status.name == "cea_arm_planner"
+    assert not probe.trajectories, "a refused goal must not publish a trajectory"
+    # The node keeps running and still plans a good goal.
+    assert planner.running
+    assert probe.joint_goal(Q_F, 1.0).level == DiagnosticStatus.OK
+
+
+@pytest.mark.slow
+def test_a_line_that_needs_a_joint_outside_its_limits_is_refused(processes, ros_node):
+    """Without null-space avoidance joint 5 leaves its range on the report's line (robot.md Q10)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    _start_planner(processes, "-p", "avoidance_gain:=0.0")
+    probe = ArmProbe(ros_node, Q_I)
+    probe.wait_for_planner()
+    status = probe.cartesian_goal(X_GOAL)
+    assert status.level == DiagnosticStatus.ERROR
+    assert "inside the joint limits: joint 5 leaves its lower limit" in status.message
+
+
+@pytest.mark.slow
+def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_asked(processes, ros_node):
+    """Sim (lockstep, starting at q_i) + controller + planner: the report's line, then q_f."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from sensor_msgs.msg import JointState
+
+    q_i = "[" + ", ".join(repr(float(v)) for v in Q_I) + "]"
+    processes.start("cea_arm_control", "controller")
+    _start_planner(processes)
+    probe = ArmProbe(ros_node, None)  # the simulator publishes the state
+    states = []
+    ros_node.node.create_subscription(JointState, "joint_states", states.append, 100)
+    probe.wait_for_planner()
+    # Start the simulator once the controller listens, so its first lockstep state is answered.
+    assert ros_node.spin_until(lambda: ros_node.node.count_subscribers("joint_states") >= 3
+                               and ros_node.node.count_subscribers("joint_trajectory") >= 2, START_TIMEOUT), \
+        "the controller did not come up"
+    processes.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep", "-p", f"initial_positions:={q_i}"])
+    assert ros_node.spin_until(lambda: len(states) > 10, START_TIMEOUT), "no joint_states from the simulator"
+
+    def sim_time(msg):
+        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+    def run(send, *args):
+        """Send a goal, then wait (in simulated time) for its duration plus 0.5 s to settle."""
+        status = send(*args)
+        assert status.level == DiagnosticStatus.OK, status.message
+        end = sim_time(states[-1]) + float(status_values(status)["duration"]) + 0.5
+        assert ros_node.spin_until(lambda: sim_time(states[-1]) >= end, 120.0), "the simulation stalled"
+        return np.array(states[-1].position)
+
+    q_end = run(probe.cartesian_goal, X_GOAL)
+    np.testing.assert_allclose(tool_position(PARAMS, q_end), X_GOAL, atol=1e-3)
+    q_end = run(probe.joint_goal, Q_F, 0.0)
+    np.testing.assert_allclose(q_end, Q_F, atol=1e-3)
