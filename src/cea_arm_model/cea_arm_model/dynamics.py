@@ -15,7 +15,7 @@ import numpy as np
 
 from . import accel
 from .checks import joint_array, matching_batch
-from .kinematics import _link_frames, com_jacobians_from_frames
+from .kinematics import _link_frames, com_jacobians_from_frames, cross3
 from .params import ArmParams
 
 _CHUNK = 8192  # configurations per vectorised block (keeps temporaries in cache)
@@ -33,11 +33,13 @@ def _mass_and_gravity(params: ArmParams, q: np.ndarray, want_a=True, want_g=True
     a = g = None
     if want_a:
         inertia0 = _world_inertia(params, frames)
-        a = np.einsum("b,nbki,nbkj->nij", params.mass, jv, jv, optimize=True)
-        a += np.einsum("nbki,nbkl,nblj->nij", jw, inertia0, jw, optimize=True)
+        n = q.shape[0]
+        jvm = (jv * np.sqrt(params.mass)[None, :, None, None]).reshape(n, 18, 6)  # masses > 0
+        a = np.swapaxes(jvm, 1, 2) @ jvm  # sum_b m_b Jv_b^T Jv_b
+        a += np.swapaxes(jw.reshape(n, 18, 6), 1, 2) @ (inertia0 @ jw).reshape(n, 18, 6)
         a[:, np.arange(6), np.arange(6)] += params.reflected_inertia
     if want_g:
-        g = -np.einsum("b,nbki,k->ni", params.mass, jv, params.gravity, optimize=True)
+        g = -np.einsum("b,nbi->ni", params.mass, np.einsum("nbki,k->nbi", jv, params.gravity))
     return a, g
 
 
@@ -115,14 +117,14 @@ def _rnea(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
     moments = np.empty((n, 6, 3))
     for i in range(6):
         lever = p[:, i] - p_prev
-        a_i = a_prev + np.cross(dw_prev, lever) + np.cross(w_prev, np.cross(w_prev, lever))
+        a_i = a_prev + cross3(dw_prev, lever) + cross3(w_prev, cross3(w_prev, lever))
         spin = qd[:, i, None] * z[:, i]
         w_i = w_prev + spin
-        dw_i = dw_prev + qdd[:, i, None] * z[:, i] + np.cross(w_prev, spin)
-        a_g = a_i + np.cross(dw_i, c[:, i]) + np.cross(w_i, np.cross(w_i, c[:, i]))
+        dw_i = dw_prev + qdd[:, i, None] * z[:, i] + cross3(w_prev, spin)
+        a_g = a_i + cross3(dw_i, c[:, i]) + cross3(w_i, cross3(w_i, c[:, i]))
         forces[:, i] = params.mass[i] * a_g
         iw = np.einsum("nij,nj->ni", inertia0[:, i], w_i)
-        moments[:, i] = np.einsum("nij,nj->ni", inertia0[:, i], dw_i) + np.cross(w_i, iw)
+        moments[:, i] = np.einsum("nij,nj->ni", inertia0[:, i], dw_i) + cross3(w_i, iw)
         w_prev, dw_prev, a_prev, p_prev = w_i, dw_i, a_i, p[:, i]
 
     tau = np.empty((n, 6))
@@ -131,7 +133,7 @@ def _rnea(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
     p_next = p[:, 5]
     for i in range(5, -1, -1):
         f_i = forces[:, i] + f_next
-        n_i = moments[:, i] + np.cross(c[:, i], forces[:, i]) + n_next + np.cross(p_next - p[:, i], f_next)
+        n_i = moments[:, i] + cross3(c[:, i], forces[:, i]) + n_next + cross3(p_next - p[:, i], f_next)
         tau[:, i] = np.einsum("ni,ni->n", n_i, z[:, i])
         f_next, n_next, p_next = f_i, n_i, p[:, i]
     return tau + params.reflected_inertia * qdd

@@ -40,6 +40,13 @@ def mdh_transform(alpha, d, theta, r) -> np.ndarray:
     return g
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (size 3) with broadcasting; a lighter ``np.cross``."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _link_frames(params: ArmParams, q: np.ndarray) -> np.ndarray:
     """g_0i for i = 1..6, E from q (N, 6): shape (N, 7, 4, 4)."""
     n = q.shape[0]
@@ -77,7 +84,7 @@ def _jacobian_from_frames(frames: np.ndarray) -> np.ndarray:
     z = frames[:, :6, :3, 2]  # (N, 6, 3) joint axes z_i
     p = frames[:, :6, :3, 3]  # (N, 6, 3) origins O_i
     pe = frames[:, 6, :3, 3]  # (N, 3)
-    jv = np.cross(z, pe[:, None, :] - p)  # (N, 6, 3)
+    jv = cross3(z, pe[:, None, :] - p)  # (N, 6, 3)
     return np.concatenate([np.swapaxes(jv, 1, 2), np.swapaxes(z, 1, 2)], axis=1)
 
 
@@ -105,7 +112,7 @@ def com_jacobians_from_frames(params: ArmParams, frames: np.ndarray) -> tuple[np
     pg = com_positions_from_frames(params, frames)  # (N, 6 bodies, 3)
     # lever[n, body, joint] = G_body - O_joint
     lever = pg[:, :, None, :] - p[:, None, :, :]
-    cols = np.cross(np.broadcast_to(z[:, None, :, :], lever.shape), lever)  # (N, body, joint, 3)
+    cols = cross3(z[:, None, :, :], lever)  # (N, body, joint, 3)
     mask = np.tril(np.ones((6, 6)))[None, :, :, None]  # joint j moves body i iff j <= i
     jv = np.swapaxes(cols * mask, 2, 3)  # (N, body, 3, joint)
     jw = np.swapaxes(np.broadcast_to(z[:, None, :, :], (n, 6, 6, 3)) * mask, 2, 3)
