@@ -23,6 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "reproduce = cea_arm_model.reproduce:main",
         ],
     },
 )

@@ -14,6 +14,14 @@ from .cartesian import (
     plan_cartesian_line,
     plan_line_open_loop,
 )
+from .control_design import (
+    PDGains,
+    StabilityReport,
+    TrackingRun,
+    design_pd_gains,
+    simulate_tracking,
+    stability_report,
+)
 from .dynamics import (
     coriolis_torque,
     forward_dynamics,
@@ -39,6 +47,7 @@ from .kinematics import (
     velocity_manipulability,
 )
 from .params import ArmParams, ParamsError, load_params
+from .scenario import ReportScenario, load_report_scenario
 from .trajectory import (
     TorqueCheck,
     acceleration_bound,
@@ -58,4 +67,6 @@ __all__ = [
     "quintic", "acceleration_bound", "minimum_time_per_joint", "minimum_time", "TorqueCheck", "check_torques",
     "line_samples", "plan_line_open_loop", "OpenLoopLine", "plan_cartesian_line", "CartesianPlan", "DEFAULT_ALPHA",
     "joint_grid", "grid_bounds", "refine_bounds", "BoxBounds",
+    "design_pd_gains", "PDGains", "stability_report", "StabilityReport", "simulate_tracking", "TrackingRun",
+    "load_report_scenario", "ReportScenario",
 ]
