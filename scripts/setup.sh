@@ -47,4 +47,6 @@ echo "setup: colcon build"
   --event-handlers console_cohesion- summary- >log_colcon_build.txt 2>&1 || {
   cat log_colcon_build.txt >&2; echo "setup: colcon build failed" >&2; exit 1; }
 rm -f log_colcon_build.txt
+# Compile the model's numba kernels into their on-disk cache (a fresh install makes it stale).
+( source "$ROOT/scripts/env.sh" && python -m cea_arm_model.warmup )
 echo "setup: done"
