@@ -32,6 +32,7 @@ from .dynamics import (
     inverse_dynamics,
 )
 from .integrate import rk4_step
+from .inverse_kinematics import IKResult, solve_ik_position
 from .kinematics import (
     Manipulability,
     axis_angle_to_rotation,
@@ -63,7 +64,7 @@ __all__ = [
     "rotation_to_axis_angle", "axis_angle_to_rotation", "rotation_to_euler_zxz", "euler_zxz_to_rotation",
     "Manipulability", "velocity_manipulability",
     "inertia_matrix", "gravity_torque", "inertia_and_gravity", "inverse_dynamics", "coriolis_torque",
-    "friction_torque", "forward_dynamics", "rk4_step",
+    "friction_torque", "forward_dynamics", "rk4_step", "solve_ik_position", "IKResult",
     "quintic", "acceleration_bound", "minimum_time_per_joint", "minimum_time", "TorqueCheck", "check_torques",
     "line_samples", "plan_line_open_loop", "OpenLoopLine", "plan_cartesian_line", "CartesianPlan", "DEFAULT_ALPHA",
     "joint_grid", "grid_bounds", "refine_bounds", "BoxBounds",
