@@ -23,6 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "controller = cea_arm_control.controller_node:main",
         ],
     },
 )

@@ -1,0 +1,159 @@
+"""Per-update compute time of the controller node, as a fraction of its 1 ms period (goal p99 <= 0.2).
+
+The node times each joint_states callback itself and logs, at shutdown, p50 / p99 / max
+of (1) the update's compute time, from the callback's entry to both messages being
+ready (parsing and reordering the state, trajectory sampling, G(q), the law, saturation,
+building effort_commands and tracking_error), the number the goal is about, and (2) the
+whole callback including the two publish calls. This script starts the node, drives
+it, stops it and prints both. Sources of states:
+
+* ``--source sim`` (default): the simulator in lockstep, closed loop, the report's
+  quintic sent as a joint_trajectory, then holding;
+* ``--source feeder``: this process publishes the states itself (fixed q) and waits
+  for each answer (no simulator; isolates the controller).
+
+It also times, in this process, the same per-update arithmetic without ROS
+(``TrajectorySampler.sample`` + ``PdGravityLaw.evaluate``) for comparison.
+
+Usage: source scripts/env.sh && python bench/bench_controller.py [--source sim|feeder] [--seconds S]
+(uses $ROS_DOMAIN_ID if set, else a free test domain).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from cea_arm_control.pd_gravity_law import PdGravityLaw, gravity_function
+from cea_arm_control.trajectory_sampler import DesiredState, TrajectorySampler, validate_trajectory
+from cea_arm_model import load_params, quintic
+from cea_arm_model.scenario import load_report_scenario
+from cea_arm_sim.processes import ProcessGroup, ros_environment
+from cea_arm_sim.testing import TestNode, acquire_domain_id
+
+NS = 1_000_000_000
+PERIOD = 1e-3
+LINE = re.compile(r"(update compute time|update callback time \(compute \+ publishing\)) over (\d+) updates: p50 ([\d.]+) ms \(([\d.]+) of the 1 ms period\), "
+                  r"p99 ([\d.]+) ms \(([\d.]+)\), max ([\d.]+) ms \(([\d.]+)\)")
+
+
+def quintic_trajectory(sc, names) -> JointTrajectory:
+    t = np.linspace(0.0, sc.t_f, 51)
+    q, qd, qdd = quintic(sc.q_di, sc.q_df, sc.t_f, t)
+    msg = JointTrajectory(joint_names=list(names))
+    for k, tk in enumerate(t):
+        t_ns = int(round(tk * NS))
+        msg.points.append(JointTrajectoryPoint(
+            positions=q[k].tolist(), velocities=qd[k].tolist(), accelerations=qdd[k].tolist(),
+            time_from_start=Duration(sec=t_ns // NS, nanosec=t_ns % NS)))
+    return msg
+
+
+def in_process_reference(params, sc, n=20000):
+    """(p50, p99) [s] of sample + law in this process, no ROS."""
+    names = params.joint_names
+    zeros = np.zeros((2, 6))
+    pts = [dict(positions=p, velocities=v, accelerations=a) for p, v, a in zip([sc.q_di, sc.q_df], zeros, zeros)]
+    traj = validate_trajectory(names, pts, [0.0, sc.t_f], names, params.q_min, params.q_max)
+    sampler = TrajectorySampler(traj, 0, 0, DesiredState.hold(sc.q_di))
+    law = PdGravityLaw(np.full(6, 1e3), np.full(6, 10.0), params.torque_limit, gravity_function(params))
+    q = np.array(sc.q_di)
+    d = np.empty(n)
+    for k in range(n):
+        t0 = time.perf_counter_ns()
+        s = sampler.sample((k % 500) * 1_000_000)
+        law.evaluate(q, q, s.q, s.qdot)
+        d[k] = time.perf_counter_ns() - t0
+    return np.percentile(d * 1e-9, [50, 99])
+
+
+def run_sim(group, probe, sc, names, seconds):
+    errors = []
+    probe.node.create_subscription(JointState, "tracking_error", lambda m: errors.append(m.header.stamp), 1000)
+    pub = probe.node.create_publisher(JointTrajectory, "joint_trajectory", 10)
+    group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
+    ctl = group.start("cea_arm_control", "controller", ["--ros-args", "-p", "use_sim_time:=true"])
+    if not probe.spin_until(lambda: pub.get_subscription_count() > 0 and len(errors) > 100, 60.0):
+        raise RuntimeError("the loop did not start within 60 s")
+    pub.publish(quintic_trajectory(sc, names))
+    t_wall = time.monotonic()
+    n0 = len(errors)
+    probe.spin_until(lambda: (errors[-1].sec * NS + errors[-1].nanosec) - (errors[n0].sec * NS + errors[n0].nanosec)
+                     >= seconds * NS if len(errors) > n0 else False, 10 * seconds + 30)
+    wall = time.monotonic() - t_wall
+    print(f"closed loop (sim lockstep): {len(errors) - n0} updates in {wall:.2f} s wall")
+    return ctl
+
+
+def run_feeder(group, probe, sc, names, seconds):
+    answers = set()
+    probe.node.create_subscription(
+        JointState, "effort_commands", lambda m: answers.add(m.header.stamp.sec * NS + m.header.stamp.nanosec), 1000)
+    pub = probe.node.create_publisher(JointState, "joint_states", 10)
+    ctl = group.start("cea_arm_control", "controller", [])
+    msg = JointState(name=list(names), position=list(sc.q_di), velocity=[0.0] * 6)
+    if not probe.spin_until(lambda: pub.get_subscription_count() > 0, 60.0):
+        raise RuntimeError("controller did not subscribe within 60 s")
+    n = int(seconds / PERIOD)
+    t_wall = time.monotonic()
+    for k in range(n):
+        t_ns = k * 1_000_000
+        msg.header.stamp = Time(sec=t_ns // NS, nanosec=t_ns % NS)
+        pub.publish(msg)
+        probe.spin_until(lambda: t_ns in answers, 1.0)
+    wall = time.monotonic() - t_wall
+    print(f"feeder lockstep: {len(answers)} of {n} states answered in {wall:.2f} s wall")
+    return ctl
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--source", choices=("sim", "feeder"), default="sim")
+    ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds to run (default 5)")
+    args = ap.parse_args(argv)
+    params, sc = load_params(), load_report_scenario()
+    if "ROS_DOMAIN_ID" in os.environ:
+        domain, lock = int(os.environ["ROS_DOMAIN_ID"]), None
+    else:
+        domain, lock = acquire_domain_id()
+    probe = TestNode(domain, "bench_controller_probe")
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_controller_"))
+    try:
+        with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
+            run = run_sim if args.source == "sim" else run_feeder
+            ctl = run(group, probe, sc, params.joint_names, args.seconds)
+            group.stop(ctl, timeout=10.0)
+            text = ctl.log_text()
+    finally:
+        probe.close()
+        if lock is not None:
+            lock.close()
+    found = LINE.findall(text)
+    if len(found) != 2:
+        print("no timing lines in the controller's log:\n" + text[-3000:])
+        return 1
+    for what, count, p50, f50, p99, f99, mx, fmax in found:
+        print(f"controller node, {what}, over {count} updates ({args.source}):")
+        print(f"  p50 = {float(p50) * 1e3:.1f} us = {float(f50):.3f} of the 1 ms period")
+        goal = f"   (goal <= 0.2: {'met' if float(f99) <= 0.2 else 'NOT met'})" if what == "update compute time" else ""
+        print(f"  p99 = {float(p99) * 1e3:.1f} us = {float(f99):.3f} of the 1 ms period{goal}")
+        print(f"  max = {float(mx) * 1e3:.1f} us = {float(fmax):.3f} of the 1 ms period")
+    r50, r99 = in_process_reference(params, sc)
+    print(f"same arithmetic in this process without ROS (sample + law): p50 = {r50 * 1e6:.1f} us "
+          f"({r50 / PERIOD:.3f}), p99 = {r99 * 1e6:.1f} us ({r99 / PERIOD:.3f})")
+    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

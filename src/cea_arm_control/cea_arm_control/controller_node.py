@@ -1,0 +1,286 @@
+"""Node ``cea_arm_controller``: the 1 kHz PD + gravity joint controller.
+
+Once per ``joint_states`` message it evaluates
+``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``, saturates it at ``torque_limits``
+and publishes ``effort_commands`` stamped with the state's stamp (so the simulator's
+lockstep mode advances) and ``tracking_error`` (position = q_d - q, velocity =
+qdot_d - qdot, same stamp). The desired state comes from the newest accepted
+``joint_trajectory`` (ros2_control joint_trajectory_controller semantics, see
+trajectory_sampler.py); before any trajectory it holds the first measured position.
+
+Time: the controller's time is the stamp of the state it answers (ROS time; the
+simulator's time under ``use_sim_time``). A trajectory with a zero ``header.stamp``
+starts at the stamp of the first state received after it; a non-zero stamp starts it
+at that time (the current motion continues until then).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from cea_arm_model import load_params
+
+from .gains_files import designed_gains
+from .pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
+from .trajectory_sampler import DesiredState, TrajectoryError, TrajectorySampler, validate_trajectory
+from .update_timing import UpdateTimer
+
+#: Nominal control period [s] (the simulator publishes joint_states at 1 kHz).
+CONTROL_PERIOD = 1e-3
+#: How often the state watchdog looks at the newest state's age [s] (wall time).
+WATCHDOG_PERIOD = 0.01
+
+
+class ConfigurationError(RuntimeError):
+    """A start-up parameter was refused (already logged by the node)."""
+
+
+def _stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class ControllerNode(Node):
+    """PD + gravity controller; see the module docstring for topics and semantics."""
+
+    def __init__(self):
+        super().__init__("cea_arm_controller")
+        self.arm = load_params()
+        self.joint_names = list(self.arm.joint_names)
+        design_kp, design_kd = designed_gains()
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        try:
+            self.declare_parameter(
+                "kp", [float(v) for v in design_kp],
+                ParameterDescriptor(description=(
+                    "Proportional gains Kp, 6 values >= 0 [N m/rad], joint1..joint6. Default: those of "
+                    "share/cea_arm_control/config/controller.yaml, generated from "
+                    "cea_arm_model.control_design.design_pd_gains(params, 1 ms).")))
+            self.declare_parameter(
+                "kd", [float(v) for v in design_kd],
+                ParameterDescriptor(description="Derivative gains Kd, 6 values >= 0 [N m s/rad], joint1..joint6. "
+                                                "Default: the same gain design."))
+            self.declare_parameter(
+                "torque_limits", [float(v) for v in self.arm.torque_limit],
+                ParameterDescriptor(description="Saturation of each joint torque, 6 values > 0 [N m]. "
+                                                "Default: the arm's limits tau_max * r_red."))
+            self.declare_parameter(
+                "state_timeout", 0.2,
+                ParameterDescriptor(description="Wall time [s] after the newest joint_states message beyond which the "
+                                                "controller logs an error and stops commanding until states resume.",
+                                    floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=60.0)]))
+        except ParameterException as err:
+            self.get_logger().fatal(f"invalid parameter: {err}")
+            raise ConfigurationError(str(err)) from err
+        gravity = gravity_function(self.arm)
+        self.law = PdGravityLaw(self._param("kp"), self._param("kd"), self._param("torque_limits"), gravity)
+        self.state_timeout = float(self.get_parameter("state_timeout").value)
+
+        self._order_cache: dict = {}
+        self._desired_hold: DesiredState | None = None  # before any trajectory / after a time jump
+        self._sampler: TrajectorySampler | None = None
+        self._pending = None  # (JointTrajectory, start_ns or 0)
+        self._last_state_ns: int | None = None
+        self._last_state_wall: float | None = None
+        self._stale = False
+        self.saturation_counts = np.zeros(6, dtype=np.int64)
+        self.updates = 0
+        self.compute_times = UpdateTimer(CONTROL_PERIOD)  # state in -> both messages ready
+        self.callback_times = UpdateTimer(CONTROL_PERIOD)  # the same plus publishing both
+
+        self._command = JointState(name=list(self.joint_names))
+        self._error = JointState(name=list(self.joint_names))
+        self.command_pub = self.create_publisher(JointState, "effort_commands", 10)
+        self.error_pub = self.create_publisher(JointState, "tracking_error", 10)
+        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"ready: kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
+            f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, "
+            "G(q) from cea_arm_model.gravity_torque")
+
+    # --- parameters -------------------------------------------------------------------------
+
+    def _param(self, name: str) -> np.ndarray:
+        return np.asarray(self.get_parameter(name).value, dtype=float)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        """Validate every change; apply gains and limits atomically when all are good."""
+        updates = {}
+        for p in params:
+            try:
+                if p.name in ("kp", "kd"):
+                    updates[p.name] = check_gains(list(p.value) if p.value is not None else None, p.name)
+                elif p.name == "torque_limits":
+                    updates[p.name] = check_limits(list(p.value) if p.value is not None else None, p.name)
+                elif p.name == "state_timeout":
+                    v = float(p.value)
+                    if not (np.isfinite(v) and v > 0):
+                        raise ValueError(f"state_timeout: must be > 0 s, got {p.value!r}")
+                    updates[p.name] = v
+            except (TypeError, ValueError) as err:
+                return SetParametersResult(successful=False, reason=str(err))
+        law = getattr(self, "law", None)
+        if law is not None:  # after start-up: apply now
+            for name in ("kp", "kd"):
+                if name in updates:
+                    setattr(law, name, updates[name])
+            if "torque_limits" in updates:
+                law.torque_limits = updates["torque_limits"]
+            if "state_timeout" in updates:
+                self.state_timeout = updates["state_timeout"]
+        return SetParametersResult(successful=True)
+
+    # --- trajectories -------------------------------------------------------------------------
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        """Validate and queue; it takes over on the next state (or at its stamp)."""
+        try:
+            traj = validate_trajectory(
+                msg.joint_names, msg.points,
+                [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points],
+                self.joint_names, self.arm.q_min, self.arm.q_max)
+        except TrajectoryError as err:
+            self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
+            return
+        start_ns = _stamp_ns(msg.header.stamp)
+        self._pending = (traj, start_ns)
+        when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
+        self.get_logger().info(
+            f"accepted trajectory: {len(traj.times)} points over {traj.duration:.4f} s, "
+            f"{traj.interpolation} interpolation, starting {when}")
+
+    def _desired(self, t_ns: int) -> DesiredState:
+        if self._sampler is not None:
+            return self._sampler.sample(t_ns)
+        return self._desired_hold
+
+    def _activate_pending(self, t_ns: int) -> None:
+        traj, start_ns = self._pending
+        if start_ns == 0:
+            start_ns = t_ns
+        if t_ns < start_ns:
+            return
+        self._sampler = TrajectorySampler(traj, start_ns, t_ns, self._desired(t_ns))
+        self._pending = None
+
+    # --- states ---------------------------------------------------------------------------------
+
+    def _state_arrays(self, msg: JointState):
+        """(q, qdot) in the arm's order, or a reason string when the message is unusable."""
+        key = tuple(msg.name)
+        order = self._order_cache.get(key)
+        if order is None:
+            if sorted(key) != sorted(self.joint_names):
+                return f"joint names {list(key)} are not {self.joint_names}"
+            order = np.array([key.index(n) for n in self.joint_names])
+            self._order_cache[key] = order
+        if len(msg.position) != 6 or len(msg.velocity) != 6:
+            return f"expected 6 positions and 6 velocities, got {len(msg.position)} and {len(msg.velocity)}"
+        q = np.asarray(msg.position, dtype=float)[order]
+        qd = np.asarray(msg.velocity, dtype=float)[order]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            return "position or velocity holds NaN or infinite values"
+        return q, qd
+
+    def _on_state(self, msg: JointState) -> None:
+        t_start = time.perf_counter_ns()
+        parsed = self._state_arrays(msg)
+        if isinstance(parsed, str):
+            self.get_logger().warn(f"ignored joint_states: {parsed}", throttle_duration_sec=1.0)
+            return
+        q, qd = parsed
+        t_ns = _stamp_ns(msg.header.stamp)
+        self._last_state_wall = time.monotonic()
+        if self._stale:
+            self._stale = False
+            self.get_logger().info("joint_states resumed; commanding again")
+        if self._last_state_ns is not None and t_ns < self._last_state_ns:
+            self.get_logger().warn(
+                f"state time went back from {self._last_state_ns * 1e-9:.6f} s to {t_ns * 1e-9:.6f} s; "
+                "dropping the trajectory and holding the measured position")
+            self._sampler, self._pending, self._desired_hold = None, None, None
+        self._last_state_ns = t_ns
+        if self._desired_hold is None and self._sampler is None:
+            self._desired_hold = DesiredState.hold(q)
+        if self._pending is not None:
+            self._activate_pending(t_ns)
+        desired = self._desired(t_ns)
+
+        out = self.law.evaluate(q, qd, desired.q, desired.qdot)
+        cmd = self._command
+        cmd.header.stamp = msg.header.stamp
+        cmd.effort = out.torque.tolist()
+        err = self._error
+        err.header.stamp = msg.header.stamp
+        err.position = (desired.q - q).tolist()
+        err.velocity = (desired.qdot - qd).tolist()
+        t_computed = time.perf_counter_ns()
+        self.command_pub.publish(cmd)
+        self.error_pub.publish(err)
+        t_published = time.perf_counter_ns()
+        self.compute_times.add(t_computed - t_start)
+        self.callback_times.add(t_published - t_start)
+
+        self.updates += 1
+        if out.saturated.any():
+            self.saturation_counts += out.saturated
+            joints = [self.joint_names[j] for j in np.nonzero(out.saturated)[0]]
+            self.get_logger().warn(
+                f"torque saturated on {joints} (counts so far {self.saturation_counts.tolist()})",
+                throttle_duration_sec=1.0)
+
+    def _watchdog(self) -> None:
+        """Wall-time check of the newest state's age."""
+        if self._last_state_wall is None or self._stale:
+            return
+        age = time.monotonic() - self._last_state_wall
+        if age > self.state_timeout:
+            self._stale = True
+            self.get_logger().error(
+                f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s): "
+                "stopped commanding until states resume")
+
+    def summary_lines(self) -> list:
+        """What the node logs at shutdown: timing and saturation counts."""
+        return [self.compute_times.summary().line("update compute time"),
+                self.callback_times.summary().line("update callback time (compute + publishing)"),
+                f"updates: {self.updates}; saturated updates per joint: {self.saturation_counts.tolist()}"]
+
+    def destroy_node(self):
+        for line in self.summary_lines():
+            self.get_logger().info(line)
+        return super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except ConfigurationError:
+        status = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,52 @@
+"""The controller's params files: where they are installed, how gains are read from them.
+
+``controller.yaml`` holds the gains designed for the 1 ms period
+(``cea_arm_model.control_design.design_pd_gains``) and ``controller_report_gains.yaml``
+the report's gains; both are written by ``python -m cea_arm_control.generate_config``.
+The node takes its default ``kp``/``kd`` from the installed ``controller.yaml``, so that
+the default is the design without running the design (seconds) at every start.
+No ROS client library here (only the ament index).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+PACKAGE = "cea_arm_control"
+DESIGNED_GAINS_FILE = "controller.yaml"
+REPORT_GAINS_FILE = "controller_report_gains.yaml"
+#: The params-file key that matches the node under any name and namespace.
+NODE_KEY = "/**"
+
+
+def installed_config(name: str) -> Path:
+    """``share/cea_arm_control/config/<name>`` of the installed package."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory(PACKAGE)) / "config" / name
+
+
+def read_gains(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """(kp (6,), kd (6,)) from a ROS 2 params file written by generate_config.
+
+    Raises ValueError naming the file and what is missing.
+    """
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+        params = doc[NODE_KEY]["ros__parameters"]
+        kp = np.asarray(params["kp"], dtype=float)
+        kd = np.asarray(params["kd"], dtype=float)
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"{path}: no '{NODE_KEY}: ros__parameters: kp/kd' gains ({err!r})") from err
+    if kp.shape != (6,) or kd.shape != (6,):
+        raise ValueError(f"{path}: kp and kd need 6 values each, got {kp.size} and {kd.size}")
+    return kp, kd
+
+
+def designed_gains() -> tuple[np.ndarray, np.ndarray]:
+    """The default gains: those of the installed controller.yaml."""
+    return read_gains(installed_config(DESIGNED_GAINS_FILE))

@@ -1,0 +1,100 @@
+"""The report's joint control law, ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``.
+
+No ROS here. Torques [N m] at the joints, gains Kp [N m/rad], Kd [N m s/rad], all (6,)
+in the arm's joint order. G(q) comes from ``cea_arm_model.gravity_torque``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cea_arm_model import ArmParams, accel, gravity_torque
+
+def gravity_function(params: ArmParams):
+    """A callable ``q (6,) finite float64 -> G(q) (6,)`` [N m] from cea_arm_model.
+
+    With numba (``cea_arm_model.accel.kernels()``) it calls the model's compiled G(q)
+    kernel on preallocated buffers, skipping ``gravity_torque``'s input checks (the
+    controller checks states itself) and its allocations; without numba it is
+    ``gravity_torque``. The first call is made here, so that compiling or loading the
+    kernel does not fall on the first control update.
+    """
+    fast = accel.kernels()
+    if fast is None:
+        fn = lambda q: gravity_torque(params, q)  # noqa: E731
+    else:
+        packed = fast.pack(params)
+        q_buf = np.zeros((1, 6))
+        a_unused = np.empty((1, 6, 6))
+        g_buf = np.empty((1, 6))
+        kernel = fast.inertia_gravity_batch
+
+        def fn(q):
+            q_buf[0] = q
+            kernel(packed, q_buf, a_unused, g_buf, False, True)
+            return g_buf[0].copy()
+    fn(np.zeros(6))
+    return fn
+
+
+@dataclass
+class LawOutput:
+    """One evaluation: torque after saturation (6,), the unsaturated torque (6,) and the
+    mask of saturated joints (6,) bool."""
+
+    torque: np.ndarray
+    raw_torque: np.ndarray
+    saturated: np.ndarray
+
+
+class PdGravityLaw:
+    """PD on the joint error plus gravity compensation, saturated at ``torque_limits``.
+
+    kp, kd: (6,) >= 0; torque_limits: (6,) > 0 [N m]; gravity: callable q -> G(q).
+    """
+
+    def __init__(self, kp, kd, torque_limits, gravity):
+        self.kp = check_gains(kp, "kp")
+        self.kd = check_gains(kd, "kd")
+        self.torque_limits = check_limits(torque_limits, "torque_limits")
+        self.gravity = gravity
+
+    def evaluate(self, q, qdot, q_des, qdot_des) -> LawOutput:
+        """Torque for measured (q, qdot) and desired (q_des, qdot_des), each (6,)."""
+        raw = self.kp * (q_des - q)
+        raw += self.kd * (qdot_des - qdot)
+        raw += self.gravity(q)
+        limits = self.torque_limits
+        saturated = np.abs(raw) > limits
+        torque = np.minimum(np.maximum(raw, -limits), limits)
+        return LawOutput(torque=torque, raw_torque=raw, saturated=saturated)
+
+
+def _six_finite(values, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name}: expected 6 numbers ({err})") from err
+    if arr.shape != (6,):
+        raise ValueError(f"{name}: expected 6 values, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: holds NaN or infinite values")
+    return arr
+
+
+def check_gains(values, name: str) -> np.ndarray:
+    """6 finite gains >= 0, or ValueError naming ``name``."""
+    arr = _six_finite(values, name)
+    if np.any(arr < 0):
+        raise ValueError(f"{name}: every gain must be >= 0, got {arr.tolist()}")
+    return arr
+
+
+def check_limits(values, name: str) -> np.ndarray:
+    """6 finite limits > 0, or ValueError naming ``name``."""
+    arr = _six_finite(values, name)
+    if np.any(arr <= 0):
+        raise ValueError(f"{name}: every limit must be > 0, got {arr.tolist()}")
+    return arr

@@ -1,0 +1,284 @@
+"""Joint trajectories with ros2_control joint_trajectory_controller semantics, without ROS.
+
+``validate_trajectory`` turns the fields of a ``trajectory_msgs/JointTrajectory`` (names,
+per-point lists, times) into a checked ``JointTrajectory`` in the arm's joint order, or
+raises ``TrajectoryError`` (a ``ValueError``) saying what is wrong. ``TrajectorySampler``
+samples it in time: the segment between two points is
+
+* quintic when both points give positions, velocities and accelerations,
+* cubic (Hermite) when both give positions and velocities,
+* linear otherwise (positions only);
+
+before the first point it interpolates from the desired state at activation (when the
+first point's ``time_from_start`` is > 0, as JTC does), and after the last point it
+holds the last position with zero velocity and acceleration.
+
+Times in seconds [s] (floats), positions [rad], velocities [rad/s], accelerations
+[rad/s^2], arrays (6,) in the arm's joint order, (M, 6) per point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class TrajectoryError(ValueError):
+    """A trajectory that cannot be followed; the message says which field and why."""
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """A validated trajectory in the arm's joint order.
+
+    times: (M,) time_from_start [s], strictly increasing, >= 0.
+    positions: (M, 6) [rad]; velocities, accelerations: (M, 6) or None when not given.
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray | None
+    accelerations: np.ndarray | None
+
+    @property
+    def duration(self) -> float:
+        """time_from_start of the last point [s]."""
+        return float(self.times[-1])
+
+    @property
+    def interpolation(self) -> str:
+        """'quintic', 'cubic' or 'linear' (what the fields given allow)."""
+        if self.velocities is None:
+            return "linear"
+        return "cubic" if self.accelerations is None else "quintic"
+
+
+@dataclass(frozen=True)
+class DesiredState:
+    """Desired joint state at one instant: q [rad], qdot [rad/s], qddot [rad/s^2], each (6,)."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+
+    @staticmethod
+    def hold(q) -> "DesiredState":
+        """Standing still at ``q``."""
+        q = np.array(q, dtype=float)
+        return DesiredState(q, np.zeros_like(q), np.zeros_like(q))
+
+
+def _point_field(points, field_name: str, k_joints: int, required: bool):
+    """Stack one per-point field into (M, k) or None; all points must agree on giving it."""
+    rows = [np.asarray(getattr(p, field_name) if not isinstance(p, dict) else p.get(field_name, ()), dtype=float)
+            for p in points]
+    given = [r.size > 0 for r in rows]
+    if not any(given):
+        if required:
+            raise TrajectoryError(f"points have no {field_name}")
+        return None
+    if not all(given):
+        missing = [i for i, g in enumerate(given) if not g]
+        raise TrajectoryError(f"inconsistent lengths: {field_name} given on some points but empty on points {missing}")
+    for i, r in enumerate(rows):
+        if r.shape != (k_joints,):
+            raise TrajectoryError(
+                f"inconsistent lengths: point {i} has {r.size} {field_name} for {k_joints} joint names")
+    arr = np.stack(rows)
+    if not np.all(np.isfinite(arr)):
+        i, j = (int(v) for v in np.argwhere(~np.isfinite(arr))[0])
+        raise TrajectoryError(f"{field_name} of point {i} holds NaN or infinite values (joint index {j})")
+    return arr
+
+
+def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_max) -> JointTrajectory:
+    """Check and reorder a trajectory.
+
+    joint_names: names in the message's order; points: objects (or dicts) with
+    ``positions``, ``velocities``, ``accelerations`` sequences in that order; times:
+    time_from_start of each point [s]; arm_joint_names: the arm's order (6 names);
+    q_min, q_max: (6,) joint limits [rad].
+
+    Refuses (TrajectoryError): unknown, missing or repeated joint names; no points;
+    per-point lengths that do not match the names (or a field given on some points
+    only); accelerations without velocities; NaN or infinite values; negative or
+    non-increasing times; positions outside [q_min, q_max].
+    """
+    names = [str(n) for n in joint_names]
+    arm = list(arm_joint_names)
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise TrajectoryError(f"repeated joint names {repeated}")
+    unknown = [n for n in names if n not in arm]
+    if unknown:
+        raise TrajectoryError(f"unknown joint names {unknown} (expected {arm})")
+    missing = [n for n in arm if n not in names]
+    if missing:
+        raise TrajectoryError(f"missing joints {missing}")
+    points = list(points)
+    if not points:
+        raise TrajectoryError("no points")
+    t = np.asarray(times, dtype=float)
+    if t.shape != (len(points),):
+        raise TrajectoryError(f"inconsistent lengths: {t.size} times for {len(points)} points")
+    if not np.all(np.isfinite(t)):
+        raise TrajectoryError("time_from_start holds NaN or infinite values")
+    if t[0] < 0:
+        raise TrajectoryError(f"time_from_start of point 0 is negative ({t[0]:g} s)")
+    steps = np.diff(t)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise TrajectoryError(
+            f"time_from_start not strictly increasing: point {i + 1} at {t[i + 1]:g} s after point {i} at {t[i]:g} s")
+
+    k = len(names)
+    pos = _point_field(points, "positions", k, required=True)
+    vel = _point_field(points, "velocities", k, required=False)
+    acc = _point_field(points, "accelerations", k, required=False)
+    if acc is not None and vel is None:
+        raise TrajectoryError("inconsistent fields: accelerations given without velocities")
+
+    order = [names.index(n) for n in arm]
+    pos = pos[:, order]
+    vel = None if vel is None else vel[:, order]
+    acc = None if acc is None else acc[:, order]
+    q_min = np.asarray(q_min, dtype=float)
+    q_max = np.asarray(q_max, dtype=float)
+    outside = (pos < q_min) | (pos > q_max)
+    if np.any(outside):
+        i, j = (int(v) for v in np.argwhere(outside)[0])
+        raise TrajectoryError(
+            f"position of {arm[j]} at point {i} is {pos[i, j]:.6g} rad, outside its limits "
+            f"[{q_min[j]:.6g}, {q_max[j]:.6g}] rad")
+    for arr in (t, pos, vel, acc):
+        if arr is not None:
+            arr.setflags(write=False)
+    return JointTrajectory(times=t, positions=pos, velocities=vel, accelerations=acc)
+
+
+# --- one segment ---------------------------------------------------------------------------
+
+def quintic_coefficients(q0, v0, a0, q1, v1, a1, duration: float) -> np.ndarray:
+    """Coefficients c (6, n) of q(tau) = sum_k c_k tau^k meeting q, qdot, qddot at tau = 0, T."""
+    T = duration
+    h = q1 - q0 - v0 * T - 0.5 * a0 * T**2
+    hv = v1 - v0 - a0 * T
+    ha = a1 - a0
+    c3 = (10 * h - 4 * hv * T + 0.5 * ha * T**2) / T**3
+    c4 = (-15 * h + 7 * hv * T - ha * T**2) / T**4
+    c5 = (6 * h - 3 * hv * T + 0.5 * ha * T**2) / T**5
+    return np.stack([q0, v0, 0.5 * a0, c3, c4, c5])
+
+
+def cubic_coefficients(q0, v0, q1, v1, duration: float) -> np.ndarray:
+    """Coefficients c (6, n) (c4 = c5 = 0) of the cubic meeting q, qdot at tau = 0, T."""
+    T = duration
+    dq = q1 - q0
+    c2 = (3 * dq - (2 * v0 + v1) * T) / T**2
+    c3 = (-2 * dq + (v0 + v1) * T) / T**3
+    z = np.zeros_like(q0)
+    return np.stack([q0, v0, c2, c3, z, z])
+
+
+def linear_coefficients(q0, q1, duration: float) -> np.ndarray:
+    """Coefficients c (6, n) of the straight line from q0 (tau = 0) to q1 (tau = T)."""
+    z = np.zeros_like(q0)
+    return np.stack([q0, (q1 - q0) / duration, z, z, z, z])
+
+
+def evaluate_polynomial(coeffs: np.ndarray, tau: float) -> DesiredState:
+    """(q, qdot, qddot) of sum_k c_k tau^k, coeffs (6, n): one (3, 6) @ (6, n) product."""
+    t = float(tau)
+    t2 = t * t
+    t3 = t2 * t
+    basis = np.array([
+        [1.0, t, t2, t3, t2 * t2, t3 * t2],
+        [0.0, 1.0, 2.0 * t, 3.0 * t2, 4.0 * t3, 5.0 * t2 * t2],
+        [0.0, 0.0, 2.0, 6.0 * t, 12.0 * t2, 20.0 * t3],
+    ])
+    q, qd, qdd = basis @ coeffs
+    return DesiredState(q, qd, qdd)
+
+
+def segment_coefficients(start: DesiredState | None, traj: JointTrajectory, i: int, duration: float,
+                         start_q=None) -> np.ndarray:
+    """Coefficients of the segment ending at point ``i``.
+
+    It starts at point ``i - 1`` (``start`` None) or at the desired state ``start``
+    (the segment before the first point). The kind follows what point ``i`` (and the
+    start point) give.
+    """
+    q1 = traj.positions[i]
+    if start is None:
+        q0 = traj.positions[i - 1]
+        v0 = None if traj.velocities is None else traj.velocities[i - 1]
+        a0 = None if traj.accelerations is None else traj.accelerations[i - 1]
+    else:
+        q0, v0, a0 = start.q, start.qdot, start.qddot
+    if traj.velocities is None:
+        return linear_coefficients(q0, q1, duration)
+    v1 = traj.velocities[i]
+    if traj.accelerations is None:
+        return cubic_coefficients(q0, v0, q1, v1, duration)
+    return quintic_coefficients(q0, v0, a0, q1, v1, traj.accelerations[i], duration)
+
+
+# --- the whole trajectory in time ---------------------------------------------------------
+
+class TrajectorySampler:
+    """A validated trajectory anchored in time, sampled at absolute times in integer ns.
+
+    ``start_ns``: the time its ``time_from_start`` counts from. ``activation_ns``,
+    ``activation_state``: when it took over and the desired state at that instant; if the
+    first point lies later, the first segment runs from that state to the first point.
+    Times are kept relative to ``start_ns`` so that large (wall-clock) stamps lose no
+    precision.
+    """
+
+    def __init__(self, traj: JointTrajectory, start_ns: int, activation_ns: int,
+                 activation_state: DesiredState):
+        self.trajectory = traj
+        self.start_ns = int(start_ns)
+        self._times = traj.times  # relative to start [s], (M,)
+        activation = (int(activation_ns) - self.start_ns) * 1e-9
+        lead = float(self._times[0]) - activation
+        self._lead_in = None
+        if lead > 0:
+            self._lead_in = (activation, segment_coefficients(activation_state, traj, 0, lead))
+        self._segments = [segment_coefficients(None, traj, i, float(traj.times[i] - traj.times[i - 1]))
+                          for i in range(1, len(traj.times))]
+        self._last = DesiredState.hold(traj.positions[-1])
+
+    @property
+    def end_ns(self) -> int:
+        """Absolute time of the last point [ns]."""
+        return self.start_ns + int(round(self.trajectory.duration * 1e9))
+
+    def finished(self, t_ns: int) -> bool:
+        return self.relative(t_ns) >= self._times[-1]
+
+    def relative(self, t_ns: int) -> float:
+        """Seconds since ``start_ns``."""
+        return (int(t_ns) - self.start_ns) * 1e-9
+
+    def sample(self, t_ns: int) -> DesiredState:
+        """Desired state at absolute time ``t_ns`` [ns]."""
+        t = self.relative(t_ns)
+        times = self._times
+        if t >= times[-1]:
+            return self._last
+        if t < times[0]:
+            if self._lead_in is not None:
+                t0, coeffs = self._lead_in
+                return evaluate_polynomial(coeffs, max(t - t0, 0.0))
+            return self._point_state(0)
+        i = int(np.searchsorted(times, t, side="right"))  # times[i-1] <= t < times[i]
+        return evaluate_polynomial(self._segments[i - 1], t - times[i - 1])
+
+    def _point_state(self, i: int) -> DesiredState:
+        traj = self.trajectory
+        z = np.zeros(traj.positions.shape[1])
+        v = z if traj.velocities is None else traj.velocities[i]
+        a = z if traj.accelerations is None else traj.accelerations[i]
+        return DesiredState(np.array(traj.positions[i]), np.array(v), np.array(a))

@@ -1,0 +1,136 @@
+"""Fixtures for the controller's process tests: a probe on the test's ROS node that
+records the controller's topics, feeds it states and sends it trajectories."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+NS = 1_000_000_000
+CONTROLLER = ("cea_arm_control", "controller")
+SIM = ("cea_arm_sim", "sim")
+
+
+def stamp_ns(stamp) -> int:
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def make_trajectory(names, times, positions, velocities=None, accelerations=None, stamp_ns_=0):
+    """A trajectory_msgs/JointTrajectory; times [s] (M,), per-point lists in ``names`` order."""
+    from builtin_interfaces.msg import Duration, Time
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    msg = JointTrajectory()
+    msg.header.stamp = Time(sec=stamp_ns_ // NS, nanosec=stamp_ns_ % NS)
+    msg.joint_names = list(names)
+    for i, t in enumerate(times):
+        t_ns = int(round(t * NS))
+        p = JointTrajectoryPoint()
+        p.positions = [float(v) for v in positions[i]]
+        if velocities is not None:
+            p.velocities = [float(v) for v in velocities[i]]
+        if accelerations is not None:
+            p.accelerations = [float(v) for v in accelerations[i]]
+        p.time_from_start = Duration(sec=t_ns // NS, nanosec=t_ns % NS)
+        msg.points.append(p)
+    return msg
+
+
+class ControllerProbe:
+    """Records joint_states, effort_commands and tracking_error (stamp ns -> arrays)."""
+
+    def __init__(self, test_node, *, feeder: bool = False):
+        from rclpy.qos import QoSProfile
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import JointTrajectory
+
+        self.tn = test_node
+        node = test_node.node
+        deep = QoSProfile(depth=10000)
+        self.states: dict = {}
+        self.commands: dict = {}
+        self.errors: dict = {}
+        self.command_names = None
+        if not feeder:
+            node.create_subscription(JointState, "joint_states", self._on_state, deep)
+        node.create_subscription(JointState, "effort_commands", self._on_command, deep)
+        node.create_subscription(JointState, "tracking_error", self._on_error, deep)
+        self.trajectory_pub = node.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self.state_pub = node.create_publisher(JointState, "joint_states", 10) if feeder else None
+
+    def _on_state(self, msg):
+        self.states[stamp_ns(msg.header.stamp)] = (np.array(msg.position), np.array(msg.velocity),
+                                                   np.array(msg.effort))
+
+    def _on_command(self, msg):
+        self.command_names = list(msg.name)
+        self.commands[stamp_ns(msg.header.stamp)] = np.array(msg.effort)
+
+    def _on_error(self, msg):
+        self.errors[stamp_ns(msg.header.stamp)] = (np.array(msg.position), np.array(msg.velocity))
+
+    # --- helpers -------------------------------------------------------------------------
+
+    trajectory = staticmethod(make_trajectory)
+
+    def log_has(self, proc, text: str, timeout: float = 5.0, count: int = 1) -> bool:
+        return log_has(proc, text, self.tn, timeout, count)
+
+    def wait_connected(self, timeout: float = 30.0) -> None:
+        """Until the controller subscribes to joint_trajectory (and joint_states when feeding)."""
+        def ready():
+            ok = self.trajectory_pub.get_subscription_count() > 0
+            if self.state_pub is not None:
+                ok = ok and self.state_pub.get_subscription_count() > 0
+            return ok
+        assert self.tn.spin_until(ready, timeout), "controller did not subscribe in time"
+
+    def latest_stamp(self) -> int | None:
+        return max(self.errors) if self.errors else None
+
+    def wait_for_sim_time(self, t_ns: int, timeout: float) -> bool:
+        return self.tn.spin_until(lambda: self.errors and max(self.errors) >= t_ns, timeout)
+
+    def send(self, msg) -> None:
+        self.trajectory_pub.publish(msg)
+        self.tn.spin(0.05)
+
+    def feed(self, t_ns: int, q, qdot=None, names=None, timeout: float = 10.0):
+        """Publish one state stamped t_ns and wait for the command answering it (or None)."""
+        from builtin_interfaces.msg import Time
+        from sensor_msgs.msg import JointState
+
+        msg = JointState()
+        msg.header.stamp = Time(sec=t_ns // NS, nanosec=t_ns % NS)
+        msg.name = list(names) if names is not None else [f"joint{j}" for j in range(1, 7)]
+        msg.position = [float(v) for v in q]
+        msg.velocity = [float(v) for v in (np.zeros(6) if qdot is None else qdot)]
+        self.state_pub.publish(msg)
+        if self.tn.spin_until(lambda: t_ns in self.commands and t_ns in self.errors, timeout):
+            return self.commands[t_ns], self.errors[t_ns]
+        return None
+
+
+def log_has(proc, text: str, test_node=None, timeout: float = 5.0, count: int = 1) -> bool:
+    """Wait until the process's log contains ``text`` (at least ``count`` times)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.log_text().count(text) >= count:
+            return True
+        if test_node is not None:
+            test_node.spin(0.05)
+        else:
+            time.sleep(0.05)
+    return proc.log_text().count(text) >= count
+
+
+@pytest.fixture
+def probe(ros_node):
+    return ControllerProbe(ros_node)
+
+
+@pytest.fixture
+def feeder(ros_node):
+    return ControllerProbe(ros_node, feeder=True)

@@ -1,0 +1,151 @@
+"""The controller node as its own process, fed joint_states by the test (no simulator).
+
+The test chooses every state's stamp and holds the measured position fixed, so
+tracking_error.position = q_d - q shows the controller's desired position exactly and
+the trajectory semantics can be checked instant by instant. Expected values come from
+the interpolation identities (linear segment), the model's G(q) and the gains set.
+"""
+
+import numpy as np
+import pytest
+
+from cea_arm_model import gravity_torque, load_params
+
+ARM = load_params()
+NAMES = list(ARM.joint_names)
+MS = 1_000_000
+Q0 = np.array([-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])
+KP = np.array([100.0, 200.0, 300.0, 400.0, 500.0, 600.0])
+KD = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+
+
+def _start(processes, extra=()):
+    args = ["--ros-args", "-p", f"kp:={KP.tolist()}", "-p", f"kd:={KD.tolist()}", *extra]
+    return processes.start("cea_arm_control", "controller", args)
+
+
+def _first_answer(feeder, q, timeout=30.0):
+    """Feed the state stamped 0 until the controller (still starting) answers it."""
+    for _ in range(int(timeout / 0.5)):
+        out = feeder.feed(0, q, timeout=0.5)
+        if out is not None:
+            return out
+    raise AssertionError("controller never answered the first state")
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_trajectory_semantics_step_by_step(processes, feeder):
+    ctl = _start(processes)
+    feeder.wait_connected()
+    g0 = gravity_torque(ARM, Q0)
+
+    # Before any trajectory: hold the first measured position; effort = G(q), same stamp.
+    effort, (e_pos, e_vel) = _first_answer(feeder, Q0)
+    assert feeder.command_names == NAMES
+    np.testing.assert_allclose(effort, g0, atol=1e-9)
+    np.testing.assert_allclose(e_pos, 0.0, atol=1e-12)
+    # Names in another order are reordered; the hold stays the FIRST measured position.
+    perm = [5, 0, 4, 1, 3, 2]
+    q_moved = Q0 + 0.01
+    effort, (e_pos, _) = feeder.feed(1 * MS, q_moved[perm], names=[NAMES[j] for j in perm])
+    np.testing.assert_allclose(e_pos, Q0 - q_moved, atol=1e-12)
+    np.testing.assert_allclose(effort, KP * (Q0 - q_moved) + gravity_torque(ARM, q_moved), atol=1e-9)
+
+    # Zero stamp, positions only (linear), first point 100 ms after the start: starts at
+    # the stamp of the first state after receipt (10 ms) from the held position.
+    d = np.array([0.1, 0.2, 0.1, 0.1, 0.1, 0.1])
+    feeder.send(feeder.trajectory(NAMES, [0.1], [Q0 + d]))
+    assert feeder.log_has(ctl, "accepted trajectory")
+    for t_ms, frac in ((10, 0.0), (60, 0.5), (85, 0.75), (110, 1.0), (400, 1.0)):
+        effort, (e_pos, e_vel) = feeder.feed(t_ms * MS, Q0)
+        np.testing.assert_allclose(e_pos, frac * d, atol=1e-9, err_msg=f"t = {t_ms} ms")
+        np.testing.assert_allclose(e_vel, d / 0.1 if frac < 1 else 0.0, atol=1e-9, err_msg=f"t = {t_ms} ms")
+        np.testing.assert_allclose(effort, KP * e_pos + KD * e_vel + g0, atol=1e-6)
+
+    # Non-zero stamp (t = 500 ms), back to Q0 in 100 ms: the hold continues until then.
+    feeder.send(feeder.trajectory(NAMES, [0.1], [Q0], stamp_ns_=500 * MS))
+    assert feeder.log_has(ctl, "accepted trajectory", count=2)
+    for t_ms, frac in ((450, 1.0), (499, 1.0), (500, 1.0), (550, 0.5), (600, 0.0), (700, 0.0)):
+        _, (e_pos, _) = feeder.feed(t_ms * MS, Q0)
+        np.testing.assert_allclose(e_pos, frac * d, atol=1e-9, err_msg=f"t = {t_ms} ms")
+
+    # A new trajectory replaces the current one: A is under way when B (first point at 0) arrives.
+    feeder.send(feeder.trajectory(NAMES, [1.0], [Q0 + d]))
+    assert feeder.log_has(ctl, "accepted trajectory", count=3)
+    feeder.feed(800 * MS, Q0)
+    _, (e_pos, _) = feeder.feed(900 * MS, Q0)
+    np.testing.assert_allclose(e_pos, 0.1 * d, atol=1e-9)
+    feeder.send(feeder.trajectory(NAMES, [0.0, 0.2], [Q0 - d / 2, Q0 - d / 2]))
+    assert feeder.log_has(ctl, "accepted trajectory", count=4)
+    _, (e_pos, _) = feeder.feed(950 * MS, Q0)
+    np.testing.assert_allclose(e_pos, -d / 2, atol=1e-9)
+
+    # A refused trajectory leaves the motion as it is.
+    bad = feeder.trajectory(NAMES, [0.1], [Q0 + np.array([10.0, 0, 0, 0, 0, 0])])
+    feeder.send(bad)
+    assert feeder.log_has(ctl, "refused trajectory: position of joint1")
+    _, (e_pos, _) = feeder.feed(1000 * MS, Q0)
+    np.testing.assert_allclose(e_pos, -d / 2, atol=1e-9)
+
+    # A state with NaN gets no answer and a log line; the next good one is answered.
+    assert feeder.feed(1001 * MS, Q0 + np.array([np.nan, 0, 0, 0, 0, 0]), timeout=0.5) is None
+    assert feeder.log_has(ctl, "ignored joint_states: position or velocity holds NaN")
+    assert feeder.feed(1002 * MS, Q0) is not None
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    ctl = _start(processes, ["-p", "state_timeout:=0.2"])
+    feeder.wait_connected()
+    _first_answer(feeder, Q0)
+    d = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+    feeder.send(feeder.trajectory(NAMES, [0.0], [Q0 + d]))
+    assert feeder.log_has(ctl, "accepted trajectory")
+    effort, _ = feeder.feed(1 * MS, Q0)
+    g0 = gravity_torque(ARM, Q0)
+    np.testing.assert_allclose(effort, KP * d + g0, atol=1e-6)
+
+    # States stop: an error after state_timeout (wall); they resume: commands again.
+    ros_node.spin(0.6)
+    assert feeder.log_has(ctl, "no joint_states for")
+    assert feeder.feed(2 * MS, Q0) is not None
+    assert feeder.log_has(ctl, "joint_states resumed")
+
+    client = ros_node.node.create_client(SetParameters, "/cea_arm_controller/set_parameters")
+    assert client.wait_for_service(timeout_sec=10.0)
+
+    def set_array(name, values):
+        req = SetParameters.Request()
+        req.parameters = [Parameter(name=name, value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[float(v) for v in values]))]
+        fut = client.call_async(req)
+        assert ros_node.spin_until(fut.done, 10.0)
+        return fut.result().results[0]
+
+    res = set_array("kp", [1.0] * 5)
+    assert not res.successful and "expected 6 values, got 5" in res.reason
+    res = set_array("kd", [1.0] * 5 + [-2.0])
+    assert not res.successful and "must be >= 0" in res.reason
+    res = set_array("torque_limits", [100.0] * 5 + [0.0])
+    assert not res.successful and "must be > 0" in res.reason
+    # A good change applies from the next update.
+    new_kp = 2 * KP
+    assert set_array("kp", new_kp).successful
+    effort, _ = feeder.feed(3 * MS, Q0)
+    np.testing.assert_allclose(effort, new_kp * d + g0, atol=1e-6)
+    limits = np.full(6, 30.0)
+    assert set_array("torque_limits", limits).successful
+    effort, _ = feeder.feed(4 * MS, Q0)
+    np.testing.assert_allclose(effort, np.clip(new_kp * d + g0, -limits, limits), atol=1e-6)
+
+
+@pytest.mark.timeout(60)
+def test_bad_start_up_parameter_stops_the_node_with_a_reason(processes):
+    ctl = processes.start("cea_arm_control", "controller", ["--ros-args", "-p", "kp:=[1.0, 2.0]"])
+    assert ctl.popen.wait(timeout=30) == 1
+    assert "invalid parameter" in ctl.log_text() and "expected 6 values, got 2" in ctl.log_text()

@@ -1,0 +1,72 @@
+"""The control law: gravity compensation, PD terms, saturation, parameter checks, timing stats."""
+
+import numpy as np
+import pytest
+
+from cea_arm_control.pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
+from cea_arm_control.update_timing import UpdateTimer
+from cea_arm_model import gravity_torque, load_params
+
+ARM = load_params()
+
+
+def _random_q(rng, n):
+    return rng.uniform(ARM.q_min, ARM.q_max, (n, 6))
+
+
+def test_gravity_function_equals_the_models_gravity_torque():
+    rng = np.random.default_rng(0)
+    g = gravity_function(ARM)
+    for q in _random_q(rng, 20):
+        np.testing.assert_allclose(g(q), gravity_torque(ARM, q), rtol=1e-12, atol=1e-10)
+
+
+def test_zero_error_gives_gravity_and_pd_terms_add_linearly():
+    rng = np.random.default_rng(0)
+    kp, kd = rng.uniform(10, 1000, 6), rng.uniform(1, 100, 6)
+    law = PdGravityLaw(kp, kd, ARM.torque_limit * 100, gravity_function(ARM))
+    for q in _random_q(rng, 5):
+        qd = rng.uniform(-1, 1, 6)
+        out = law.evaluate(q, qd, q, qd)
+        np.testing.assert_allclose(out.torque, gravity_torque(ARM, q), atol=1e-10)
+        e, ed = rng.uniform(-0.01, 0.01, 6), rng.uniform(-0.1, 0.1, 6)
+        out = law.evaluate(q, qd, q + e, qd + ed)
+        np.testing.assert_allclose(out.torque - gravity_torque(ARM, q), kp * e + kd * ed, atol=1e-9)
+        assert not out.saturated.any()
+
+
+def test_saturation_clips_at_the_limits_and_flags_the_joints():
+    q = (ARM.q_min + ARM.q_max) / 2
+    law = PdGravityLaw(np.full(6, 1e5), np.zeros(6), ARM.torque_limit, gravity_function(ARM))
+    e = np.array([1.0, -1.0, 0.0, 1.0, -1.0, 0.0])
+    out = law.evaluate(q, np.zeros(6), q + e, np.zeros(6))
+    np.testing.assert_array_equal(out.saturated, e != 0)
+    np.testing.assert_allclose(out.torque[e != 0], np.sign(e[e != 0]) * ARM.torque_limit[e != 0])
+    np.testing.assert_allclose(out.torque[e == 0], gravity_torque(ARM, q)[e == 0], atol=1e-10)
+
+
+@pytest.mark.parametrize("fn, values, match", [
+    (check_gains, [1.0] * 5, "expected 6 values, got 5"),
+    (check_gains, [1.0] * 5 + [-1.0], "must be >= 0"),
+    (check_gains, [1.0] * 5 + [float("nan")], "NaN"),
+    (check_limits, [1.0] * 5 + [0.0], "must be > 0"),
+    (check_gains, ["a"] * 6, "expected 6 numbers"),
+])
+def test_bad_parameters_are_refused(fn, values, match):
+    with pytest.raises(ValueError, match=match):
+        fn(values, "kp")
+
+
+def test_update_timer_percentiles_match_numpy():
+    rng = np.random.default_rng(0)
+    d = rng.integers(10_000, 500_000, 1000)
+    timer = UpdateTimer(1e-3, capacity=600)
+    for v in d:
+        timer.add(int(v))
+    s = timer.summary()
+    kept = d[400:]  # the ring keeps the newest 600 (in rotated order; percentiles do not care)
+    assert s.count == 1000
+    assert s.p50 == pytest.approx(np.percentile(kept, 50) * 1e-9)
+    assert s.p99 == pytest.approx(np.percentile(kept, 99) * 1e-9)
+    assert s.max == pytest.approx(kept.max() * 1e-9)
+    assert "of the 1 ms period" in s.line()

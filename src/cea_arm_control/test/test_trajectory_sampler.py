@@ -1,0 +1,208 @@
+"""Trajectory validation and sampling: interpolation identities, JTC semantics, refusals."""
+
+import numpy as np
+import pytest
+
+from cea_arm_control.trajectory_sampler import (
+    DesiredState,
+    TrajectoryError,
+    TrajectorySampler,
+    cubic_coefficients,
+    evaluate_polynomial,
+    linear_coefficients,
+    quintic_coefficients,
+    validate_trajectory,
+)
+from cea_arm_model import load_params, quintic
+from cea_arm_model.scenario import load_report_scenario
+
+ARM = load_params()
+NAMES = list(ARM.joint_names)
+NS = 1_000_000_000
+
+
+def _points(positions, velocities=None, accelerations=None):
+    out = []
+    for i, p in enumerate(positions):
+        out.append({
+            "positions": list(p),
+            "velocities": [] if velocities is None else list(velocities[i]),
+            "accelerations": [] if accelerations is None else list(accelerations[i]),
+        })
+    return out
+
+
+def _validate(points, times, names=NAMES):
+    return validate_trajectory(names, points, times, NAMES, ARM.q_min, ARM.q_max)
+
+
+def _random_state(rng, scale=1.0):
+    return rng.uniform(-scale, scale, 6)
+
+
+def _fd_check(coeffs, duration):
+    """qdot and qddot of the polynomial agree with central differences of q and qdot."""
+    h = 1e-6
+    for tau in np.linspace(0.1, 0.9, 5) * duration:
+        s = evaluate_polynomial(coeffs, tau)
+        sp, sm = evaluate_polynomial(coeffs, tau + h), evaluate_polynomial(coeffs, tau - h)
+        np.testing.assert_allclose((sp.q - sm.q) / (2 * h), s.qdot, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose((sp.qdot - sm.qdot) / (2 * h), s.qddot, rtol=1e-6, atol=1e-5)
+
+
+def test_quintic_segment_meets_all_six_boundary_conditions():
+    rng = np.random.default_rng(0)
+    q0, v0, a0, q1, v1, a1 = (_random_state(rng) for _ in range(6))
+    T = 0.37
+    c = quintic_coefficients(q0, v0, a0, q1, v1, a1, T)
+    s0, s1 = evaluate_polynomial(c, 0.0), evaluate_polynomial(c, T)
+    for got, want in ((s0.q, q0), (s0.qdot, v0), (s0.qddot, a0), (s1.q, q1), (s1.qdot, v1), (s1.qddot, a1)):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    _fd_check(c, T)
+
+
+def test_cubic_segment_meets_positions_and_velocities():
+    rng = np.random.default_rng(0)
+    q0, v0, q1, v1 = (_random_state(rng) for _ in range(4))
+    T = 0.25
+    c = cubic_coefficients(q0, v0, q1, v1, T)
+    s0, s1 = evaluate_polynomial(c, 0.0), evaluate_polynomial(c, T)
+    for got, want in ((s0.q, q0), (s0.qdot, v0), (s1.q, q1), (s1.qdot, v1)):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    # A cubic has a constant third derivative: qddot is linear in time.
+    mid = evaluate_polynomial(c, T / 2).qddot
+    np.testing.assert_allclose(mid, (s0.qddot + s1.qddot) / 2, atol=1e-9)
+    _fd_check(c, T)
+
+
+def test_linear_segment_is_a_straight_line():
+    rng = np.random.default_rng(0)
+    q0, q1 = _random_state(rng), _random_state(rng)
+    c = linear_coefficients(q0, q1, 2.0)
+    np.testing.assert_allclose(evaluate_polynomial(c, 0.5).q, q0 + 0.25 * (q1 - q0), atol=1e-12)
+    np.testing.assert_allclose(evaluate_polynomial(c, 1.3).qdot, (q1 - q0) / 2.0, atol=1e-12)
+    np.testing.assert_allclose(evaluate_polynomial(c, 1.3).qddot, 0.0, atol=1e-12)
+
+
+def test_report_quintic_as_two_points_equals_the_models_quintic():
+    """A rest-to-rest two-point trajectory with zero v, a is the report's r(s) = 10s^3-15s^4+6s^5."""
+    sc = load_report_scenario()
+    zeros = np.zeros((2, 6))
+    traj = _validate(_points([sc.q_di, sc.q_df], zeros, zeros), [0.0, sc.t_f])
+    assert traj.interpolation == "quintic"
+    start = 5 * NS
+    sampler = TrajectorySampler(traj, start, start, DesiredState.hold(sc.q_di))
+    ts = np.linspace(0.0, sc.t_f, 51)
+    ref_q, ref_qd, ref_qdd = quintic(sc.q_di, sc.q_df, sc.t_f, ts)
+    for k, t in enumerate(ts):
+        s = sampler.sample(start + int(round(t * 1e9)))
+        np.testing.assert_allclose(s.q, ref_q[k], atol=1e-9)
+        np.testing.assert_allclose(s.qdot, ref_qd[k], atol=1e-7)
+        np.testing.assert_allclose(s.qddot, ref_qdd[k], atol=1e-5)
+
+
+def test_multi_point_sampling_passes_through_points_and_is_continuous():
+    rng = np.random.default_rng(0)
+    mid = (ARM.q_min + ARM.q_max) / 2
+    pos = mid + rng.uniform(-0.3, 0.3, (4, 6))
+    vel = rng.uniform(-0.5, 0.5, (4, 6))
+    acc = rng.uniform(-1, 1, (4, 6))
+    times = [0.2, 0.5, 0.9, 1.4]
+    for v, a, kind in ((vel, acc, "quintic"), (vel, None, "cubic"), (None, None, "linear")):
+        traj = _validate(_points(pos, v, a), times)
+        assert traj.interpolation == kind
+        start = 1000 * NS
+        now_state = DesiredState.hold(mid)
+        sampler = TrajectorySampler(traj, start, start, now_state)
+        # Starts from the desired state at activation (first point is later: lead-in segment).
+        np.testing.assert_allclose(sampler.sample(start).q, mid, atol=1e-12)
+        for i, t in enumerate(times):
+            ns = start + int(round(t * 1e9))
+            s = sampler.sample(ns)
+            np.testing.assert_allclose(s.q if i < 3 else s.q, pos[i], atol=1e-9)
+            if v is not None and i < 3:
+                np.testing.assert_allclose(s.qdot, v[i], atol=1e-7)
+            # continuity across the point: just before equals at
+            before = sampler.sample(ns - 1)
+            np.testing.assert_allclose(before.q, pos[i], atol=1e-6)
+        # After the end: hold the last position, standing still.
+        after = sampler.sample(start + 10 * NS)
+        np.testing.assert_allclose(after.q, pos[-1])
+        np.testing.assert_allclose(after.qdot, 0.0)
+        assert sampler.finished(start + int(1.4e9))
+
+
+def test_lead_in_starts_from_a_moving_desired_state():
+    rng = np.random.default_rng(0)
+    mid = (ARM.q_min + ARM.q_max) / 2
+    moving = DesiredState(mid, rng.uniform(-1, 1, 6), rng.uniform(-1, 1, 6))
+    goal = mid + 0.2
+    traj = _validate(_points([goal], np.zeros((1, 6)), np.zeros((1, 6))), [0.3])
+    sampler = TrajectorySampler(traj, 0, 0, moving)
+    s = sampler.sample(0)
+    np.testing.assert_allclose(s.q, moving.q, atol=1e-12)
+    np.testing.assert_allclose(s.qdot, moving.qdot, atol=1e-12)
+    np.testing.assert_allclose(s.qddot, moving.qddot, atol=1e-12)
+    np.testing.assert_allclose(sampler.sample(int(0.3e9) - 1).q, goal, atol=1e-6)
+
+
+def test_first_point_at_zero_is_used_directly():
+    mid = (ARM.q_min + ARM.q_max) / 2
+    traj = _validate(_points([mid + 0.1, mid + 0.2]), [0.0, 1.0])
+    sampler = TrajectorySampler(traj, 0, 0, DesiredState.hold(mid))
+    np.testing.assert_allclose(sampler.sample(0).q, mid + 0.1, atol=1e-12)
+
+
+def test_activation_after_the_stamp_skips_into_the_trajectory():
+    """A start stamp in the past: sampling continues where the trajectory is now."""
+    mid = (ARM.q_min + ARM.q_max) / 2
+    traj = _validate(_points([mid, mid + 0.2]), [0.0, 1.0])
+    sampler = TrajectorySampler(traj, 0, int(0.5e9), DesiredState.hold(mid - 0.3))
+    np.testing.assert_allclose(sampler.sample(int(0.5e9)).q, mid + 0.1, atol=1e-12)
+
+
+def test_joint_names_in_any_order_are_reordered():
+    rng = np.random.default_rng(0)
+    mid = (ARM.q_min + ARM.q_max) / 2
+    q = mid + rng.uniform(-0.2, 0.2, 6)
+    perm = rng.permutation(6)
+    traj = _validate(_points([q[perm]]), [1.0], names=[NAMES[j] for j in perm])
+    np.testing.assert_allclose(traj.positions[0], q)
+
+
+def _good():
+    mid = (ARM.q_min + ARM.q_max) / 2
+    return _points([mid, mid + 0.1], np.zeros((2, 6))), [0.5, 1.0]
+
+
+@pytest.mark.parametrize("mutate, match", [
+    (lambda n, p, t: (n[:5] + ["wrist"], p, t), r"unknown joint names \['wrist'\]"),
+    (lambda n, p, t: (n[:5], [dict(x, positions=x["positions"][:5], velocities=x["velocities"][:5]) for x in p], t),
+     r"missing joints \['joint6'\]"),
+    (lambda n, p, t: (n[:5] + ["joint1"], p, t), r"repeated joint names \['joint1'\]"),
+    (lambda n, p, t: (n, p, [1.0, 1.0]), "not strictly increasing"),
+    (lambda n, p, t: (n, p, [1.0, 0.5]), "not strictly increasing"),
+    (lambda n, p, t: (n, p, [-0.5, 1.0]), "negative"),
+    (lambda n, p, t: (n, [dict(p[0], positions=[float("nan")] + p[0]["positions"][1:]), p[1]], t),
+     "positions of point 0 holds NaN"),
+    (lambda n, p, t: (n, [p[0], dict(p[1], velocities=[float("inf")] * 6)], t), "velocities of point 1 holds NaN"),
+    (lambda n, p, t: (n, [p[0], dict(p[1], positions=[ARM.q_max[0] + 0.1] + p[1]["positions"][1:])], t),
+     "joint1 at point 1 .* outside its limits"),
+    (lambda n, p, t: (n, [p[0], dict(p[1], positions=p[1]["positions"][:4])], t), "inconsistent lengths"),
+    (lambda n, p, t: (n, [p[0], dict(p[1], velocities=[])], t), "inconsistent lengths"),
+    (lambda n, p, t: (n, [dict(x, accelerations=[0.0] * 6, velocities=[]) for x in p], t),
+     "accelerations given without velocities"),
+    (lambda n, p, t: (n, p, [0.5]), "inconsistent lengths: 1 times for 2 points"),
+    (lambda n, p, t: (n, [], []), "no points"),
+])
+def test_bad_trajectories_are_refused_with_a_reason(mutate, match):
+    points, times = _good()
+    names, points, times = mutate(list(NAMES), points, times)
+    with pytest.raises(TrajectoryError, match=match):
+        _validate(points, times, names=names)
+
+
+def test_good_trajectory_passes():
+    points, times = _good()
+    traj = _validate(points, times)
+    assert traj.interpolation == "cubic" and traj.duration == pytest.approx(1.0)
