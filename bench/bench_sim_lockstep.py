@@ -1,0 +1,58 @@
+"""Lockstep over DDS: the sim node and a controller-like process (effort = G(q)) in the loop.
+
+Starts ``sim`` (mode lockstep, 1 kHz, 0.1 ms physics step) and
+``python -m cea_arm_sim.gravity_responder`` as separate processes, waits for the loop to
+start, then lets it run ``window`` s and prints the simulator's own count of simulated
+time / wall time since the first command (from its shutdown diagnostics line). Goal: sim/wall >= 1.
+Usage: .venv/bin/python bench/bench_sim_lockstep.py [window_wall_seconds]
+(uses $ROS_DOMAIN_ID if set, else a free test domain).
+"""
+
+import os
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from sensor_msgs.msg import JointState
+
+from cea_arm_sim.processes import ProcessGroup, ros_environment
+from cea_arm_sim.testing import TestNode, acquire_domain_id
+
+
+def main():
+    window = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
+    if "ROS_DOMAIN_ID" in os.environ:
+        domain, lock = int(os.environ["ROS_DOMAIN_ID"]), None
+    else:
+        domain, lock = acquire_domain_id()
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_sim_lockstep_"))
+    probe = TestNode(domain, "bench_probe")
+    samples = []   # (wall receive time [s], stamp [ns])
+    probe.node.create_subscription(
+        JointState, "joint_states",
+        lambda m: samples.append((time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 100)
+    with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
+        sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
+        group.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
+        if not probe.spin_until(lambda: len(samples) > 0 and samples[-1][1] > 200 * 10**6, 60.0):
+            print("lockstep: the loop did not start within 60 s; sim log:\n" + sim.log_text()[-2000:])
+            return 1
+        probe.close()                        # measure without an extra subscriber in the loop
+        time.sleep(window)
+        group.close()
+    line = [x for x in sim.log_text().splitlines() if "diagnostics:" in x][-1]
+    print(line)
+    match = re.search(r"since the first command: ([0-9.]+) s simulated in ([0-9.]+) s wall", line)
+    simulated, wall = float(match.group(1)), float(match.group(2))
+    print(f"lockstep: {simulated:.3f} s simulated in {wall:.3f} s wall (sim + responder processes over DDS)")
+    print(f"lockstep: sim/wall = {simulated / wall:.3f}  (goal >= 1), one 1 ms period per "
+          f"{wall / simulated * 1e3:.0f} us wall")
+    if lock is not None:
+        lock.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

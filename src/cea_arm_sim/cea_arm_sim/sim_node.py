@@ -1,0 +1,357 @@
+"""The simulator node ``cea_arm_sim``: the arm's dynamics standing in for its drives.
+
+Publishes ``joint_states`` (sensor_msgs/JointState: position [rad], velocity [rad/s],
+effort = torque applied over the last period [N m], stamp = simulated time) and
+``/clock`` at ``publish_rate``; applies the newest ``effort_commands``. Two modes:
+
+* ``lockstep``: after publishing the state at t it waits for the command stamped t, then
+  advances one period and publishes the next state from inside that command's callback.
+  No command within ``lockstep_timeout`` (wall) -> logged, previous command held, advance.
+* ``realtime``: a loop thread paced by the wall clock applies the newest command
+  (zero-order hold); no command for ``command_timeout`` -> brakes until commands resume.
+
+The physics lives in ``arm_simulation.ArmSimulation`` (no ROS there).
+"""
+
+from __future__ import annotations
+
+import array
+import collections
+import threading
+import time
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from cea_arm_model import load_params
+
+from .arm_simulation import MODES, ArmSimulation, CommandError, check_command
+
+STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
+REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
+
+
+def report_q_di() -> list:
+    """The report's initial configuration q_di [rad], from the model's scenario data.
+
+    Falls back to the issue's value (-1, 0, -1, -1, -1, -1) when this cea_arm_model has
+    no scenario loader.
+    """
+    try:
+        from cea_arm_model.scenario import load_report_scenario
+    except ImportError:
+        return [-1.0, 0.0, -1.0, -1.0, -1.0, -1.0]
+    return [float(v) for v in load_report_scenario().q_di]
+
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _doubles(values: np.ndarray) -> array.array:
+    return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
+
+
+class Throttled:
+    """Log one line per ``kind`` at most every ``period`` s (wall), counting the others."""
+
+    def __init__(self, log, period: float):
+        self.log, self.period = log, period
+        self.last: dict = {}
+        self.counts: dict = {}
+
+    def __call__(self, kind: str, text: str) -> None:
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        now = time.monotonic()
+        if now - self.last.get(kind, -1e9) >= self.period:
+            self.last[kind] = now
+            self.log(f"{text} [{self.counts[kind]} so far]")
+
+
+class SimNode(Node):
+    """Node ``cea_arm_sim``: one simulated arm on relative topics."""
+
+    def __init__(self):
+        super().__init__("cea_arm_sim")
+        self.params = load_params()
+        self.joint_names = list(self.params.joint_names)
+        positive = FloatingPointRange(from_value=0.0, to_value=1e9)
+        self.declare_parameter("mode", "lockstep", ParameterDescriptor(
+            description="'lockstep' (wait for the command answering each state; deterministic) or "
+                        "'realtime' (paced by the wall clock, newest command held)", read_only=True))
+        self.declare_parameter("physics_step", 1e-4, ParameterDescriptor(
+            description="integration step [s] of the RK4 integrator (torque held over each period)",
+            read_only=True, floating_point_range=[positive]))
+        self.declare_parameter("publish_rate", 1000.0, ParameterDescriptor(
+            description="joint_states and /clock rate [Hz]; 1/publish_rate must be a whole multiple of "
+                        "physics_step", read_only=True, floating_point_range=[positive]))
+        self.declare_parameter("initial_positions", report_q_di(), ParameterDescriptor(
+            description="initial (and ~/reset) joint positions [rad], joint1..joint6, inside the joint limits"))
+        self.declare_parameter("initial_velocities", [0.0] * 6, ParameterDescriptor(
+            description="initial (and ~/reset) joint velocities [rad/s], joint1..joint6"))
+        self.declare_parameter("torque_limits", self.params.torque_limit.tolist(), ParameterDescriptor(
+            description="joint torque limits [N m] at which commands saturate (default tau_max * r_red)"))
+        self.declare_parameter("lockstep_timeout", 1.0, ParameterDescriptor(
+            description="lockstep: wall time [s] to wait (once a first command has come) for the command answering a state before "
+                        "advancing with the previous command", floating_point_range=[positive]))
+        self.declare_parameter("command_timeout", 0.1, ParameterDescriptor(
+            description="realtime: wall time [s] without a command after which the brakes engage",
+            floating_point_range=[positive]))
+
+        self.mode = self.get_parameter("mode").value
+        if self.mode not in MODES:
+            raise ValueError(f"mode: must be one of {list(MODES)}, got {self.mode!r}")
+        self.sim = ArmSimulation(
+            self.params, self.get_parameter("physics_step").value, self.get_parameter("publish_rate").value,
+            self.get_parameter("initial_positions").value, self.get_parameter("initial_velocities").value,
+            self.get_parameter("torque_limits").value)
+        self.lockstep_timeout = float(self.get_parameter("lockstep_timeout").value)
+        self.command_timeout = float(self.get_parameter("command_timeout").value)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.lock = threading.Lock()          # guards command / sim between the loop thread and callbacks
+        self.command = np.zeros(6)            # newest accepted command [N m]
+        self.command_wall = time.monotonic()  # wall time it arrived
+        self.commands_accepted = 0
+        self.reset_pending = False
+        self.lockstep_timeouts = 0
+        self.brake_engagements = 0
+        self.braked = False
+        self.refused = Throttled(self.get_logger().warning, REFUSAL_THROTTLE)
+        self.throttled_warning = Throttled(self.get_logger().warning, REFUSAL_THROTTLE)
+
+        self.state_msg = JointState()
+        self.state_msg.name = self.joint_names
+        self.clock_msg = ClockMsg()
+        self.state_pub = self.create_publisher(JointState, "joint_states", 10)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        self.create_subscription(JointState, "effort_commands", self._on_command, 10)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.started_wall = time.monotonic()
+        self.published_wall = None            # lockstep: wall time of the last publication
+        self.resent_wall = 0.0                # lockstep: last re-send of the first state
+        self.startup_resends = 0              # lockstep: times the first state was re-sent
+        self.startup_duplicates = 0           # lockstep: answers to those re-sends (ignored)
+        self.first_command = None             # lockstep: (wall [s], sim [ns]) of the first answer
+        self.loop_thread = None
+        self.running = True
+        self.intervals = collections.deque(maxlen=600_000)  # realtime: wall time between period starts [s]
+        self.missed_deadlines = 0
+        if self.mode == "lockstep":
+            self.watchdog = self.create_timer(
+                min(0.02, self.lockstep_timeout / 4), self._lockstep_watchdog, clock=self.steady)
+        else:
+            self.loop_thread = threading.Thread(target=self._realtime_loop, name="sim_realtime", daemon=True)
+            self.loop_thread.start()
+        self.get_logger().info(
+            f"mode={self.mode}, physics_step={self.sim.physics_step} s x {self.sim.substeps} per period, "
+            f"publish_rate={1e9 / self.sim.period_ns:g} Hz, integrator RK4 (cea_arm_model.rk4_step), "
+            f"initial_positions={self.sim.q_init.tolist()}")
+
+    # ---- parameters ----------------------------------------------------------------
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate changes (applied at once; new initial state used by the next reset)."""
+        values = {p.name: p.value for p in parameters}
+        q0 = values.get("initial_positions", self.sim.q_init)
+        v0 = values.get("initial_velocities", self.sim.qdot_init)
+        try:
+            for name in ("lockstep_timeout", "command_timeout"):
+                if name in values and not (values[name] is not None and float(values[name]) > 0):
+                    raise ValueError(f"{name}: must be > 0 s, got {values[name]}")
+            probe = ArmSimulation(self.params, self.sim.physics_step, 1e9 / self.sim.period_ns, q0, v0,
+                                  values.get("torque_limits", self.sim.torque_limit))
+        except (ValueError, TypeError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        with self.lock:
+            self.sim.set_torque_limit(probe.torque_limit)
+            self.sim.set_initial_state(probe.q_init, probe.qdot_init)
+            self.lockstep_timeout = float(values.get("lockstep_timeout", self.lockstep_timeout))
+            self.command_timeout = float(values.get("command_timeout", self.command_timeout))
+        return SetParametersResult(successful=True)
+
+    # ---- commands ------------------------------------------------------------------
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            tau = check_command(msg.name, msg.effort, self.joint_names)
+        except CommandError as err:
+            self.refused(err.kind, f"effort_commands refused: {err}")
+            return
+        if self.mode == "realtime":
+            with self.lock:
+                self.command = tau
+                self.command_wall = time.monotonic()
+                self.commands_accepted += 1
+            return
+        if self.published_wall is None:
+            self.refused("not started", "effort_commands refused: not started: no state published yet")
+            return
+        stamp, now = _stamp_ns(msg.header.stamp), self.sim.time_ns
+        if stamp == 0 and self.sim.time_ns > 0 and self.startup_duplicates < self.startup_resends:
+            self.startup_duplicates += 1      # an answer to a re-sent first state: expected, ignored
+            return
+        if stamp != now:
+            kind = "stale stamp" if stamp < now else "future stamp"
+            self.refused(kind, f"effort_commands refused: {kind}: stamp {stamp} ns but the state "
+                               f"waiting for an answer is stamped {now} ns")
+            return
+        if self.commands_accepted == 0:
+            self.first_command = (time.monotonic(), self.sim.time_ns)
+        self.command = tau
+        self.commands_accepted += 1
+        self._step_and_publish()
+
+    def _on_reset(self, request, response):
+        with self.lock:
+            self.reset_pending = True
+        response.success = True
+        response.message = (f"the next period returns to the initial state "
+                            f"{self.sim.q_init.tolist()} rad, velocities {self.sim.qdot_init.tolist()} rad/s")
+        self.get_logger().info("~/reset: " + response.message)
+        return response
+
+    # ---- stepping ------------------------------------------------------------------
+    def _advance(self, braked: bool = False) -> None:
+        """One period with the held command (or the pending reset); logs contacts, saturation."""
+        if self.reset_pending:
+            self.reset_pending = False
+            self.sim.reset_step()
+            return
+        before = self.sim.saturated_commands
+        report = self.sim.advance(self.command, braked=braked)
+        if self.sim.saturated_commands != before:
+            over = [self.joint_names[j] for j in np.nonzero(np.abs(self.command) > self.sim.torque_limit)[0]]
+            self.throttled_warning("saturation", f"effort command saturated at the torque limits on {over}")
+        for j in report.contacts:
+            side = "lower" if self.sim.q[j] <= self.params.q_min[j] else "upper"
+            self.get_logger().warning(
+                f"{self.joint_names[j]} hit its {side} hard stop at q={self.sim.q[j]:.6f} rad "
+                f"(t={self.sim.time_ns * 1e-9:.4f} s)")
+
+    def _publish(self) -> None:
+        t = self.sim.time_ns
+        stamp = Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)
+        msg = self.state_msg
+        msg.header.stamp = stamp
+        msg.position = _doubles(self.sim.q)
+        msg.velocity = _doubles(self.sim.qdot)
+        msg.effort = _doubles(self.sim.applied)
+        self.state_pub.publish(msg)
+        self.clock_msg.clock = stamp
+        self.clock_pub.publish(self.clock_msg)
+
+    def _step_and_publish(self) -> None:
+        self._advance()
+        self._publish()
+        self.published_wall = time.monotonic()
+
+    def _lockstep_watchdog(self) -> None:
+        """Start-up re-sends of the first state, then the lockstep timeout (wall clock)."""
+        now = time.monotonic()
+        if self.published_wall is None:
+            self._publish()
+            self.published_wall = self.resent_wall = now
+            self.get_logger().info("lockstep: waiting for the first effort_commands (stamped 0 ns)")
+            return
+        if self.commands_accepted == 0:
+            # No controller has answered yet: its subscription may have matched after the
+            # first state went out, so send the same state (same stamp) again.
+            if now - self.resent_wall >= STARTUP_RESEND:
+                self.resent_wall = now
+                self.startup_resends += 1
+                self._publish()
+            return
+        if now - self.published_wall > self.lockstep_timeout:
+            self.lockstep_timeouts += 1
+            self.throttled_warning(
+                "lockstep timeout",
+                f"lockstep: no effort_commands stamped {self.sim.time_ns} ns within {self.lockstep_timeout} s; "
+                f"holding the previous command and advancing")
+            self._step_and_publish()
+
+    def _realtime_loop(self) -> None:
+        period = self.sim.period_ns * 1e-9
+        self._publish()
+        start = time.monotonic()
+        deadline = start + period
+        previous = start
+        while self.running:
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            now = time.monotonic()
+            self.intervals.append(now - previous)
+            previous = now
+            if now - deadline > period:
+                self.missed_deadlines += 1
+                deadline = now                 # re-anchor: simulated time then lags the wall clock
+            with self.lock:
+                silent = now - self.command_wall > self.command_timeout
+                if silent != self.braked:
+                    self.braked = silent
+                    if silent:
+                        self.brake_engagements += 1
+                        self.get_logger().error(
+                            f"no effort_commands for {self.command_timeout} s: brakes engaged (joints held)")
+                    else:
+                        self.get_logger().info("effort_commands resumed: brakes released")
+                self._advance(braked=self.braked)
+                self._publish()
+            deadline += period
+
+    # ---- shutdown ------------------------------------------------------------------
+    def diagnostics(self) -> str:
+        """One line of counters (saturations, refusals, timeouts, realtime timing)."""
+        text = (f"diagnostics: t={self.sim.time_ns * 1e-9:.4f} s simulated, commands accepted "
+                f"{self.commands_accepted}, saturated commands {self.sim.saturated_commands} "
+                f"(per joint {self.sim.saturations.tolist()}), refused {self.refused.counts}, "
+                f"lockstep timeouts {self.lockstep_timeouts}, brake engagements {self.brake_engagements}")
+        if self.first_command is not None:
+            wall = time.monotonic() - self.first_command[0]
+            simulated = (self.sim.time_ns - self.first_command[1]) * 1e-9
+            text += f"; lockstep since the first command: {simulated:.4f} s simulated in {wall:.4f} s wall"
+        if self.intervals:
+            ms = np.asarray(self.intervals)[1:] * 1e3 if len(self.intervals) > 1 else np.asarray(self.intervals) * 1e3
+            text += (f"; realtime periods {ms.size}: p50 {np.percentile(ms, 50):.4f} ms, "
+                     f"p99 {np.percentile(ms, 99):.4f} ms, max {ms.max():.4f} ms, "
+                     f"missed deadlines {self.missed_deadlines}")
+        return text
+
+    def destroy_node(self):
+        self.running = False
+        if self.loop_thread is not None:
+            self.loop_thread.join(timeout=2.0)
+        self.get_logger().info(self.diagnostics())
+        return super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except ValueError as err:
+        rclpy.logging.get_logger("cea_arm_sim").fatal(f"bad parameter: {err}")
+        rclpy.try_shutdown()
+        return 1
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,229 @@
+"""Topic-based tests of the ``sim`` node: it runs as its own process on the test's domain."""
+
+import re
+import sys
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from cea_arm_model import gravity_torque, load_params, rk4_step
+
+PARAMS = load_params()
+NAMES = list(PARAMS.joint_names)
+Q_DI = np.array([-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])   # the report's q_di (robot.md)
+MS = 1_000_000
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+class Controller:
+    """Test-side controller: records joint_states (first copy of each stamp) and answers.
+
+    ``answer(msg) -> list of (names, efforts, stamp_ns)`` commands to send for a state
+    (None: do not answer).
+    """
+
+    def __init__(self, probe, answer=None):
+        self.probe, self.answer = probe, answer
+        self.states = {}                 # stamp [ns] -> (q, qdot, effort)
+        self.pub = probe.node.create_publisher(JointState, "effort_commands", 10)
+        probe.node.create_subscription(JointState, "joint_states", self._on_state, 100)
+
+    def _on_state(self, msg):
+        t = stamp_ns(msg)
+        if t not in self.states:
+            self.states[t] = tuple(np.array(x, dtype=float) for x in (msg.position, msg.velocity, msg.effort))
+        if self.answer is not None:
+            for names, efforts, stamp in self.answer(msg) or ():
+                self.send(names, efforts, stamp)
+
+    def send(self, names, efforts, stamp):
+        cmd = JointState()
+        cmd.name = list(names)
+        cmd.effort = [float(e) for e in efforts]
+        cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
+        self.pub.publish(cmd)
+
+    def latest(self):
+        return max(self.states) if self.states else -1
+
+    def wait_until(self, t_ns, timeout=60.0):
+        assert self.probe.spin_until(lambda: self.latest() >= t_ns, timeout), \
+            f"joint_states reached only {self.latest()} ns, wanted {t_ns} ns"
+
+    def positions(self, upto_ns):
+        return np.array([self.states[t][0] for t in range(0, upto_ns + 1, MS)])
+
+
+def gravity_answer(offset=np.zeros(6)):
+    def answer(msg):
+        return [(NAMES, gravity_torque(PARAMS, np.array(msg.position)) + offset, stamp_ns(msg))]
+    return answer
+
+
+def start_sim(processes, *params):
+    args = ["--ros-args"] + [x for p in params for x in ("-p", p)]
+    return processes.start("cea_arm_sim", "sim", args)
+
+
+def diagnostics(proc, processes):
+    processes.stop(proc)
+    lines = [x for x in proc.log_text().splitlines() if "diagnostics:" in x]
+    assert lines, proc.log_text()[-2000:]
+    return lines[-1]
+
+
+def test_gravity_responder_process_keeps_arm_still(processes, ros_node):
+    watcher = Controller(ros_node)
+    sim = start_sim(processes, "mode:=lockstep")
+    watcher.wait_until(0)                  # the first state is re-sent until answered: we hear it
+    processes.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
+    watcher.wait_until(1000 * MS, timeout=120.0)
+    q = watcher.positions(1000 * MS)
+    drift = np.abs(q - Q_DI).max()
+    assert drift < 1e-6, f"drift {drift} rad over 1 s"
+    assert "lockstep timeouts 0" in diagnostics(sim, processes)
+
+
+def test_zero_torque_from_rest_matches_offline_rk4(processes, ros_node):
+    ctl = Controller(ros_node, lambda m: [(NAMES, np.zeros(6), stamp_ns(m))])
+    start_sim(processes, "mode:=lockstep", "physics_step:=0.0001", "publish_rate:=1000.0")
+    periods = 300
+    ctl.wait_until(periods * MS)
+    q, qdot = Q_DI.copy(), np.zeros(6)
+    expected = [q]
+    for _ in range(periods):
+        for _ in range(10):
+            q, qdot = rk4_step(PARAMS, q, qdot, np.zeros(6), 1e-4)
+        expected.append(q)
+    expected = np.array(expected)
+    assert np.all(expected >= PARAMS.q_min) and np.all(expected <= PARAMS.q_max)   # no hard stop involved
+    assert np.abs(expected[-1] - Q_DI).max() > 1e-3                               # the arm really falls
+    err = np.abs(ctl.positions(periods * MS) - expected).max()
+    assert err < 1e-9, f"sim vs offline RK4: {err} rad"
+
+
+def test_two_lockstep_runs_identical(processes, ros_node):
+    offset = "effort_offset:=[5.0, -5.0, 3.0, 1.0, -1.0, 0.5]"
+    runs = []
+    for run in range(2):
+        watcher = Controller(ros_node)
+        sim = start_sim(processes, "mode:=lockstep")
+        watcher.wait_until(0)
+        responder = processes.start_command(
+            [sys.executable, "-m", "cea_arm_sim.gravity_responder", "--ros-args", "-p", offset],
+            name=f"responder{run}")
+        watcher.wait_until(400 * MS)
+        processes.stop(responder)
+        processes.stop(sim)
+        runs.append(np.array([np.concatenate(watcher.states[t]) for t in range(0, 400 * MS + 1, MS)]))
+    assert np.abs(runs[0][-1, :6] - Q_DI).max() > 1e-4      # the arm moved
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_bad_commands_refused_and_node_keeps_publishing(processes, ros_node):
+    g = gravity_torque(PARAMS, Q_DI)
+    bad = [
+        (NAMES[:5] + ["elbow"], g),
+        (NAMES[:5], g[:5]),
+        (NAMES + ["joint1"], np.append(g, 0.0)),
+        (NAMES, g[:5]),
+        (NAMES, np.where(np.arange(6) == 2, np.nan, g)),
+        (NAMES, np.where(np.arange(6) == 3, np.inf, g)),
+    ]
+    rev = NAMES[::-1]
+
+    def answer(msg):
+        t = stamp_ns(msg)
+        tau = gravity_torque(PARAMS, np.array(msg.position))
+        good = (rev, tau[::-1], t)              # reversed names: reordered by name
+        k = t // MS
+        if 10 <= k < 10 + len(bad):
+            names, efforts = bad[k - 10]
+            return [(names, efforts, t), good]
+        if k == 30:
+            return [(NAMES, tau, t - MS), (NAMES, tau, t + MS), good]   # stale, future, good
+        return [good]
+
+    ctl = Controller(ros_node, answer)
+    sim = start_sim(processes, "mode:=lockstep")
+    ctl.wait_until(200 * MS)
+    drift = np.abs(ctl.positions(200 * MS) - Q_DI).max()
+    assert drift < 1e-6, "reordered commands were not applied by name"
+    log = sim.log_text()
+    for kind in ("unknown names", "missing names", "repeated names", "wrong lengths",
+                 "non-finite effort", "stale stamp", "future stamp"):
+        assert f"effort_commands refused: {kind}" in log, f"no refusal logged for {kind}:\n{log[-3000:]}"
+    assert sim.running
+    line = diagnostics(sim, processes)
+    assert "'non-finite effort': 2" in line
+    assert "lockstep timeouts 0" in line
+
+
+def test_reset_and_saturation(processes, ros_node):
+    push = np.zeros(6)
+    push[1] = 3 * PARAMS.torque_limit[1]
+    ctl = Controller(ros_node, gravity_answer(push))
+    sim = start_sim(processes, "mode:=lockstep")
+    ctl.wait_until(50 * MS)
+    expected = gravity_torque(PARAMS, ctl.states[50 * MS][0]).copy()
+    expected[1] = PARAMS.torque_limit[1]
+    ctl.wait_until(51 * MS)
+    np.testing.assert_allclose(ctl.states[51 * MS][2], np.minimum(expected, PARAMS.torque_limit), rtol=0, atol=0)
+    assert np.abs(ctl.states[50 * MS][0] - Q_DI).max() > 1e-3          # the push moved the arm
+
+    client = ros_node.node.create_client(Trigger, "/cea_arm_sim/reset")
+    assert client.wait_for_service(timeout_sec=30.0)
+    future = client.call_async(Trigger.Request())
+    assert ros_node.spin_until(future.done, 30.0)
+    assert future.result().success
+    t_call = ctl.latest()
+    ctl.wait_until(t_call + 5 * MS)
+    after = [t for t in sorted(ctl.states) if t > t_call - 5 * MS
+             and np.array_equal(ctl.states[t][0], Q_DI) and not ctl.states[t][1].any()]
+    assert after, "no state equal to the initial state after ~/reset"
+    assert re.search(r"saturated at the torque limits on \['joint2'\]", sim.log_text())
+    line = diagnostics(sim, processes)
+    m = re.search(r"saturated commands (\d+) \(per joint \[0, (\d+), 0, 0, 0, 0\]\)", line)
+    assert m and int(m.group(1)) == int(m.group(2)) > 50
+
+
+def test_realtime_brakes_engage_and_release(processes, ros_node):
+    offset = np.array([0.0, 20.0, 0.0, 0.0, 0.0, 0.0])
+    talking = {"on": True}
+    ctl = Controller(ros_node, lambda m: gravity_answer(offset)(m) if talking["on"] else None)
+    sim = start_sim(processes, "mode:=realtime", "command_timeout:=0.2")
+    ctl.wait_until(0)
+    ros_node.spin(0.6)                              # commands flowing: the arm moves
+    assert ctl.states[ctl.latest()][1].any()
+    engaged = sim.log_text().count("brakes engaged")     # (at start-up, before the first command, too)
+    talking["on"] = False
+    assert ros_node.spin_until(lambda: sim.log_text().count("brakes engaged") > engaged, 20.0)
+    t0 = ctl.latest() + 50 * MS                 # skip states already in flight
+    ros_node.spin(0.4)
+    held = [ctl.states[t] for t in sorted(ctl.states) if t > t0]
+    assert len(held) > 10
+    for q, qdot, effort in held:
+        np.testing.assert_array_equal(q, held[0][0])
+        assert not qdot.any() and not effort.any()
+    released = sim.log_text().count("brakes released")
+    talking["on"] = True
+    assert ros_node.spin_until(lambda: sim.log_text().count("brakes released") > released, 20.0)
+    ros_node.spin(0.2)
+    assert ctl.states[ctl.latest()][1].any()
+    assert "no effort_commands for 0.2 s: brakes engaged" in sim.log_text()
+
+
+def test_bad_parameters_stop_the_node_with_a_reason(processes):
+    sim = start_sim(processes, "physics_step:=0.0003")
+    sim.popen.wait(timeout=60)
+    assert sim.popen.returncode != 0
+    assert "whole multiple of physics_step" in sim.log_text()
+    sim2 = start_sim(processes, "mode:=fast")
+    sim2.popen.wait(timeout=60)
+    assert "mode: must be one of ['lockstep', 'realtime'], got 'fast'" in sim2.log_text()
