@@ -23,6 +23,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "recorder = cea_arm_sim.recorder:main",
+            "replay = cea_arm_sim.replay:main",
+            "bag = cea_arm_sim.bag:main",
             "sim = cea_arm_sim.sim_node:main",
         ],
     },

@@ -1,0 +1,197 @@
+"""Node ``cea_arm_recorder``: record topics, serialized as received, into one rosbag2-style MCAP bag.
+
+Subscriptions are raw (CDR bytes, no deserialise/serialise); each message is written with
+``log_time`` = receive time on the node's clock (simulated under use_sim_time) and
+``publish_time`` = the DDS source timestamp of the sender (its system clock, as rosbag2
+records it). New topics are picked up by a periodic graph scan; completed chunks are written
+out every ``flush_period`` s; SIGINT/SIGTERM close the file with its summary.
+
+Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
+topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
+``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes].
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .bagfile import BagError, BagWriter, offered_qos_yaml
+from .bagfile.types import message_class
+from .bagfile.writer import COMPRESSIONS
+
+EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
+READ_ONLY = ("output", "topics", "queue_depth", "compression", "chunk_size")
+
+
+def default_output_path() -> str:
+    """``bags/<YYYYmmdd_HHMMSS>.mcap`` (UTC, relative to the working directory)."""
+    return time.strftime("bags/%Y%m%d_%H%M%S.mcap", time.gmtime())
+
+
+def request_qos(endpoints, depth: int) -> QoSProfile:
+    """rosbag2's rule: reliable only if every publisher is, transient-local only if every one is."""
+    reliable = bool(endpoints) and all(e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints)
+    latched = bool(endpoints) and all(e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                      for e in endpoints)
+    return QoSProfile(depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Records into ``self.writer``; ``self.counts[topic]`` = messages written per topic."""
+
+    def __init__(self, **kwargs):
+        super().__init__("cea_arm_recorder", **kwargs)
+        d = ParameterDescriptor
+        self.declare_parameter("output", "", d(description="bag file to create (never overwritten); "
+                                                           "empty: bags/<UTC time>.mcap", read_only=True))
+        self.declare_parameter("topics", [""], d(description="topics to record (relative names resolve in "
+                                                             "the namespace); empty: the namespace's topics "
+                                                             "and /clock", read_only=True))
+        self.declare_parameter("discovery_period", 0.5, d(description="graph scan period for new topics [s]"))
+        self.declare_parameter("flush_period", 0.5, d(description="end and write the chunk in progress at "
+                                                                  "least this often [s] (<= 1)"))
+        self.declare_parameter("queue_depth", 2000, d(description="subscription queue depth (messages)",
+                                                      read_only=True))
+        self.declare_parameter("compression", "zstd", d(description="chunk compression: zstd | lz4 | none",
+                                                        read_only=True))
+        self.declare_parameter("chunk_size", 1 << 20, d(description="chunk size [bytes]", read_only=True))
+        reason = self._check(self._parameters_dict())
+        if reason:
+            raise ValueError(reason)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        output = self.get_parameter("output").value or default_output_path()
+        self.writer = BagWriter(output, compression=self.get_parameter("compression").value,
+                                chunk_size=self.get_parameter("chunk_size").value)
+        wanted = [t for t in self.get_parameter("topics").value if t]
+        self._wanted = {self.resolve_topic_name(t) for t in wanted} if wanted else None
+        self._depth = int(self.get_parameter("queue_depth").value)
+        self._recorded: dict[str, object] = {}
+        self._channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self._warned: set[str] = set()
+        self._discovery_timer = self.create_timer(self.get_parameter("discovery_period").value, self.discover)
+        self._flush_timer = self.create_timer(self.get_parameter("flush_period").value, self.writer.flush)
+        self.get_logger().info(f"recording to {self.writer.path} "
+                               f"({'topics ' + ', '.join(sorted(self._wanted)) if self._wanted else 'all topics of ' + self.get_namespace() + ' and /clock'})")
+        self.discover()
+
+    def _parameters_dict(self) -> dict:
+        return {name: self.get_parameter(name).value for name in
+                ("discovery_period", "flush_period", "queue_depth", "compression", "chunk_size")}
+
+    @staticmethod
+    def _check(values: dict) -> str:
+        """'' when valid, else the reason (also raised as ValueError at start-up by the caller)."""
+        for name in ("discovery_period", "flush_period"):
+            if name in values and not 0.01 <= float(values[name]) <= 1.0:
+                return f"{name}: must be in [0.01, 1.0] s, got {values[name]}"
+        if "queue_depth" in values and int(values["queue_depth"]) < 1:
+            return f"queue_depth: must be >= 1, got {values['queue_depth']}"
+        if "compression" in values and values["compression"] not in COMPRESSIONS:
+            return f"compression: expected one of {sorted(COMPRESSIONS)}, got '{values['compression']}'"
+        if "chunk_size" in values and int(values["chunk_size"]) < 1024:
+            return f"chunk_size: must be >= 1024 bytes, got {values['chunk_size']}"
+        return ""
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        reason = self._check({p.name: p.value for p in params})
+        if not reason:
+            for p in params:
+                if p.name == "discovery_period":
+                    self._discovery_timer.timer_period_ns = int(p.value * 1e9)
+                elif p.name == "flush_period":
+                    self._flush_timer.timer_period_ns = int(p.value * 1e9)
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _selected(self, topic: str) -> bool:
+        if self._wanted is not None:
+            return topic in self._wanted
+        if topic == "/clock":
+            return True
+        if topic in EXCLUDED_BY_DEFAULT or "/_" in topic:
+            return False
+        ns = self.get_namespace().rstrip("/")
+        return topic.startswith(ns + "/")
+
+    def discover(self) -> None:
+        """Subscribe to every selected topic that has a publisher and is not recorded yet."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or not self._selected(topic):
+                continue
+            if len(types) != 1:
+                self._warn_once(topic, f"{topic}: {len(types)} types advertised ({types}); not recorded")
+                continue
+            endpoints = self.get_publishers_info_by_topic(topic)
+            if not endpoints:
+                continue
+            try:
+                self._subscribe(topic, types[0], endpoints)
+            except BagError as err:
+                self._warn_once(topic, f"{topic}: not recorded: {err}")
+
+    def _warn_once(self, topic: str, text: str) -> None:
+        if topic not in self._warned:
+            self._warned.add(topic)
+            self.get_logger().warning(text)
+
+    def _subscribe(self, topic: str, type_name: str, endpoints) -> None:
+        msg_type = message_class(type_name)
+        type_hash = next((str(e.topic_type_hash) for e in endpoints if str(e.topic_type_hash)), "")
+        channel = self.writer.add_topic(topic, type_name, offered_qos_yaml=offered_qos_yaml(
+            [e.qos_profile for e in endpoints]), type_hash=type_hash)
+        self._channels[topic] = channel
+        self.counts[topic] = 0
+        write = self.writer.write
+        now = self.get_clock().now
+        counts = self.counts
+
+        def on_message(data: bytes, info) -> None:
+            log_time = now().nanoseconds
+            write(channel, data, log_time, info.get("source_timestamp") or log_time,
+                  info.get("publication_sequence_number") or 0)
+            counts[topic] += 1
+
+        self._recorded[topic] = self.create_subscription(
+            msg_type, topic, on_message, request_qos(endpoints, self._depth), raw=True)
+        self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def destroy_node(self) -> None:
+        """Close the bag (summary, footer) before the node goes."""
+        if not self.writer.closed:
+            self.writer.close()
+            total = sum(self.counts.values())
+            self.get_logger().info(f"closed {self.writer.path}: {total} messages "
+                                   + ", ".join(f"{t} {n}" for t, n in sorted(self.counts.items())))
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = Recorder()
+    except (BagError, ValueError) as err:
+        rclpy.logging.get_logger("cea_arm_recorder").error(str(err))
+        rclpy.try_shutdown()
+        return 1
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""The recorder as a process: round trip through two readers, SIGINT, SIGKILL + recover, refusals."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bag_helpers import JOINTS, run_bag  # noqa: E402
+
+from cea_arm_sim.processes import wait_for  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def _publish(ros_node, pub, n: int, period: float = 1e-3) -> None:
+    """Publish ``n`` JointStates at ``1/period`` Hz (position[0] = index)."""
+    from sensor_msgs.msg import JointState
+
+    start = time.monotonic()
+    for i in range(n):
+        msg = JointState(name=JOINTS, position=[float(i)] * 6, velocity=[0.5] * 6, effort=[1.0] * 6)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        pub.publish(msg)
+        while time.monotonic() < start + (i + 1) * period:
+            pass
+
+
+def _start_recorder(processes, ros_node, output: Path, extra=()):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    pub = ros_node.node.create_publisher(JointState, "joint_states",
+                                         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    proc = processes.start("cea_arm_sim", "recorder", ["--ros-args", "-p", f"output:={output}", *extra])
+    ok = ros_node.spin_until(lambda: ros_node.node.get_subscriptions_info_by_topic("/joint_states")
+                             and pub.get_subscription_count() > 0, timeout=30)
+    assert ok, "recorder never subscribed to /joint_states\n" + proc.log_text()
+    return proc, pub
+
+
+def test_round_trip_and_sigint_gives_valid_file(processes, ros_node, tmp_path):
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+
+    out = tmp_path / "run.mcap"
+    proc, pub = _start_recorder(processes, ros_node, out)
+    n = 2000
+    _publish(ros_node, pub, n)
+    time.sleep(1.0)
+    os.killpg(proc.popen.pid, signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0, proc.log_text()
+    with open(out, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        got = [m for _s, ch, m in reader.iter_messages(topics=["/joint_states"])]
+    assert len(got) == n
+    assert all(m.log_time > 0 and m.publish_time > 0 for m in got)
+    with AnyReader([out]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/joint_states"]
+        positions = [reader.deserialize(raw, c.msgtype).position[0] for c, _t, raw in reader.messages(conns)]
+    assert positions == [float(i) for i in range(n)]
+    res = run_bag("info", out)
+    assert res.returncode == 0 and f"Count: {n}" in res.stdout
+
+
+def test_sigkill_then_recover_keeps_flushed_chunks(processes, ros_node, tmp_path):
+    out = tmp_path / "killed.mcap"
+    proc, pub = _start_recorder(processes, ros_node, out, ["-p", "flush_period:=0.5"])
+    n = 3000
+    _publish(ros_node, pub, n)
+    time.sleep(1.5)  # more than the flush period: every chunk is on disk
+    os.killpg(proc.popen.pid, signal.SIGKILL)
+    proc.popen.wait(timeout=10)
+    assert run_bag("info", out).returncode == 2  # no summary: the file was cut
+    res = run_bag("recover", out, "-o", tmp_path / "fixed.mcap")
+    assert res.returncode == 0, res.stderr
+    res = run_bag("info", tmp_path / "fixed.mcap")
+    line = next(x for x in res.stdout.splitlines() if "/joint_states" in x)
+    assert f"Count: {n} " in line
+
+
+def test_refuses_existing_output_and_bad_parameters(processes, tmp_path):
+    existing = tmp_path / "exists.mcap"
+    existing.write_bytes(b"precious")
+    proc = processes.start("cea_arm_sim", "recorder", ["--ros-args", "-p", f"output:={existing}"], name="rec1")
+    assert proc.popen.wait(timeout=30) == 1
+    assert "refusing to overwrite" in proc.log_text() and "Traceback" not in proc.log_text()
+    assert existing.read_bytes() == b"precious"
+    proc = processes.start("cea_arm_sim", "recorder", ["--ros-args", "-p", f"output:={tmp_path / 'a.mcap'}",
+                                                       "-p", "compression:=rar"], name="rec2")
+    assert proc.popen.wait(timeout=30) == 1
+    assert "compression" in proc.log_text() and "Traceback" not in proc.log_text()
