@@ -3,8 +3,10 @@
 The node times each joint_states callback itself and logs, at shutdown, p50 / p99 / max
 of (1) the update's compute time, from the callback's entry to both messages being
 ready (parsing and reordering the state, trajectory sampling, G(q), the law, saturation,
-building effort_commands and tracking_error), the number the goal is about, and (2) the
-whole callback including the two publish calls. This script starts the node, drives
+building effort_commands and tracking_error), the number the goal is about, in wall
+time (perf_counter: includes any time the process waited for a CPU) and (2) in the
+thread's CPU time (thread_time: the work alone, independent of the machine's load), and
+(3) the whole callback including the two publish calls (wall). This script starts the node, drives
 it, stops it and prints both. Sources of states:
 
 * ``--source sim`` (default): the simulator in lockstep, closed loop, the report's
@@ -12,8 +14,10 @@ it, stops it and prints both. Sources of states:
 * ``--source feeder``: this process publishes the states itself (fixed q) and waits
   for each answer (no simulator; isolates the controller).
 
-It also times, in this process, the same per-update arithmetic without ROS
-(``TrajectorySampler.sample`` + ``PdGravityLaw.evaluate``) for comparison.
+It also times, in this process, the same per-update arithmetic without ROS in a hot
+loop (``TrajectorySampler.segment_at`` + ``PdGravityLaw.update``) for comparison: the
+node's number is higher because each update runs with cold caches between messages,
+on a machine shared with the simulator and the test processes.
 
 Usage: source scripts/env.sh && python bench/bench_controller.py [--source sim|feeder] [--seconds S]
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
@@ -43,7 +47,7 @@ from cea_arm_sim.testing import TestNode, acquire_domain_id
 
 NS = 1_000_000_000
 PERIOD = 1e-3
-LINE = re.compile(r"(update compute time|update callback time \(compute \+ publishing\)) over (\d+) updates: p50 ([\d.]+) ms \(([\d.]+) of the 1 ms period\), "
+LINE = re.compile(r"(update compute time|update compute CPU time|update callback time \(compute \+ publishing\)) over (\d+) updates: p50 ([\d.]+) ms \(([\d.]+) of the 1 ms period\), "
                   r"p99 ([\d.]+) ms \(([\d.]+)\), max ([\d.]+) ms \(([\d.]+)\)")
 
 
@@ -60,19 +64,23 @@ def quintic_trajectory(sc, names) -> JointTrajectory:
 
 
 def in_process_reference(params, sc, n=20000):
-    """(p50, p99) [s] of sample + law in this process, no ROS."""
+    """(p50, p99) [s] of the node's per-update arithmetic in this process, no ROS: state
+    lists to an array, TrajectorySampler.segment_at, PdGravityLaw.update, three tolist()."""
     names = params.joint_names
     zeros = np.zeros((2, 6))
     pts = [dict(positions=p, velocities=v, accelerations=a) for p, v, a in zip([sc.q_di, sc.q_df], zeros, zeros)]
     traj = validate_trajectory(names, pts, [0.0, sc.t_f], names, params.q_min, params.q_max)
     sampler = TrajectorySampler(traj, 0, 0, DesiredState.hold(sc.q_di))
     law = PdGravityLaw(np.full(6, 1e3), np.full(6, 10.0), params.torque_limit, gravity_function(params))
-    q = np.array(sc.q_di)
+    position, velocity = list(sc.q_di), [0.0] * 6
+    out = np.zeros((4, 6))
     d = np.empty(n)
     for k in range(n):
         t0 = time.perf_counter_ns()
-        s = sampler.sample((k % 500) * 1_000_000)
-        law.evaluate(q, q, s.q, s.qdot)
+        state = np.array((position, velocity), dtype=float)
+        coeffs, tau = sampler.segment_at((k % 500) * 1_000_000)
+        law.update(state, coeffs, tau, out)
+        out[0].tolist(), out[1].tolist(), out[2].tolist()
         d[k] = time.perf_counter_ns() - t0
     return np.percentile(d * 1e-9, [50, 99])
 
@@ -139,17 +147,17 @@ def main(argv=None) -> int:
         if lock is not None:
             lock.close()
     found = LINE.findall(text)
-    if len(found) != 2:
+    if len(found) != 3:
         print("no timing lines in the controller's log:\n" + text[-3000:])
         return 1
     for what, count, p50, f50, p99, f99, mx, fmax in found:
         print(f"controller node, {what}, over {count} updates ({args.source}):")
         print(f"  p50 = {float(p50) * 1e3:.1f} us = {float(f50):.3f} of the 1 ms period")
-        goal = f"   (goal <= 0.2: {'met' if float(f99) <= 0.2 else 'NOT met'})" if what == "update compute time" else ""
+        goal = f"   (goal <= 0.2: {'met' if float(f99) <= 0.2 else 'NOT met'})" if what.startswith("update compute") else ""
         print(f"  p99 = {float(p99) * 1e3:.1f} us = {float(f99):.3f} of the 1 ms period{goal}")
         print(f"  max = {float(mx) * 1e3:.1f} us = {float(fmax):.3f} of the 1 ms period")
     r50, r99 = in_process_reference(params, sc)
-    print(f"same arithmetic in this process without ROS (sample + law): p50 = {r50 * 1e6:.1f} us "
+    print(f"same arithmetic in this process without ROS, hot loop: p50 = {r50 * 1e6:.1f} us "
           f"({r50 / PERIOD:.3f}), p99 = {r99 * 1e6:.1f} us ({r99 / PERIOD:.3f})")
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 0

@@ -32,7 +32,15 @@ from cea_arm_model import load_params
 
 from .gains_files import designed_gains
 from .pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
-from .trajectory_sampler import DesiredState, TrajectoryError, TrajectorySampler, validate_trajectory
+from .trajectory_sampler import (
+    DesiredState,
+    TrajectoryError,
+    TrajectorySampler,
+    duration_to_seconds,
+    evaluate_polynomial,
+    hold_coefficients,
+    validate_trajectory,
+)
 from .update_timing import UpdateTimer
 
 #: Nominal control period [s] (the simulator publishes joint_states at 1 kHz).
@@ -87,7 +95,8 @@ class ControllerNode(Node):
         self.state_timeout = float(self.get_parameter("state_timeout").value)
 
         self._order_cache: dict = {}
-        self._desired_hold: DesiredState | None = None  # before any trajectory / after a time jump
+        self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
+        self._out = np.zeros((4, 6))  # torque, q_d - q, qdot_d - qdot, saturated
         self._sampler: TrajectorySampler | None = None
         self._pending = None  # (JointTrajectory, start_ns or 0)
         self._last_state_ns: int | None = None
@@ -95,7 +104,8 @@ class ControllerNode(Node):
         self._stale = False
         self.saturation_counts = np.zeros(6, dtype=np.int64)
         self.updates = 0
-        self.compute_times = UpdateTimer(CONTROL_PERIOD)  # state in -> both messages ready
+        self.compute_times = UpdateTimer(CONTROL_PERIOD)  # state in -> both messages ready (wall)
+        self.compute_cpu_times = UpdateTimer(CONTROL_PERIOD)  # the same in this thread's CPU time
         self.callback_times = UpdateTimer(CONTROL_PERIOD)  # the same plus publishing both
 
         self._command = JointState(name=list(self.joint_names))
@@ -149,7 +159,7 @@ class ControllerNode(Node):
         try:
             traj = validate_trajectory(
                 msg.joint_names, msg.points,
-                [p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points],
+                [duration_to_seconds(p.time_from_start.sec, p.time_from_start.nanosec) for p in msg.points],
                 self.joint_names, self.arm.q_min, self.arm.q_max)
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
@@ -158,13 +168,13 @@ class ControllerNode(Node):
         self._pending = (traj, start_ns)
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
         self.get_logger().info(
-            f"accepted trajectory: {len(traj.times)} points over {traj.duration:.4f} s, "
+            f"accepted trajectory: {len(traj.times)} point{'s' if len(traj.times) != 1 else ''} over {traj.duration:.4f} s, "
             f"{traj.interpolation} interpolation, starting {when}")
 
     def _desired(self, t_ns: int) -> DesiredState:
         if self._sampler is not None:
             return self._sampler.sample(t_ns)
-        return self._desired_hold
+        return evaluate_polynomial(self._hold_coeffs, 0.0)
 
     def _activate_pending(self, t_ns: int) -> None:
         traj, start_ns = self._pending
@@ -178,29 +188,32 @@ class ControllerNode(Node):
     # --- states ---------------------------------------------------------------------------------
 
     def _state_arrays(self, msg: JointState):
-        """(q, qdot) in the arm's order, or a reason string when the message is unusable."""
+        """(2, 6) array (q, qdot) in the arm's order, or a reason string when the message is unusable."""
         key = tuple(msg.name)
-        order = self._order_cache.get(key)
-        if order is None:
+        order = self._order_cache.get(key, False)
+        if order is False:
             if sorted(key) != sorted(self.joint_names):
                 return f"joint names {list(key)} are not {self.joint_names}"
-            order = np.array([key.index(n) for n in self.joint_names])
+            order = [key.index(n) for n in self.joint_names]
+            order = None if order == list(range(6)) else np.array(order)
             self._order_cache[key] = order
         if len(msg.position) != 6 or len(msg.velocity) != 6:
             return f"expected 6 positions and 6 velocities, got {len(msg.position)} and {len(msg.velocity)}"
-        q = np.asarray(msg.position, dtype=float)[order]
-        qd = np.asarray(msg.velocity, dtype=float)[order]
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        state = np.array((msg.position, msg.velocity), dtype=float)  # (2, 6)
+        if not np.isfinite(state).all():
             return "position or velocity holds NaN or infinite values"
-        return q, qd
+        if order is not None:
+            state = state[:, order]
+        return state
 
     def _on_state(self, msg: JointState) -> None:
         t_start = time.perf_counter_ns()
+        cpu_start = time.thread_time_ns()
         parsed = self._state_arrays(msg)
         if isinstance(parsed, str):
             self.get_logger().warn(f"ignored joint_states: {parsed}", throttle_duration_sec=1.0)
             return
-        q, qd = parsed
+        state = parsed
         t_ns = _stamp_ns(msg.header.stamp)
         self._last_state_wall = time.monotonic()
         if self._stale:
@@ -210,33 +223,39 @@ class ControllerNode(Node):
             self.get_logger().warn(
                 f"state time went back from {self._last_state_ns * 1e-9:.6f} s to {t_ns * 1e-9:.6f} s; "
                 "dropping the trajectory and holding the measured position")
-            self._sampler, self._pending, self._desired_hold = None, None, None
+            self._sampler, self._pending, self._hold_coeffs = None, None, None
         self._last_state_ns = t_ns
-        if self._desired_hold is None and self._sampler is None:
-            self._desired_hold = DesiredState.hold(q)
+        if self._hold_coeffs is None and self._sampler is None:
+            self._hold_coeffs = hold_coefficients(state[0])
         if self._pending is not None:
             self._activate_pending(t_ns)
-        desired = self._desired(t_ns)
-
-        out = self.law.evaluate(q, qd, desired.q, desired.qdot)
+        if self._sampler is not None:
+            coeffs, tau = self._sampler.segment_at(t_ns)
+        else:
+            coeffs, tau = self._hold_coeffs, 0.0
+        out = self._out
+        n_saturated = self.law.update(state, coeffs, tau, out)
         cmd = self._command
         cmd.header.stamp = msg.header.stamp
-        cmd.effort = out.torque.tolist()
+        cmd.effort = out[0].tolist()
         err = self._error
         err.header.stamp = msg.header.stamp
-        err.position = (desired.q - q).tolist()
-        err.velocity = (desired.qdot - qd).tolist()
+        err.position = out[1].tolist()
+        err.velocity = out[2].tolist()
         t_computed = time.perf_counter_ns()
+        cpu_computed = time.thread_time_ns()
         self.command_pub.publish(cmd)
         self.error_pub.publish(err)
         t_published = time.perf_counter_ns()
         self.compute_times.add(t_computed - t_start)
+        self.compute_cpu_times.add(cpu_computed - cpu_start)
         self.callback_times.add(t_published - t_start)
 
         self.updates += 1
-        if out.saturated.any():
-            self.saturation_counts += out.saturated
-            joints = [self.joint_names[j] for j in np.nonzero(out.saturated)[0]]
+        if n_saturated:
+            saturated = out[3] > 0
+            self.saturation_counts += saturated
+            joints = [self.joint_names[j] for j in np.nonzero(saturated)[0]]
             self.get_logger().warn(
                 f"torque saturated on {joints} (counts so far {self.saturation_counts.tolist()})",
                 throttle_duration_sec=1.0)
@@ -255,6 +274,7 @@ class ControllerNode(Node):
     def summary_lines(self) -> list:
         """What the node logs at shutdown: timing and saturation counts."""
         return [self.compute_times.summary().line("update compute time"),
+                self.compute_cpu_times.summary().line("update compute CPU time"),
                 self.callback_times.summary().line("update callback time (compute + publishing)"),
                 f"updates: {self.updates}; saturated updates per joint: {self.saturation_counts.tolist()}"]
 

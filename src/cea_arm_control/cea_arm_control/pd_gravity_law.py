@@ -12,8 +12,13 @@ import numpy as np
 
 from cea_arm_model import ArmParams, accel, gravity_torque
 
+from .trajectory_sampler import evaluate_polynomial
+from .update_kernel import KERNEL
+
 def gravity_function(params: ArmParams):
     """A callable ``q (6,) finite float64 -> G(q) (6,)`` [N m] from cea_arm_model.
+
+    The array returned may be a buffer reused by the next call (copy it to keep it).
 
     With numba (``cea_arm_model.accel.kernels()``) it calls the model's compiled G(q)
     kernel on preallocated buffers, skipping ``gravity_torque``'s input checks (the
@@ -34,7 +39,7 @@ def gravity_function(params: ArmParams):
         def fn(q):
             q_buf[0] = q
             kernel(packed, q_buf, a_unused, g_buf, False, True)
-            return g_buf[0].copy()
+            return g_buf[0]
     fn(np.zeros(6))
     return fn
 
@@ -61,11 +66,28 @@ class PdGravityLaw:
         self.torque_limits = check_limits(torque_limits, "torque_limits")
         self.gravity = gravity
 
-    def evaluate(self, q, qdot, q_des, qdot_des) -> LawOutput:
-        """Torque for measured (q, qdot) and desired (q_des, qdot_des), each (6,)."""
+    def update(self, state: np.ndarray, coeffs: np.ndarray, tau: float, out: np.ndarray) -> int:
+        """The controller's fast path: ``out`` (4, 6) = torque, q_d - q, qdot_d - qdot,
+        saturated (1.0/0.0), with (q_d, qdot_d) the polynomial ``coeffs`` (6, 6) at ``tau`` [s]
+        and state (2, 6) = (q, qdot). Compiled with numba when available (update_kernel);
+        returns the number of saturated joints.
+        """
+        gravity = self.gravity(state[0])
+        if KERNEL is not None:
+            return KERNEL(state, coeffs, float(tau), gravity, self.kp, self.kd, self.torque_limits, out)
+        des = evaluate_polynomial(coeffs, tau)
+        res = self.evaluate(state[0], state[1], des.q, des.qdot, gravity=gravity)
+        out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated
+        return int(res.saturated.sum())
+
+    def evaluate(self, q, qdot, q_des, qdot_des, gravity=None) -> LawOutput:
+        """Torque for measured (q, qdot) and desired (q_des, qdot_des), each (6,) (numpy).
+
+        ``gravity``: G(q) if already computed.
+        """
         raw = self.kp * (q_des - q)
         raw += self.kd * (qdot_des - qdot)
-        raw += self.gravity(q)
+        raw += self.gravity(q) if gravity is None else gravity
         limits = self.torque_limits
         saturated = np.abs(raw) > limits
         torque = np.minimum(np.maximum(raw, -limits), limits)

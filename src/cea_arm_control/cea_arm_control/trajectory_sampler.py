@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import bisect
+
 import numpy as np
 
 
@@ -248,7 +250,12 @@ class TrajectorySampler:
             self._lead_in = (activation, segment_coefficients(activation_state, traj, 0, lead))
         self._segments = [segment_coefficients(None, traj, i, float(traj.times[i] - traj.times[i - 1]))
                           for i in range(1, len(traj.times))]
-        self._last = DesiredState.hold(traj.positions[-1])
+        self._times_list = [float(x) for x in traj.times]
+        self._last_coeffs = hold_coefficients(traj.positions[-1])
+        z = np.zeros(traj.positions.shape[1])
+        self._first_coeffs = point_coefficients(
+            traj.positions[0], z if traj.velocities is None else traj.velocities[0],
+            z if traj.accelerations is None else traj.accelerations[0])
 
     @property
     def end_ns(self) -> int:
@@ -262,23 +269,43 @@ class TrajectorySampler:
         """Seconds since ``start_ns``."""
         return (int(t_ns) - self.start_ns) * 1e-9
 
-    def sample(self, t_ns: int) -> DesiredState:
-        """Desired state at absolute time ``t_ns`` [ns]."""
+    def segment_at(self, t_ns: int) -> tuple[np.ndarray, float]:
+        """The polynomial in force at ``t_ns`` and the time into it: (coeffs (6, n), tau [s]).
+
+        Holding (after the end, or at the first point when there is no lead-in) is a
+        polynomial too, so ``evaluate_polynomial(*segment_at(t))`` is the desired state.
+        """
         t = self.relative(t_ns)
         times = self._times
         if t >= times[-1]:
-            return self._last
+            return self._last_coeffs, 0.0
         if t < times[0]:
             if self._lead_in is not None:
                 t0, coeffs = self._lead_in
-                return evaluate_polynomial(coeffs, max(t - t0, 0.0))
-            return self._point_state(0)
-        i = int(np.searchsorted(times, t, side="right"))  # times[i-1] <= t < times[i]
-        return evaluate_polynomial(self._segments[i - 1], t - times[i - 1])
+                return coeffs, max(t - t0, 0.0)
+            return self._first_coeffs, 0.0
+        i = bisect.bisect_right(self._times_list, t)  # times[i-1] <= t < times[i]
+        return self._segments[i - 1], t - self._times_list[i - 1]
 
-    def _point_state(self, i: int) -> DesiredState:
-        traj = self.trajectory
-        z = np.zeros(traj.positions.shape[1])
-        v = z if traj.velocities is None else traj.velocities[i]
-        a = z if traj.accelerations is None else traj.accelerations[i]
-        return DesiredState(np.array(traj.positions[i]), np.array(v), np.array(a))
+    def sample(self, t_ns: int) -> DesiredState:
+        """Desired state at absolute time ``t_ns`` [ns]."""
+        return evaluate_polynomial(*self.segment_at(t_ns))
+
+
+def hold_coefficients(q) -> np.ndarray:
+    """Coefficients (6, n) of standing still at ``q`` (n,)."""
+    coeffs = np.zeros((6, len(q)))
+    coeffs[0] = q
+    return coeffs
+
+
+def point_coefficients(q, v, a) -> np.ndarray:
+    """Coefficients (6, n) whose value at tau = 0 is (q, v, a)."""
+    coeffs = np.zeros((6, len(q)))
+    coeffs[0], coeffs[1], coeffs[2] = q, v, 0.5 * np.asarray(a)
+    return coeffs
+
+
+def duration_to_seconds(sec: int, nanosec: int) -> float:
+    """builtin_interfaces Duration fields as seconds (via integer nanoseconds)."""
+    return (int(sec) * 1_000_000_000 + int(nanosec)) * 1e-9

@@ -70,3 +70,34 @@ def test_update_timer_percentiles_match_numpy():
     assert s.p99 == pytest.approx(np.percentile(kept, 99) * 1e-9)
     assert s.max == pytest.approx(kept.max() * 1e-9)
     assert "of the 1 ms period" in s.line()
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_update_kernel_equals_the_numpy_law(compiled):
+    from cea_arm_control.trajectory_sampler import evaluate_polynomial
+    from cea_arm_control.update_kernel import KERNEL, PYTHON_UPDATE
+
+    kernel = KERNEL if compiled else PYTHON_UPDATE
+    if kernel is None:
+        pytest.skip("numba not installed")
+    rng = np.random.default_rng(0)
+    gravity = gravity_function(ARM)
+    law = PdGravityLaw(rng.uniform(100, 1e4, 6), rng.uniform(1, 500, 6), ARM.torque_limit, gravity)
+    out = np.zeros((4, 6))
+    saw_saturation = False
+    for _ in range(50):
+        q = rng.uniform(ARM.q_min, ARM.q_max)
+        state = np.stack([q, rng.uniform(-2, 2, 6)])
+        coeffs = rng.uniform(-1, 1, (6, 6)) * np.array([1, 1, 1, 10, 10, 10])[:, None]
+        coeffs[0] += q
+        tau = float(rng.uniform(0, 0.2))
+        n = kernel(state, coeffs, tau, gravity(q).copy(), law.kp, law.kd, law.torque_limits, out)
+        des = evaluate_polynomial(coeffs, tau)
+        ref = law.evaluate(state[0], state[1], des.q, des.qdot)
+        np.testing.assert_allclose(out[0], ref.torque, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(out[1], des.q - state[0], atol=1e-12)
+        np.testing.assert_allclose(out[2], des.qdot - state[1], atol=1e-12)
+        np.testing.assert_array_equal(out[3] > 0, ref.saturated)
+        assert n == ref.saturated.sum()
+        saw_saturation |= bool(n)
+    assert saw_saturation  # the draws exercise the clipping too
