@@ -112,7 +112,9 @@ class ControllerNode(Node):
         self._error = JointState(name=list(self.joint_names))
         self.command_pub = self.create_publisher(JointState, "effort_commands", 10)
         self.error_pub = self.create_publisher(JointState, "tracking_error", 10)
-        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        # Depth 1: a controller that fell behind answers the newest state, not a backlog
+        # (lockstep has one state in flight anyway).
+        self.create_subscription(JointState, "joint_states", self._on_state, 1)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
