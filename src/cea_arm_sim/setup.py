@@ -26,6 +26,7 @@ setup(
             "recorder = cea_arm_sim.recorder:main",
             "replay = cea_arm_sim.replay:main",
             "bag = cea_arm_sim.bag:main",
+            "demo = cea_arm_sim.demo:main",
             "sim = cea_arm_sim.sim_node:main",
         ],
     },

@@ -9,12 +9,39 @@ Used by the demo and by the tests; no rclpy import here.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+
+
+DOMAIN_RANGE = range(20, 100)
+_LOCK_DIR = Path(tempfile.gettempdir()) / "cea_arm_domains"
+
+
+def acquire_domain_id():
+    """Lock and return (domain_id, lock_file) for the first free id in DOMAIN_RANGE.
+
+    The id stays reserved (an exclusive file lock) until ``lock_file`` is closed, so tests
+    and demos running at the same time on this machine never share a domain.
+    """
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % len(DOMAIN_RANGE)
+    ids = list(DOMAIN_RANGE)
+    for k in range(len(ids)):
+        did = ids[(start + k) % len(ids)]
+        fh = open(_LOCK_DIR / f"{did}.lock", "w")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.close()
+            continue
+        return did, fh
+    raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
 
 
 class ExecutableNotFound(RuntimeError):

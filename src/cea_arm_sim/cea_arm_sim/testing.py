@@ -11,35 +11,12 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
-import tempfile
 import time
-from pathlib import Path
 
 import pytest
 
-from .processes import ProcessGroup, ros_environment
-
-DOMAIN_RANGE = range(20, 100)
-_LOCK_DIR = Path(tempfile.gettempdir()) / "cea_arm_domains"
-
-
-def acquire_domain_id():
-    """Lock and return (domain_id, lock_file) for the first free id in DOMAIN_RANGE."""
-    _LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % len(DOMAIN_RANGE)
-    ids = list(DOMAIN_RANGE)
-    for k in range(len(ids)):
-        did = ids[(start + k) % len(ids)]
-        fh = open(_LOCK_DIR / f"{did}.lock", "w")
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            fh.close()
-            continue
-        return did, fh
-    raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
+from .processes import DOMAIN_RANGE, ProcessGroup, acquire_domain_id, ros_environment  # noqa: F401
 
 
 @pytest.fixture

@@ -1,0 +1,104 @@
+"""Helpers of the system tests: start the stack, wait for nodes, read bags with ``rosbags``.
+
+The workspace's root conftest.py already provides ``ros_domain_id``, ``ros_env``,
+``processes`` and ``ros_node`` (cea_arm_sim.testing); these fixtures build on them.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+JOINTS = [f"joint{k}" for k in range(1, 7)]
+
+
+def stamp_s(header) -> float:
+    """A header's stamp [s]."""
+    return header.stamp.sec + 1e-9 * header.stamp.nanosec
+
+
+def duration_s(d) -> float:
+    """A builtin_interfaces Duration [s] (rosbags or rclpy message)."""
+    return d.sec + 1e-9 * d.nanosec
+
+
+def read_bag_rosbags(path: Path) -> dict:
+    """Every message of an MCAP bag, deserialised by ``rosbags`` (independent of the project's reader).
+
+    Returns {topic: [(log_time_ns, message), ...]} in log-time order.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out: dict = {}
+    with AnyReader([Path(path)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, t_ns, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+def joint_rows(messages, field: str = "position") -> tuple[np.ndarray, np.ndarray]:
+    """(stamps (N,) [s], values (N, 6)) of JointState-like messages, in joint1..joint6 order."""
+    t, rows = [], []
+    for _, msg in messages:
+        index = {n: k for k, n in enumerate(msg.name)}
+        values = getattr(msg, field)
+        rows.append([values[index[n]] for n in JOINTS])
+        t.append(stamp_s(msg.header))
+    order = np.argsort(t, kind="stable")
+    return np.asarray(t)[order], np.asarray(rows, dtype=float).reshape(-1, 6)[order]
+
+
+def node_names(probe) -> set:
+    """Fully qualified names of the nodes in the probe's ROS graph."""
+    return {(ns.rstrip("/") + "/" + n) for n, ns in probe.node.get_node_names_and_namespaces()}
+
+
+def wait_nodes(probe, names, timeout: float, processes=None) -> None:
+    """Spin until every fully qualified node name in ``names`` is in the graph (assert on timeout)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if set(names) <= node_names(probe):
+            return
+        if processes is not None:
+            dead = [p.name for p in processes.processes if not p.running]
+            assert not dead, f"processes exited early: {dead}"
+        probe.spin(0.1)
+    assert set(names) <= node_names(probe), f"nodes {set(names) - node_names(probe)} never came up"
+
+
+def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_args=(), clock: str | None = None,
+                with_planner: bool = True):
+    """Start sim, controller and (optionally) planner, each its own process, in namespace ``ns``.
+
+    ``clock``: remap the simulator's ``/clock`` (and the planner's) to this topic, so that
+    several simulated arms do not share one global clock.
+    """
+    common = ["--ros-args"]
+    if ns:
+        common += ["-r", f"__ns:={ns}"]
+    remap = ["-r", f"/clock:={clock}"] if clock else []
+    tag = (ns or "").strip("/").replace("/", "_")
+    name = (lambda exe: f"{exe}_{tag}" if tag else exe)
+    procs = {
+        "controller": processes.start("cea_arm_control", "controller", common, name=name("controller")),
+    }
+    if with_planner:
+        procs["planner"] = processes.start("cea_arm_planner", "planner",
+                                           common + ["-p", "use_sim_time:=true"] + remap, name=name("planner"))
+    procs["sim"] = processes.start("cea_arm_sim", "sim", common + ["-p", f"mode:={mode}", *sim_args] + remap,
+                                   name=name("sim"))
+    return procs
+
+
+@pytest.fixture
+def sysh():
+    """The helpers above, for the test modules (importlib import mode: no conftest imports)."""
+    import types
+
+    return types.SimpleNamespace(
+        JOINTS=JOINTS, stamp_s=stamp_s, duration_s=duration_s, read_bag=read_bag_rosbags,
+        joint_rows=joint_rows, node_names=node_names, wait_nodes=wait_nodes, start_stack=start_stack)

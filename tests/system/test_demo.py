@@ -1,0 +1,94 @@
+"""The demo end to end: it exits 0, and its checks hold when verified from the bag with ``rosbags``.
+
+The bag is read here with the ``rosbags`` library, independently of the demo's own
+reader (``mcap`` + rclpy); the numbers come from the report's scenario
+(cea_arm_model.scenario), the model (forward kinematics, torque limits) and identities.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from cea_arm_model import load_params, quintic, tool_position
+from cea_arm_model.scenario import load_report_scenario
+
+PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (doc/demo.md)
+
+
+def _demo(processes, tmp_path, *extra, timeout=240):
+    proc = processes.start("cea_arm_sim", "demo", ["--bag-dir", str(tmp_path / "bags"), *extra])
+    code = proc.popen.wait(timeout=timeout)
+    return proc, code
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
+    proc, code = _demo(processes, tmp_path)
+    log = proc.log_text()
+    assert code == 0, f"demo exited {code}:\n{log[-6000:]}"
+    bags = sorted((tmp_path / "bags").glob("demo_*.mcap"))
+    assert len(bags) == 1, f"expected one bag, found {bags}"
+    out_dir = bags[0].with_suffix("")
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["passed"] is True
+    assert all(c["passed"] for c in summary["checks"])
+    pngs = list((out_dir / "plots").glob("*.png"))
+    assert pngs, f"no plots in {out_dir / 'plots'}"
+    for name in ("max tracking error", "peak torque", "Cartesian path error", "simulated/wall"):
+        assert name in log, f"summary line '{name}' missing from the demo's output"
+
+    params = load_params()
+    rep = load_report_scenario()
+    bag = sysh.read_bag(bags[0])
+    assert {"/joint_states", "/tracking_error", "/joint_trajectory", "/cartesian_goal", "/clock"} <= set(bag)
+    t, q = sysh.joint_rows(bag["/joint_states"])
+    _, tau = sysh.joint_rows(bag["/joint_states"], "effort")
+    _, err = sysh.joint_rows(bag["/tracking_error"])
+
+    # The stream is complete: one state per 1 ms period, no gap, no duplicate.
+    dt = np.diff(t)
+    assert np.allclose(dt, 1e-3, atol=1e-7), f"joint_states gaps: largest {dt.max()} s, smallest {dt.min()} s"
+
+    # The same maxima as the demo's reader (two readers, one bag).
+    np.testing.assert_allclose(np.abs(err).max(axis=0), summary["max_tracking_error"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.abs(tau).max(axis=0), summary["peak_torque"], rtol=0, atol=1e-9)
+    assert np.all(np.abs(err).max(axis=0) < 0.05)
+    assert np.all(np.abs(tau).max(axis=0) < params.torque_limit)
+    assert np.all(q >= params.q_min - 1e-9) and np.all(q <= params.q_max + 1e-9)
+
+    trajs = bag["/joint_trajectory"]
+    assert len(trajs) == 3
+    t_recv = [ns * 1e-9 for ns, _ in trajs]
+    durations = [sysh.duration_s(m.points[-1].time_from_start) for _, m in trajs]
+    assert durations[0] == pytest.approx(rep.t_f, abs=1e-9)
+
+    # Motion 1 follows the report's quintic: starting on the first state after receipt,
+    # within the tracking threshold plus one period's worth of its peak velocity.
+    t0 = t[np.searchsorted(t, t_recv[0])]
+    inside = (t >= t0) & (t <= t0 + rep.t_f)
+    q_ref, _, _ = quintic(rep.q_di, rep.q_df, rep.t_f, t[inside] - t0)
+    v_peak = 1.875 * np.abs(np.asarray(rep.q_df) - rep.q_di) / rep.t_f
+    assert np.all(np.abs(q[inside] - q_ref).max(axis=0) < 0.05 + 1e-3 * v_peak)
+
+    # Each joint move ends at its goal before the next motion starts.
+    for k, goal in ((0, rep.q_df), (1, rep.q_i)):
+        at = np.searchsorted(t, t_recv[k + 1]) - 1
+        assert np.abs(q[at] - goal).max() < 1e-3, f"motion {k + 1} ended at {q[at]}, goal {goal}"
+
+    # The line: from the tool position at q_i (reference.md: (-0.1, -0.7, 0.3)) to the goal.
+    a = tool_position(params, rep.q_i)
+    np.testing.assert_allclose(a, rep.line_start, atol=1e-4)
+    b = np.array([[m.point.x, m.point.y, m.point.z] for _, m in bag["/cartesian_goal"]])[-1]
+    np.testing.assert_allclose(b, rep.line_end, atol=1e-12)
+    line = (t >= t_recv[2]) & (t <= t_recv[2] + durations[2])
+    x = tool_position(params, q[line])
+    s = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+    dist = np.linalg.norm(x - (a + s[:, None] * (b - a)), axis=1)
+    assert dist.max() < PATH_THRESHOLD
+    assert dist.max() == pytest.approx(summary["path_error"], abs=1e-9)
+    # The line never goes faster on average than the planner's speed (1 m/s), nor crawls.
+    length = np.linalg.norm(b - a)
+    assert length / rep.line_speed - 2e-3 <= durations[2] <= 2 * length / rep.line_speed
+    assert np.linalg.norm(tool_position(params, q[-1]) - b) < 1e-3

@@ -1,0 +1,258 @@
+"""Faults on the running stack: a controller killed mid-motion, a flood of malformed messages.
+
+Every node runs as its own process (fixture ``processes``: all ended at teardown) on the
+test's own ROS_DOMAIN_ID; the test talks to them only through their topics.
+"""
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PointStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from cea_arm_model import load_params
+from cea_arm_model.scenario import load_report_scenario
+
+JOINTS = [f"joint{k}" for k in range(1, 7)]
+
+
+def _dur(seconds):
+    ns = int(round(seconds * 1e9))
+    return Duration(sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+class Observer:
+    """The probe's view of one arm: newest states, statuses, clock."""
+
+    def __init__(self, probe, with_states=True):
+        self.states = []  # (wall [s], stamp [s], q (6,), qdot (6,))
+        self.statuses = []
+        self.clock = None
+        node = probe.node
+        if with_states:
+            node.create_subscription(JointState, "/joint_states", self._on_state, 100)
+        node.create_subscription(DiagnosticStatus, "/planner_status", self.statuses.append, 10)
+        node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        self.goal_pub = node.create_publisher(JointTrajectoryPoint, "/joint_goal", 10)
+
+    def _on_state(self, msg):
+        if list(msg.name) == JOINTS and len(msg.position) == 6 and len(msg.velocity) == 6:
+            self.states.append((time.monotonic(), msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+                                np.array(msg.position), np.array(msg.velocity)))
+
+    def _on_clock(self, msg):
+        self.clock = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
+    def send_goal(self, q, duration):
+        self.goal_pub.publish(JointTrajectoryPoint(positions=[float(v) for v in q], time_from_start=_dur(duration)))
+
+
+def _start_recorder(processes, path):
+    return processes.start("cea_arm_sim", "recorder",
+                           ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={path}"])
+
+
+def _wait_ok(probe, obs, n_before, timeout=30.0):
+    assert probe.spin_until(lambda: len(obs.statuses) > n_before, timeout), "no planner_status"
+    status = obs.statuses[n_before]
+    assert status.level == DiagnosticStatus.OK, status.message
+    return status
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_controller_killed_mid_motion_realtime_brakes(processes, ros_node, tmp_path, sysh):
+    rep = load_report_scenario()
+    bag_path = tmp_path / "killed.mcap"
+    recorder = _start_recorder(processes, bag_path)
+    procs = sysh.start_stack(processes, mode="realtime")
+    obs = Observer(ros_node)
+    sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner", "/cea_arm_recorder"},
+                    60.0, processes)
+    assert ros_node.spin_until(lambda: len(obs.states) > 200, 60.0), "no joint_states"
+    ros_node.spin(0.5)  # the recorder and planner match the topics
+    obs.send_goal(rep.q_df, 1.0)
+    _wait_ok(ros_node, obs, 0)
+    ros_node.spin(0.3)  # mid-motion
+    procs["controller"].popen.send_signal(signal.SIGKILL)
+    procs["controller"].popen.wait(timeout=10)
+    t_kill = time.monotonic()
+    moving = [s for s in obs.states if s[0] < t_kill]
+    assert np.abs(moving[-1][3]).max() > 0.1, "the arm was not moving when the controller was killed"
+    ros_node.spin(1.5)
+
+    # The simulator keeps publishing; after command_timeout (0.1 s) the brakes hold every joint.
+    held = [s for s in obs.states if s[0] > t_kill + 0.5]
+    assert len(held) > 200, f"only {len(held)} states in the second after the kill"
+    qdot = np.array([s[3] for s in held])
+    q = np.array([s[2] for s in held])
+    assert np.abs(qdot).max() == 0.0, "braked joints must have zero velocity"
+    assert np.abs(q - q[0]).max() < 1e-12, "braked joints must not move"
+    assert "brakes engaged" in procs["sim"].log_text()
+    for name in ("sim", "planner"):
+        assert procs[name].running, f"{name} died after the controller was killed"
+    assert recorder.running
+    t_last = held[-1][1]
+
+    assert processes.stop(recorder, timeout=15.0) == 0
+    bag = sysh.read_bag(bag_path)
+    t_bag, _ = sysh.joint_rows(bag["/joint_states"])
+    assert t_bag[-1] >= t_last - 0.2, "the recorder stopped recording when the controller died"
+    assert len(bag["/joint_states"]) > 1000
+    for name in ("sim", "planner"):
+        assert processes.stop(procs[name], timeout=15.0) == 0, f"{name} did not exit cleanly on SIGINT"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_controller_killed_lockstep_holds_and_advances(processes, ros_node, tmp_path, sysh):
+    bag_path = tmp_path / "killed_lockstep.mcap"
+    recorder = _start_recorder(processes, bag_path)
+    procs = sysh.start_stack(processes, mode="lockstep", sim_args=["-p", "lockstep_timeout:=0.05"],
+                             with_planner=False)
+    obs = Observer(ros_node, with_states=False)
+    sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_recorder"}, 60.0, processes)
+    assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.5, 90.0), "lockstep never ran"
+    procs["controller"].popen.send_signal(signal.SIGKILL)
+    procs["controller"].popen.wait(timeout=10)
+    t_kill = obs.clock
+    ros_node.spin(2.0)
+    # Without a controller each period waits lockstep_timeout (0.05 s) and then advances.
+    assert obs.clock > t_kill + 0.005, f"simulated time stuck at {obs.clock} s after the kill at {t_kill} s"
+    assert "lockstep: no effort_commands" in procs["sim"].log_text()
+    assert procs["sim"].running
+    assert processes.stop(recorder, timeout=15.0) == 0
+    bag = sysh.read_bag(bag_path)
+    t_bag, _ = sysh.joint_rows(bag["/joint_states"])
+    assert t_bag[-1] > t_kill, "the recorder missed the states after the kill"
+    assert processes.stop(procs["sim"], timeout=15.0) == 0
+
+
+def _bad_states():
+    nan = [math.nan] * 6
+    return [
+        JointState(name=["a", "b", "c", "d", "e", "f"], position=[0.0] * 6, velocity=[0.0] * 6, effort=[0.0] * 6),
+        JointState(name=JOINTS[:5], position=[0.0] * 5, velocity=[0.0] * 5, effort=[0.0] * 5),
+        JointState(name=JOINTS, position=nan, velocity=nan, effort=nan),
+        JointState(name=JOINTS, position=[math.inf] * 6, velocity=[0.0] * 6, effort=[-math.inf] * 6),
+        JointState(name=JOINTS, position=[0.0] * 3, velocity=[], effort=[1.0] * 2),
+        JointState(name=JOINTS[:1] * 6, position=[0.0] * 6, velocity=[0.0] * 6, effort=[0.0] * 6),
+        JointState(),
+    ]
+
+
+def _bad_trajectories(params):
+    def traj(names, points):
+        return JointTrajectory(joint_names=names, points=points)
+
+    def pt(q, t):
+        return JointTrajectoryPoint(positions=[float(v) for v in q], time_from_start=_dur(t))
+
+    mid = (params.q_min + params.q_max) / 2
+    outside = mid.copy()
+    outside[1] = params.q_max[1] + 0.5
+    return [
+        traj(["x"] + JOINTS[1:], [pt(mid, 1.0)]),
+        traj(JOINTS[:5], [pt(mid[:5], 1.0)]),
+        traj(JOINTS[:5] + ["joint1"], [pt(mid, 1.0)]),
+        traj(JOINTS, [pt(mid, 1.0), pt(mid, 0.5)]),
+        traj(JOINTS, [pt(mid, 1.0), pt(mid, 1.0)]),
+        traj(JOINTS, [pt([math.nan] * 6, 1.0)]),
+        traj(JOINTS, [pt(outside, 1.0)]),
+        traj(JOINTS, [pt(mid[:3], 1.0)]),
+        traj(JOINTS, []),
+    ]
+
+
+def _bad_goals(params):
+    mid = (params.q_min + params.q_max) / 2
+    outside = mid.copy()
+    outside[4] = params.q_min[4] - 0.3
+    return [
+        JointTrajectoryPoint(positions=[0.0] * 5, time_from_start=_dur(1.0)),
+        JointTrajectoryPoint(positions=[math.nan] * 6, time_from_start=_dur(1.0)),
+        JointTrajectoryPoint(positions=[float(v) for v in outside], time_from_start=_dur(1.0)),
+        JointTrajectoryPoint(positions=[math.inf] + [0.0] * 5, time_from_start=_dur(1.0)),
+        JointTrajectoryPoint(positions=[], time_from_start=_dur(0.0)),
+    ]
+
+
+def _bad_points():
+    out = []
+    for xyz in ((math.nan, 0.0, 1.0), (10.0, 10.0, 10.0), (0.0, 0.0, math.inf), (0.0, 0.0, 0.0)):
+        m = PointStamped()
+        m.header.frame_id = "base"
+        m.point.x, m.point.y, m.point.z = xyz
+        out.append(m)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros_node, sysh):
+    params = load_params()
+    rep = load_report_scenario()
+    procs = sysh.start_stack(processes, mode="lockstep")
+    obs = Observer(ros_node, with_states=False)
+    node = ros_node.node
+    pubs = {
+        "effort_commands": node.create_publisher(JointState, "/effort_commands", 100),
+        "joint_states": node.create_publisher(JointState, "/joint_states", 100),
+        "joint_trajectory": node.create_publisher(JointTrajectory, "/joint_trajectory", 100),
+        "joint_goal": node.create_publisher(JointTrajectoryPoint, "/joint_goal", 100),
+        "cartesian_goal": node.create_publisher(PointStamped, "/cartesian_goal", 100),
+    }
+    states = []
+    node.create_subscription(JointState, "/joint_states",
+                             lambda m: states.append(m) if list(m.name) == JOINTS and len(m.position) == 6 else None,
+                             10)
+    sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner"}, 60.0, processes)
+    assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.1, 90.0), "lockstep never ran"
+    ros_node.spin(0.5)
+
+    # A good, slow goal; then the flood while the arm moves.
+    obs.send_goal(rep.q_df, 2.0)
+    _wait_ok(ros_node, obs, 0)
+    n_ok = len(obs.statuses)
+    t_good = obs.clock
+    bad_goals, bad_points = _bad_goals(params), _bad_points()
+    for rnd in range(5):
+        stamp = Time(sec=int(obs.clock), nanosec=int(round((obs.clock % 1) * 1e9)) % 10**9)
+        for msg in _bad_states():
+            msg.header.stamp = stamp
+            pubs["effort_commands"].publish(msg)
+            pubs["joint_states"].publish(msg)
+        for msg in _bad_trajectories(params):
+            pubs["joint_trajectory"].publish(msg)
+        for msg in bad_goals:
+            pubs["joint_goal"].publish(msg)
+        for msg in bad_points:
+            pubs["cartesian_goal"].publish(msg)
+        ros_node.spin(0.2)
+    for name, proc in procs.items():
+        assert proc.running, f"{name} died during the flood:\n{proc.log_text()[-3000:]}"
+    # Every bad goal gets an ERROR status with a reason; none is taken as a plan.
+    assert ros_node.spin_until(
+        lambda: len(obs.statuses) - n_ok >= 5 * (len(bad_goals) + len(bad_points)), 60.0), \
+        f"only {len(obs.statuses) - n_ok} statuses for {5 * (len(bad_goals) + len(bad_points))} bad goals"
+    flood_statuses = obs.statuses[n_ok:]
+    assert all(s.level == DiagnosticStatus.ERROR and s.message for s in flood_statuses), \
+        [s.message for s in flood_statuses if s.level != DiagnosticStatus.ERROR]
+
+    # The good motion still completes: the arm ends at q_df.
+    assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > t_good + 2.5, 120.0)
+    n = len(states)
+    assert ros_node.spin_until(lambda: len(states) > n, 10.0)
+    q_end = np.array(states[-1].position)
+    assert np.abs(q_end - rep.q_df).max() < 1e-3, f"arm at {q_end}, the last good goal was {rep.q_df}"
+    for name, proc in procs.items():
+        assert proc.running, f"{name} died after the flood"
+        assert processes.stop(proc, timeout=15.0) == 0, f"{name} did not exit cleanly"
+    assert "refused" in procs["sim"].log_text()
