@@ -165,6 +165,10 @@ def plan_joint_move(
         note = f"duration {total:.4f} s ({asked}; torque limits allow {torque_bound:.4f} s)"
     t = sample_times(total, sample_period)
     q, qd, qdd = quintic(q_start, q_goal, total, t)
+    # q0 + 1.0 * (q_goal - q0) can round past q_goal: end exactly on the goal, and keep
+    # every sample inside the limits (a goal on a limit must not come out 1 ulp beyond it).
+    q[-1] = q_goal
+    q = np.clip(q, params.q_min, params.q_max)
     return JointPlan(t=t, q=q, qdot=qd, qddot=qdd, duration=total, requested=duration,
                      report_bound=report_bound, torque_bound=torque_bound, stretched=stretched,
                      torque=profile.check(params, total), note=note)

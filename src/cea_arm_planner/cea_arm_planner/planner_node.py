@@ -201,6 +201,9 @@ class PlannerNode(Node):
         except (GoalError, ValueError) as err:
             self._refuse("joint_goal", err)
             return
+        except Exception as err:  # noqa: BLE001 - a goal must never take the node down
+            self._refuse("joint_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
+            return
         planning_time = time.perf_counter() - started
         self._publish_trajectory(arrays)
         values = {
@@ -230,6 +233,9 @@ class PlannerNode(Node):
         except (GoalError, ValueError) as err:
             self._refuse("cartesian_goal", err)
             return
+        except Exception as err:  # noqa: BLE001 - a goal must never take the node down
+            self._refuse("cartesian_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
+            return
         planning_time = time.perf_counter() - started
         self._publish_trajectory(arrays)
         values = {
@@ -244,7 +250,7 @@ class PlannerNode(Node):
         self._publish_status(DiagnosticStatus.OK, message, values)
 
     # ----- output -----------------------------------------------------------------------
-    def _refuse(self, goal: str, err: Exception) -> None:
+    def _refuse(self, goal: str, err) -> None:
         reason = str(err)
         if not reason.startswith(goal):
             reason = f"{goal}: {reason}"

@@ -95,3 +95,12 @@ def test_no_duration_fits_when_gravity_alone_exceeds_the_allowed_torque():
 def test_sample_times_cover_the_duration_in_equal_steps():
     t = sample_times(0.4418, 0.01)
     assert t[0] == 0.0 and t[-1] == pytest.approx(0.4418) and len(t) == 46
+
+
+def test_a_goal_on_the_limits_is_reached_exactly_and_never_passed():
+    # robot.md q_f: joints 4 and 5 at +pi/2, their upper limits.
+    q_f = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
+    start = np.array([-0.17, 1.05, -0.97, -0.81, 0.18, -1.04])
+    plan = plan_joint_move(PARAMS, start, q_f, duration=0.0, mu2=MU2, sample_period=0.01)
+    np.testing.assert_array_equal(plan.q[-1], q_f)
+    assert np.all(plan.q <= PARAMS.q_max) and np.all(plan.q >= PARAMS.q_min)

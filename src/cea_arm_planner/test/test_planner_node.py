@@ -6,6 +6,7 @@ by recomputing it with the model (forward kinematics, inverse dynamics).
 """
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -227,8 +228,16 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
         return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
     def run(send, *args):
-        """Send a goal, then wait (in simulated time) for its duration plus 0.5 s to settle."""
+        """Send a goal, then wait (in simulated time) for its duration plus 0.5 s to settle.
+
+        The planner may match the simulator's publisher a little after this test node:
+        while it says it has no state yet, the (refused, side-effect free) goal is resent.
+        """
+        deadline = time.monotonic() + START_TIMEOUT
         status = send(*args)
+        while "no joint_states received yet" in status.message and time.monotonic() < deadline:
+            ros_node.spin(0.2)
+            status = send(*args)
         assert status.level == DiagnosticStatus.OK, status.message
         end = sim_time(states[-1]) + float(status_values(status)["duration"]) + 0.5
         assert ros_node.spin_until(lambda: sim_time(states[-1]) >= end, 120.0), "the simulation stalled"
