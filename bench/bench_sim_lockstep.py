@@ -15,6 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import psutil
 from sensor_msgs.msg import JointState
 
 from cea_arm_sim.processes import ProcessGroup, ros_environment
@@ -35,12 +36,17 @@ def main():
         lambda m: samples.append((time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 100)
     with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
         sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
-        group.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
+        responder = group.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
         if not probe.spin_until(lambda: len(samples) > 0 and samples[-1][1] > 200 * 10**6, 60.0):
             print("lockstep: the loop did not start within 60 s; sim log:\n" + sim.log_text()[-2000:])
             return 1
+        stamp_at_start = samples[-1][1]
         probe.close()                        # measure without an extra subscriber in the loop
+        procs = [psutil.Process(p.popen.pid) for p in (sim, responder)]
+        cpu0 = [sum(p.cpu_times()[:2]) for p in procs]
         time.sleep(window)
+        cpu1 = [sum(p.cpu_times()[:2]) for p in procs]
+        load = os.getloadavg()[0]
         group.close()
     line = [x for x in sim.log_text().splitlines() if "diagnostics:" in x][-1]
     print(line)
@@ -48,7 +54,12 @@ def main():
     simulated, wall = float(match.group(1)), float(match.group(2))
     print(f"lockstep: {simulated:.3f} s simulated in {wall:.3f} s wall (sim + responder processes over DDS)")
     print(f"lockstep: sim/wall = {simulated / wall:.3f}  (goal >= 1), one 1 ms period per "
-          f"{wall / simulated * 1e3:.0f} us wall")
+          f"{wall / simulated * 1e3:.0f} us wall; load average {load:.2f} on {os.cpu_count()} cores")
+    periods = (simulated - stamp_at_start * 1e-9) * 1000      # about the periods in the CPU window
+    sim_us, resp_us = ((c1 - c0) / periods * 1e6 for c0, c1 in zip(cpu0, cpu1))
+    print(f"lockstep: CPU per 1 ms period: sim {sim_us:.0f} us, responder {resp_us:.0f} us "
+          f"(they alternate, so an idle machine runs at most about {1e3 / (sim_us + resp_us):.2f} x real time "
+          f"before DDS latency)")
     if lock is not None:
         lock.close()
     return 0

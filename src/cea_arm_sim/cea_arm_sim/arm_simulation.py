@@ -91,7 +91,11 @@ def steps_per_period(physics_step: float, publish_rate: float) -> int:
 
 @dataclass
 class StepReport:
-    """What happened during one ``advance``: new hard-stop contacts (joint indices)."""
+    """What happened during one ``advance``.
+
+    ``contacts``: new hard-stop contacts as (joint index, "lower" | "upper", time into the
+    period [s]).
+    """
 
     contacts: list = field(default_factory=list)
 
@@ -147,6 +151,11 @@ class ArmSimulation:
         """Simulated time of the current state [ns]."""
         return self.period_index * self.period_ns
 
+    def warm_up(self) -> None:
+        """One throw-away physics step, so the integrator's first-call cost (compiling or
+        loading its kernel) is paid now rather than inside the first period."""
+        rk4_step(self.params, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS), self.physics_step)
+
     def reset_step(self) -> None:
         """Spend this period returning to the initial state (used for ``~/reset``)."""
         self.period_index += 1
@@ -176,23 +185,25 @@ class ArmSimulation:
         self.applied = tau
         q, qdot = self.q, self.qdot
         q_min, q_max = self.params.q_min, self.params.q_max
-        for _ in range(self.substeps):
+        for k in range(self.substeps):
             q, qdot = rk4_step(self.params, q, qdot, tau, self.physics_step)
             low, high = q < q_min, q > q_max
             if low.any() or high.any():
-                q, qdot = self._hard_stop(q, qdot, low, high, report)
+                q, qdot = self._hard_stop(q, qdot, low, high, report, (k + 1) * self.physics_step)
             elif self.in_contact.any():
                 self.in_contact[:] = (q == q_min) | (q == q_max)
         self.q, self.qdot = q, qdot
         return report
 
-    def _hard_stop(self, q, qdot, low, high, report):
+    def _hard_stop(self, q, qdot, low, high, report, when):
         """Clamp to the limits, remove the velocity into the stop, note new contacts."""
         q = np.clip(q, self.params.q_min, self.params.q_max)
         qdot = np.array(qdot)
         qdot[low & (qdot < 0)] = 0.0
         qdot[high & (qdot > 0)] = 0.0
         touching = low | high | (q == self.params.q_min) | (q == self.params.q_max)
-        report.contacts.extend(int(j) for j in np.nonzero(touching & ~self.in_contact)[0])
+        for j in np.nonzero(touching & ~self.in_contact)[0]:
+            side = "lower" if q[j] == self.params.q_min[j] else "upper"
+            report.contacts.append((int(j), side, when))
         self.in_contact = touching
         return q, qdot

@@ -114,9 +114,11 @@ class SimNode(Node):
             self.params, self.get_parameter("physics_step").value, self.get_parameter("publish_rate").value,
             self.get_parameter("initial_positions").value, self.get_parameter("initial_velocities").value,
             self.get_parameter("torque_limits").value)
+        self.sim.warm_up()
         self.lockstep_timeout = float(self.get_parameter("lockstep_timeout").value)
         self.command_timeout = float(self.get_parameter("command_timeout").value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.context.on_shutdown(self._stop_loop)
 
         self.lock = threading.Lock()          # guards command / sim between the loop thread and callbacks
         self.command = np.zeros(6)            # newest accepted command [N m]
@@ -232,11 +234,11 @@ class SimNode(Node):
         if self.sim.saturated_commands != before:
             over = [self.joint_names[j] for j in np.nonzero(np.abs(self.command) > self.sim.torque_limit)[0]]
             self.throttled_warning("saturation", f"effort command saturated at the torque limits on {over}")
-        for j in report.contacts:
-            side = "lower" if self.sim.q[j] <= self.params.q_min[j] else "upper"
-            self.get_logger().warning(
-                f"{self.joint_names[j]} hit its {side} hard stop at q={self.sim.q[j]:.6f} rad "
-                f"(t={self.sim.time_ns * 1e-9:.4f} s)")
+        for j, side, when in report.contacts:
+            limit = self.params.q_min[j] if side == "lower" else self.params.q_max[j]
+            t = (self.sim.time_ns - self.sim.period_ns) * 1e-9 + when
+            self.get_logger().warning(f"{self.joint_names[j]} hit its {side} hard stop at q={limit:.6f} rad "
+                                      f"(t={t:.4f} s)")
 
     def _publish(self) -> None:
         t = self.sim.time_ns
@@ -280,34 +282,41 @@ class SimNode(Node):
             self._step_and_publish()
 
     def _realtime_loop(self) -> None:
+        """Loop thread of the realtime mode: one period per wall-clock tick."""
         period = self.sim.period_ns * 1e-9
-        self._publish()
-        start = time.monotonic()
-        deadline = start + period
-        previous = start
-        while self.running:
-            delay = deadline - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            now = time.monotonic()
-            self.intervals.append(now - previous)
-            previous = now
-            if now - deadline > period:
-                self.missed_deadlines += 1
-                deadline = now                 # re-anchor: simulated time then lags the wall clock
-            with self.lock:
-                silent = now - self.command_wall > self.command_timeout
-                if silent != self.braked:
-                    self.braked = silent
-                    if silent:
-                        self.brake_engagements += 1
-                        self.get_logger().error(
-                            f"no effort_commands for {self.command_timeout} s: brakes engaged (joints held)")
-                    else:
-                        self.get_logger().info("effort_commands resumed: brakes released")
-                self._advance(braked=self.braked)
-                self._publish()
-            deadline += period
+        try:
+            self._publish()
+            previous = time.monotonic()
+            deadline = previous + period
+            while self.running:
+                delay = deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                now = time.monotonic()
+                self.intervals.append(now - previous)
+                previous = now
+                if now - deadline > period:
+                    self.missed_deadlines += 1
+                    deadline = now             # re-anchor: simulated time then lags the wall clock
+                self._realtime_tick(now)
+                deadline += period
+        except Exception:                      # publishing after the context shut down ends the loop
+            if self.context.ok():
+                raise
+
+    def _realtime_tick(self, now: float) -> None:
+        with self.lock:
+            silent = now - self.command_wall > self.command_timeout
+            if silent != self.braked:
+                self.braked = silent
+                if silent:
+                    self.brake_engagements += 1
+                    self.get_logger().error(
+                        f"no effort_commands for {self.command_timeout} s: brakes engaged (joints held)")
+                else:
+                    self.get_logger().info("effort_commands resumed: brakes released")
+            self._advance(braked=self.braked)
+            self._publish()
 
     # ---- shutdown ------------------------------------------------------------------
     def diagnostics(self) -> str:
@@ -327,10 +336,16 @@ class SimNode(Node):
                      f"missed deadlines {self.missed_deadlines}")
         return text
 
+    def _stop_loop(self) -> None:
+        self.running = False
+
     def destroy_node(self):
         self.running = False
         if self.loop_thread is not None:
-            self.loop_thread.join(timeout=2.0)
+            try:
+                self.loop_thread.join(timeout=2.0)
+            except KeyboardInterrupt:          # a second Ctrl-C while stopping
+                pass
         self.get_logger().info(self.diagnostics())
         return super().destroy_node()
 

@@ -110,7 +110,7 @@ def test_hard_stop_clamps_and_zeroes_velocity_once_per_contact():
     contacts = []
     for _ in range(100):
         contacts += sim.advance(push).contacts
-    assert contacts == [0]                  # one contact, reported once
+    assert [c[:2] for c in contacts] == [(0, "upper")]     # one contact, reported once
     assert sim.q[0] == PARAMS.q_max[0]
     assert sim.qdot[0] == 0.0
     assert np.all(sim.q >= PARAMS.q_min) and np.all(sim.q <= PARAMS.q_max)
@@ -121,7 +121,8 @@ def test_hard_stop_clamps_and_zeroes_velocity_once_per_contact():
     assert sim.q[0] < PARAMS.q_max[0]
     for _ in range(200):
         contacts += sim.advance(push).contacts
-    assert contacts == [0, 0]
+    assert [c[:2] for c in contacts] == [(0, "upper"), (0, "upper")]
+    assert all(0 < c[2] <= 1e-3 for c in contacts)
 
 
 def test_brakes_hold_and_reset_returns_to_initial_state():
