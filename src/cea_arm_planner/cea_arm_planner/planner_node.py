@@ -33,6 +33,8 @@ from .line_plan import plan_line
 from .trajectory_arrays import TrajectoryArrays, trajectory_arrays
 
 NODE_NAME = "cea_arm_planner"
+#: Above this measured joint speed [rad/s] a plan (which starts at rest) is flagged in its status.
+MOVING_SPEED = 0.05
 
 
 def _check_positive(value) -> str:
@@ -124,6 +126,7 @@ class PlannerNode(Node):
                                f"ready in {time.perf_counter() - started:.2f} s")
 
         self._q_measured = None
+        self._start_speed = 0.0  # max |qdot| of the newest state [rad/s]
         self._index_cache = (None, None)
         self._joint_names = list(self._params.joint_names)
         self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
@@ -185,6 +188,9 @@ class PlannerNode(Node):
             self.get_logger().warn("joint_states ignored: NaN or infinite positions", throttle_duration_sec=5.0)
             return
         self._q_measured = q
+        velocity = np.asarray(msg.velocity, dtype=float)
+        known = velocity.shape == (len(names),) and bool(np.all(np.isfinite(velocity)))
+        self._start_speed = float(np.max(np.abs(velocity[index]))) if known else 0.0
 
     # ----- goals ------------------------------------------------------------------------
     def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
@@ -211,9 +217,10 @@ class PlannerNode(Node):
             "peak_torque_ratio": float(np.max(plan.torque.ratio)), "requested_duration": plan.requested,
             "report_bound": plan.report_bound, "torque_bound": plan.torque_bound,
             "stretched": str(plan.stretched).lower(), "planning_time": planning_time,
+            "start_speed": self._start_speed,
         }
-        message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}"
-        if plan.stretched:
+        message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}" + self._moving_note()
+        if plan.stretched or self._moving_note():
             self.get_logger().warn(message)
         else:
             self.get_logger().info(message)
@@ -242,12 +249,21 @@ class PlannerNode(Node):
             "kind": "cartesian", "duration": line.duration, "samples": len(arrays),
             "peak_torque_ratio": float(np.max(line.torque.ratio)), "path_error": float(plan.max_path_error),
             "limit_margin": float(np.min(plan.limit_margin)), "length": line.length,
-            "planning_time": planning_time,
+            "planning_time": planning_time, "start_speed": self._start_speed,
         }
         message = (f"Cartesian line planned: {line.length:.4f} m in {line.duration:.4f} s, {len(arrays)} samples, "
-                   f"path error {plan.max_path_error * 1e3:.4f} mm")
-        self.get_logger().info(message)
+                   f"path error {plan.max_path_error * 1e3:.4f} mm" + self._moving_note())
+        if self._moving_note():
+            self.get_logger().warn(message)
+        else:
+            self.get_logger().info(message)
         self._publish_status(DiagnosticStatus.OK, message, values)
+
+    def _moving_note(self) -> str:
+        if self._start_speed <= MOVING_SPEED:
+            return ""
+        return (f"; the arm was moving (|qdot| up to {self._start_speed:.3f} rad/s) and the plan starts at rest "
+                f"from its measured position")
 
     # ----- output -----------------------------------------------------------------------
     def _refuse(self, goal: str, err) -> None:

@@ -41,12 +41,14 @@ class ArmProbe:
         self.cartesian_goal_pub = node.create_publisher(PointStamped, "cartesian_goal", 10)
         self.state_pub = node.create_publisher(JointState, "joint_states", 10)
         self.q_state = None if q_state is None else np.asarray(q_state, dtype=float)
+        self.qdot_state = np.zeros(6)
         self._state_msg = JointState
         node.create_timer(0.01, self._publish_state)
 
     def _publish_state(self):
         if self.q_state is not None:
-            msg = self._state_msg(name=JOINTS, position=self.q_state.tolist(), velocity=[0.0] * 6)
+            msg = self._state_msg(name=JOINTS, position=self.q_state.tolist(),
+                                  velocity=self.qdot_state.tolist())
             msg.header.stamp = self.ros.node.get_clock().now().to_msg()
             self.state_pub.publish(msg)
 
@@ -125,6 +127,14 @@ def test_joint_goal_gives_a_rest_to_rest_trajectory_inside_the_torque_limits(pro
     assert float(values["duration"]) == pytest.approx(t[-1], abs=1e-6)
     assert int(values["samples"]) == len(t)
     assert float(values["peak_torque_ratio"]) == pytest.approx(np.max(torque.ratio), rel=0.05)
+    assert "the arm was moving" not in status.message
+    # Plans start at rest from the measured position; a moving arm is flagged in the status.
+    probe.qdot_state = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    probe.ros.spin(0.3)
+    status = probe.joint_goal(Q_F, 1.0)
+    assert status.level == DiagnosticStatus.OK
+    assert "the arm was moving (|qdot| up to 0.500 rad/s)" in status.message
+    assert float(status_values(status)["start_speed"]) == pytest.approx(0.5)
     assert planner.running
 
 
@@ -247,3 +257,36 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     np.testing.assert_allclose(tool_position(PARAMS, q_end), X_GOAL, atol=1e-3)
     q_end = run(probe.joint_goal, Q_F, 0.0)
     np.testing.assert_allclose(q_end, Q_F, atol=1e-3)
+
+
+@pytest.mark.slow
+def test_parameters_are_described_and_validated(processes, ros_node):
+    """A bad start-up value falls back to the default (logged); bad run-time values are refused."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    planner = _start_planner(processes, "-p", "cartesian_speed:=-1.0", "-p", "ramp_time:=0.1")
+    client = AsyncParameterClient(ros_node.node, "cea_arm_planner")
+    assert ros_node.spin_until(lambda: client.services_are_ready(), START_TIMEOUT), "no parameter services"
+
+    def call(future):
+        assert ros_node.spin_until(future.done, REPLY_TIMEOUT)
+        return future.result()
+
+    values = call(client.get_parameters(["cartesian_speed", "ramp_time"])).values
+    assert [v.double_value for v in values] == [1.0, 0.1]
+    assert "cartesian_speed=-1.0: must be > 0; using the default 1.0" in planner.log_text()
+    names = ["base_frame", "cartesian_speed", "sample_period", "joint_sample_period", "avoidance_gain", "ramp_time",
+             "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples"]
+    for descriptor in call(client.describe_parameters(names)).descriptors:
+        assert descriptor.description, f"{descriptor.name} has no description"
+    refused = {
+        "sample_period": 0.0, "cartesian_speed": -0.5, "avoidance_gain": -1.0, "ramp_time": math.inf,
+        "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast",
+    }
+    for name, value in refused.items():
+        result = call(client.set_parameters([Parameter(name, value=value)])).results[0]
+        assert not result.successful and name in result.reason, (name, result.reason)
+    result = call(client.set_parameters([Parameter("sample_period", value=0.002)])).results[0]
+    assert result.successful, result.reason
+    assert call(client.get_parameters(["sample_period"])).values[0].double_value == 0.002
