@@ -24,7 +24,9 @@ class GravityResponder(Node):
     """Answers each joint_states with effort_commands = G(q) + effort_offset."""
 
     def __init__(self):
-        super().__init__("gravity_responder")
+        # No parameter services: fewer entities in the executor's wait set, less work per
+        # message (effort_offset is still set with --ros-args -p).
+        super().__init__("gravity_responder", start_parameter_services=False)
         self.params = load_params()
         self.declare_parameter("effort_offset", [0.0] * 6, ParameterDescriptor(
             description="torque [N m] added to G(q), joint1..joint6"))

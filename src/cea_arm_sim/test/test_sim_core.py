@@ -152,3 +152,16 @@ def test_two_runs_identical():
             states.append(np.concatenate([sim.q, sim.qdot]))
         runs.append(np.array(states))
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_lower_hard_stop_reports_lower_side():
+    q0 = Q_DI.copy()
+    q0[1] = PARAMS.q_min[1] + 1e-3          # joint2 just above its lower limit (-pi/2)
+    sim = make_sim(q_init=q0)
+    push = gravity_torque(PARAMS, q0)
+    push[1] = -PARAMS.torque_limit[1]
+    contacts = []
+    for _ in range(100):
+        contacts += sim.advance(push).contacts
+    assert [c[:2] for c in contacts] == [(1, "lower")]
+    assert sim.q[1] == PARAMS.q_min[1] and sim.qdot[1] == 0.0
