@@ -6,6 +6,10 @@ reader (``mcap`` + rclpy); the numbers come from the report's scenario
 """
 
 import json
+import re
+import signal
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,13 +31,12 @@ def _demo(processes, tmp_path, *extra, timeout=240):
 def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     proc, code = _demo(processes, tmp_path)
     log = proc.log_text()
-    assert code == 0, f"demo exited {code}:\n{log[-6000:]}"
+    assert code in (0, 1), f"the demo did not complete its run (exit {code}):\n{log[-6000:]}"
     bags = sorted((tmp_path / "bags").glob("demo_*.mcap"))
     assert len(bags) == 1, f"expected one bag, found {bags}"
     out_dir = bags[0].with_suffix("")
     summary = json.loads((out_dir / "summary.json").read_text())
-    assert summary["passed"] is True
-    assert all(c["passed"] for c in summary["checks"])
+    assert summary["passed"] is (code == 0)
     pngs = list((out_dir / "plots").glob("*.png"))
     assert pngs, f"no plots in {out_dir / 'plots'}"
     for name in ("max tracking error", "peak torque", "Cartesian path error", "simulated/wall"):
@@ -54,7 +57,6 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     # The same maxima as the demo's reader (two readers, one bag).
     np.testing.assert_allclose(np.abs(err).max(axis=0), summary["max_tracking_error"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.abs(tau).max(axis=0), summary["peak_torque"], rtol=0, atol=1e-9)
-    assert np.all(np.abs(err).max(axis=0) < 0.05)
     assert np.all(np.abs(tau).max(axis=0) < params.torque_limit)
     assert np.all(q >= params.q_min - 1e-9) and np.all(q <= params.q_max + 1e-9)
 
@@ -87,8 +89,43 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     s = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
     dist = np.linalg.norm(x - (a + s[:, None] * (b - a)), axis=1)
     assert dist.max() < PATH_THRESHOLD
-    assert dist.max() == pytest.approx(summary["path_error"], abs=1e-9)
+    # The demo starts the segment at its plan's first point (the measured state when planned,
+    # within ~1e-7 rad of q_i): the same error to well under a micrometre.
+    assert dist.max() == pytest.approx(summary["path_error"], abs=1e-6)
     # The line never goes faster on average than the planner's speed (1 m/s), nor crawls.
     length = np.linalg.norm(b - a)
     assert length / rep.line_speed - 2e-3 <= durations[2] <= 2 * length / rep.line_speed
     assert np.linalg.norm(tool_position(params, q[-1]) - b) < 1e-3
+
+    # The verdicts: the report's tracking criterion on every joint, then the demo's exit status.
+    max_err = np.abs(err).max(axis=0)
+    assert np.all(max_err < 0.05), f"max tracking error per joint {max_err.round(4).tolist()} rad (report: < 0.05)"
+    assert code == 0 and all(c["passed"] for c in summary["checks"]), \
+        [c["name"] for c in summary["checks"] if not c["passed"]]
+
+
+def _alive(pid: int) -> bool:
+    """True if ``pid`` is a running (not zombie) process."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 130)])
+def test_demo_interrupted_ends_every_process(processes, tmp_path, sig, code):
+    proc = processes.start("cea_arm_sim", "demo", ["--bag-dir", str(tmp_path / "bags"), "--no-plots"])
+    deadline = time.monotonic() + 120
+    while "motion 1/3" not in proc.log_text():
+        assert proc.running and time.monotonic() < deadline, proc.log_text()[-3000:]
+        time.sleep(0.1)
+    pids = [int(p) for p in re.findall(r"started \S+ \S+ \(pid (\d+)", proc.log_text())]
+    assert len(pids) == 4, proc.log_text()
+    assert all(_alive(pid) for pid in pids)
+    proc.popen.send_signal(sig)
+    assert proc.popen.wait(timeout=60) == code, proc.log_text()[-3000:]
+    assert "every process it started has been ended" in proc.log_text()
+    assert not [pid for pid in pids if _alive(pid)], "processes left running after the demo was interrupted"

@@ -185,11 +185,14 @@ def _bad_goals(params):
 
 
 def _bad_points():
+    """Cartesian goals the planner must refuse: NaN, infinite, out of reach, a foreign frame."""
     out = []
-    for xyz in ((math.nan, 0.0, 1.0), (10.0, 10.0, 10.0), (0.0, 0.0, math.inf), (0.0, 0.0, 0.0)):
+    cases = ((math.nan, 0.0, 1.0, "base"), (10.0, 10.0, 10.0, "base"), (0.0, 0.0, math.inf, ""),
+             (0.0, 0.0, 2.5, "base"), (0.64, -0.10, 1.14, "camera_link"))
+    for x, y, z, frame in cases:
         m = PointStamped()
-        m.header.frame_id = "base"
-        m.point.x, m.point.y, m.point.z = xyz
+        m.header.frame_id = frame
+        m.point.x, m.point.y, m.point.z = x, y, z
         out.append(m)
     return out
 
