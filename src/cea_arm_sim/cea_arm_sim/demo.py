@@ -76,25 +76,37 @@ def _check_alive(group) -> None:
                             f"last lines of its log ({proc.log_path}):\n    {tail}")
 
 
-def _spin_until(client, group, predicate, timeout: float, what: str) -> None:
+def _poll(client, period: float = 0.02, burst: int = 50) -> None:
+    """Sleep ``period`` [s] of wall time, then run the callbacks that came meanwhile.
+
+    Polling instead of waking for every 1 kHz ``/clock`` message keeps the demo's own CPU
+    share small, so the two cores go to the simulator and the controller.
+    """
     import rclpy
 
+    time.sleep(period)
+    for _ in range(burst):
+        before = (client._clock_raw, len(client.statuses), len(client.trajectories))
+        rclpy.spin_once(client, timeout_sec=0.0)
+        if (client._clock_raw, len(client.statuses), len(client.trajectories)) == before:
+            break
+
+
+def _spin_until(client, group, predicate, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > deadline:
             raise RunFailed(f"timed out after {timeout:.0f} s waiting for {what}")
-        rclpy.spin_once(client, timeout_sec=0.05)
+        _poll(client)
         _check_alive(group)
 
 
 def _wait_sim_time(client, group, t_end: float, timeout: float, stall: float, progress) -> None:
     """Spin until the simulator's clock reaches ``t_end`` [s]; fail if it stalls for ``stall`` s of wall time."""
-    import rclpy
-
     deadline = time.monotonic() + timeout
     last_t, last_change, last_print = client.sim_time, time.monotonic(), time.monotonic()
     while client.sim_time is None or client.sim_time < t_end:
-        rclpy.spin_once(client, timeout_sec=0.05)
+        _poll(client)
         now = time.monotonic()
         if client.sim_time != last_t:
             last_t, last_change = client.sim_time, now
@@ -111,7 +123,6 @@ def _wait_sim_time(client, group, t_end: float, timeout: float, stall: float, pr
 
 def _execute(client, group, motion, args, progress) -> None:
     """Send one motion's goal, wait for the planner's status and for the motion to end."""
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from .demo_client import status_duration
@@ -135,7 +146,6 @@ def _execute(client, group, motion, args, progress) -> None:
         tfs = client.trajectories[-1].points[-1].time_from_start
         duration = tfs.sec + 1e-9 * tfs.nanosec
     progress(f"planned: {status.message} (duration {duration:.4f} s, starting at t = {t_begin:.3f} s)")
-    rclpy.spin_once(client, timeout_sec=0.0)
     _wait_sim_time(client, group, t_begin + duration + args.settle, args.timeout, 15.0, progress)
 
 
@@ -237,9 +247,8 @@ def run(args, ros_args) -> int:
         print(f"demo FAILED: cannot evaluate the run from {bag}: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
     wall_total = time.monotonic() - wall0
-    print(format_summary(summary, wall_span if wall_span == wall_span else wall_total), flush=True)
-    print(f"scenario: simulated {sim_span:.3f} s in {wall_span:.3f} s wall "
-          f"(simulated/wall {sim_span / wall_span:.3f}); whole demo {wall_total:.2f} s wall", flush=True)
+    print(format_summary(summary, sim_span, wall_span), flush=True)
+    print(f"whole demo: {wall_total:.2f} s wall (start-up, scenario, analysis)", flush=True)
     plots = []
     if not args.no_plots:
         try:

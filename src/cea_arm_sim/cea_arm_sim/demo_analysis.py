@@ -152,7 +152,10 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
 def distance_to_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Euclidean distance (N,) [m] of points (N, 3) to the segment from a to b (3,)."""
     ab = b - a
-    s = np.clip(((points - a) @ ab) / float(ab @ ab), 0.0, 1.0)
+    length2 = float(ab @ ab)
+    if length2 == 0.0:  # a degenerate segment is its one point
+        return np.linalg.norm(points - a, axis=1)
+    s = np.clip(((points - a) @ ab) / length2, 0.0, 1.0)
     return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
 
 
@@ -226,8 +229,8 @@ def evaluate(run: Run, params: ArmParams, thresholds: Thresholds = Thresholds(),
                    motion_errors=motion_errors, checks=checks)
 
 
-def format_summary(summary: Summary, wall_duration: float) -> str:
-    """The summary table and verdicts as text."""
+def format_summary(summary: Summary, sim_duration: float, wall_duration: float) -> str:
+    """The summary table and verdicts as text; durations [s] of the scenario, simulated and wall."""
     lines = ["", "joint   max tracking error [rad]   peak torque [N·m] / limit"]
     for j in range(6):
         lines.append(f"joint{j + 1}   {summary.max_tracking_error[j]:>24.5f}   "
@@ -236,9 +239,9 @@ def format_summary(summary: Summary, wall_duration: float) -> str:
         lines.append(f"motion {k} max tracking error per joint [rad]: " + " ".join(f"{v:.4f}" for v in e))
     lines.append(f"Cartesian path error during the line: {summary.path_error * 1e3:.3f} mm "
                  f"(plan tolerance + sigma_max(Jv)·|e_q| = {summary.path_error_bound * 1e3:.3f} mm)")
-    ratio = summary.sim_duration / wall_duration if wall_duration > 0 else float("nan")
-    lines.append(f"simulated {summary.sim_duration:.3f} s, wall {wall_duration:.3f} s, "
-                 f"simulated/wall = {ratio:.3f}")
+    ratio = sim_duration / wall_duration if wall_duration > 0 else float("nan")
+    lines.append(f"scenario: simulated {sim_duration:.3f} s, wall {wall_duration:.3f} s, "
+                 f"simulated/wall = {ratio:.3f} (whole bag: {summary.sim_duration:.3f} s simulated)")
     lines.append("")
     for c in summary.checks:
         lines.append(f"[{'PASS' if c.passed else 'FAIL'}] {c.name}: {c.value:.6g} {c.unit} "

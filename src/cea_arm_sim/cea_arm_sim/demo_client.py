@@ -50,11 +50,12 @@ class ScenarioClient(Node):
         self.statuses: list = []  # every planner_status received, in order
         self.trajectories: list = []  # (count at receipt, JointTrajectory)
         self._clock_raw: bytes | None = None  # newest /clock, still serialised (decoded when read)
+        # (the demo polls: depth 1 keeps only the newest /clock between two polls)
         self.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, 10)
         self.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, 10)
         # /clock comes at 1 kHz: keep it raw, so the demo's own CPU use stays small.
         self.create_subscription(
-            Clock, "/clock", self._on_clock, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
+            Clock, "/clock", self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
             raw=True)
 
     def _on_clock(self, data: bytes) -> None:
