@@ -70,6 +70,22 @@ def wait_nodes(probe, names, timeout: float, processes=None) -> None:
     assert set(names) <= node_names(probe), f"nodes {set(names) - node_names(probe)} never came up"
 
 
+def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
+    """Spin until the graph shows the goal -> plan -> command chain of arm ``ns`` subscribed
+    (planner on joint_goal and joint_states, controller on joint_trajectory), then 0.5 s
+    more for the matching between the nodes themselves (volatile topics drop a message
+    published before its subscriber matched)."""
+    want = {f"{ns}/joint_goal": "cea_arm_planner", f"{ns}/joint_states": "cea_arm_planner",
+            f"{ns}/joint_trajectory": "cea_arm_controller"}
+
+    def ready():
+        return all(node in {i.node_name for i in probe.node.get_subscriptions_info_by_topic(topic)}
+                   for topic, node in want.items())
+
+    assert probe.spin_until(ready, timeout), f"pipeline of '{ns or '/'}' not subscribed: {want}"
+    probe.spin(0.5)
+
+
 def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_args=(), clock: str | None = None,
                 with_planner: bool = True):
     """Start sim, controller and (optionally) planner, each its own process, in namespace ``ns``.
@@ -101,4 +117,5 @@ def sysh():
 
     return types.SimpleNamespace(
         JOINTS=JOINTS, stamp_s=stamp_s, duration_s=duration_s, read_bag=read_bag_rosbags,
-        joint_rows=joint_rows, node_names=node_names, wait_nodes=wait_nodes, start_stack=start_stack)
+        joint_rows=joint_rows, node_names=node_names, wait_nodes=wait_nodes, start_stack=start_stack,
+        wait_pipeline=wait_pipeline)

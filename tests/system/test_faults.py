@@ -77,7 +77,7 @@ def test_controller_killed_mid_motion_realtime_brakes(processes, ros_node, tmp_p
     sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner", "/cea_arm_recorder"},
                     60.0, processes)
     assert ros_node.spin_until(lambda: len(obs.states) > 200, 60.0), "no joint_states"
-    ros_node.spin(0.5)  # the recorder and planner match the topics
+    sysh.wait_pipeline(ros_node)
     obs.send_goal(rep.q_df, 1.0)
     _wait_ok(ros_node, obs, 0)
     ros_node.spin(0.3)  # mid-motion
@@ -218,7 +218,7 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
                              10)
     sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner"}, 60.0, processes)
     assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.1, 90.0), "lockstep never ran"
-    ros_node.spin(0.5)
+    sysh.wait_pipeline(ros_node)
 
     # A good, slow goal; then the flood while the arm moves.
     obs.send_goal(rep.q_df, 2.0)

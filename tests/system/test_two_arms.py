@@ -42,6 +42,8 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     expected = {f"{ns}/{n}" for ns in ARMS for n in ("cea_arm_sim", "cea_arm_controller", "cea_arm_planner")}
     sysh.wait_nodes(ros_node, expected, 90.0, processes)
     assert ros_node.spin_until(lambda: all(c is not None and c > 0.1 for c in clocks.values()), 120.0), clocks
+    for ns in ARMS:
+        sysh.wait_pipeline(ros_node, ns)
     # Each arm's topics have exactly its own publishers.
     for ns in ARMS:
         pubs = {i.node_namespace for i in node.get_publishers_info_by_topic(f"{ns}/joint_states")}

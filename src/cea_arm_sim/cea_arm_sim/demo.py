@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -180,8 +181,6 @@ def run(args, ros_args) -> int:
     out_dir = bag.with_suffix("")
     out_dir.mkdir(parents=True)
 
-    import os
-
     lock = None
     if os.environ.get("ROS_DOMAIN_ID", "").strip():
         domain_id = int(os.environ["ROS_DOMAIN_ID"])
@@ -216,8 +215,14 @@ def run(args, ros_args) -> int:
         _spin_until(client, group,
                     lambda: "cea_arm_planner" in client.subscribers_of("joint_goal")
                     and "cea_arm_planner" in client.subscribers_of("cartesian_goal")
+                    and "cea_arm_planner" in client.subscribers_of("joint_states")
+                    and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
                     and all("cea_arm_recorder" in client.subscribers_of(t) for t in RECORDED_TOPICS),
-                    args.timeout, "the planner and the recorder to subscribe to their topics")
+                    args.timeout, "the planner, the controller and the recorder to subscribe to their topics")
+        # The graph shows the endpoints; give the nodes' own matching a moment too (a
+        # volatile trajectory published before the controller matched would be lost).
+        t_ready = time.monotonic()
+        _spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, args.timeout, "the nodes to match")
         progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(RECORDED_TOPICS)}")
         wall_start, sim_start = time.monotonic(), client.sim_time
         for k, motion in enumerate(scenario.motions, 1):
