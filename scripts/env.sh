@@ -6,8 +6,12 @@ _cea_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # The PyPI wheels install their ament index into the venv prefix.
 export AMENT_PREFIX_PATH="$_cea_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export PATH="$_cea_root/.venv/bin:$PATH"
+# colcon's setup scripts read unset variables: source them with nounset off.
+case $- in *u*) _cea_nounset=1; set +u ;; *) _cea_nounset= ;; esac
 # shellcheck disable=SC1091
 source "$_cea_root/install/setup.bash"
+[ -n "$_cea_nounset" ] && set -u
+unset _cea_nounset
 # Keep DDS discovery on this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 unset _cea_root
