@@ -5,7 +5,8 @@
   cea_arm_model.cartesian.DEFAULT_ALPHA, ramp_time 0.2 s): goal <= 0.1x.
 * Joint: the report's quintic (Q18) from q_di = (-1, 0, -1, -1, -1, -1) to
   q_df = (0, 1, 0, 0, 0, 0) at minimum time (report's bound, stretched by inverse
-  dynamics to 0.9 x the torque limits), samples every 10 ms: goal <= 0.01x.
+  dynamics to 0.9 x the torque limits, and checked against the tracking bound with the
+  controller's gains at the node's control_period), samples every 10 ms: goal <= 0.01x.
 
 "Planning" is what the node does between receiving a goal and publishing: goal and
 start checks, the plan with its torque check, and the conversion to message arrays.
@@ -18,7 +19,7 @@ Run: source scripts/env.sh && python bench/bench_planner.py
 import numpy as np
 from timing import per_call
 
-from cea_arm_model import load_params
+from cea_arm_model import design_pd_gains, load_params
 from cea_arm_planner.goals import validate_cartesian_goal, validate_joint_goal, validate_start
 from cea_arm_planner.inertia_bound import inertia_bound
 from cea_arm_planner.joint_plan import plan_joint_move
@@ -39,6 +40,7 @@ def default(name):
 def main():
     params = load_params()
     mu2, _ = inertia_bound(params, default("inertia_bound_samples"))
+    kp = design_pd_gains(params, default("control_period")).kp  # node start-up, untimed
 
     def cartesian():
         x_goal = validate_cartesian_goal(params, X_GOAL, "", default("base_frame"))
@@ -53,7 +55,8 @@ def main():
         q0 = validate_start(params, Q_DI, default("start_tolerance"))
         plan = plan_joint_move(params, q0, q_goal, duration=duration, mu2=mu2,
                                sample_period=default("joint_sample_period"),
-                               torque_fraction=default("torque_fraction"))
+                               torque_fraction=default("torque_fraction"),
+                               tracking_kp=kp, tracking_tolerance=default("tracking_tolerance"))
         return plan, trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
 
     names = list(params.joint_names)
@@ -69,7 +72,7 @@ def main():
     t_joint, _ = per_call(joint, number=20)
     t_joint_msg, _ = per_call(lambda: trajectory_message(names, joint_arrays), number=20)
     print(f"Joint move q_di -> q_df: report's bound {plan.report_bound:.4f} s, torque bound {plan.torque_bound:.4f} s, "
-          f"duration {plan.duration:.4f} s ({'stretched' if plan.stretched else 'not stretched'}), "
+          f"tracking bound {plan.tracking_bound:.4f} s, duration {plan.duration:.4f} s ({'stretched' if plan.stretched else 'not stretched'}), "
           f"{len(joint_arrays)} samples, peak torque ratio {np.max(plan.torque.ratio):.3f}")
     print(f"  planning {t_joint * 1e3:8.3f} ms -> {t_joint / plan.duration:.4f}x the move's duration (goal <= 0.01x)")
     print(f"  + message {t_joint_msg * 1e3:7.3f} ms -> {(t_joint + t_joint_msg) / plan.duration:.4f}x with it")

@@ -1,4 +1,5 @@
-"""Quintic joint moves: the report's minimum time, stretched until inverse dynamics fits.
+"""Quintic joint moves: the report's minimum time, stretched until inverse dynamics fits
+and (for minimum-time moves) until the PD + gravity controller can track it.
 
 A rest-to-rest quintic ``q(t) = q0 + r(t/T) D`` keeps its path when its duration T
 changes; only the speed along it scales. With u = 1/T the torque it needs is, at every
@@ -10,6 +11,10 @@ point s = t/T of the path (``inverse_dynamics`` is linear in qddot and quadratic
 So one inverse-dynamics pass at T = 1 gives the torque for every T, and the shortest T
 that keeps every |tau_j| <= fraction * limit_j on the checked samples is the inverse of
 the smallest positive root of ``a u^2 + f u + g = +-limit``: exact, no search.
+
+The controller feeds forward gravity only: the dynamic part ``a u^2 + f u`` comes from its
+feedback, ``Kp e`` to first order. Keeping ``|a u^2 + f u| <= Kp tol`` per joint bounds
+the tracking error near ``tol`` [rad]; the same roots give the shortest such T.
 """
 
 from __future__ import annotations
@@ -90,6 +95,25 @@ def torque_minimum_time(params: ArmParams, profile: TorqueProfile, torque_fracti
     return 0.0 if math.isinf(u_max) else 1.0 / u_max
 
 
+def tracking_minimum_time(profile: TorqueProfile, kp, tracking_tolerance: float) -> float:
+    """Shortest duration [s] whose dynamic torque ``|a u^2 + f u|`` (M, 6) stays within
+    ``kp * tracking_tolerance`` on every joint: what the PD + gravity law (no feedforward)
+    produces from a tracking error of ``tracking_tolerance`` [rad]. kp (6,) [N m/rad] > 0.
+    0 (no constraint) when ``tracking_tolerance`` is 0.
+    """
+    kp = np.asarray(kp, dtype=float)
+    if kp.shape != (profile.inertial.shape[1],) or not np.all(np.isfinite(kp) & (kp > 0.0)):
+        raise ValueError(f"kp: expected {profile.inertial.shape[1]} finite gains > 0 N m/rad, got {kp!r}")
+    if not (math.isfinite(tracking_tolerance) and tracking_tolerance >= 0.0):
+        raise ValueError(f"tracking_tolerance: must be >= 0 rad, got {tracking_tolerance!r}")
+    if tracking_tolerance == 0.0:
+        return 0.0
+    limit = np.broadcast_to(kp * tracking_tolerance, profile.inertial.shape)
+    u_max = min(_smallest_positive_root(profile.inertial, profile.friction, -limit),
+                _smallest_positive_root(profile.inertial, profile.friction, limit))
+    return 0.0 if math.isinf(u_max) else 1.0 / u_max
+
+
 @dataclass(frozen=True)
 class JointPlan:
     """A quintic move sampled for publishing.
@@ -97,9 +121,13 @@ class JointPlan:
     t (M,) [s] from the start; q, qdot, qddot (M, 6) [rad, rad/s, rad/s^2];
     ``duration`` [s] the move's length; ``requested`` [s] what was asked (0 = minimum
     time); ``report_bound`` [s] the report's k_a bound; ``torque_bound`` [s] the shortest
-    duration the torque limits allow; ``stretched`` if the torque limits made the move
-    longer than asked (or than the report's bound); ``torque`` the peak torques at
-    ``duration``; ``note`` a sentence for the status message and the log.
+    duration the torque limits allow; ``tracking_bound`` [s] the shortest duration the
+    controller tracks within the tracking tolerance (0 = not checked; applied to
+    minimum-time moves only); ``bound`` which of "requested", "report", "torque",
+    "tracking" (or "hold" for a zero move) set ``duration``; ``stretched`` if the torque
+    limits (or, at minimum time, the tracking bound) made the move longer than asked (or
+    than the report's bound); ``torque`` the peak torques at ``duration``; ``note`` a
+    sentence for the status message and the log.
     """
 
     t: np.ndarray
@@ -110,6 +138,8 @@ class JointPlan:
     requested: float
     report_bound: float
     torque_bound: float
+    tracking_bound: float
+    bound: str
     stretched: bool
     torque: TorqueCheck
     note: str
@@ -130,15 +160,20 @@ def plan_joint_move(
     mu2: float,
     sample_period: float,
     torque_fraction: float = 0.9,
+    tracking_kp=None,
+    tracking_tolerance: float = 0.0,
 ) -> JointPlan:
     """Plan a rest-to-rest quintic from q_start to q_goal (6,) [rad].
 
-    ``duration`` [s]: 0 asks for the minimum time, which starts at the report's bound
-    ``minimum_time(params, q_start, q_goal, mu2)`` and is stretched by inverse dynamics
-    until every torque stays within ``torque_fraction`` of its limit. A positive
-    duration is kept when the torques allow it and stretched to the torque bound
-    otherwise (``stretched`` says so). Samples every ``sample_period`` [s] or closer.
-    Raises ValueError if no duration can respect the torque limits.
+    ``duration`` [s]: 0 asks for the minimum time: the longest of the report's bound
+    ``minimum_time(params, q_start, q_goal, mu2)``, the torque bound (every torque within
+    ``torque_fraction`` of its limit) and the tracking bound (``tracking_minimum_time``
+    with the controller's ``tracking_kp`` (6,) [N m/rad] and ``tracking_tolerance``
+    [rad]; off when ``tracking_kp`` is None or the tolerance 0). A positive duration is
+    kept when the torques allow it and stretched to the torque bound otherwise
+    (``stretched`` says so); the tracking bound does not apply to it. Samples every
+    ``sample_period`` [s] or closer. Raises ValueError if no duration can respect the
+    torque limits.
     """
     if not (math.isfinite(duration) and duration >= 0.0):
         raise ValueError(f"duration: must be >= 0 s, got {duration!r}")
@@ -148,21 +183,42 @@ def plan_joint_move(
         raise ValueError(f"torque_fraction: must be in (0, 1], got {torque_fraction!r}")
     if np.max(np.abs(q_goal - q_start)) < 1e-12:
         # Nothing to move: hold the goal (for one sample period at minimum time).
-        base, report_bound, torque_bound = (duration or sample_period), 0.0, 0.0
+        report_bound = torque_bound = tracking_bound = 0.0
         profile = torque_profile(params, q_start, q_goal, samples=2)
+        candidates = {"requested" if duration > 0.0 else "hold": duration or sample_period}
     else:
         report_bound = minimum_time(params, q_start, q_goal, mu2)
         profile = torque_profile(params, q_start, q_goal)
         torque_bound = torque_minimum_time(params, profile, torque_fraction)
-        base = duration if duration > 0.0 else report_bound
-    total = max(base, torque_bound, sample_period if duration == 0.0 else 0.0)
-    stretched = torque_bound > base
+        tracking_bound = (0.0 if tracking_kp is None
+                          else tracking_minimum_time(profile, tracking_kp, tracking_tolerance))
+        if duration > 0.0:
+            candidates = {"requested": duration, "torque": torque_bound}
+        else:
+            candidates = {"report": report_bound, "torque": torque_bound, "tracking": tracking_bound,
+                          "sample period": sample_period}
+    # The first of the longest wins a tie, so "requested"/"report" stand unless exceeded.
+    bound = max(candidates, key=lambda name: candidates[name])
+    total = candidates[bound]
+    base_name = "requested" if duration > 0.0 else "report"
+    stretched = bound in ("torque", "tracking") and total > candidates.get(base_name, 0.0)
     asked = f"the requested {duration:.4f} s" if duration > 0.0 else f"the report's bound {report_bound:.4f} s"
-    if stretched:
+    tracks = (f"tracking within {tracking_tolerance:g} rad needs {tracking_bound:.4f} s"
+              if tracking_bound > 0.0 else "")
+    if bound == "torque" and stretched:
         note = (f"stretched from {asked} to {total:.4f} s to keep torques within "
-                f"{torque_fraction:g} x the limits")
+                f"{torque_fraction:g} x the limits" + (f" ({tracks})" if tracks else ""))
+    elif bound == "tracking" and stretched:
+        note = (f"stretched from {asked} to {total:.4f} s so the controller's feedback, Kp x error, can produce "
+                f"the dynamic torque with a tracking error within {tracking_tolerance:g} rad "
+                f"(torque limits allow {torque_bound:.4f} s)")
     else:
-        note = f"duration {total:.4f} s ({asked}; torque limits allow {torque_bound:.4f} s)"
+        note = f"duration {total:.4f} s ({asked}; torque limits allow {torque_bound:.4f} s"
+        if tracks and duration > 0.0:
+            note += f"; at minimum time {tracks}"
+        elif tracks:
+            note += f"; {tracks}"
+        note += ")"
     t = sample_times(total, sample_period)
     q, qd, qdd = quintic(q_start, q_goal, total, t)
     # q0 + 1.0 * (q_goal - q0) can round past q_goal: end exactly on the goal, and keep
@@ -170,5 +226,5 @@ def plan_joint_move(
     q[-1] = q_goal
     q = np.clip(q, params.q_min, params.q_max)
     return JointPlan(t=t, q=q, qdot=qd, qddot=qdd, duration=total, requested=duration,
-                     report_bound=report_bound, torque_bound=torque_bound, stretched=stretched,
-                     torque=profile.check(params, total), note=note)
+                     report_bound=report_bound, torque_bound=torque_bound, tracking_bound=tracking_bound,
+                     bound=bound, stretched=stretched, torque=profile.check(params, total), note=note)

@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cea_arm_model import load_params, tool_position
+from cea_arm_model import design_pd_gains, load_params, tool_position
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
 
 from .goals import GoalError, duration_seconds, validate_cartesian_goal, validate_joint_goal, validate_start
@@ -76,6 +76,13 @@ PARAMETERS = {
                         _check_fraction, False),
     "start_tolerance": (0.01, "A measured state up to this far outside a joint limit [rad] is clipped onto it "
                         "as a plan's start; further out goals are refused, >= 0.", _check_non_negative, False),
+    "tracking_tolerance": (0.05, "Minimum-time joint moves last long enough that the controller's PD feedback "
+                           "(Kp x error; it feeds forward gravity only) produces their dynamic torque with a "
+                           "tracking error within this [rad], >= 0 (0 turns the constraint off; requested "
+                           "durations are not subject to it).", _check_non_negative, False),
+    "control_period": (0.001, "Control period [s] of the controller, > 0: the tracking constraint uses its "
+                       "default gains, cea_arm_model.design_pd_gains(params, control_period).kp "
+                       "(read at start-up).", _check_positive, True),
     "inertia_bound_samples": (4, "Grid samples per joint for the inertia bound mu2 that seeds the minimum "
                               "time (read at start-up).", _check_samples, True),
 }
@@ -105,6 +112,7 @@ class PlannerNode(Node):
         super().__init__(NODE_NAME)
         self._params = load_params()
         samples = PARAMETERS["inertia_bound_samples"][0]
+        control_period = PARAMETERS["control_period"][0]
         for name, (default, description, check, read_only) in PARAMETERS.items():
             # dynamic_typing: a wrong type given at start-up is reported and replaced, not fatal.
             descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
@@ -117,10 +125,13 @@ class PlannerNode(Node):
                     self.set_parameters([Parameter(name, value=default)])
             elif name == "inertia_bound_samples":
                 samples = value
+            elif name == "control_period":
+                control_period = float(value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         started = time.perf_counter()
         self._mu2, source = inertia_bound(self._params, samples)
+        self._tracking_kp = self._controller_kp(control_period)
         self._warm_up()
         self.get_logger().info(f"inertia bound mu2 = {self._mu2:.4f} kg m^2 ({samples} samples per joint, {source}); "
                                f"ready in {time.perf_counter() - started:.2f} s")
@@ -134,6 +145,21 @@ class PlannerNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_state, 10)
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
+
+    def _controller_kp(self, control_period: float) -> np.ndarray:
+        """The controller's default Kp (6,) [N m/rad] at ``control_period`` [s] (the default
+        period if no gains meet the design criteria at that one)."""
+        default = PARAMETERS["control_period"][0]
+        try:
+            kp = np.asarray(design_pd_gains(self._params, control_period).kp, dtype=float)
+        except ValueError as err:
+            self.get_logger().error(f"parameter control_period={control_period!r}: {err}; "
+                                    f"using the default {default!r}")
+            control_period = default
+            kp = np.asarray(design_pd_gains(self._params, default).kp, dtype=float)
+        self.get_logger().info(f"tracking constraint uses the controller's gains at {control_period:g} s: "
+                               f"Kp = ({', '.join(f'{v:.0f}' for v in kp)}) N m/rad")
+        return kp
 
     def _warm_up(self) -> None:
         """Plan one small move of each kind, so the model's compiled kernels are loaded
@@ -202,7 +228,9 @@ class PlannerNode(Node):
             q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
             plan = plan_joint_move(self._params, q_start, q_goal, duration=duration, mu2=self._mu2,
                                    sample_period=self._value("joint_sample_period"),
-                                   torque_fraction=self._value("torque_fraction"))
+                                   torque_fraction=self._value("torque_fraction"),
+                                   tracking_kp=self._tracking_kp,
+                                   tracking_tolerance=self._value("tracking_tolerance"))
             arrays = trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
         except (GoalError, ValueError) as err:
             self._refuse("joint_goal", err)
@@ -216,6 +244,7 @@ class PlannerNode(Node):
             "kind": "joint", "duration": plan.duration, "samples": len(arrays),
             "peak_torque_ratio": float(np.max(plan.torque.ratio)), "requested_duration": plan.requested,
             "report_bound": plan.report_bound, "torque_bound": plan.torque_bound,
+            "tracking_bound": plan.tracking_bound, "duration_bound": plan.bound,
             "stretched": str(plan.stretched).lower(), "planning_time": planning_time,
             "start_speed": self._start_speed,
         }

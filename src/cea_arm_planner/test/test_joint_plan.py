@@ -1,15 +1,28 @@
 """Quintic joint moves: minimum time from the report's bound, stretched by inverse dynamics."""
 
+import functools
+
 import numpy as np
 import pytest
 
-from cea_arm_model import check_torques, load_params, minimum_time, quintic
+from cea_arm_model import (
+    check_torques,
+    design_pd_gains,
+    friction_torque,
+    gravity_torque,
+    inverse_dynamics,
+    load_params,
+    minimum_time,
+    quintic,
+    simulate_tracking,
+)
 from cea_arm_planner.joint_plan import (
     TORQUE_CHECK_SAMPLES,
     plan_joint_move,
     sample_times,
     torque_minimum_time,
     torque_profile,
+    tracking_minimum_time,
 )
 
 PARAMS = load_params()
@@ -18,6 +31,23 @@ MU2 = 10.1986
 Q_DI = np.array([-1.0, 0, -1, -1, -1, -1])
 Q_DF = np.array([0.0, 1, 0, 0, 0, 0])
 REPORT_T_MIN = 0.4102
+# robot.md q_i: the demo's minimum-time move q_df -> q_i; the report's tracking criterion.
+Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
+TOLERANCE = 0.05
+CONTROL_PERIOD = 1e-3
+
+
+@functools.lru_cache(maxsize=1)
+def _gains():
+    """The controller's default gains (design_pd_gains at 1 ms), designed once per run."""
+    return design_pd_gains(PARAMS, CONTROL_PERIOD)
+
+
+def _dynamic_torque(q0, q1, duration):
+    """tau - G (M, 6) [N m] of the quintic on the check grid, straight from the model."""
+    t = np.linspace(0.0, duration, TORQUE_CHECK_SAMPLES)
+    q, qd, qdd = quintic(q0, q1, duration, t)
+    return inverse_dynamics(PARAMS, q, qd, qdd) + friction_torque(PARAMS, qd) - gravity_torque(PARAMS, q)
 
 
 def _checked(q0, q1, duration):
@@ -104,3 +134,70 @@ def test_a_goal_on_the_limits_is_reached_exactly_and_never_passed():
     plan = plan_joint_move(PARAMS, start, q_f, duration=0.0, mu2=MU2, sample_period=0.01)
     np.testing.assert_array_equal(plan.q[-1], q_f)
     assert np.all(plan.q <= PARAMS.q_max) and np.all(plan.q >= PARAMS.q_min)
+
+
+@pytest.mark.parametrize("q0, q1", [(Q_DF, Q_I), (Q_DI, Q_DF)])
+def test_tracking_bound_puts_the_binding_joint_exactly_on_kp_times_the_tolerance(q0, q1):
+    kp = _gains().kp
+    t_star = tracking_minimum_time(torque_profile(PARAMS, q0, q1), kp, TOLERANCE)
+    ratio = np.max(np.abs(_dynamic_torque(q0, q1, t_star)), axis=0) / (kp * TOLERANCE)
+    assert np.max(ratio) == pytest.approx(1.0, rel=1e-9)
+    assert np.max(np.max(np.abs(_dynamic_torque(q0, q1, 0.99 * t_star)), axis=0) / (kp * TOLERANCE)) > 1.0
+    # Halving the tolerance needs more time; the dynamic torque scales like 1/T^2 and 1/T.
+    assert tracking_minimum_time(torque_profile(PARAMS, q0, q1), kp, TOLERANCE / 2) > t_star
+
+
+def test_minimum_time_is_the_longest_of_report_torque_and_tracking_bounds():
+    kp = _gains().kp
+    plan = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                           tracking_kp=kp, tracking_tolerance=TOLERANCE)
+    assert plan.duration == max(plan.report_bound, plan.torque_bound, plan.tracking_bound)
+    assert plan.tracking_bound > max(plan.report_bound, plan.torque_bound)
+    assert plan.bound == "tracking" and plan.stretched
+    assert f"tracking error within {TOLERANCE:g} rad" in plan.note
+    ratio = np.max(np.abs(_dynamic_torque(Q_DF, Q_I, plan.duration)), axis=0) / (kp * TOLERANCE)
+    assert np.max(ratio) == pytest.approx(1.0, rel=1e-9)
+
+
+def test_tracking_tolerance_zero_disables_the_constraint():
+    kp = _gains().kp
+    profile = torque_profile(PARAMS, Q_DF, Q_I)
+    assert tracking_minimum_time(profile, kp, 0.0) == 0.0
+    off = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                          tracking_kp=kp, tracking_tolerance=0.0)
+    plain = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01)
+    assert off.tracking_bound == 0.0 and off.bound in ("report", "torque")
+    assert off.duration == plain.duration == max(plain.report_bound, plain.torque_bound)
+    with pytest.raises(ValueError, match="tracking_tolerance"):
+        tracking_minimum_time(profile, kp, -0.01)
+    with pytest.raises(ValueError, match="kp"):
+        tracking_minimum_time(profile, kp[:5], TOLERANCE)
+
+
+def test_a_requested_duration_is_not_subject_to_the_tracking_bound():
+    kp = _gains().kp
+    minimum = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                              tracking_kp=kp, tracking_tolerance=TOLERANCE)
+    asked = 0.5 * (minimum.torque_bound + minimum.tracking_bound)  # torque-feasible, not trackable
+    plan = plan_joint_move(PARAMS, Q_DF, Q_I, duration=asked, mu2=MU2, sample_period=0.01,
+                           tracking_kp=kp, tracking_tolerance=TOLERANCE)
+    assert plan.duration == asked and plan.bound == "requested" and not plan.stretched
+    assert f"at minimum time tracking within {TOLERANCE:g} rad needs" in plan.note
+
+
+@pytest.mark.slow
+def test_the_controller_tracks_the_minimum_time_move_within_the_tolerance():
+    """Closed loop with the model: PD + gravity at the designed gains, 1 ms, RK4 physics."""
+    gains = _gains()
+    plan = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                           tracking_kp=gains.kp, tracking_tolerance=TOLERANCE)
+
+    def worst_error(duration):
+        run = simulate_tracking(PARAMS, functools.partial(quintic, Q_DF, Q_I, duration), gains.kp, gains.kd,
+                                t_final=duration, control_period=CONTROL_PERIOD, q0=Q_DF, t_end=duration + 0.3)
+        assert not run.diverged
+        return float(np.max(run.max_abs_error))
+
+    assert worst_error(plan.duration) < TOLERANCE
+    # Without the constraint the same move at the report's / torque bound is not tracked within it.
+    assert worst_error(max(plan.report_bound, plan.torque_bound)) > TOLERANCE

@@ -127,6 +127,10 @@ def test_joint_goal_gives_a_rest_to_rest_trajectory_inside_the_torque_limits(pro
     assert float(values["duration"]) == pytest.approx(t[-1], abs=1e-6)
     assert int(values["samples"]) == len(t)
     assert float(values["peak_torque_ratio"]) == pytest.approx(np.max(torque.ratio), rel=0.05)
+    bounds = {name: float(values[f"{name}_bound"]) for name in ("report", "torque", "tracking")}
+    assert bounds["tracking"] > 0.0  # on by default
+    assert float(values["duration"]) == pytest.approx(max(bounds.values()), abs=1e-5)
+    assert values["duration_bound"] == max(bounds, key=bounds.get)
     assert "the arm was moving" not in status.message
     # Plans start at rest from the measured position; a moving arm is flagged in the status.
     probe.qdot_state = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
@@ -265,7 +269,8 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    planner = _start_planner(processes, "-p", "cartesian_speed:=-1.0", "-p", "ramp_time:=0.1")
+    planner = _start_planner(processes, "-p", "cartesian_speed:=-1.0", "-p", "ramp_time:=0.1",
+                             "-p", "control_period:=-1.0")
     client = AsyncParameterClient(ros_node.node, "cea_arm_planner")
     assert ros_node.spin_until(lambda: client.services_are_ready(), START_TIMEOUT), "no parameter services"
 
@@ -276,13 +281,16 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     values = call(client.get_parameters(["cartesian_speed", "ramp_time"])).values
     assert [v.double_value for v in values] == [1.0, 0.1]
     assert "cartesian_speed=-1.0: must be > 0; using the default 1.0" in planner.log_text()
+    assert "control_period=-1.0: must be > 0; using the default 0.001" in planner.log_text()
+    assert "tracking constraint uses the controller's gains at 0.001 s" in planner.log_text()
     names = ["base_frame", "cartesian_speed", "sample_period", "joint_sample_period", "avoidance_gain", "ramp_time",
-             "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples"]
+             "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples", "tracking_tolerance",
+             "control_period"]
     for descriptor in call(client.describe_parameters(names)).descriptors:
         assert descriptor.description, f"{descriptor.name} has no description"
     refused = {
         "sample_period": 0.0, "cartesian_speed": -0.5, "avoidance_gain": -1.0, "ramp_time": math.inf,
-        "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast",
+        "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast", "tracking_tolerance": -0.01,
     }
     for name, value in refused.items():
         result = call(client.set_parameters([Parameter(name, value=value)])).results[0]
