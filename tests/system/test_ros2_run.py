@@ -111,8 +111,10 @@ def test_every_executable_runs_from_a_fresh_colcon_install(fresh_install, monkey
 
         # replay: the tiny bag back on /joint_states; it ends by itself with status 0.
         states.clear()
-        replay = group.start_command([str(paths[("cea_arm_sim", "replay")]), str(bag)], name="replay")
-        sysh.wait_nodes(ros_node, {"/cea_arm_replay"}, 60.0)
+        # wait_for: it plays once our subscription is matched (a tiny bag is over in well under
+        # a second, before a graph query could see the node).
+        replay = group.start_command([str(paths[("cea_arm_sim", "replay")]), str(bag), "--ros-args",
+                                      "-p", "wait_for:=[/joint_states]"], name="replay")
         assert ros_node.spin_until(lambda: len(states) > 20, 60.0), "replay published no joint_states"
         assert replay.popen.wait(timeout=120) == 0, replay.log_text()[-3000:]
         info = subprocess.run([str(paths[("cea_arm_sim", "bag")]), "info", str(bag)], env=env,

@@ -32,7 +32,8 @@ class Controller:
         self.probe, self.answer = probe, answer
         self.states = {}                 # stamp [ns] -> (q, qdot, effort)
         self.pub = probe.node.create_publisher(JointState, "effort_commands", 10)
-        probe.node.create_subscription(JointState, "joint_states", self._on_state, 100)
+        # Deep enough that a test process starved of CPU still gets every state of a run.
+        probe.node.create_subscription(JointState, "joint_states", self._on_state, 10000)
 
     def _on_state(self, msg):
         t = stamp_ns(msg)
