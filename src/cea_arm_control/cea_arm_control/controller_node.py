@@ -16,6 +16,7 @@ at that time (the current motion continues until then).
 
 from __future__ import annotations
 
+import signal
 import time
 
 import numpy as np
@@ -23,8 +24,9 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -287,17 +289,34 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # Exit 0 on SIGINT/SIGTERM. Not rclpy's handlers: they shut the context down from another
+    # thread, which can hit a message take (RuntimeError, exit 1); nor a raised KeyboardInterrupt,
+    # which can fire inside the take too. A signal sets a flag read between two callbacks (a
+    # signal does not wake the wait, hence the 0.1 s timeout); a second signal raises.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signals = []
+
+    def on_signal(signum, frame):
+        if signals:
+            raise KeyboardInterrupt
+        signals.append(signum)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     node = None
+    executor = SingleThreadedExecutor()
     status = 0
     try:
         node = ControllerNode()
-        rclpy.spin(node)
+        executor.add_node(node)
+        while not signals and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except ConfigurationError:
         status = 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -313,14 +313,36 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # Exit 0 on SIGINT/SIGTERM. Not rclpy's handlers: they shut the context down from another
+    # thread, which can hit a message take (RuntimeError, exit 1); nor a raised KeyboardInterrupt,
+    # which can fire inside the take too. A signal sets a flag read between two callbacks (a
+    # signal does not wake the wait, hence the 0.1 s timeout); a second signal raises.
+    import signal
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signals = []
+
+    def on_signal(signum, frame):
+        if signals:
+            raise KeyboardInterrupt
+        signals.append(signum)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     node = None
+    executor = SingleThreadedExecutor()
     try:
         node = PlannerNode()
-        rclpy.spin(node)
+        executor.add_node(node)
+        while not signals and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

@@ -13,6 +13,7 @@ Every process it started is ended when it exits, whatever the reason.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -88,7 +89,8 @@ def _poll(client, period: float = 0.02, burst: int = 50) -> None:
     time.sleep(period)
     for _ in range(burst):
         before = (client._clock_raw, len(client.statuses), len(client.trajectories))
-        rclpy.spin_once(client, timeout_sec=0.0)
+        with _interrupt_deferred():
+            rclpy.spin_once(client, timeout_sec=0.0)
         if (client._clock_raw, len(client.statuses), len(client.trajectories)) == before:
             break
 
@@ -130,10 +132,11 @@ def _execute(client, group, motion, args, progress) -> None:
     from .demo_scenario import JointMove
 
     n_status, n_traj = len(client.statuses), len(client.trajectories)
-    if isinstance(motion, JointMove):
-        client.send_joint_goal(motion.goal, motion.duration)
-    else:
-        client.send_cartesian_goal(motion.target)
+    with _interrupt_deferred():
+        if isinstance(motion, JointMove):
+            client.send_joint_goal(motion.goal, motion.duration)
+        else:
+            client.send_cartesian_goal(motion.target)
     _spin_until(client, group, lambda: len(client.statuses) > n_status, args.timeout,
                 f"planner_status after the goal '{motion.name}'")
     status = client.statuses[n_status]
@@ -161,6 +164,7 @@ def _write_plots(run_data, folder: Path) -> list:
 
 def run(args, ros_args) -> int:
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
     from cea_arm_model import load_params
 
@@ -206,7 +210,10 @@ def run(args, ros_args) -> int:
         for pkg, exe, _ in STACK:
             proc = group.start(pkg, exe, ["--ros-args", *node_args[exe], *ros_args])
             progress(f"started {pkg} {exe} (pid {proc.popen.pid}, log {proc.log_path})")
-        rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id)
+        # Not rclpy's signal handlers: they shut the context down from another thread, which
+        # can hit a message take (RuntimeError instead of the interrupt); ours below raise.
+        rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
         client = ScenarioClient()
         _spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, args.timeout,
                     "the simulator's /clock to advance (simulator and controller in the loop)")
@@ -288,8 +295,32 @@ def _namespace(ros_args) -> str:
     return "/"
 
 
+class _Interrupt:
+    """Whether SIGINT/SIGTERM must wait (``deferred``) and whether one came meanwhile (``pending``)."""
+
+    deferred = False
+    pending = False
+
+
 def _raise_interrupt(signum, frame):
+    """SIGINT and SIGTERM: KeyboardInterrupt, or at the end of the rclpy call in progress."""
+    if _Interrupt.deferred:
+        _Interrupt.pending = True
+        return
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interrupt_deferred():
+    """Hold SIGINT/SIGTERM back during a short rclpy call: raised inside a message take or a
+    message conversion, KeyboardInterrupt turns into a RuntimeError from rclpy."""
+    _Interrupt.deferred = True
+    try:
+        yield
+    finally:
+        _Interrupt.deferred = False
+    if _Interrupt.pending:
+        raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
@@ -301,6 +332,7 @@ def main(argv=None) -> int:
     if "--ros-args" in argv:
         ros_args = [a for a in argv[argv.index("--ros-args") + 1:] if a not in ("--ros-args", "--")]
     args = build_parser().parse_args(own)
+    signal.signal(signal.SIGINT, _raise_interrupt)
     signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         code = run(args, ros_args)

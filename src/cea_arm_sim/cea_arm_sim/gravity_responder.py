@@ -19,6 +19,8 @@ from sensor_msgs.msg import JointState
 
 from cea_arm_model import gravity_torque, load_params
 
+from . import clean_exit
+
 
 class GravityResponder(Node):
     """Answers each joint_states with effort_commands = G(q) + effort_offset."""
@@ -53,7 +55,7 @@ class GravityResponder(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    clean_exit.init(args)
     try:
         node = GravityResponder()
     except ValueError as err:
@@ -61,7 +63,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 1
     try:
-        rclpy.spin(node)
+        clean_exit.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

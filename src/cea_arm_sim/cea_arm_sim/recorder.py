@@ -4,7 +4,9 @@ Subscriptions are raw (CDR bytes, no deserialise/serialise); each message is wri
 ``log_time`` = receive time on the node's clock (simulated under use_sim_time) and
 ``publish_time`` = the DDS source timestamp of the sender (its system clock, as rosbag2
 records it). New topics are picked up by a periodic graph scan; completed chunks are written
-out every ``flush_period`` s; SIGINT/SIGTERM close the file with its summary.
+out every ``flush_period`` s; both timers run on the steady (wall) clock, so they keep going
+under use_sim_time while the simulator stalls. SIGINT/SIGTERM close the file with its summary
+(``clean_exit``: the signal ends the spin between two callbacks, never inside a write).
 
 Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
 topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
@@ -18,10 +20,12 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from . import clean_exit
 from .bagfile import BagError, BagWriter, offered_qos_yaml
 from .bagfile.types import message_class
 from .bagfile.writer import COMPRESSIONS
@@ -79,8 +83,11 @@ class Recorder(Node):
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
-        self._discovery_timer = self.create_timer(self.get_parameter("discovery_period").value, self.discover)
-        self._flush_timer = self.create_timer(self.get_parameter("flush_period").value, self.writer.flush)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)  # not the node clock: sim time may stall
+        self._discovery_timer = self.create_timer(self.get_parameter("discovery_period").value, self.discover,
+                                                  clock=wall)
+        self._flush_timer = self.create_timer(self.get_parameter("flush_period").value, self.writer.flush,
+                                              clock=wall)
         self.get_logger().info(f"recording to {self.writer.path} "
                                f"({'topics ' + ', '.join(sorted(self._wanted)) if self._wanted else 'all topics of ' + self.get_namespace() + ' and /clock'})")
         self.discover()
@@ -176,7 +183,7 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    clean_exit.init(args)
     try:
         node = Recorder()
     except (BagError, ValueError) as err:
@@ -184,7 +191,7 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         return 1
     try:
-        rclpy.spin(node)
+        clean_exit.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -24,6 +24,7 @@ from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from . import clean_exit
 from .bagfile import BagError, BagReader
 from .bagfile.qos_parse import parse_offered_qos
 from .bagfile.types import message_class
@@ -151,7 +152,7 @@ def _time_msg(ns: int):
 
 def main(args=None) -> int:
     argv = remove_ros_args(args if args is not None else sys.argv)[1:]
-    rclpy.init(args=args)
+    clean_exit.init(args)
     logger = rclpy.logging.get_logger("cea_arm_replay")
     if len(argv) != 1:
         logger.error(f"usage: replay <bag.mcap> [--ros-args ...] (got arguments {argv})")
@@ -164,7 +165,7 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         return 1
     try:
-        rclpy.spin_until_future_complete(node, node.done)
+        clean_exit.spin(node, node.done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -34,6 +34,7 @@ from std_srvs.srv import Trigger
 
 from cea_arm_model import load_params
 
+from . import clean_exit
 from .arm_simulation import MODES, ArmSimulation, CommandError, check_command
 
 STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
@@ -351,7 +352,7 @@ class SimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    clean_exit.init(args)
     try:
         node = SimNode()
     except ValueError as err:
@@ -359,7 +360,7 @@ def main(args=None):
         rclpy.try_shutdown()
         return 1
     try:
-        rclpy.spin(node)
+        clean_exit.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

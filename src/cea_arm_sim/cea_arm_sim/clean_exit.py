@@ -1,0 +1,55 @@
+"""Exit 0 on SIGINT and SIGTERM: rclpy without its signal handlers, and a spin loop that checks a flag.
+
+rclpy's own handlers (``rclpy.init``'s default) shut the context down from another thread,
+which can hit a message take in progress (``RuntimeError: Unable to convert call argument
+'0' to Python object`` from ``executors._take_subscription``, exit 1). A Python handler that
+raises ``KeyboardInterrupt`` is no cure either: it can fire inside ``take_message``'s
+conversion of the message (the same RuntimeError) or in the middle of a callback (half a bag
+write). So a signal here only records itself; ``spin`` looks between two callbacks and returns,
+and the caller's ``finally`` destroys the node (the recorder closes its bag there). A second
+signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
+
+Usage, in a node's ``main``: ``clean_exit.init(args)`` instead of ``rclpy.init(args=args)``,
+``clean_exit.spin(node)`` instead of ``rclpy.spin(node)``.
+"""
+
+from __future__ import annotations
+
+import signal
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+#: Longest wait between two looks at the flag [s]: a signal does not wake a wait for ROS events.
+POLL_PERIOD = 0.1
+
+#: Signals received since ``init`` (SIGINT, SIGTERM numbers).
+received: list[int] = []
+
+
+def _on_signal(signum, frame) -> None:
+    if received:
+        raise KeyboardInterrupt
+    received.append(signum)
+
+
+def init(args=None, **kwargs) -> None:
+    """``rclpy.init(args=args, **kwargs)`` without rclpy's handlers; SIGINT and SIGTERM set the flag."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _on_signal)
+
+
+def spin(node, future=None) -> None:
+    """Run ``node``'s callbacks until a signal, the context's shutdown or ``future`` (if given) done."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    if future is not None:
+        future.add_done_callback(lambda _: executor.wake())
+    try:
+        while not received and node.context.ok() and not (future is not None and future.done()):
+            executor.spin_once(timeout_sec=POLL_PERIOD)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
