@@ -17,9 +17,21 @@ RTPS_FILTER = "udp and portrange 7400-7999"
 
 
 def _interfaces():
-    """Names of the machine's non-loopback network interfaces (from /sys/class/net)."""
-    names = sorted(os.listdir("/sys/class/net")) if os.path.isdir("/sys/class/net") else []
-    return [n for n in names if n != "lo"]
+    """Names of the machine's non-loopback interfaces that are up (from /sys/class/net).
+
+    An interface that is down carries no traffic at all (and tcpdump cannot open it).
+    """
+    root = "/sys/class/net"
+    names = sorted(os.listdir(root)) if os.path.isdir(root) else []
+
+    def up(name):
+        try:
+            with open(os.path.join(root, name, "operstate")) as fh:
+                return fh.read().strip() != "down"
+        except OSError:
+            return True
+
+    return [n for n in names if n != "lo" and up(n)]
 
 
 @pytest.mark.slow
