@@ -17,6 +17,7 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -107,6 +108,10 @@ class Replay(Node):
                 self._play_once()
                 if not self.loop:
                     break
+            # Exiting right after the last publish would drop samples a reliable reader has
+            # not received yet: wait (bounded) until every subscriber acknowledged them.
+            for pub in [*self._outputs.values(), *([self._clock_pub] if self.clock else [])]:
+                pub.wait_for_all_acked(Duration(seconds=2.0))
             self.get_logger().info("replay finished: " + ", ".join(f"{t} {n}" for t, n in self.published.items()))
         except Exception as err:  # noqa: BLE001 - reported, node then exits
             self.get_logger().error(f"replay stopped: {err}")

@@ -135,8 +135,10 @@ class SimNode(Node):
         self.state_msg = JointState()
         self.state_msg.name = self.joint_names
         self.clock_msg = ClockMsg()
-        self.state_pub = self.create_publisher(JointState, "joint_states", 10)
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
+        # Deep writer history: a reliable KEEP_LAST writer overwrites samples a slow reader
+        # (a recorder on a loaded machine) has not acknowledged yet; 1000 = 1 s at 1 kHz.
+        self.state_pub = self.create_publisher(JointState, "joint_states", 1000)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 1000)
         self.create_subscription(JointState, "effort_commands", self._on_command, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
