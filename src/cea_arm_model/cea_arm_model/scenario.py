@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import DEFAULT_PARAMS_PATH, N_JOINTS, ParamsError, _angle
+from .params import DEFAULT_PARAMS_PATH, N_JOINTS, ParamsError, _array
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,24 +59,8 @@ def _table(doc: dict, name: str, path) -> dict:
 
 
 def _values(table: dict, key: str, shape: tuple, section: str, *, angles: bool = False) -> np.ndarray:
-    if key not in table:
-        raise ParamsError(f"[report.{section}] {key} is missing")
-    raw = table[key]
-    try:
-        if angles:
-            arr = np.array([_angle(v, f"[report.{section}] {key}[{i}]") for i, v in enumerate(raw)])
-        else:
-            arr = np.asarray(raw, dtype=float)
-    except (TypeError, ValueError) as err:
-        if isinstance(err, ParamsError):
-            raise
-        raise ParamsError(f"[report.{section}] {key}: not numeric ({err})") from err
-    if arr.shape != shape:
-        raise ParamsError(f"[report.{section}] {key}: expected shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ParamsError(f"[report.{section}] {key}: holds NaN or infinite values")
-    arr.setflags(write=False)
-    return arr
+    """A validated read-only array from ``[report.<section>] key`` (the parameter loader's checks)."""
+    return _array(table, key, shape, f"report.{section}", angles=angles)
 
 
 def _positive(table: dict, key: str, section: str, kind=float):
