@@ -2,11 +2,12 @@
 
 The numpy code in ``kinematics`` and ``dynamics`` is the reference; these kernels
 compute the same formulas (link frames, p_E and Jv, recursive Newton-Euler, A(q) from
-the centre-of-mass Jacobians, G(q), forward dynamics by Cholesky, one RK4 step) without
-numpy's per-call overhead, so that one state costs microseconds. The public functions
-dispatch here when numba imports; without numba (or with ``CEA_ARM_MODEL_NUMBA=0`` in
-the environment) they use the numpy path. Inputs are validated by the callers; the
-single-state kernels only report non-finite input by returning False, so the caller can
+the centre-of-mass Jacobians, G(q), forward dynamics by Cholesky, one RK4 step, a run of
+RK4 steps) without numpy's per-call overhead, so that one state costs microseconds. The
+public functions dispatch here when numba imports; without numba (or with
+``CEA_ARM_MODEL_NUMBA=0`` in the environment) they use the numpy path. Inputs are
+validated by the callers; the single-state kernels only report non-finite input by
+returning False, so the caller can
 fall back to the validating path that names the problem.
 
 Parameters travel as one flat float64 vector (``pack``), layout given by the offsets below.
@@ -338,6 +339,31 @@ def rk4_one(pv, q, qd, tau, dt, q_out, qd_out):
         q_out[i] = q[i] + dt / 6.0 * (qd[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
         qd_out[i] = qd[i] + dt / 6.0 * (k1v[i] + 2 * k2v[i] + 2 * k3v[i] + k4v[i])
     return True
+
+
+@njit(cache=True)
+def rk4_steps(pv, q, qd, tau, dt, n, q_min, q_max, q_out, qd_out):
+    """Up to ``n`` RK4 steps (each exactly ``rk4_one``) from (q, qd) (6,) with ``tau`` held,
+    into q_out, qd_out; stops after the first step whose q leaves [q_min, q_max] (6,).
+
+    Returns the number of steps taken (>= 1; the state after the last one is in q_out,
+    qd_out), or -1 if a step failed (bad input, A not SPD; the outputs are then unspecified).
+    The simulator's period (n physics steps between two publications) in one call.
+    """
+    qa = q.copy()
+    va = qd.copy()
+    for k in range(n):
+        if not rk4_one(pv, qa, va, tau, dt, q_out, qd_out):
+            return -1
+        outside = False
+        for i in range(6):
+            qa[i] = q_out[i]
+            va[i] = qd_out[i]
+            if q_out[i] < q_min[i] or q_out[i] > q_max[i]:
+                outside = True
+        if outside:
+            return k + 1
+    return n
 
 
 @njit(cache=True)

@@ -20,6 +20,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -142,7 +143,10 @@ class PlannerNode(Node):
         self._joint_names = list(self._params.joint_names)
         self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state, 10)
+        # joint_states comes at 1 kHz but only the newest matters, and only when a goal comes:
+        # keep it serialised (depth 1) and decode it then (_refresh_measured_state).
+        self._state_raw: bytes | None = None
+        self.create_subscription(JointState, "joint_states", self._on_joint_state_raw, 1, raw=True)
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
 
@@ -194,6 +198,16 @@ class PlannerNode(Node):
         return float(value) if isinstance(PARAMETERS[name][0], float) else value
 
     # ----- measured state ---------------------------------------------------------------
+    def _on_joint_state_raw(self, data: bytes) -> None:
+        self._state_raw = data
+
+    def _refresh_measured_state(self) -> None:
+        """Decode the newest joint_states received since the last goal, if any (a bad one is
+        logged and the previous good state stays)."""
+        data, self._state_raw = self._state_raw, None
+        if data is not None:
+            self._on_joint_state(deserialize_message(data, JointState))
+
     def _on_joint_state(self, msg: JointState) -> None:
         names = tuple(msg.name)
         if self._index_cache[0] != names:
@@ -221,6 +235,7 @@ class PlannerNode(Node):
     # ----- goals ------------------------------------------------------------------------
     def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
         started = time.perf_counter()
+        self._refresh_measured_state()
         try:
             q_goal, duration = validate_joint_goal(
                 self._params, msg.positions, duration_seconds(msg.time_from_start.sec, msg.time_from_start.nanosec),
@@ -257,6 +272,7 @@ class PlannerNode(Node):
 
     def _on_cartesian_goal(self, msg: PointStamped) -> None:
         started = time.perf_counter()
+        self._refresh_measured_state()
         try:
             x_goal = validate_cartesian_goal(self._params, (msg.point.x, msg.point.y, msg.point.z),
                                              msg.header.frame_id, self._value("base_frame"))

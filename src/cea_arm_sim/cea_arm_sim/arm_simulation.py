@@ -3,7 +3,9 @@
 ``ArmSimulation`` holds the state ``(q, qdot)`` [rad, rad/s] of one arm and advances it by
 one publish period at a time: ``substeps`` physics steps of ``cea_arm_model.rk4_step``
 (classical RK4 of the full dynamics A, C, G and viscous friction, torque held over the
-period). Simulated time is kept as an integer count of periods, so stamps are exact
+period). With numba the steps up to the next hard-stop contact run as one compiled call
+(``cea_arm_model.fast.rk4_steps``, the same arithmetic as ``rk4_step``, so the states are
+bit-identical). Simulated time is kept as an integer count of periods, so stamps are exact
 integer nanoseconds and two runs with the same commands give bit-identical states.
 
 ``check_command`` turns a received (names, efforts) pair into a torque vector (6,) [N m]
@@ -17,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cea_arm_model import ArmParams, rk4_step
+from cea_arm_model import ArmParams, accel, rk4_step
 
 N_JOINTS = 6
 MODES = ("lockstep", "realtime")
@@ -40,8 +42,12 @@ def check_command(names, efforts, joint_names) -> np.ndarray:
     Names in another order are reordered by name. Raises ``CommandError`` for missing,
     unknown or repeated names, a length mismatch, or NaN/infinite values.
     """
-    names = list(names)
     efforts = np.asarray(efforts, dtype=float).reshape(-1)
+    if names == joint_names and efforts.shape == (N_JOINTS,):
+        # The usual case (a controller answering in the arm's order): one finiteness test.
+        if np.isfinite(efforts).all():
+            return efforts.copy()
+    names = list(names)
     if len(names) != len(efforts):
         raise CommandError("wrong lengths", f"{len(names)} names but {len(efforts)} efforts")
     unknown = sorted(set(names) - set(joint_names))
@@ -114,6 +120,9 @@ class ArmSimulation:
         self.physics_step = float(physics_step)
         self.substeps = steps_per_period(self.physics_step, float(publish_rate))
         self.period_ns = int(round(1e9 / float(publish_rate)))
+        self._fast = accel.kernels()          # the model's numba kernels, or None (numpy path)
+        self._packed = self._fast.pack(params) if self._fast is not None else None
+        self._q_buf, self._qdot_buf = np.empty(N_JOINTS), np.empty(N_JOINTS)
         self.set_torque_limit(params.torque_limit if torque_limit is None else torque_limit)
         self.set_initial_state(q_init, np.zeros(N_JOINTS) if qdot_init is None else qdot_init)
         self.period_index = 0
@@ -155,6 +164,10 @@ class ArmSimulation:
         """One throw-away physics step, so the integrator's first-call cost (compiling or
         loading its kernel) is paid now rather than inside the first period."""
         rk4_step(self.params, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS), self.physics_step)
+        if self._fast is not None:
+            self._fast.rk4_steps(self._packed, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS),
+                                 self.physics_step, 1, self.params.q_min, self.params.q_max,
+                                 self._q_buf, self._qdot_buf)
 
     def reset_step(self) -> None:
         """Spend this period returning to the initial state (used for ``~/reset``)."""
@@ -181,15 +194,29 @@ class ArmSimulation:
             self.qdot = np.zeros(N_JOINTS)
             self.applied = np.zeros(N_JOINTS)
             return report
-        tau = self.saturate(np.asarray(tau, dtype=float))
+        tau = np.ascontiguousarray(self.saturate(np.asarray(tau, dtype=float)))
         self.applied = tau
         q, qdot = self.q, self.qdot
         q_min, q_max = self.params.q_min, self.params.q_max
-        for k in range(self.substeps):
+        k = 0
+        while k < self.substeps:
+            if self._fast is not None and not self.in_contact.any():
+                # Free motion: every step up to the next limit crossing in one compiled call.
+                done = self._fast.rk4_steps(self._packed, q, qdot, tau, self.physics_step, self.substeps - k,
+                                            q_min, q_max, self._q_buf, self._qdot_buf)
+                if done > 0:
+                    k += done
+                    q, qdot = self._q_buf.copy(), self._qdot_buf.copy()
+                    low, high = q < q_min, q > q_max
+                    if low.any() or high.any():
+                        q, qdot = self._hard_stop(q, qdot, low, high, report, k * self.physics_step)
+                    continue
+                # a failed step: rk4_step below raises the ValueError that names the problem
             q, qdot = rk4_step(self.params, q, qdot, tau, self.physics_step)
+            k += 1
             low, high = q < q_min, q > q_max
             if low.any() or high.any():
-                q, qdot = self._hard_stop(q, qdot, low, high, report, (k + 1) * self.physics_step)
+                q, qdot = self._hard_stop(q, qdot, low, high, report, k * self.physics_step)
             elif self.in_contact.any():
                 self.in_contact[:] = (q == q_min) | (q == q_max)
         self.q, self.qdot = q, qdot

@@ -165,3 +165,25 @@ def test_lower_hard_stop_reports_lower_side():
         contacts += sim.advance(push).contacts
     assert [c[:2] for c in contacts] == [(1, "lower")]
     assert sim.q[1] == PARAMS.q_min[1] and sim.qdot[1] == 0.0
+
+
+def test_compiled_period_matches_step_by_step_path_bit_for_bit():
+    """The period kernel (cea_arm_model.fast.rk4_steps, used with numba) against the
+    step-by-step rk4_step path, through free motion, saturation and hard-stop contacts."""
+    sim = make_sim()
+    if sim._fast is None:
+        pytest.skip("numba kernels disabled: only the step-by-step path exists")
+    reference = make_sim()
+    reference._fast = None                       # the step-by-step path
+    rng = np.random.default_rng(0)
+    n = 1500
+    taus = rng.normal(0.0, 1.0, (n, 6)) * sim.params.torque_limit * 1.5
+    taus *= np.sign(np.sin(np.arange(n) / 300.0))[:, None]
+    contacts = []
+    for tau in taus:
+        fused, stepped = sim.advance(tau), reference.advance(tau)
+        assert fused.contacts == stepped.contacts
+        contacts += fused.contacts
+        assert np.array_equal(sim.q, reference.q) and np.array_equal(sim.qdot, reference.qdot)
+        assert np.array_equal(sim.in_contact, reference.in_contact)
+    assert contacts, "the torques must drive some joint into a hard stop"
