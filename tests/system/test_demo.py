@@ -50,8 +50,12 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     _, tau = sysh.joint_rows(bag["/joint_states"], "effort")
     _, err = sysh.joint_rows(bag["/tracking_error"])
 
-    # The stream is complete: one state per 1 ms period, no gap, no duplicate.
-    dt = np.diff(t)
+    # The stream is complete: one state per 1 ms period, no gap, no duplicate. The one
+    # exception is documented (doc/sim.md): until the controller answers its first state,
+    # the lockstep sim re-sends state 0 every 0.1 s, so copies of the first stamp may lead.
+    repeats = int(np.argmax(t != t[0])) - 1
+    assert repeats >= 0 and np.all(t[: repeats + 1] == t[0])
+    dt = np.diff(t[repeats:])
     assert np.allclose(dt, 1e-3, atol=1e-7), f"joint_states gaps: largest {dt.max()} s, smallest {dt.min()} s"
 
     # The same maxima as the demo's reader (two readers, one bag).
