@@ -10,7 +10,8 @@ and the caller's ``finally`` destroys the node (the recorder closes its bag ther
 signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
 
 Usage, in a node's ``main``: ``clean_exit.init(args)`` instead of ``rclpy.init(args=args)``,
-``clean_exit.spin(node)`` instead of ``rclpy.spin(node)``.
+then ``return clean_exit.run(MyNode, refuse)`` (or ``clean_exit.spin(node)`` instead of
+``rclpy.spin(node)`` in a main of one's own).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 import signal
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 #: Longest wait between two looks at the flag [s]: a signal does not wake a wait for ROS events.
@@ -53,3 +54,26 @@ def spin(node, future=None) -> None:
     finally:
         executor.remove_node(node)
         executor.shutdown()
+
+
+def run(make_node, refuse, *, errors=(ValueError,), until=None) -> int:
+    """A node's main after ``init``: the exit status of building ``make_node()`` and spinning it.
+
+    An exception of a type in ``errors`` from ``make_node`` goes to ``refuse(err)`` (which logs
+    it) and gives 1. Otherwise the node spins until a signal, the context's shutdown or
+    ``until(node)`` (a future, if given) done, is destroyed, and the result is 0.
+    """
+    try:
+        node = make_node()
+    except errors as err:
+        refuse(err)
+        rclpy.try_shutdown()
+        return 1
+    try:
+        spin(node, until(node) if until is not None else None)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -13,7 +13,6 @@ import array
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -56,20 +55,8 @@ class GravityResponder(Node):
 
 def main(args=None):
     clean_exit.init(args)
-    try:
-        node = GravityResponder()
-    except ValueError as err:
-        rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}")
-        rclpy.try_shutdown()
-        return 1
-    try:
-        clean_exit.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return clean_exit.run(GravityResponder,
+                          lambda err: rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}"))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ import time
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -184,20 +183,8 @@ class Recorder(Node):
 
 def main(args=None) -> int:
     clean_exit.init(args)
-    try:
-        node = Recorder()
-    except (BagError, ValueError) as err:
-        rclpy.logging.get_logger("cea_arm_recorder").error(str(err))
-        rclpy.try_shutdown()
-        return 1
-    try:
-        clean_exit.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return clean_exit.run(Recorder, lambda err: rclpy.logging.get_logger("cea_arm_recorder").error(str(err)),
+                          errors=(BagError, ValueError))
 
 
 if __name__ == "__main__":

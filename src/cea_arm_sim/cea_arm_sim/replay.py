@@ -18,7 +18,6 @@ import time
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -163,20 +162,8 @@ def main(args=None) -> int:
         logger.error(f"usage: replay <bag.mcap> [--ros-args ...] (got arguments {argv})")
         rclpy.try_shutdown()
         return 2
-    try:
-        node = Replay(argv[0])
-    except (BagError, ValueError) as err:
-        logger.error(str(err))
-        rclpy.try_shutdown()
-        return 1
-    try:
-        clean_exit.spin(node, node.done)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return clean_exit.run(lambda: Replay(argv[0]), lambda err: logger.error(str(err)),
+                          errors=(BagError, ValueError), until=lambda node: node.done)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,6 @@ import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -355,20 +354,8 @@ class SimNode(Node):
 
 def main(args=None):
     clean_exit.init(args)
-    try:
-        node = SimNode()
-    except ValueError as err:
-        rclpy.logging.get_logger("cea_arm_sim").fatal(f"bad parameter: {err}")
-        rclpy.try_shutdown()
-        return 1
-    try:
-        clean_exit.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return clean_exit.run(SimNode,
+                          lambda err: rclpy.logging.get_logger("cea_arm_sim").fatal(f"bad parameter: {err}"))
 
 
 if __name__ == "__main__":
