@@ -53,6 +53,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     # The stream is complete: one state per 1 ms period, no gap, no duplicate. The one
     # exception is documented (doc/sim.md): until the controller answers its first state,
     # the lockstep sim re-sends state 0 every 0.1 s, so copies of the first stamp may lead.
+    assert t[0] == 0.0, f"the bag's joint_states start at {t[0]} s, not at simulated time 0"
     repeats = int(np.argmax(t != t[0])) - 1
     assert repeats >= 0 and np.all(t[: repeats + 1] == t[0])
     dt = np.diff(t[repeats:])

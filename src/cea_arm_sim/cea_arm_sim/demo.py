@@ -199,7 +199,9 @@ def run(args, ros_args) -> int:
         "recorder": ["-p", "use_sim_time:=true", "-p", f"{RECORDER_OUTPUT_PARAM}:={bag.resolve()}"],
         "controller": ["-p", "use_sim_time:=true"],
         "planner": ["-p", "use_sim_time:=true"],
-        "sim": ["-p", f"mode:={mode}", "-p", f"initial_positions:=[{q0}]"],
+        # Time 0 waits until the controller, planner and recorder listen to joint_states and
+        # /clock (3 each), so the bag holds the whole run from simulated time 0.
+        "sim": ["-p", f"mode:={mode}", "-p", f"initial_positions:=[{q0}]", "-p", "start_subscribers:=3"],
     }
     progress(f"mode {mode}, ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; "
              f"bag {bag}; output folder {out_dir}")

@@ -106,6 +106,10 @@ class SimNode(Node):
         self.declare_parameter("command_timeout", 0.1, ParameterDescriptor(
             description="realtime: wall time [s] without a command after which the brakes engage",
             floating_point_range=[positive]))
+        self.declare_parameter("start_subscribers", 0, ParameterDescriptor(
+            description="hold the first state (simulated time 0) until joint_states and /clock each have at "
+                        "least this many subscriptions, e.g. controller + recorder, so nothing they must see "
+                        "is published before they listen; 0 starts at once", read_only=True))
 
         self.mode = self.get_parameter("mode").value
         if self.mode not in MODES:
@@ -117,6 +121,9 @@ class SimNode(Node):
         self.sim.warm_up()
         self.lockstep_timeout = float(self.get_parameter("lockstep_timeout").value)
         self.command_timeout = float(self.get_parameter("command_timeout").value)
+        self.start_subscribers = int(self.get_parameter("start_subscribers").value)
+        if self.start_subscribers < 0:
+            raise ValueError(f"start_subscribers: must be >= 0, got {self.start_subscribers}")
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.context.on_shutdown(self._stop_loop)
 
@@ -144,6 +151,7 @@ class SimNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.started_wall = time.monotonic()
         self.published_wall = None            # lockstep: wall time of the last publication
+        self._told_waiting = False            # logged that time 0 waits for start_subscribers
         self.resent_wall = 0.0                # lockstep: last re-send of the first state
         self.startup_resends = 0              # lockstep: times the first state was re-sent
         self.startup_duplicates = 0           # lockstep: answers to those re-sends (ignored)
@@ -242,6 +250,19 @@ class SimNode(Node):
             self.get_logger().warning(f"{self.joint_names[j]} hit its {side} hard stop at q={limit:.6f} rad "
                                       f"(t={t:.4f} s)")
 
+    def _listeners_ready(self) -> bool:
+        """True once joint_states and /clock each have ``start_subscribers`` subscriptions (logged once)."""
+        if self.start_subscribers == 0:
+            return True
+        counts = (self.state_pub.get_subscription_count(), self.clock_pub.get_subscription_count())
+        if min(counts) >= self.start_subscribers:
+            return True
+        if not self._told_waiting:
+            self._told_waiting = True
+            self.get_logger().info(f"holding time 0 until joint_states and /clock each have "
+                                   f"{self.start_subscribers} subscriptions (now {counts[0]} and {counts[1]})")
+        return False
+
     def _publish(self) -> None:
         t = self.sim.time_ns
         stamp = Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)
@@ -263,6 +284,8 @@ class SimNode(Node):
         """Start-up re-sends of the first state, then the lockstep timeout (wall clock)."""
         now = time.monotonic()
         if self.published_wall is None:
+            if not self._listeners_ready():
+                return
             self._publish()
             self.published_wall = self.resent_wall = now
             self.get_logger().info("lockstep: waiting for the first effort_commands (stamped 0 ns)")
@@ -287,6 +310,8 @@ class SimNode(Node):
         """Loop thread of the realtime mode: one period per wall-clock tick."""
         period = self.sim.period_ns * 1e-9
         try:
+            while self.running and not self._listeners_ready():
+                time.sleep(0.01)
             self._publish()
             previous = time.monotonic()
             deadline = previous + period
