@@ -27,6 +27,8 @@ def _start_loop(processes, probe, gains_file):
         "--ros-args", "--params-file", str(installed_config(gains_file)), "-p", "use_sim_time:=true"])
     probe.wait_connected()
     assert probe.tn.spin_until(lambda: len(probe.errors) > 20, 60.0), "the loop did not start"
+    # The probe reads the arm from joint_states too: wait until that stream reaches it.
+    assert probe.tn.spin_until(lambda: len(probe.states) > 20, 60.0), "no joint_states reach the test probe"
     return ctl
 
 
