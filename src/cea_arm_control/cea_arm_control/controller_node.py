@@ -112,10 +112,11 @@ class ControllerNode(Node):
 
         self._command = JointState(name=list(self.joint_names))
         self._error = JointState(name=list(self.joint_names))
-        # Deep writer history (1 s at 1 kHz): a reliable KEEP_LAST writer overwrites samples
-        # a slow reader (a recorder on a loaded machine) has not acknowledged yet.
-        self.command_pub = self.create_publisher(JointState, "effort_commands", 1000)
-        self.error_pub = self.create_publisher(JointState, "tracking_error", 1000)
+        # Writer history 10. A deep one (1000 was tried) makes Fast DDS's shared-memory
+        # transport stall this publisher once a reader is killed with SIGKILL (measured:
+        # tests/system/test_faults.py, realtime kill); readers keep deep queues instead.
+        self.command_pub = self.create_publisher(JointState, "effort_commands", 10)
+        self.error_pub = self.create_publisher(JointState, "tracking_error", 10)
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self.create_subscription(JointState, "joint_states", self._on_state, 1)

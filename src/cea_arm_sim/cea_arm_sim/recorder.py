@@ -21,6 +21,7 @@ import time
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -28,6 +29,11 @@ from . import clean_exit
 from .bagfile import BagError, BagWriter, offered_qos_yaml
 from .bagfile.types import message_class
 from .bagfile.writer import COMPRESSIONS
+
+#: At shutdown, queued messages are written for at most this long [s] (wall) ...
+DRAIN_BUDGET = 2.0
+#: ... and until no message is ready for this long [s].
+DRAIN_IDLE = 0.05
 
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
 READ_ONLY = ("output", "topics", "queue_depth", "compression", "chunk_size")
@@ -171,9 +177,31 @@ class Recorder(Node):
             msg_type, topic, on_message, request_qos(endpoints, self._depth), raw=True)
         self.get_logger().info(f"recording {topic} [{type_name}]")
 
+    def drain(self, budget: float = DRAIN_BUDGET) -> None:
+        """Write what already arrived but is still queued (a loaded recorder lags its topics).
+
+        Takes queued messages until none is ready for ``DRAIN_IDLE`` s, or for at most
+        ``budget`` s of wall time (publishers that keep going would otherwise never let it end).
+        """
+        if not self.context.ok():
+            return
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        deadline = time.monotonic() + budget
+        try:
+            while time.monotonic() < deadline:
+                before = sum(self.counts.values())
+                executor.spin_once(timeout_sec=DRAIN_IDLE)
+                if sum(self.counts.values()) == before:
+                    break
+        finally:
+            executor.remove_node(self)
+            executor.shutdown()
+
     def destroy_node(self) -> None:
-        """Close the bag (summary, footer) before the node goes."""
+        """Drain the subscription queues, then close the bag (summary, footer) before the node goes."""
         if not self.writer.closed:
+            self.drain()
             self.writer.close()
             total = sum(self.counts.values())
             self.get_logger().info(f"closed {self.writer.path}: {total} messages "

@@ -141,10 +141,11 @@ class SimNode(Node):
         self.state_msg = JointState()
         self.state_msg.name = self.joint_names
         self.clock_msg = ClockMsg()
-        # Deep writer history: a reliable KEEP_LAST writer overwrites samples a slow reader
-        # (a recorder on a loaded machine) has not acknowledged yet; 1000 = 1 s at 1 kHz.
-        self.state_pub = self.create_publisher(JointState, "joint_states", 1000)
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 1000)
+        # Writer history 10. A deep one (1000 was tried) makes Fast DDS's shared-memory
+        # transport stall this publisher once a reader is killed with SIGKILL (measured:
+        # tests/system/test_faults.py, realtime kill); readers keep deep queues instead.
+        self.state_pub = self.create_publisher(JointState, "joint_states", 10)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.create_subscription(JointState, "effort_commands", self._on_command, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
