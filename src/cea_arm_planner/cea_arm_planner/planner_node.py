@@ -34,6 +34,9 @@ from .line_plan import plan_line
 from .trajectory_arrays import TrajectoryArrays, trajectory_arrays
 
 NODE_NAME = "cea_arm_planner"
+#: Wall time [s] a plan waits for a matched joint_trajectory subscriber before the goal is refused.
+CONTROLLER_WAIT = 2.0
+NO_CONTROLLER = f"no controller subscribed to joint_trajectory within {CONTROLLER_WAIT:g} s: plan not sent"
 #: Above this measured joint speed [rad/s] a plan (which starts at rest) is flagged in its status.
 MOVING_SPEED = 0.05
 
@@ -254,7 +257,9 @@ class PlannerNode(Node):
             self._refuse("joint_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
             return
         planning_time = time.perf_counter() - started
-        self._publish_trajectory(arrays)
+        if not self._publish_trajectory(arrays):
+            self._refuse("joint_goal", NO_CONTROLLER)
+            return
         values = {
             "kind": "joint", "duration": plan.duration, "samples": len(arrays),
             "peak_torque_ratio": float(np.max(plan.torque.ratio)), "requested_duration": plan.requested,
@@ -289,7 +294,9 @@ class PlannerNode(Node):
             self._refuse("cartesian_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
             return
         planning_time = time.perf_counter() - started
-        self._publish_trajectory(arrays)
+        if not self._publish_trajectory(arrays):
+            self._refuse("cartesian_goal", NO_CONTROLLER)
+            return
         values = {
             "kind": "cartesian", "duration": line.duration, "samples": len(arrays),
             "peak_torque_ratio": float(np.max(line.torque.ratio)), "path_error": float(plan.max_path_error),
@@ -318,8 +325,19 @@ class PlannerNode(Node):
         self.get_logger().error(f"goal refused: {reason}")
         self._publish_status(DiagnosticStatus.ERROR, reason, {"kind": goal.split("_")[0], "reason": reason})
 
-    def _publish_trajectory(self, arrays: TrajectoryArrays) -> None:
+    def _publish_trajectory(self, arrays: TrajectoryArrays) -> bool:
+        """Send the plan once a subscriber is matched (up to CONTROLLER_WAIT s); False if none is.
+
+        joint_trajectory is volatile: a plan published before the controller's reader matched
+        would be lost without a word, so the goal is refused instead.
+        """
+        deadline = time.monotonic() + CONTROLLER_WAIT
+        while self._trajectory_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if self._trajectory_pub.get_subscription_count() == 0:
+            return False
         self._trajectory_pub.publish(trajectory_message(self._joint_names, arrays))
+        return True
 
     def _publish_status(self, level, message: str, values: dict) -> None:
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message)
