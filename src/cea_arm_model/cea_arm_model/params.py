@@ -146,10 +146,10 @@ class ArmParams:
         return out
 
 
-def load_params(path: str | Path | None = None) -> ArmParams:
-    """Load and validate the parameter file (the packaged one when ``path`` is None).
+def read_params_file(path: str | Path | None = None) -> tuple[Path, dict]:
+    """(path, parsed TOML document) of the parameter file (the packaged one when None).
 
-    Raises ``ParamsError`` (a ``ValueError``) naming the section, key and problem.
+    Raises ``ParamsError`` when the file is missing or not valid TOML.
     """
     path = Path(path) if path is not None else DEFAULT_PARAMS_PATH
     try:
@@ -159,6 +159,15 @@ def load_params(path: str | Path | None = None) -> ArmParams:
         raise ParamsError(f"parameter file not found: {path}") from err
     except tomllib.TOMLDecodeError as err:
         raise ParamsError(f"{path}: not valid TOML ({err})") from err
+    return path, doc
+
+
+def load_params(path: str | Path | None = None) -> ArmParams:
+    """Load and validate the parameter file (the packaged one when ``path`` is None).
+
+    Raises ``ParamsError`` (a ``ValueError``) naming the section, key and problem.
+    """
+    path, doc = read_params_file(path)
 
     def section(name):
         if name not in doc or not isinstance(doc[name], dict):

@@ -4,13 +4,12 @@
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .params import DEFAULT_PARAMS_PATH, N_JOINTS, ParamsError, _array
+from .params import N_JOINTS, ParamsError, _array, read_params_file
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,14 +78,7 @@ def load_report_scenario(path: str | Path | None = None) -> ReportScenario:
 
     Raises ``ParamsError`` (a ``ValueError``) naming the table, key and problem.
     """
-    path = Path(path) if path is not None else DEFAULT_PARAMS_PATH
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError as err:
-        raise ParamsError(f"parameter file not found: {path}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ParamsError(f"{path}: not valid TOML ({err})") from err
+    path, doc = read_params_file(path)
 
     n = (N_JOINTS,)
     conf, ik, line, bounds, quin, ctrl = (
