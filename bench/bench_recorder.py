@@ -37,6 +37,7 @@ def main() -> int:
     seen = {t: 0 for t in TOPICS}
     sim_now = [0.0]
     qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+    clock_qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT)  # the simulator's /clock QoS
 
     def counter(topic):
         def cb(msg):
@@ -46,7 +47,8 @@ def main() -> int:
         return cb
 
     for topic in TOPICS:
-        probe.node.create_subscription(Clock if topic == "/clock" else JointState, topic, counter(topic), qos)
+        probe.node.create_subscription(Clock if topic == "/clock" else JointState, topic, counter(topic),
+                                       clock_qos if topic == "/clock" else qos)
     with ProcessGroup(env=ros_environment(domain), log_dir=out_dir / "logs") as group:
         rec = group.start("cea_arm_sim", "recorder", ["--ros-args", "-p", f"output:={bag_path}",
                                                        "-p", "use_sim_time:=true"])

@@ -87,7 +87,7 @@ def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
 
 
 def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_args=(), clock: str | None = None,
-                with_planner: bool = True):
+                with_planner: bool = True, planner_args=()):
     """Start sim, controller and (optionally) planner, each its own process, in namespace ``ns``.
 
     ``clock``: remap the simulator's ``/clock`` (and the planner's) to this topic, so that
@@ -104,7 +104,8 @@ def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_ar
     }
     if with_planner:
         procs["planner"] = processes.start("cea_arm_planner", "planner",
-                                           common + ["-p", "use_sim_time:=true"] + remap, name=name("planner"))
+                                           common + ["-p", "use_sim_time:=true", *planner_args] + remap,
+                                           name=name("planner"))
     procs["sim"] = processes.start("cea_arm_sim", "sim", common + ["-p", f"mode:={mode}", *sim_args] + remap,
                                    name=name("sim"))
     return procs

@@ -13,6 +13,7 @@ import pytest
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -39,7 +40,9 @@ class Observer:
         if with_states:
             node.create_subscription(JointState, "/joint_states", self._on_state, 100)
         node.create_subscription(DiagnosticStatus, "/planner_status", self.statuses.append, 10)
-        node.create_subscription(Clock, "/clock", self._on_clock, 10)
+        # best effort: the simulator's /clock QoS (a reliable reader would not match)
+        node.create_subscription(Clock, "/clock", self._on_clock,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.goal_pub = node.create_publisher(JointTrajectoryPoint, "/joint_goal", 10)
 
     def _on_state(self, msg):
@@ -76,7 +79,8 @@ def test_controller_killed_mid_motion_realtime_brakes(processes, ros_node, tmp_p
     rep = load_report_scenario()
     bag_path = tmp_path / "killed.mcap"
     recorder = _start_recorder(processes, bag_path)
-    procs = sysh.start_stack(processes, mode="realtime")
+    # plans wait for both readers of joint_trajectory, controller and recorder
+    procs = sysh.start_stack(processes, mode="realtime", planner_args=("-p", "wait_for_subscribers:=2"))
     obs = Observer(ros_node)
     sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner", "/cea_arm_recorder"},
                     60.0, processes)

@@ -10,11 +10,15 @@ simulated times advance independently and nothing publishes the global ``/clock`
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cea_arm_model.scenario import load_report_scenario
+
+#: The simulators publish /clock best effort (ROS's clock QoS): a reliable reader would not match.
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 ARMS = ("/arm1", "/arm2")
 
@@ -35,9 +39,10 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
         node.create_subscription(DiagnosticStatus, f"{ns}/planner_status", statuses[ns].append, 10)
         node.create_subscription(JointTrajectory, f"{ns}/joint_trajectory", trajectories[ns].append, 10)
         node.create_subscription(
-            Clock, f"{ns}/clock", lambda m, ns=ns: clocks.__setitem__(ns, m.clock.sec + 1e-9 * m.clock.nanosec), 10)
+            Clock, f"{ns}/clock", lambda m, ns=ns: clocks.__setitem__(ns, m.clock.sec + 1e-9 * m.clock.nanosec),
+            CLOCK_QOS)
         goal_pubs[ns] = node.create_publisher(JointTrajectoryPoint, f"{ns}/joint_goal", 10)
-    node.create_subscription(Clock, "/clock", global_clock.append, 10)
+    node.create_subscription(Clock, "/clock", global_clock.append, CLOCK_QOS)
 
     expected = {f"{ns}/{n}" for ns in ARMS for n in ("cea_arm_sim", "cea_arm_controller", "cea_arm_planner")}
     sysh.wait_nodes(ros_node, expected, 90.0, processes)

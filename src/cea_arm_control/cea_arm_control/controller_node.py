@@ -24,7 +24,8 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -296,6 +297,9 @@ def main(args=None):
     # thread, which can hit a message take (RuntimeError, exit 1); nor a raised KeyboardInterrupt,
     # which can fire inside the take too. A signal sets a flag read between two callbacks (a
     # signal does not wake the wait, hence the 0.1 s timeout); a second signal raises.
+    # EventsExecutor: C++ dispatch of the 1 kHz joint_states, 0.28x the CPU per message of
+    # SingleThreadedExecutor (bench/bench_executors.py); every callback here takes the
+    # message only, as it requires in rclpy 7.1.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signals = []
 
@@ -307,7 +311,7 @@ def main(args=None):
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     node = None
-    executor = SingleThreadedExecutor()
+    executor = EventsExecutor()
     status = 0
     try:
         node = ControllerNode()

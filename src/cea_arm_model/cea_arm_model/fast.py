@@ -342,28 +342,57 @@ def rk4_one(pv, q, qd, tau, dt, q_out, qd_out):
 
 
 @njit(cache=True)
-def rk4_steps(pv, q, qd, tau, dt, n, q_min, q_max, q_out, qd_out):
-    """Up to ``n`` RK4 steps (each exactly ``rk4_one``) from (q, qd) (6,) with ``tau`` held,
-    into q_out, qd_out; stops after the first step whose q leaves [q_min, q_max] (6,).
+def rk4_period(pv, q, qd, tau, dt, n, q_min, q_max, in_contact, q_out, qd_out, contacts):
+    """``n`` RK4 steps (each exactly ``rk4_one``) from (q, qd) (6,) with ``tau`` held, with the
+    simulator's hard stops: the simulator's period in one call.
 
-    Returns the number of steps taken (>= 1; the state after the last one is in q_out,
-    qd_out), or -1 if a step failed (bad input, A not SPD; the outputs are then unspecified).
-    The simulator's period (n physics steps between two publications) in one call.
+    After a step whose q leaves [q_min, q_max] (6,): q is clipped to the limits, a velocity
+    into a stop is set to 0, and ``in_contact`` (6,) bool becomes the joints touching a limit;
+    each joint that starts touching is written to ``contacts`` (6 n, 3) int64 as (joint,
+    side 0 lower / 1 upper, step index 1..n). While some joint is in contact, a step that
+    leaves no limit sets ``in_contact`` to the joints exactly at a limit. Final state into
+    q_out, qd_out. Returns the number of contacts written, or -1 if a step failed (bad
+    input, A not SPD; outputs and ``in_contact`` are then unspecified).
     """
     qa = q.copy()
     va = qd.copy()
+    m = 0
     for k in range(n):
         if not rk4_one(pv, qa, va, tau, dt, q_out, qd_out):
             return -1
-        outside = False
+        crossed = False
+        touching_before = False
         for i in range(6):
-            qa[i] = q_out[i]
-            va[i] = qd_out[i]
             if q_out[i] < q_min[i] or q_out[i] > q_max[i]:
-                outside = True
-        if outside:
-            return k + 1
-    return n
+                crossed = True
+            if in_contact[i]:
+                touching_before = True
+        for i in range(6):
+            qi = q_out[i]
+            vi = qd_out[i]
+            if crossed:
+                low = qi < q_min[i]
+                high = qi > q_max[i]
+                qi = min(max(qi, q_min[i]), q_max[i])
+                if low and vi < 0.0:
+                    vi = 0.0
+                if high and vi > 0.0:
+                    vi = 0.0
+                touching = low or high or qi == q_min[i] or qi == q_max[i]
+                if touching and not in_contact[i]:
+                    contacts[m, 0] = i
+                    contacts[m, 1] = 0 if qi == q_min[i] else 1
+                    contacts[m, 2] = k + 1
+                    m += 1
+                in_contact[i] = touching
+            elif touching_before:
+                in_contact[i] = qi == q_min[i] or qi == q_max[i]
+            qa[i] = qi
+            va[i] = vi
+    for i in range(6):
+        q_out[i] = qa[i]
+        qd_out[i] = va[i]
+    return m
 
 
 @njit(cache=True)

@@ -35,6 +35,9 @@ def warm_up() -> float:
     forward_dynamics(p, q, z, z)
     forward_dynamics(p, batch, batch * 0, batch * 0)
     rk4_step(p, q, z, z, 1e-4)
+    kernels = accel.kernels()  # the simulator's period kernel
+    kernels.rk4_period(kernels.pack(p), q, z, z, 1e-4, 1, p.q_min, p.q_max, np.zeros(6, dtype=bool),
+                       np.empty(6), np.empty(6), np.empty((6, 3), dtype=np.int64))
     inertia_matrix(p, q)
     gravity_torque(p, q)
     inertia_and_gravity(p, batch)

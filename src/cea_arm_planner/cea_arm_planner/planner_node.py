@@ -17,9 +17,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -34,11 +36,23 @@ from .line_plan import plan_line
 from .trajectory_arrays import TrajectoryArrays, trajectory_arrays
 
 NODE_NAME = "cea_arm_planner"
-#: Wall time [s] a plan waits for a matched joint_trajectory subscriber before the goal is refused.
-CONTROLLER_WAIT = 2.0
-NO_CONTROLLER = f"no controller subscribed to joint_trajectory within {CONTROLLER_WAIT:g} s: plan not sent"
+#: Wall time [s] a plan waits for its matched joint_trajectory subscribers before the goal is refused
+#: (discovery of a process that started late can take a few seconds).
+CONTROLLER_WAIT = 5.0
 #: Above this measured joint speed [rad/s] a plan (which starts at rest) is flagged in its status.
 MOVING_SPEED = 0.05
+
+
+class _PolledGroup(CallbackGroup):
+    """A callback group the executor never runs: the node takes its messages itself, when needed."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    beginning_execution = can_execute
+
+    def ending_execution(self, entity) -> None:
+        pass
 
 
 def _check_positive(value) -> str:
@@ -55,6 +69,10 @@ def _check_fraction(value) -> str:
 
 def _check_frame(value) -> str:
     return "" if isinstance(value, str) and value.strip() == value and value else "must be a non-empty frame name"
+
+
+def _check_subscribers(value) -> str:
+    return "" if isinstance(value, int) and 1 <= value <= 100 else "must be an integer in [1, 100]"
 
 
 def _check_samples(value) -> str:
@@ -87,6 +105,9 @@ PARAMETERS = {
     "control_period": (0.001, "Control period [s] of the controller, > 0: the tracking constraint uses its "
                        "default gains, cea_arm_model.design_pd_gains(params, control_period).kp "
                        "(read at start-up).", _check_positive, True),
+    "wait_for_subscribers": (1, "A plan is sent once joint_trajectory has this many matched subscriptions "
+                             f"(the controller, and e.g. a recorder), waited for up to {CONTROLLER_WAIT:g} s; "
+                             "fewer: the goal is refused, saying so.", _check_subscribers, False),
     "inertia_bound_samples": (4, "Grid samples per joint for the inertia bound mu2 that seeds the minimum "
                               "time (read at start-up).", _check_samples, True),
 }
@@ -147,9 +168,13 @@ class PlannerNode(Node):
         self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
         self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", 10)
         # joint_states comes at 1 kHz but only the newest matters, and only when a goal comes:
-        # keep it serialised (depth 1) and decode it then (_refresh_measured_state).
-        self._state_raw: bytes | None = None
-        self.create_subscription(JointState, "joint_states", self._on_joint_state_raw, 1, raw=True)
+        # the executor never wakes for it (383 us of CPU per message otherwise, see
+        # bench/bench_executors.py); the DDS reader keeps the newest (depth 1), taken
+        # serialised and decoded on a goal (_refresh_measured_state). Best effort: the newest
+        # state is all it needs, and a reliable reader costs the simulator acknowledgements.
+        self._state_sub = self.create_subscription(
+            JointState, "joint_states", self._never_called,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True, callback_group=_PolledGroup())
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
 
@@ -201,13 +226,17 @@ class PlannerNode(Node):
         return float(value) if isinstance(PARAMETERS[name][0], float) else value
 
     # ----- measured state ---------------------------------------------------------------
-    def _on_joint_state_raw(self, data: bytes) -> None:
-        self._state_raw = data
+    @staticmethod
+    def _never_called(data: bytes) -> None:
+        raise RuntimeError("joint_states is polled: its callback group keeps it out of the executor")
 
     def _refresh_measured_state(self) -> None:
         """Decode the newest joint_states received since the last goal, if any (a bad one is
         logged and the previous good state stays)."""
-        data, self._state_raw = self._state_raw, None
+        data = None
+        with self._state_sub.handle:
+            while (taken := self._state_sub.handle.take_message(JointState, True)) is not None:
+                data = taken[0]
         if data is not None:
             self._on_joint_state(deserialize_message(data, JointState))
 
@@ -257,8 +286,9 @@ class PlannerNode(Node):
             self._refuse("joint_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
             return
         planning_time = time.perf_counter() - started
-        if not self._publish_trajectory(arrays):
-            self._refuse("joint_goal", NO_CONTROLLER)
+        unsent = self._publish_trajectory(arrays)
+        if unsent:
+            self._refuse("joint_goal", unsent)
             return
         values = {
             "kind": "joint", "duration": plan.duration, "samples": len(arrays),
@@ -294,8 +324,9 @@ class PlannerNode(Node):
             self._refuse("cartesian_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
             return
         planning_time = time.perf_counter() - started
-        if not self._publish_trajectory(arrays):
-            self._refuse("cartesian_goal", NO_CONTROLLER)
+        unsent = self._publish_trajectory(arrays)
+        if unsent:
+            self._refuse("cartesian_goal", unsent)
             return
         values = {
             "kind": "cartesian", "duration": line.duration, "samples": len(arrays),
@@ -325,19 +356,25 @@ class PlannerNode(Node):
         self.get_logger().error(f"goal refused: {reason}")
         self._publish_status(DiagnosticStatus.ERROR, reason, {"kind": goal.split("_")[0], "reason": reason})
 
-    def _publish_trajectory(self, arrays: TrajectoryArrays) -> bool:
-        """Send the plan once a subscriber is matched (up to CONTROLLER_WAIT s); False if none is.
+    def _publish_trajectory(self, arrays: TrajectoryArrays) -> str:
+        """Send the plan once ``wait_for_subscribers`` subscriptions are matched (waited for up to
+        CONTROLLER_WAIT s): '' when sent, else the reason it was not.
 
         joint_trajectory is volatile: a plan published before the controller's reader matched
-        would be lost without a word, so the goal is refused instead.
+        would be lost without a word. With a recorder in the graph its reader may match first,
+        hence a count the launcher sets (the demo: 2, controller and recorder).
         """
+        pub = self._trajectory_pub
+        wanted = self._value("wait_for_subscribers")
         deadline = time.monotonic() + CONTROLLER_WAIT
-        while self._trajectory_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        while pub.get_subscription_count() < wanted and time.monotonic() < deadline:
             time.sleep(0.01)
-        if self._trajectory_pub.get_subscription_count() == 0:
-            return False
-        self._trajectory_pub.publish(trajectory_message(self._joint_names, arrays))
-        return True
+        matched = pub.get_subscription_count()
+        if matched < wanted:
+            return (f"{matched} of the {wanted} subscriptions wanted (wait_for_subscribers) matched on "
+                    f"{pub.topic_name} within {CONTROLLER_WAIT:g} s: plan not sent")
+        pub.publish(trajectory_message(self._joint_names, arrays))
+        return ""
 
     def _publish_status(self, level, message: str, values: dict) -> None:
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message)

@@ -298,3 +298,28 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     result = call(client.set_parameters([Parameter("sample_period", value=0.002)])).results[0]
     assert result.successful, result.reason
     assert call(client.get_parameters(["sample_period"])).values[0].double_value == 0.002
+
+
+@pytest.mark.slow
+def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_node):
+    """wait_for_subscribers:=2 with one joint_trajectory reader: refused, naming the count, nothing
+    sent; with a second reader the same goal is planned and both readers get it."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from trajectory_msgs.msg import JointTrajectory
+
+    probe = ArmProbe(ros_node, q_state=Q_I)
+    proc = _start_planner(processes, "-p", "wait_for_subscribers:=2")
+    probe.wait_for_planner()
+    started = time.monotonic()
+    status = probe.joint_goal(Q_F, duration=1.0)
+    waited = time.monotonic() - started
+    assert status.level == DiagnosticStatus.ERROR, status.message
+    assert "1 of the 2 subscriptions" in status.message and "wait_for_subscribers" in status.message, status.message
+    assert waited >= 4.5, f"refused after {waited:.2f} s, without waiting for the second reader"
+    ros_node.spin(0.3)
+    assert not probe.trajectories, "a plan was sent to fewer readers than wait_for_subscribers"
+    second = []
+    ros_node.node.create_subscription(JointTrajectory, "joint_trajectory", second.append, 10)
+    status = probe.joint_goal(Q_F, duration=1.0)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert ros_node.spin_until(lambda: probe.trajectories and second, REPLY_TIMEOUT), proc.log_text()[-2000:]

@@ -3,9 +3,9 @@
 ``ArmSimulation`` holds the state ``(q, qdot)`` [rad, rad/s] of one arm and advances it by
 one publish period at a time: ``substeps`` physics steps of ``cea_arm_model.rk4_step``
 (classical RK4 of the full dynamics A, C, G and viscous friction, torque held over the
-period). With numba the steps up to the next hard-stop contact run as one compiled call
-(``cea_arm_model.fast.rk4_steps``, the same arithmetic as ``rk4_step``, so the states are
-bit-identical). Simulated time is kept as an integer count of periods, so stamps are exact
+period). With numba the whole period, hard stops included, runs as one compiled call
+(``cea_arm_model.fast.rk4_period``, the same arithmetic as ``rk4_step`` and ``_hard_stop``, so
+the states are bit-identical). Simulated time is kept as an integer count of periods, so stamps are exact
 integer nanoseconds and two runs with the same commands give bit-identical states.
 
 ``check_command`` turns a received (names, efforts) pair into a torque vector (6,) [N m]
@@ -123,6 +123,7 @@ class ArmSimulation:
         self._fast = accel.kernels()          # the model's numba kernels, or None (numpy path)
         self._packed = self._fast.pack(params) if self._fast is not None else None
         self._q_buf, self._qdot_buf = np.empty(N_JOINTS), np.empty(N_JOINTS)
+        self._contacts = np.empty((N_JOINTS * self.substeps, 3), dtype=np.int64)  # (joint, side, step)
         self.set_torque_limit(params.torque_limit if torque_limit is None else torque_limit)
         self.set_initial_state(q_init, np.zeros(N_JOINTS) if qdot_init is None else qdot_init)
         self.period_index = 0
@@ -165,9 +166,9 @@ class ArmSimulation:
         loading its kernel) is paid now rather than inside the first period."""
         rk4_step(self.params, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS), self.physics_step)
         if self._fast is not None:
-            self._fast.rk4_steps(self._packed, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS),
-                                 self.physics_step, 1, self.params.q_min, self.params.q_max,
-                                 self._q_buf, self._qdot_buf)
+            self._fast.rk4_period(self._packed, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS),
+                                  self.physics_step, 1, self.params.q_min, self.params.q_max,
+                                  self.in_contact.copy(), self._q_buf, self._qdot_buf, self._contacts)
 
     def reset_step(self) -> None:
         """Spend this period returning to the initial state (used for ``~/reset``)."""
@@ -198,20 +199,19 @@ class ArmSimulation:
         self.applied = tau
         q, qdot = self.q, self.qdot
         q_min, q_max = self.params.q_min, self.params.q_max
+        if self._fast is not None:
+            # The whole period, hard stops included, in one compiled call.
+            in_contact = self.in_contact.copy()
+            found = self._fast.rk4_period(self._packed, q, qdot, tau, self.physics_step, self.substeps,
+                                          q_min, q_max, in_contact, self._q_buf, self._qdot_buf, self._contacts)
+            if found >= 0:
+                for j, side, k in self._contacts[:found]:
+                    report.contacts.append((int(j), "lower" if side == 0 else "upper", int(k) * self.physics_step))
+                self.q, self.qdot, self.in_contact = self._q_buf.copy(), self._qdot_buf.copy(), in_contact
+                return report
+            # a failed step: the step-by-step loop below raises the ValueError that names it
         k = 0
         while k < self.substeps:
-            if self._fast is not None and not self.in_contact.any():
-                # Free motion: every step up to the next limit crossing in one compiled call.
-                done = self._fast.rk4_steps(self._packed, q, qdot, tau, self.physics_step, self.substeps - k,
-                                            q_min, q_max, self._q_buf, self._qdot_buf)
-                if done > 0:
-                    k += done
-                    q, qdot = self._q_buf.copy(), self._qdot_buf.copy()
-                    low, high = q < q_min, q > q_max
-                    if low.any() or high.any():
-                        q, qdot = self._hard_stop(q, qdot, low, high, report, k * self.physics_step)
-                    continue
-                # a failed step: rk4_step below raises the ValueError that names the problem
             q, qdot = rk4_step(self.params, q, qdot, tau, self.physics_step)
             k += 1
             low, high = q < q_min, q > q_max

@@ -12,6 +12,14 @@ signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
 Usage, in a node's ``main``: ``clean_exit.init(args)`` instead of ``rclpy.init(args=args)``,
 then ``return clean_exit.run(MyNode, refuse)`` (or ``clean_exit.spin(node)`` instead of
 ``rclpy.spin(node)`` in a main of one's own).
+
+``events=True`` spins with rclpy's ``EventsExecutor`` (C++ dispatch, measured 107 us of CPU
+per 1 kHz message against 383 us for ``SingleThreadedExecutor``: ``bench/bench_executors.py``).
+The 1 kHz lockstep nodes (simulator, controller) use it. Its limits in rclpy 7.1: a
+subscription callback must take the message only (one taking message info raises
+``SystemError``), and discovery of a process started after it sometimes takes 2-3 s (measured:
+one publication matched late in 3 of 5 runs, never with ``SingleThreadedExecutor``), so a
+one-shot message to such a node must wait for its reader (the planner's ``wait_for_subscribers``).
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ import signal
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 #: Longest wait between two looks at the flag [s]: a signal does not wake a wait for ROS events.
@@ -42,9 +51,14 @@ def init(args=None, **kwargs) -> None:
         signal.signal(signum, _on_signal)
 
 
-def spin(node, future=None) -> None:
+def make_executor(context, events: bool = False):
+    """``EventsExecutor`` if ``events``, else ``SingleThreadedExecutor``, on ``context``."""
+    return EventsExecutor(context=context) if events else SingleThreadedExecutor(context=context)
+
+
+def spin(node, future=None, *, events: bool = False) -> None:
     """Run ``node``'s callbacks until a signal, the context's shutdown or ``future`` (if given) done."""
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = make_executor(node.context, events)
     executor.add_node(node)
     if future is not None:
         future.add_done_callback(lambda _: executor.wake())
@@ -56,12 +70,13 @@ def spin(node, future=None) -> None:
         executor.shutdown()
 
 
-def run(make_node, refuse, *, errors=(ValueError,), until=None) -> int:
+def run(make_node, refuse, *, errors=(ValueError,), until=None, events: bool = False) -> int:
     """A node's main after ``init``: the exit status of building ``make_node()`` and spinning it.
 
     An exception of a type in ``errors`` from ``make_node`` goes to ``refuse(err)`` (which logs
     it) and gives 1. Otherwise the node spins until a signal, the context's shutdown or
-    ``until(node)`` (a future, if given) done, is destroyed, and the result is 0.
+    ``until(node)`` (a future, if given) done, is destroyed, and the result is 0. ``events``:
+    see ``spin``.
     """
     try:
         node = make_node()
@@ -70,7 +85,7 @@ def run(make_node, refuse, *, errors=(ValueError,), until=None) -> int:
         rclpy.try_shutdown()
         return 1
     try:
-        spin(node, until(node) if until is not None else None)
+        spin(node, until(node) if until is not None else None, events=events)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -81,17 +81,18 @@ def _check_alive(group) -> None:
 def _poll(client, period: float = 0.02, burst: int = 50) -> None:
     """Sleep ``period`` [s] of wall time, then run the callbacks that came meanwhile.
 
-    Polling instead of waking for every 1 kHz ``/clock`` message keeps the demo's own CPU
-    share small, so the two cores go to the simulator and the controller.
+    Polling (``/clock`` itself is read from its passive subscription by ``client.sim_time``)
+    keeps the demo's own CPU share small, so the two cores go to the simulator and the
+    controller.
     """
     import rclpy
 
     time.sleep(period)
     for _ in range(burst):
-        before = (client._clock_raw, len(client.statuses), len(client.trajectories))
+        before = (len(client.statuses), len(client.trajectories))
         with _interrupt_deferred():
             rclpy.spin_once(client, timeout_sec=0.0)
-        if (client._clock_raw, len(client.statuses), len(client.trajectories)) == before:
+        if (len(client.statuses), len(client.trajectories)) == before:
             break
 
 
@@ -197,10 +198,14 @@ def run(args, ros_args) -> int:
     q0 = ",".join(repr(float(v)) for v in scenario.q_start)
     node_args = {
         "recorder": ["-p", "use_sim_time:=true", "-p", f"{RECORDER_OUTPUT_PARAM}:={bag.resolve()}"],
-        "controller": ["-p", "use_sim_time:=true"],
-        "planner": ["-p", "use_sim_time:=true"],
-        # Time 0 waits until the controller, planner and recorder listen to joint_states and
-        # /clock (3 each), so the bag holds the whole run from simulated time 0.
+        # Not use_sim_time: neither reads its node clock (the controller's time is the stamp
+        # of the state it answers, the planner's plans start on receipt), and under it each
+        # would take every 1 kHz /clock message.
+        "controller": [],
+        # A plan waits until both readers of joint_trajectory, controller and recorder, match.
+        "planner": ["-p", "wait_for_subscribers:=2"],
+        # Time 0 waits until the controller, planner and recorder listen to joint_states (the
+        # recorder reads /clock from its start), so the bag holds the whole run from time 0.
         "sim": ["-p", f"mode:={mode}", "-p", f"initial_positions:=[{q0}]", "-p", "start_subscribers:=3"],
     }
     progress(f"mode {mode}, ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; "

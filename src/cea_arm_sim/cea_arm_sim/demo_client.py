@@ -4,8 +4,9 @@ Node ``cea_arm_demo`` (relative topics, so a namespace moves it with its arm):
 publishes ``joint_goal`` (trajectory_msgs/JointTrajectoryPoint) and ``cartesian_goal``
 (geometry_msgs/PointStamped); subscribes to ``planner_status``
 (diagnostic_msgs/DiagnosticStatus), ``joint_trajectory`` (to know each plan's
-duration when the status does not carry it) and ``/clock`` (the simulator's time).
-Callbacks only store the newest message; the demo's main loop reads them.
+duration when the status does not carry it) and ``/clock`` (the simulator's time,
+polled: the executor never wakes for it). Callbacks only store what came; the demo's main
+loop reads it.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .passive import passive_subscription, take_newest
 
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
 
@@ -50,20 +53,19 @@ class ScenarioClient(Node):
         self.statuses: list = []  # every planner_status received, in order
         self.trajectories: list = []  # (count at receipt, JointTrajectory)
         self._clock_raw: bytes | None = None  # newest /clock, still serialised (decoded when read)
-        # (the demo polls: depth 1 keeps only the newest /clock between two polls)
         self.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, 10)
         self.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, 10)
-        # /clock comes at 1 kHz: keep it raw, so the demo's own CPU use stays small.
-        self.create_subscription(
-            Clock, "/clock", self._on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
-            raw=True)
-
-    def _on_clock(self, data: bytes) -> None:
-        self._clock_raw = data
+        # /clock comes at 1 kHz: polled (depth 1 keeps the newest), so that the demo's own CPU
+        # use stays small and the two cores go to the simulator and the controller.
+        self._clock_sub = passive_subscription(
+            self, Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
 
     @property
     def sim_time(self) -> float | None:
         """The newest ``/clock`` [s] (None before the first)."""
+        newest = take_newest(self._clock_sub)
+        if newest is not None:
+            self._clock_raw = newest
         if self._clock_raw is None:
             return None
         msg = deserialize_message(self._clock_raw, Clock)

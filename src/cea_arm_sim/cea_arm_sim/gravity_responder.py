@@ -56,7 +56,8 @@ class GravityResponder(Node):
 def main(args=None):
     clean_exit.init(args)
     return clean_exit.run(GravityResponder,
-                          lambda err: rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}"))
+                          lambda err: rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}"),
+                          events=True)
 
 
 if __name__ == "__main__":

@@ -1,16 +1,20 @@
 """Node ``cea_arm_recorder``: record topics, serialized as received, into one rosbag2-style MCAP bag.
 
-Subscriptions are raw (CDR bytes, no deserialise/serialise); each message is written with
-``log_time`` = receive time on the node's clock (simulated under use_sim_time) and
+Subscriptions are raw (CDR bytes, no deserialise/serialise) and polled: the executor never
+wakes for a message (``passive``); a ``drain_period`` timer takes every queued message of
+every topic, puts them in reception order and writes them. Each message gets ``log_time`` =
+its reception time on the node's clock: the DDS reception timestamp (system clock), or under
+``use_sim_time`` the simulated time of the newest ``/clock`` received before it (the recorder
+reads ``/clock`` itself, so rclpy's own per-message ``/clock`` callback is switched off) and
 ``publish_time`` = the DDS source timestamp of the sender (its system clock, as rosbag2
 records it). New topics are picked up by a periodic graph scan; completed chunks are written
-out every ``flush_period`` s; both timers run on the steady (wall) clock, so they keep going
+out every ``flush_period`` s; the timers run on the steady (wall) clock, so they keep going
 under use_sim_time while the simulator stalls. SIGINT/SIGTERM close the file with its summary
 (``clean_exit``: the signal ends the spin between two callbacks, never inside a write).
 
 Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
 topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
-``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes].
+``drain_period`` [s], ``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes].
 """
 
 from __future__ import annotations
@@ -21,11 +25,13 @@ import time
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from . import clean_exit
+from .passive import passive_subscription, take_all
 from .bagfile import BagError, BagWriter, offered_qos_yaml
 from .bagfile.types import message_class
 from .bagfile.writer import COMPRESSIONS
@@ -35,6 +41,7 @@ DRAIN_BUDGET = 2.0
 #: ... and until no message is ready for this long [s].
 DRAIN_IDLE = 0.05
 
+CLOCK_TOPIC = "/clock"
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
 READ_ONLY = ("output", "topics", "queue_depth", "compression", "chunk_size")
 
@@ -68,6 +75,9 @@ class Recorder(Node):
         self.declare_parameter("discovery_period", 0.5, d(description="graph scan period for new topics [s]"))
         self.declare_parameter("flush_period", 0.5, d(description="end and write the chunk in progress at "
                                                                   "least this often [s] (<= 1)"))
+        self.declare_parameter("drain_period", 0.01, d(description="take and write the queued messages this "
+                                                                  "often [s] (in [0.001, 0.5]; each topic's "
+                                                                  "queue must hold what comes meanwhile)"))
         self.declare_parameter("queue_depth", 2000, d(description="subscription queue depth (messages)",
                                                       read_only=True))
         self.declare_parameter("compression", "zstd", d(description="chunk compression: zstd | lz4 | none",
@@ -88,9 +98,16 @@ class Recorder(Node):
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._clock_sub = None  # /clock, polled: recorded or (under use_sim_time) only read
+        self._clock_ns = 0  # simulated time of the newest /clock taken [ns] (0 before the first)
+        if self._sim_time:
+            self._read_clock_ourselves()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # not the node clock: sim time may stall
         self._discovery_timer = self.create_timer(self.get_parameter("discovery_period").value, self.discover,
                                                   clock=wall)
+        self._drain_timer = self.create_timer(self.get_parameter("drain_period").value, self.drain_queues,
+                                              clock=wall)
         self._flush_timer = self.create_timer(self.get_parameter("flush_period").value, self.writer.flush,
                                               clock=wall)
         self.get_logger().info(f"recording to {self.writer.path} "
@@ -99,7 +116,7 @@ class Recorder(Node):
 
     def _parameters_dict(self) -> dict:
         return {name: self.get_parameter(name).value for name in
-                ("discovery_period", "flush_period", "queue_depth", "compression", "chunk_size")}
+                ("discovery_period", "flush_period", "drain_period", "queue_depth", "compression", "chunk_size")}
 
     @staticmethod
     def _check(values: dict) -> str:
@@ -107,6 +124,8 @@ class Recorder(Node):
         for name in ("discovery_period", "flush_period"):
             if name in values and not 0.01 <= float(values[name]) <= 1.0:
                 return f"{name}: must be in [0.01, 1.0] s, got {values[name]}"
+        if "drain_period" in values and not 0.001 <= float(values["drain_period"]) <= 0.5:
+            return f"drain_period: must be in [0.001, 0.5] s, got {values['drain_period']}"
         if "queue_depth" in values and int(values["queue_depth"]) < 1:
             return f"queue_depth: must be >= 1, got {values['queue_depth']}"
         if "compression" in values and values["compression"] not in COMPRESSIONS:
@@ -123,6 +142,8 @@ class Recorder(Node):
                     self._discovery_timer.timer_period_ns = int(p.value * 1e9)
                 elif p.name == "flush_period":
                     self._flush_timer.timer_period_ns = int(p.value * 1e9)
+                elif p.name == "drain_period":
+                    self._drain_timer.timer_period_ns = int(p.value * 1e9)
         return SetParametersResult(successful=not reason, reason=reason)
 
     def _selected(self, topic: str) -> bool:
@@ -156,6 +177,17 @@ class Recorder(Node):
             self._warned.add(topic)
             self.get_logger().warning(text)
 
+    def _read_clock_ourselves(self) -> None:
+        """Under use_sim_time: a polled /clock gives the simulated log times (``drain_queues``),
+        and rclpy's time source stops taking every /clock message through the executor
+        (383 us of CPU each at 1 kHz, bench/bench_executors.py); the node clock is then the system clock."""
+        self._clock_sub = passive_subscription(
+            self, ClockMsg, CLOCK_TOPIC, QoSProfile(depth=self._depth, reliability=ReliabilityPolicy.BEST_EFFORT),
+            raw=True)
+        time_source = getattr(self, "_time_source", None)  # rclpy's TimeSource of this node
+        if time_source is not None and hasattr(time_source, "ros_time_is_active"):
+            time_source.ros_time_is_active = False
+
     def _subscribe(self, topic: str, type_name: str, endpoints) -> None:
         msg_type = message_class(type_name)
         type_hash = next((str(e.topic_type_hash) for e in endpoints if str(e.topic_type_hash)), "")
@@ -163,40 +195,55 @@ class Recorder(Node):
             [e.qos_profile for e in endpoints]), type_hash=type_hash)
         self._channels[topic] = channel
         self.counts[topic] = 0
-        write = self.writer.write
-        now = self.get_clock().now
-        counts = self.counts
+        if topic == CLOCK_TOPIC and self._clock_sub is not None:
+            self._recorded[topic] = self._clock_sub  # the one read for the log times (best effort)
+        else:
+            self._recorded[topic] = passive_subscription(self, msg_type, topic,
+                                                         request_qos(endpoints, self._depth), raw=True)
+        self.get_logger().info(f"recording {topic} [{type_name}]")
 
-        def on_message(data: bytes, info) -> None:
-            log_time = now().nanoseconds
+    def drain_queues(self) -> int:
+        """Take every queued message, write them in reception order; returns how many were written.
+
+        ``log_time``: reception time (system clock), or under use_sim_time the simulated time of
+        the newest /clock received before the message.
+        """
+        batch = []  # (received [ns], order, topic, data, info)
+        queues = dict(self._recorded)
+        if self._clock_sub is not None:
+            queues.setdefault(CLOCK_TOPIC, self._clock_sub)
+        for topic, sub in queues.items():
+            for data, info in take_all(sub):
+                batch.append((info.get("received_timestamp") or 0, len(batch), topic, data, info))
+        batch.sort()
+        write, channels, counts = self.writer.write, self._channels, self.counts
+        for received, _, topic, data, info in batch:
+            if topic == CLOCK_TOPIC and self._clock_sub is not None:
+                stamp = deserialize_message(data, ClockMsg).clock
+                self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            channel = channels.get(topic)
+            if channel is None:  # /clock read for the log times only
+                continue
+            log_time = self._clock_ns if self._sim_time else received
             write(channel, data, log_time, info.get("source_timestamp") or log_time,
                   info.get("publication_sequence_number") or 0)
             counts[topic] += 1
-
-        self._recorded[topic] = self.create_subscription(
-            msg_type, topic, on_message, request_qos(endpoints, self._depth), raw=True)
-        self.get_logger().info(f"recording {topic} [{type_name}]")
+        return sum(1 for item in batch if item[2] in channels)
 
     def drain(self, budget: float = DRAIN_BUDGET) -> None:
-        """Write what already arrived but is still queued (a loaded recorder lags its topics).
+        """Write what already arrived but is still queued (at shutdown).
 
-        Takes queued messages until none is ready for ``DRAIN_IDLE`` s, or for at most
-        ``budget`` s of wall time (publishers that keep going would otherwise never let it end).
+        Drains until nothing came for ``DRAIN_IDLE`` s, or for at most ``budget`` s of wall time
+        (publishers that keep going would otherwise never let it end).
         """
         if not self.context.ok():
             return
-        executor = SingleThreadedExecutor(context=self.context)
-        executor.add_node(self)
         deadline = time.monotonic() + budget
-        try:
-            while time.monotonic() < deadline:
-                before = sum(self.counts.values())
-                executor.spin_once(timeout_sec=DRAIN_IDLE)
-                if sum(self.counts.values()) == before:
+        while time.monotonic() < deadline:
+            if self.drain_queues() == 0:
+                time.sleep(DRAIN_IDLE)
+                if self.drain_queues() == 0:
                     break
-        finally:
-            executor.remove_node(self)
-            executor.shutdown()
 
     def destroy_node(self) -> None:
         """Drain the subscription queues, then close the bag (summary, footer) before the node goes."""

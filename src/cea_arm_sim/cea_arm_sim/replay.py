@@ -80,7 +80,9 @@ class Replay(Node):
         selected = wanted or list(self.bag.topics)
         if self.clock:
             selected = [t for t in selected if t != "/clock"]
-            self._clock_pub = self.create_publisher(Clock, "/clock", 10)
+            # best effort, newest only: ROS's clock QoS, as the simulator publishes it
+            self._clock_pub = self.create_publisher(
+                Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self._outputs = {}
         for topic in selected:
             info = self.bag.topics[topic]

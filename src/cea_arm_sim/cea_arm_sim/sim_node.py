@@ -27,6 +27,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -36,6 +37,8 @@ from cea_arm_model import load_params
 from . import clean_exit
 from .arm_simulation import MODES, ArmSimulation, CommandError, check_command
 
+#: /clock: best effort, newest only (rclcpp's ClockQoS, rclpy's TimeSource subscription).
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
 
@@ -107,9 +110,9 @@ class SimNode(Node):
             description="realtime: wall time [s] without a command after which the brakes engage",
             floating_point_range=[positive]))
         self.declare_parameter("start_subscribers", 0, ParameterDescriptor(
-            description="hold the first state (simulated time 0) until joint_states and /clock each have at "
-                        "least this many subscriptions, e.g. controller + recorder, so nothing they must see "
-                        "is published before they listen; 0 starts at once", read_only=True))
+            description="hold the first state (simulated time 0) until joint_states has at least this many "
+                        "subscriptions, e.g. controller + recorder, so nothing they must see is published "
+                        "before they listen; 0 starts at once", read_only=True))
 
         self.mode = self.get_parameter("mode").value
         if self.mode not in MODES:
@@ -144,8 +147,11 @@ class SimNode(Node):
         # Writer history 10. A deep one (1000 was tried) makes Fast DDS's shared-memory
         # transport stall this publisher once a reader is killed with SIGKILL (measured:
         # tests/system/test_faults.py, realtime kill); readers keep deep queues instead.
+        # /clock first: a recorder that sees joint_states (start_subscribers) has seen /clock too.
+        # Best effort, depth 1: ROS's clock QoS, what rclpy's and rclcpp's time sources ask for;
+        # a reliable writer costs about 40 us more CPU per message (acknowledgements).
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         self.state_pub = self.create_publisher(JointState, "joint_states", 10)
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self.create_subscription(JointState, "effort_commands", self._on_command, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
@@ -252,16 +258,16 @@ class SimNode(Node):
                                       f"(t={t:.4f} s)")
 
     def _listeners_ready(self) -> bool:
-        """True once joint_states and /clock each have ``start_subscribers`` subscriptions (logged once)."""
+        """True once joint_states has ``start_subscribers`` subscriptions (logged once)."""
         if self.start_subscribers == 0:
             return True
-        counts = (self.state_pub.get_subscription_count(), self.clock_pub.get_subscription_count())
-        if min(counts) >= self.start_subscribers:
+        count = self.state_pub.get_subscription_count()
+        if count >= self.start_subscribers:
             return True
         if not self._told_waiting:
             self._told_waiting = True
-            self.get_logger().info(f"holding time 0 until joint_states and /clock each have "
-                                   f"{self.start_subscribers} subscriptions (now {counts[0]} and {counts[1]})")
+            self.get_logger().info(f"holding time 0 until joint_states has {self.start_subscribers} "
+                                   f"subscriptions (now {count})")
         return False
 
     def _publish(self) -> None:
@@ -381,7 +387,8 @@ class SimNode(Node):
 def main(args=None):
     clean_exit.init(args)
     return clean_exit.run(SimNode,
-                          lambda err: rclpy.logging.get_logger("cea_arm_sim").fatal(f"bad parameter: {err}"))
+                          lambda err: rclpy.logging.get_logger("cea_arm_sim").fatal(f"bad parameter: {err}"),
+                          events=True)
 
 
 if __name__ == "__main__":

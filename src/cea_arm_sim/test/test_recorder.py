@@ -96,3 +96,69 @@ def test_refuses_existing_output_and_bad_parameters(processes, tmp_path):
                                                        "-p", "compression:=rar"], name="rec2")
     assert proc.popen.wait(timeout=30) == 1
     assert "compression" in proc.log_text() and "Traceback" not in proc.log_text()
+
+
+def _read_times(path: Path, topic: str) -> list:
+    """(log_time, publish_time, data) of every message of ``topic`` [ns]."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as fh:
+        return [(m.log_time, m.publish_time, m.data) for _s, _c, m in make_reader(fh).iter_messages(topics=[topic])]
+
+
+def test_log_time_under_use_sim_time_is_the_newest_clock_received_before(processes, ros_node, tmp_path):
+    """Interleaved /clock and joint_states: each state is logged at the /clock value sent just before it."""
+    from builtin_interfaces.msg import Time
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    out = tmp_path / "simtime.mcap"
+    clock_pub = ros_node.node.create_publisher(Clock, "/clock",
+                                               QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    proc, pub = _start_recorder(processes, ros_node, out, ["-p", "use_sim_time:=true"])
+    assert ros_node.spin_until(lambda: clock_pub.get_subscription_count() > 0, timeout=30), proc.log_text()
+    time.sleep(1.0)  # the recorder's graph scan (0.5 s) has found /clock too
+    n, base = 300, 7 * 10**9 + 123
+    for i in range(n):
+        t = base + i * 1_000_000
+        clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
+        time.sleep(0.0005)
+        msg = JointState(name=JOINTS, position=[float(i)] * 6, velocity=[0.0] * 6, effort=[0.0] * 6)
+        pub.publish(msg)
+        time.sleep(0.0005)
+    time.sleep(0.5)
+    os.killpg(proc.popen.pid, signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0, proc.log_text()
+    states = _read_times(out, "/joint_states")
+    assert len(states) == n
+    for i, (log_time, _pub, data) in enumerate(states):
+        assert deserialize_message(data, JointState).position[0] == float(i)
+        assert log_time == base + i * 1_000_000, f"state {i}: logged at {log_time}, sent after clock {base + i * 10**6}"
+    clocks = _read_times(out, "/clock")
+    assert clocks, "/clock was not recorded"
+    for log_time, _pub, data in clocks:
+        stamp = deserialize_message(data, Clock).clock
+        assert log_time == stamp.sec * 10**9 + stamp.nanosec
+
+
+def test_log_time_without_sim_time_is_the_reception_time(processes, ros_node, tmp_path):
+    """System clock: each message is logged when it was received, after the sender's source timestamp."""
+    import numpy as np
+
+    out = tmp_path / "walltime.mcap"
+    proc, pub = _start_recorder(processes, ros_node, out)
+    before = time.time_ns()
+    _publish(ros_node, pub, 500)
+    after = time.time_ns()
+    time.sleep(0.5)
+    os.killpg(proc.popen.pid, signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0, proc.log_text()
+    times = np.array([(log, publish) for log, publish, _ in _read_times(out, "/joint_states")], dtype=np.int64)
+    assert len(times) == 500
+    log, publish = times[:, 0], times[:, 1]
+    assert before <= publish.min() and log.max() <= after + 10**9
+    assert np.all(log >= publish), "a message logged before it was sent"
+    assert np.median(log - publish) < 50_000_000, "log_time is not the reception time (median delay >= 50 ms)"
+    assert np.all(np.diff(log) >= 0), "log times out of reception order"

@@ -30,7 +30,8 @@ def test_replay_reproduces_joint_states(processes, ros_node, tmp_path):
     qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
     ros_node.node.create_subscription(JointState, "/joint_states",
                                       lambda m, info: got.append((info["received_timestamp"] * 1e-9, m.position[0])), qos)
-    ros_node.node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)
+    ros_node.node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     proc = processes.start("cea_arm_sim", "replay", [bag_path, "--ros-args", "-p", "start_delay:=0.5", "-p", "wait_for:=[/joint_states]"])
     assert ros_node.spin_until(lambda: len(got) >= n or not proc.running, timeout=60), proc.log_text()
     ros_node.spin(0.3)

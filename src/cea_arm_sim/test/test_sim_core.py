@@ -168,7 +168,7 @@ def test_lower_hard_stop_reports_lower_side():
 
 
 def test_compiled_period_matches_step_by_step_path_bit_for_bit():
-    """The period kernel (cea_arm_model.fast.rk4_steps, used with numba) against the
+    """The period kernel (cea_arm_model.fast.rk4_period, used with numba) against the
     step-by-step rk4_step path, through free motion, saturation and hard-stop contacts."""
     sim = make_sim()
     if sim._fast is None:

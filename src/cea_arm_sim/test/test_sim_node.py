@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -231,17 +232,17 @@ def test_bad_parameters_stop_the_node_with_a_reason(processes):
 
 
 def test_start_subscribers_holds_time_zero_until_enough_listeners(processes, ros_node):
-    """With start_subscribers:=2 nothing is published until joint_states and /clock have 2 readers each."""
+    """With start_subscribers:=2 nothing is published (states or clock) until joint_states has 2 readers."""
     from rosgraph_msgs.msg import Clock
 
     first, second, clocks = [], [], []
     ros_node.node.create_subscription(JointState, "joint_states", first.append, 100)
-    ros_node.node.create_subscription(Clock, "/clock", clocks.append, 100)
+    ros_node.node.create_subscription(Clock, "/clock", clocks.append,
+                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
     sim = start_sim(processes, "mode:=realtime", "start_subscribers:=2")
     assert ros_node.spin_until(lambda: "holding time 0" in sim.log_text(), 60.0), sim.log_text()[-2000:]
     ros_node.spin(1.0)
     assert not first and not clocks, f"published with one listener: {len(first)} states, {len(clocks)} clocks"
     ros_node.node.create_subscription(JointState, "joint_states", second.append, 100)
-    ros_node.node.create_subscription(Clock, "/clock", clocks.append, 100)
     assert ros_node.spin_until(lambda: len(second) > 10, 30.0), sim.log_text()[-2000:]
     assert stamp_ns(first[0]) == 0 and stamp_ns(second[0]) == 0, "the first state is not the one at time 0"
