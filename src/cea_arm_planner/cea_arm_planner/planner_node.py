@@ -362,7 +362,7 @@ class PlannerNode(Node):
 
         joint_trajectory is volatile: a plan published before the controller's reader matched
         would be lost without a word. With a recorder in the graph its reader may match first,
-        hence a count the launcher sets (the demo: 2, controller and recorder).
+        hence a count the launcher sets (the demo: 3, controller, recorder and the demo's node).
         """
         pub = self._trajectory_pub
         wanted = self._value("wait_for_subscribers")

@@ -202,8 +202,9 @@ def run(args, ros_args) -> int:
         # of the state it answers, the planner's plans start on receipt), and under it each
         # would take every 1 kHz /clock message.
         "controller": [],
-        # A plan waits until both readers of joint_trajectory, controller and recorder, match.
-        "planner": ["-p", "wait_for_subscribers:=2"],
+        # A plan waits until the three readers of joint_trajectory match: the controller, the
+        # recorder and the demo's own node (it reads each plan's duration).
+        "planner": ["-p", "wait_for_subscribers:=3"],
         # Time 0 waits until the controller, planner and recorder listen to joint_states (the
         # recorder reads /clock from its start), so the bag holds the whole run from time 0.
         "sim": ["-p", f"mode:={mode}", "-p", f"initial_positions:=[{q0}]", "-p", "start_subscribers:=3"],

@@ -38,7 +38,7 @@ from .bagfile.writer import COMPRESSIONS
 
 #: At shutdown, queued messages are written for at most this long [s] (wall) ...
 DRAIN_BUDGET = 2.0
-#: ... and until no message is ready for this long [s].
+#: ... and until one received after the stop request is taken, or none is ready for this long [s].
 DRAIN_IDLE = 0.05
 
 CLOCK_TOPIC = "/clock"
@@ -202,8 +202,9 @@ class Recorder(Node):
                                                          request_qos(endpoints, self._depth), raw=True)
         self.get_logger().info(f"recording {topic} [{type_name}]")
 
-    def drain_queues(self) -> int:
-        """Take every queued message, write them in reception order; returns how many were written.
+    def drain_queues(self) -> tuple[int, int]:
+        """Take every queued message, write them in reception order; returns how many were
+        written and the newest reception time taken [ns, system clock] (0 if none).
 
         ``log_time``: reception time (system clock), or under use_sim_time the simulated time of
         the newest /clock received before the message.
@@ -228,21 +229,26 @@ class Recorder(Node):
             write(channel, data, log_time, info.get("source_timestamp") or log_time,
                   info.get("publication_sequence_number") or 0)
             counts[topic] += 1
-        return sum(1 for item in batch if item[2] in channels)
+        return sum(1 for item in batch if item[2] in channels), (batch[-1][0] if batch else 0)
 
     def drain(self, budget: float = DRAIN_BUDGET) -> None:
-        """Write what already arrived but is still queued (at shutdown).
+        """At shutdown: write what was received before now but is still queued.
 
-        Drains until nothing came for ``DRAIN_IDLE`` s, or for at most ``budget`` s of wall time
-        (publishers that keep going would otherwise never let it end).
+        Drains until a batch holds a message received after the call (caught up with the
+        publishers, which may keep going) or nothing came for ``DRAIN_IDLE`` s, for at most
+        ``budget`` s of wall time.
         """
         if not self.context.ok():
             return
-        deadline = time.monotonic() + budget
+        stop_ns, deadline = time.time_ns(), time.monotonic() + budget
         while time.monotonic() < deadline:
-            if self.drain_queues() == 0:
+            written, newest_ns = self.drain_queues()
+            if newest_ns >= stop_ns:
+                break
+            if written == 0:
                 time.sleep(DRAIN_IDLE)
-                if self.drain_queues() == 0:
+                written, newest_ns = self.drain_queues()
+                if written == 0 or newest_ns >= stop_ns:
                     break
 
     def destroy_node(self) -> None:
