@@ -81,13 +81,15 @@ def _check_alive(group) -> None:
 def _poll(client, period: float = 0.02, burst: int = 50) -> None:
     """Sleep ``period`` [s] of wall time, then run the callbacks that came meanwhile.
 
-    Polling (``/clock`` itself is read from its passive subscription by ``client.sim_time``)
-    keeps the demo's own CPU share small, so the two cores go to the simulator and the
+    Polling (``/clock`` itself is taken from its passive subscription by
+    ``client.refresh_clock``) keeps the demo's own CPU share small, so the two cores go to the simulator and the
     controller.
     """
     import rclpy
 
     time.sleep(period)
+    with _interrupt_deferred():
+        client.refresh_clock()
     for _ in range(burst):
         before = (len(client.statuses), len(client.trajectories))
         with _interrupt_deferred():
@@ -215,27 +217,36 @@ def run(args, ros_args) -> int:
     client = None
     sim_span = wall_span = float("nan")
     try:
-        for pkg, exe, _ in STACK:
-            proc = group.start(pkg, exe, ["--ros-args", *node_args[exe], *ros_args])
-            progress(f"started {pkg} {exe} (pid {proc.popen.pid}, log {proc.log_path})")
-        # Not rclpy's signal handlers: they shut the context down from another thread, which
-        # can hit a message take (RuntimeError instead of the interrupt); ours below raise.
+        # The demo's node first, then every process but the simulator; the simulator only once
+        # they have all found each other (the recorder subscribed to the controller's and the
+        # planner's topics): discovery of a node on rclpy's EventsExecutor can take seconds,
+        # and what the 1 kHz streams carry while it goes on is at risk. Not rclpy's signal
+        # handlers: they shut the context down from another thread, which can hit a message
+        # take (RuntimeError instead of the interrupt); ours (main) raise.
         rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         client = ScenarioClient()
+        for pkg, exe, _ in STACK:
+            if exe == "sim":
+                _spin_until(client, group, lambda: _recorder_follows(client, ("effort_commands", "tracking_error",
+                                                                              "joint_trajectory", "planner_status"))
+                            and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
+                            and "cea_arm_planner" in client.subscribers_of("joint_goal"),
+                            args.timeout, "the recorder, the controller and the planner to find each other")
+                progress("recorder, controller and planner up and connected; starting the simulator")
+            proc = group.start(pkg, exe, ["--ros-args", *node_args[exe], *ros_args])
+            progress(f"started {pkg} {exe} (pid {proc.popen.pid}, log {proc.log_path})")
         _spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, args.timeout,
                     "the simulator's /clock to advance (simulator and controller in the loop)")
         progress(f"simulator running, t = {client.sim_time:.3f} s")
         names = {n for _, _, n in STACK}
         _spin_until(client, group,
-                    lambda: "cea_arm_planner" in client.subscribers_of("joint_goal")
-                    and "cea_arm_planner" in client.subscribers_of("cartesian_goal")
+                    lambda: "cea_arm_planner" in client.subscribers_of("cartesian_goal")
                     and "cea_arm_planner" in client.subscribers_of("joint_states")
-                    and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
-                    and all("cea_arm_recorder" in client.subscribers_of(t) for t in RECORDED_TOPICS),
+                    and _recorder_follows(client, RECORDED_TOPICS),
                     args.timeout, "the planner, the controller and the recorder to subscribe to their topics")
-        # The graph shows the endpoints; give the nodes' own matching a moment too (a
-        # volatile trajectory published before the controller matched would be lost).
+        # The graph shows the endpoints; give the nodes' own matching a moment too (the
+        # planner also waits for its readers: wait_for_subscribers).
         t_ready = time.monotonic()
         _spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, args.timeout, "the nodes to match")
         progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(RECORDED_TOPICS)}")
@@ -293,6 +304,11 @@ def run(args, ros_args) -> int:
     failed = ", ".join(c.name for c in summary.checks if not c.passed)
     print(f"demo FAILED: checks not met: {failed}; bag {bag}, details in {out_dir}", file=sys.stderr, flush=True)
     return EXIT_CHECKS_FAILED
+
+
+def _recorder_follows(client, topics) -> bool:
+    """True if the recorder is subscribed to every one of ``topics`` (relative names)."""
+    return all("cea_arm_recorder" in client.subscribers_of(t) for t in topics)
 
 
 def _namespace(ros_args) -> str:

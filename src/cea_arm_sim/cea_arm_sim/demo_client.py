@@ -60,12 +60,15 @@ class ScenarioClient(Node):
         self._clock_sub = passive_subscription(
             self, Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
 
-    @property
-    def sim_time(self) -> float | None:
-        """The newest ``/clock`` [s] (None before the first)."""
+    def refresh_clock(self) -> None:
+        """Take the newest ``/clock`` received (``sim_time`` then reads it)."""
         newest = take_newest(self._clock_sub)
         if newest is not None:
             self._clock_raw = newest
+
+    @property
+    def sim_time(self) -> float | None:
+        """The ``/clock`` [s] taken by the last ``refresh_clock`` (None before the first)."""
         if self._clock_raw is None:
             return None
         msg = deserialize_message(self._clock_raw, Clock)
