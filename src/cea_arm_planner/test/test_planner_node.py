@@ -285,12 +285,13 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     assert "tracking constraint uses the controller's gains at 0.001 s" in planner.log_text()
     names = ["base_frame", "cartesian_speed", "sample_period", "joint_sample_period", "avoidance_gain", "ramp_time",
              "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples", "tracking_tolerance",
-             "control_period"]
+             "control_period", "wait_for_subscribers"]
     for descriptor in call(client.describe_parameters(names)).descriptors:
         assert descriptor.description, f"{descriptor.name} has no description"
     refused = {
         "sample_period": 0.0, "cartesian_speed": -0.5, "avoidance_gain": -1.0, "ramp_time": math.inf,
         "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast", "tracking_tolerance": -0.01,
+        "wait_for_subscribers": 0,
     }
     for name, value in refused.items():
         result = call(client.set_parameters([Parameter(name, value=value)])).results[0]

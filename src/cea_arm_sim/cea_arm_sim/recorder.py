@@ -136,6 +136,10 @@ class Recorder(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         reason = self._check({p.name: p.value for p in params})
+        changed = [p.value for p in params if p.name == "use_sim_time"]
+        if not reason and changed and bool(changed[0]) != getattr(self, "_sim_time", bool(changed[0])):
+            reason = ("use_sim_time: read at start-up (the log times of the bag being written follow it); "
+                      "start a new recording to change it")
         if not reason:
             for p in params:
                 if p.name == "discovery_period":
