@@ -32,6 +32,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from . import clean_exit
 from .passive import passive_subscription, take_all
+from .sequence_gaps import SequenceGaps
 from .bagfile import BagError, BagWriter, offered_qos_yaml
 from .bagfile.types import message_class
 from .bagfile.writer import COMPRESSIONS
@@ -98,6 +99,9 @@ class Recorder(Node):
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._warned: set[str] = set()
+        self.gaps = SequenceGaps()  # messages published but never received, per topic
+        self._single_writer: dict[str, bool] = {}  # topic -> exactly one publisher (graph scan)
+        self._gap_logged: dict[str, float] = {}
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._clock_sub = None  # /clock, polled: recorded or (under use_sim_time) only read
         self._clock_ns = 0  # simulated time of the newest /clock taken [ns] (0 before the first)
@@ -163,7 +167,10 @@ class Recorder(Node):
     def discover(self) -> None:
         """Subscribe to every selected topic that has a publisher and is not recorded yet."""
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded or not self._selected(topic):
+            if topic in self._recorded:
+                self._single_writer[topic] = self.count_publishers(topic) == 1
+                continue
+            if not self._selected(topic):
                 continue
             if len(types) != 1:
                 self._warn_once(topic, f"{topic}: {len(types)} types advertised ({types}); not recorded")
@@ -199,6 +206,7 @@ class Recorder(Node):
             [e.qos_profile for e in endpoints]), type_hash=type_hash)
         self._channels[topic] = channel
         self.counts[topic] = 0
+        self._single_writer[topic] = len(endpoints) == 1
         if topic == CLOCK_TOPIC and self._clock_sub is not None:
             self._recorded[topic] = self._clock_sub  # the one read for the log times (best effort)
         else:
@@ -230,10 +238,22 @@ class Recorder(Node):
             if channel is None:  # /clock read for the log times only
                 continue
             log_time = self._clock_ns if self._sim_time else received
-            write(channel, data, log_time, info.get("source_timestamp") or log_time,
-                  info.get("publication_sequence_number") or 0)
+            sequence = info.get("publication_sequence_number") or 0
+            write(channel, data, log_time, info.get("source_timestamp") or log_time, sequence)
             counts[topic] += 1
+            missed = self.gaps.observe(topic, sequence, self._single_writer.get(topic, False))
+            if missed:
+                self._report_gap(topic, missed)
         return sum(1 for item in batch if item[2] in channels), (batch[-1][0] if batch else 0)
+
+    def _report_gap(self, topic: str, missed: int) -> None:
+        """Warn (at most every 2 s per topic) that messages of ``topic`` never reached the recorder."""
+        now = time.monotonic()
+        if now - self._gap_logged.get(topic, -1e9) >= 2.0:
+            self._gap_logged[topic] = now
+            self.get_logger().warning(
+                f"{topic}: {missed} message(s) published but never received (publication sequence numbers "
+                f"jumped); {self.gaps.missed[topic]} lost so far: the recorder or its machine fell behind")
 
     def drain(self, budget: float = DRAIN_BUDGET) -> None:
         """At shutdown: write what was received before now but is still queued.
@@ -263,6 +283,9 @@ class Recorder(Node):
             total = sum(self.counts.values())
             self.get_logger().info(f"closed {self.writer.path}: {total} messages "
                                    + ", ".join(f"{t} {n}" for t, n in sorted(self.counts.items())))
+            if self.gaps.missed:
+                self.get_logger().warning("messages published but never received: " + ", ".join(
+                    f"{t} {n}" for t, n in sorted(self.gaps.missed.items())))
         super().destroy_node()
 
 

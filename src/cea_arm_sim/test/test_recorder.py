@@ -186,3 +186,34 @@ def test_run_time_parameters_are_validated(processes, ros_node, tmp_path):
     future = client.describe_parameters(["drain_period"])
     assert ros_node.spin_until(future.done, 20.0) and future.result().descriptors[0].description
     assert proc.running, proc.log_text()
+
+
+def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ros_node, tmp_path):
+    """SIGSTOP the recorder for 2 s of a 1 kHz stream: what its queues could not keep is
+    reported (log warning, per topic), and recorded + reported-lost = published."""
+    import re
+
+    out = tmp_path / "stopped.mcap"
+    proc, pub = _start_recorder(processes, ros_node, out)
+    time.sleep(1.0)
+    n = 4000
+    start = time.monotonic()
+    for i in range(n):
+        from sensor_msgs.msg import JointState
+
+        pub.publish(JointState(name=JOINTS, position=[float(i)] * 6, velocity=[0.0] * 6, effort=[0.0] * 6))
+        if i == 500:
+            os.kill(proc.popen.pid, signal.SIGSTOP)
+        if i == 2500:
+            os.kill(proc.popen.pid, signal.SIGCONT)
+        while time.monotonic() < start + (i + 1) * 1e-3:
+            pass
+    time.sleep(1.0)
+    os.killpg(proc.popen.pid, signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0, proc.log_text()
+    recorded = len(_read_times(out, "/joint_states"))
+    found = re.findall(r"messages published but never received: .*?/joint_states (\d+)", proc.log_text())
+    lost = int(found[-1]) if found else 0
+    assert lost > 0, "a 2 s stop at 1 kHz lost nothing: the test no longer exercises the loss report"
+    assert recorded + lost == n, f"recorded {recorded} + reported lost {lost} != published {n}\n{proc.log_text()}"
+    assert "published but never received (publication sequence numbers jumped)" in proc.log_text()
