@@ -140,8 +140,9 @@ class Recorder(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         reason = self._check({p.name: p.value for p in params})
-        changed = [p.value for p in params if p.name == "use_sim_time"]
-        if not reason and changed and bool(changed[0]) != getattr(self, "_sim_time", bool(changed[0])):
+        if not reason and any(p.name == "use_sim_time" for p in params):
+            # Read at start-up; setting it (even to its value) would also bring back rclpy's own
+            # per-message /clock subscription (see _read_clock_ourselves).
             reason = ("use_sim_time: read at start-up (the log times of the bag being written follow it); "
                       "start a new recording to change it")
         if not reason:
@@ -157,7 +158,7 @@ class Recorder(Node):
     def _selected(self, topic: str) -> bool:
         if self._wanted is not None:
             return topic in self._wanted
-        if topic == "/clock":
+        if topic == CLOCK_TOPIC:
             return True
         if topic in EXCLUDED_BY_DEFAULT or "/_" in topic:
             return False
