@@ -35,7 +35,8 @@ def publish(rate: float) -> None:
 
     rclpy.init()
     node = rclpy.create_node("bench_executors_publisher")
-    pub = node.create_publisher(JointState, "bench_states", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(JointState, "bench_states", qos)
     msg = JointState(name=[f"joint{i}" for i in range(1, 7)], position=[0.1] * 6, velocity=[0.2] * 6, effort=[0.3] * 6)
     period, next_t = 1.0 / rate, time.monotonic()
     try:

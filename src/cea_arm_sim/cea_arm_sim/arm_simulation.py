@@ -4,9 +4,10 @@
 one publish period at a time: ``substeps`` physics steps of ``cea_arm_model.rk4_step``
 (classical RK4 of the full dynamics A, C, G and viscous friction, torque held over the
 period). With numba the whole period, hard stops included, runs as one compiled call
-(``cea_arm_model.fast.rk4_period``, the same arithmetic as ``rk4_step`` and ``_hard_stop``, so
-the states are bit-identical). Simulated time is kept as an integer count of periods, so stamps are exact
-integer nanoseconds and two runs with the same commands give bit-identical states.
+(``cea_arm_model.fast.rk4_period``, the same arithmetic as ``rk4_step`` and ``_hard_stop``,
+so the states are bit-identical). Simulated time is kept as an integer count of periods, so
+stamps are exact integer nanoseconds and two runs with the same commands give bit-identical
+states.
 
 ``check_command`` turns a received (names, efforts) pair into a torque vector (6,) [N m]
 in the model's joint order, or raises ``CommandError`` saying what is wrong.

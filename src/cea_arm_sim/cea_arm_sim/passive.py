@@ -3,9 +3,10 @@
 A node that needs the 1 kHz ``joint_states`` or ``/clock`` only now and then (the newest
 state when a goal comes, a batch of messages to write) would otherwise pay rclpy's executor
 for every message: 383 us of CPU each with ``SingleThreadedExecutor`` against 99 us when
-taken in batches every 10 ms (1 kHz, receiver process CPU, ``bench/bench_executors.py``). A subscription in a ``PassiveGroup``
-is left out of every wait set (the executor asks ``can_execute`` first), so its messages
-wait in the DDS reader's queue (``depth`` of its QoS) until ``take_all`` or ``take_newest``.
+taken in batches every 10 ms (1 kHz, receiver process CPU, ``bench/bench_executors.py``).
+A subscription in a ``PassiveGroup`` is left out of every wait set (the executor asks
+``can_execute`` first), so its messages wait in the DDS reader's queue (``depth`` of its
+QoS) until ``take_all`` or ``take_newest``.
 """
 
 from __future__ import annotations
