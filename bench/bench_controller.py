@@ -42,8 +42,8 @@ from cea_arm_control.pd_gravity_law import PdGravityLaw, gravity_function
 from cea_arm_control.trajectory_sampler import DesiredState, TrajectorySampler, validate_trajectory
 from cea_arm_model import load_params, quintic
 from cea_arm_model.scenario import load_report_scenario
-from cea_arm_sim.processes import ProcessGroup, ros_environment
-from cea_arm_sim.testing import TestNode, acquire_domain_id
+from cea_arm_sim.processes import ProcessGroup, domain_id_from_environment, ros_environment
+from cea_arm_sim.testing import TestNode
 
 NS = 1_000_000_000
 PERIOD = 1e-3
@@ -130,10 +130,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds to run (default 5)")
     args = ap.parse_args(argv)
     params, sc = load_params(), load_report_scenario()
-    if "ROS_DOMAIN_ID" in os.environ:
-        domain, lock = int(os.environ["ROS_DOMAIN_ID"]), None
-    else:
-        domain, lock = acquire_domain_id()
+    domain, lock = domain_id_from_environment()
     probe = TestNode(domain, "bench_controller_probe")
     log_dir = Path(tempfile.mkdtemp(prefix="bench_controller_"))
     try:

@@ -18,16 +18,13 @@ from pathlib import Path
 import psutil
 from sensor_msgs.msg import JointState
 
-from cea_arm_sim.processes import ProcessGroup, ros_environment
-from cea_arm_sim.testing import TestNode, acquire_domain_id
+from cea_arm_sim.processes import ProcessGroup, domain_id_from_environment, ros_environment
+from cea_arm_sim.testing import TestNode
 
 
 def main():
     window = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
-    if "ROS_DOMAIN_ID" in os.environ:
-        domain, lock = int(os.environ["ROS_DOMAIN_ID"]), None
-    else:
-        domain, lock = acquire_domain_id()
+    domain, lock = domain_id_from_environment()
     log_dir = Path(tempfile.mkdtemp(prefix="bench_sim_lockstep_"))
     probe = TestNode(domain, "bench_probe")
     samples = []   # (wall receive time [s], stamp [ns])

@@ -8,23 +8,18 @@ Usage: .venv/bin/python bench/bench_sim_realtime.py [seconds]   (default 30)
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
 """
 
-import os
 import re
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from cea_arm_sim.processes import ProcessGroup, ros_environment
-from cea_arm_sim.testing import acquire_domain_id
+from cea_arm_sim.processes import ProcessGroup, domain_id_from_environment, ros_environment
 
 
 def main():
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 30.0
-    if "ROS_DOMAIN_ID" in os.environ:
-        domain, lock = int(os.environ["ROS_DOMAIN_ID"]), None
-    else:
-        domain, lock = acquire_domain_id()
+    domain, lock = domain_id_from_environment()
     log_dir = Path(tempfile.mkdtemp(prefix="bench_sim_realtime_"))
     with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
         group.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")

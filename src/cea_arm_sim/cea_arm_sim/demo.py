@@ -174,7 +174,7 @@ def run(args, ros_args) -> int:
     from .demo_analysis import evaluate, format_summary, read_run
     from .demo_client import ScenarioClient
     from .demo_scenario import report_scenario
-    from .processes import ProcessGroup, acquire_domain_id, ros_environment
+    from .processes import ProcessGroup, domain_id_from_environment, ros_environment
 
     progress = Progress()
     wall0 = time.monotonic()
@@ -188,11 +188,7 @@ def run(args, ros_args) -> int:
     out_dir = bag.with_suffix("")
     out_dir.mkdir(parents=True)
 
-    lock = None
-    if os.environ.get("ROS_DOMAIN_ID", "").strip():
-        domain_id = int(os.environ["ROS_DOMAIN_ID"])
-    else:
-        domain_id, lock = acquire_domain_id()
+    domain_id, lock = domain_id_from_environment()
     env = ros_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     mode = "realtime" if args.realtime else "lockstep"

@@ -44,6 +44,15 @@ def acquire_domain_id():
     raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
 
 
+def domain_id_from_environment():
+    """(domain_id, lock_file or None): the caller's ``ROS_DOMAIN_ID`` if set and not empty,
+    else a free one reserved by ``acquire_domain_id`` (close the lock file to release it)."""
+    value = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if value:
+        return int(value), None
+    return acquire_domain_id()
+
+
 class ExecutableNotFound(RuntimeError):
     """The package is not in the ament index, or it has no such executable."""
 
