@@ -231,6 +231,7 @@ class Recorder(Node):
                 batch.append((info.get("received_timestamp") or 0, len(batch), topic, data, info))
         batch.sort()
         write, channels, counts = self.writer.write, self._channels, self.counts
+        written = 0
         for received, _, topic, data, info in batch:
             if topic == CLOCK_TOPIC and self._clock_sub is not None:
                 stamp = deserialize_message(data, ClockMsg).clock
@@ -242,10 +243,11 @@ class Recorder(Node):
             sequence = info.get("publication_sequence_number") or 0
             write(channel, data, log_time, info.get("source_timestamp") or log_time, sequence)
             counts[topic] += 1
+            written += 1
             missed = self.gaps.observe(topic, sequence, self._single_writer.get(topic, False))
             if missed:
                 self._report_gap(topic, missed)
-        return sum(1 for item in batch if item[2] in channels), (batch[-1][0] if batch else 0)
+        return written, (batch[-1][0] if batch else 0)
 
     def _report_gap(self, topic: str, missed: int) -> None:
         """Warn (at most every 2 s per topic) that messages of ``topic`` never reached the recorder."""

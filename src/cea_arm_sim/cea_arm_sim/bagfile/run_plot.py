@@ -38,6 +38,18 @@ def plot_run(run: dict[str, JointStream], params, out_dir) -> list[Path]:
         plt.close(fig)
         written.append(path)
 
+    def panels(title, t, values, unit, name, symmetric_limits=None):
+        """One subplot per joint of ``values`` (M, 6) against ``t`` (M,) [s], lines at +-limits."""
+        fig, axes = _grid(plt, title)
+        for k, ax in enumerate(axes):
+            ax.plot(t - t0, values[:, k])
+            if symmetric_limits is not None:
+                lim = symmetric_limits[k]
+                ax.axhline(lim, color="r", lw=0.8); ax.axhline(-lim, color="r", lw=0.8)
+            ax.set_title(names[k]); ax.set_ylabel(unit); ax.grid(True)
+        axes[-1].set_xlabel("t [s]"); axes[-2].set_xlabel("t [s]")
+        save(fig, name)
+
     if js is not None and len(js.t):
         fig, axes = _grid(plt, "Joint positions (fig. 15)")
         for k, ax in enumerate(axes):
@@ -51,27 +63,9 @@ def plot_run(run: dict[str, JointStream], params, out_dir) -> list[Path]:
         axes[0].legend(); axes[-1].set_xlabel("t [s]"); axes[-2].set_xlabel("t [s]")
         save(fig, "positions.png")
 
-        fig, axes = _grid(plt, "Joint velocities")
-        for k, ax in enumerate(axes):
-            ax.plot(js.t - t0, js.velocity[:, k])
-            ax.set_title(names[k]); ax.set_ylabel("rad/s"); ax.grid(True)
-        axes[-1].set_xlabel("t [s]"); axes[-2].set_xlabel("t [s]")
-        save(fig, "velocities.png")
-
-        fig, axes = _grid(plt, "Applied joint torques (fig. 17)")
-        for k, ax in enumerate(axes):
-            ax.plot(js.t - t0, js.effort[:, k])
-            lim = params.torque_limit[k]
-            ax.axhline(lim, color="r", lw=0.8); ax.axhline(-lim, color="r", lw=0.8)
-            ax.set_title(names[k]); ax.set_ylabel("N m"); ax.grid(True)
-        axes[-1].set_xlabel("t [s]"); axes[-2].set_xlabel("t [s]")
-        save(fig, "torques.png")
+        panels("Joint velocities", js.t, js.velocity, "rad/s", "velocities.png")
+        panels("Applied joint torques (fig. 17)", js.t, js.effort, "N m", "torques.png", params.torque_limit)
 
     if te is not None and len(te.t):
-        fig, axes = _grid(plt, "Tracking error q_d - q (fig. 16)")
-        for k, ax in enumerate(axes):
-            ax.plot(te.t - t0, te.position[:, k])
-            ax.set_title(names[k]); ax.set_ylabel("rad"); ax.grid(True)
-        axes[-1].set_xlabel("t [s]"); axes[-2].set_xlabel("t [s]")
-        save(fig, "tracking_error.png")
+        panels("Tracking error q_d - q (fig. 16)", te.t, te.position, "rad", "tracking_error.png")
     return written
