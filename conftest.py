@@ -4,4 +4,4 @@ import os
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
-pytest_plugins = ["cea_arm_sim.testing"]
+pytest_plugins = ["cea_arm_ros.testing"]

@@ -42,8 +42,8 @@ from cea_arm_control.pd_gravity_law import PdGravityLaw, gravity_function
 from cea_arm_control.trajectory_sampler import DesiredState, TrajectorySampler, validate_trajectory
 from cea_arm_model import load_params, quintic
 from cea_arm_model.scenario import load_report_scenario
-from cea_arm_sim.processes import ProcessGroup, domain_id_from_environment, ros_environment
-from cea_arm_sim.testing import TestNode
+from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
+from cea_arm_ros.testing import TestNode
 
 NS = 1_000_000_000
 PERIOD = 1e-3

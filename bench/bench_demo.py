@@ -1,7 +1,7 @@
 """The demo's speed: simulated / wall time of the scenario in lockstep (goal >= 1) and its
 whole wall time (start-up, scenario, analysis, plots), over a few runs.
 
-Runs ``demo`` exactly as ``ros2 run cea_arm_sim demo`` does (ament index, lib/<pkg>/<exe>),
+Runs ``demo`` exactly as ``ros2 run cea_arm_bringup demo`` does (ament index, lib/<pkg>/<exe>),
 each run on a free ROS_DOMAIN_ID with LOCALHOST discovery, bag and output in a temporary
 folder, and reads the numbers the demo writes to its summary.json. The ratio compares
 simulated with wall time measured in the same run.
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cea_arm_sim.processes import acquire_domain_id, resolve_executable, ros_environment
+from cea_arm_ros.processes import acquire_domain_id, resolve_executable, ros_environment
 
 
 def run_once(demo: Path, folder: Path, realtime: bool) -> dict:
@@ -46,7 +46,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--realtime", action="store_true", help="measure --realtime instead of lockstep")
     args = parser.parse_args()
-    demo = resolve_executable("cea_arm_sim", "demo")
+    demo = resolve_executable("cea_arm_bringup", "demo")
     rows = []
     for k in range(args.runs):
         with tempfile.TemporaryDirectory() as tmp:

@@ -7,7 +7,7 @@ CPU time (user + system, all threads: DDS included) per message:
 * ``single``: ``SingleThreadedExecutor.spin_once`` with a raw subscription callback (the
   reference: rclpy's default executor);
 * ``events``: ``rclpy.experimental.EventsExecutor`` (what the simulator and the controller use);
-* ``passive``: a ``cea_arm_sim.passive`` subscription drained by a 10 ms timer (what the
+* ``passive``: a ``cea_arm_ros.polled`` subscription drained by a 10 ms timer (what the
   recorder, the planner and the demo use for the 1 kHz streams).
 
 Ratios are against ``single`` measured in the same run. Each process on its own free
@@ -57,7 +57,7 @@ def receive(way: str, window: float) -> dict:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from cea_arm_sim.passive import passive_subscription, take_all
+    from cea_arm_ros.polled import passive_subscription, take_all
 
     rclpy.init()
     node = rclpy.create_node("bench_executors_receiver")
@@ -86,7 +86,7 @@ def receive(way: str, window: float) -> dict:
 
 
 def run_way(way: str, rate: float, window: float) -> dict:
-    from cea_arm_sim.processes import acquire_domain_id, ros_environment
+    from cea_arm_ros.processes import acquire_domain_id, ros_environment
 
     domain, lock = acquire_domain_id()
     env = ros_environment(domain)

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import psutil
 
-from cea_arm_sim.bagfile import BagReader
-from cea_arm_sim.bagfile.run_check import check_gaps
-from cea_arm_sim.bagfile.run_data import load_run
-from cea_arm_sim.processes import ProcessGroup, ros_environment
-from cea_arm_sim.testing import TestNode, acquire_domain_id
+from cea_arm_bag import BagReader
+from cea_arm_bag.run_check import check_gaps
+from cea_arm_bag.run_data import load_run
+from cea_arm_ros.processes import ProcessGroup, ros_environment
+from cea_arm_ros.testing import TestNode, acquire_domain_id
 
 TOPICS = ("/joint_states", "/effort_commands", "/tracking_error", "/clock")
 
@@ -50,7 +50,7 @@ def main() -> int:
         probe.node.create_subscription(Clock if topic == "/clock" else JointState, topic, counter(topic),
                                        clock_qos if topic == "/clock" else qos)
     with ProcessGroup(env=ros_environment(domain), log_dir=out_dir / "logs") as group:
-        rec = group.start("cea_arm_sim", "recorder", ["--ros-args", "-p", f"output:={bag_path}",
+        rec = group.start("cea_arm_bag", "recorder", ["--ros-args", "-p", f"output:={bag_path}",
                                                        "-p", "use_sim_time:=true"])
         time.sleep(3.0)  # recorder and probe up before the first state
         group.start("cea_arm_control", "controller", [])

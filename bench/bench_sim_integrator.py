@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from cea_arm_model import gravity_torque, load_params
-from cea_arm_sim.arm_simulation import ArmSimulation
+from cea_arm_model.simulation import ArmSimulation
 from cea_arm_sim.sim_node import report_q_di
 
 

@@ -1,7 +1,7 @@
 """Lockstep over DDS: the sim node and a controller-like process (effort = G(q)) in the loop.
 
 Starts ``sim`` (mode lockstep, 1 kHz, 0.1 ms physics step) and
-``python -m cea_arm_sim.gravity_responder`` as separate processes, waits for the loop to
+``python -m cea_arm_control.gravity_responder`` as separate processes, waits for the loop to
 start, then lets it run ``window`` s and prints the simulator's own count of simulated
 time / wall time since the first command (from its shutdown diagnostics line). Goal: sim/wall >= 1.
 Usage: .venv/bin/python bench/bench_sim_lockstep.py [window_wall_seconds]
@@ -18,8 +18,8 @@ from pathlib import Path
 import psutil
 from sensor_msgs.msg import JointState
 
-from cea_arm_sim.processes import ProcessGroup, domain_id_from_environment, ros_environment
-from cea_arm_sim.testing import TestNode
+from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
+from cea_arm_ros.testing import TestNode
 
 
 def main():
@@ -33,7 +33,7 @@ def main():
         lambda m: samples.append((time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 100)
     with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
         sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
-        responder = group.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
+        responder = group.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
         if not probe.spin_until(lambda: len(samples) > 0 and samples[-1][1] > 200 * 10**6, 60.0):
             print("lockstep: the loop did not start within 60 s; sim log:\n" + sim.log_text()[-2000:])
             return 1

@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cea_arm_sim.processes import ProcessGroup, domain_id_from_environment, ros_environment
+from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
 
 
 def main():
@@ -22,7 +22,7 @@ def main():
     domain, lock = domain_id_from_environment()
     log_dir = Path(tempfile.mkdtemp(prefix="bench_sim_realtime_"))
     with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
-        group.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
+        group.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
         time.sleep(2.0)                      # let the responder start before the clock runs
         sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=1000.0"])
         time.sleep(seconds)

@@ -21,6 +21,7 @@ setup(
     maintainer_email="cea-arm-dev@example.com",
     description="1 kHz PD + gravity-compensation joint controller node for the CEA-LIST 6R arm.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "controller = cea_arm_control.controller_node:main",

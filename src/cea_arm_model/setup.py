@@ -21,6 +21,7 @@ setup(
     maintainer_email="cea-arm-dev@example.com",
     description="The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, gain design and the reproduction of the tutorial report. Pure numpy/scipy, no ROS import.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "reproduce = cea_arm_model.reproduce:main",

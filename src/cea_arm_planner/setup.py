@@ -21,6 +21,7 @@ setup(
     maintainer_email="cea-arm-dev@example.com",
     description="Trajectory planner node for the CEA-LIST 6R arm: quintic joint moves and Cartesian straight lines with joint-limit avoidance.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "planner = cea_arm_planner.planner_node:main",

@@ -3,20 +3,19 @@
 <package format="3">
   <name>cea_arm_sim</name>
   <version>0.1.0</version>
-  <description>Dynamics simulator node for the CEA-LIST 6R arm, MCAP recorder, replay, bag tools and the demo.</description>
+  <description>Dynamics simulator node for the CEA-LIST 6R arm.</description>
   <maintainer email="cea-arm-dev@example.com">cea-arm developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>cea_arm_model</exec_depend>
+  <exec_depend>cea_arm_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-psutil</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

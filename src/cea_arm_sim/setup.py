@@ -19,14 +19,11 @@ setup(
     zip_safe=True,
     maintainer="cea-arm developers",
     maintainer_email="cea-arm-dev@example.com",
-    description="Dynamics simulator node for the CEA-LIST 6R arm, MCAP recorder, replay, bag tools and the demo.",
+    description="Dynamics simulator node for the CEA-LIST 6R arm.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "recorder = cea_arm_sim.recorder:main",
-            "replay = cea_arm_sim.replay:main",
-            "bag = cea_arm_sim.bag:main",
-            "demo = cea_arm_sim.demo:main",
             "sim = cea_arm_sim.sim_node:main",
         ],
     },

@@ -1,7 +1,7 @@
 """Helpers of the system tests: start the stack, wait for nodes, read bags with ``rosbags``.
 
 The workspace's root conftest.py already provides ``ros_domain_id``, ``ros_env``,
-``processes`` and ``ros_node`` (cea_arm_sim.testing); these fixtures build on them.
+``processes`` and ``ros_node`` (cea_arm_ros.testing); these fixtures build on them.
 """
 
 from __future__ import annotations

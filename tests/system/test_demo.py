@@ -21,7 +21,7 @@ PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (doc/
 
 
 def _demo(processes, tmp_path, *extra, timeout=240):
-    proc = processes.start("cea_arm_sim", "demo", ["--bag-dir", str(tmp_path / "bags"), *extra])
+    proc = processes.start("cea_arm_bringup", "demo", ["--bag-dir", str(tmp_path / "bags"), *extra])
     code = proc.popen.wait(timeout=timeout)
     return proc, code
 
@@ -122,7 +122,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 130)])
 def test_demo_interrupted_ends_every_process(processes, tmp_path, sig, code):
-    proc = processes.start("cea_arm_sim", "demo", ["--bag-dir", str(tmp_path / "bags"), "--no-plots"])
+    proc = processes.start("cea_arm_bringup", "demo", ["--bag-dir", str(tmp_path / "bags"), "--no-plots"])
     deadline = time.monotonic() + 120
     while "motion 1/3" not in proc.log_text():
         assert proc.running and time.monotonic() < deadline, proc.log_text()[-3000:]

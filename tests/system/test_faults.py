@@ -58,7 +58,7 @@ class Observer:
 
 
 def _start_recorder(processes, path):
-    return processes.start("cea_arm_sim", "recorder",
+    return processes.start("cea_arm_bag", "recorder",
                            ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={path}"])
 
 

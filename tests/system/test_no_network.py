@@ -58,7 +58,7 @@ def test_demo_sends_nothing_off_the_machine(processes, tmp_path):
                     other.kill()
             pytest.skip(f"tcpdump cannot capture on {name} (needs CAP_NET_RAW): {err.strip()[:200]}")
     try:
-        demo = processes.start("cea_arm_sim", "demo", ["--bag-dir", str(tmp_path / "bags"), "--no-plots"])
+        demo = processes.start("cea_arm_bringup", "demo", ["--bag-dir", str(tmp_path / "bags"), "--no-plots"])
         code = demo.popen.wait(timeout=240)
         assert code in (0, 1), f"demo failed to run (exit {code}):\n{demo.log_text()[-3000:]}"
     finally:

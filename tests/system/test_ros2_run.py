@@ -18,20 +18,23 @@ from pathlib import Path
 import pytest
 from sensor_msgs.msg import JointState
 
-from cea_arm_sim.processes import ProcessGroup, resolve_executable, ros_environment
+from cea_arm_ros.processes import ProcessGroup, resolve_executable, ros_environment
 
 REPO = Path(__file__).resolve().parents[2]
-PACKAGES = ("cea_arm_model", "cea_arm_sim", "cea_arm_control", "cea_arm_planner")
+PACKAGES = ("cea_arm_model", "cea_arm_ros", "cea_arm_sim", "cea_arm_control", "cea_arm_planner", "cea_arm_bag",
+            "cea_arm_bringup")
 #: interfaces.md, "Required executables".
 EXECUTABLES = {
-    "cea_arm_sim": ("sim", "recorder", "replay", "bag", "demo"),
+    "cea_arm_sim": ("sim",),
+    "cea_arm_bag": ("recorder", "replay", "bag"),
+    "cea_arm_bringup": ("demo",),
     "cea_arm_control": ("controller",),
     "cea_arm_planner": ("planner",),
     "cea_arm_model": ("reproduce",),
 }
-NODES = {("cea_arm_sim", "sim"): "cea_arm_sim", ("cea_arm_sim", "recorder"): "cea_arm_recorder",
+NODES = {("cea_arm_sim", "sim"): "cea_arm_sim", ("cea_arm_bag", "recorder"): "cea_arm_recorder",
          ("cea_arm_control", "controller"): "cea_arm_controller", ("cea_arm_planner", "planner"): "cea_arm_planner"}
-CLIS = (("cea_arm_sim", "bag"), ("cea_arm_model", "reproduce"), ("cea_arm_sim", "demo"))
+CLIS = (("cea_arm_bag", "bag"), ("cea_arm_model", "reproduce"), ("cea_arm_bringup", "demo"))
 PYVER = f"python{sys.version_info.major}.{sys.version_info.minor}"
 
 
@@ -104,7 +107,7 @@ def test_every_executable_runs_from_a_fresh_colcon_install(fresh_install, monkey
         ros_node.node.create_subscription(JointState, "/joint_states", states.append, 100)
         assert ros_node.spin_until(lambda: len(states) > 50, 60.0), "the fresh sim + controller do not run"
         ros_node.spin(0.5)
-        for key in (("cea_arm_sim", "recorder"), ("cea_arm_planner", "planner"),
+        for key in (("cea_arm_bag", "recorder"), ("cea_arm_planner", "planner"),
                     ("cea_arm_control", "controller"), ("cea_arm_sim", "sim")):
             code = group.stop(procs[key], timeout=20.0)
             assert code == 0, f"{key} exited {code} on SIGINT:\n{procs[key].log_text()[-3000:]}"
@@ -113,11 +116,11 @@ def test_every_executable_runs_from_a_fresh_colcon_install(fresh_install, monkey
         states.clear()
         # wait_for: it plays once our subscription is matched (a tiny bag is over in well under
         # a second, before a graph query could see the node).
-        replay = group.start_command([str(paths[("cea_arm_sim", "replay")]), str(bag), "--ros-args",
+        replay = group.start_command([str(paths[("cea_arm_bag", "replay")]), str(bag), "--ros-args",
                                       "-p", "wait_for:=[/joint_states]"], name="replay")
         assert ros_node.spin_until(lambda: len(states) > 20, 60.0), "replay published no joint_states"
         assert replay.popen.wait(timeout=120) == 0, replay.log_text()[-3000:]
-        info = subprocess.run([str(paths[("cea_arm_sim", "bag")]), "info", str(bag)], env=env,
+        info = subprocess.run([str(paths[("cea_arm_bag", "bag")]), "info", str(bag)], env=env,
                               capture_output=True, text=True, timeout=120)
         assert info.returncode == 0 and "joint_states" in info.stdout, info.stdout + info.stderr
     finally:

@@ -1,1 +1,1 @@
-"""Dynamics simulator node for the CEA-LIST 6R arm, MCAP recorder, replay, bag tools and the demo."""
+"""Dynamics simulator node for the CEA-LIST 6R arm (the physics is cea_arm_model.simulation)."""

@@ -34,8 +34,8 @@ from std_srvs.srv import Trigger
 
 from cea_arm_model import load_params
 
-from . import clean_exit
-from .arm_simulation import MODES, ArmSimulation, CommandError, check_command
+from cea_arm_ros import node_main as clean_exit
+from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
 #: /clock: best effort, newest only (rclcpp's ClockQoS, rclpy's TimeSource subscription).
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)

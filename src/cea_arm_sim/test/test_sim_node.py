@@ -84,7 +84,7 @@ def test_gravity_responder_process_keeps_arm_still(processes, ros_node):
     watcher = Controller(ros_node)
     sim = start_sim(processes, "mode:=lockstep")
     watcher.wait_until(0)                  # the first state is re-sent until answered: we hear it
-    processes.start_command([sys.executable, "-m", "cea_arm_sim.gravity_responder"], name="responder")
+    processes.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
     watcher.wait_until(1000 * MS, timeout=120.0)
     q = watcher.positions(1000 * MS)
     drift = np.abs(q - Q_DI).max()
@@ -118,7 +118,7 @@ def test_two_lockstep_runs_identical(processes, ros_node):
         sim = start_sim(processes, "mode:=lockstep")
         watcher.wait_until(0)
         responder = processes.start_command(
-            [sys.executable, "-m", "cea_arm_sim.gravity_responder", "--ros-args", "-p", offset],
+            [sys.executable, "-m", "cea_arm_control.gravity_responder", "--ros-args", "-p", offset],
             name=f"responder{run}")
         watcher.wait_until(400 * MS)
         processes.stop(responder)

@@ -1,0 +1,175 @@
+"""``bag``: inspect recorded runs. Commands: info, plot, export, check, recover.
+
+Every failure is one line on stderr (``bag <command>: error: ...``) and a non-zero exit:
+2 unreadable input or bad arguments, 1 a ``check`` that did not pass.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from . import BagError, BagReader
+
+EXIT_FAILED_CHECK = 1
+EXIT_ERROR = 2
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}" if unit != "B" else f"{n} B"
+        n /= 1024
+    return f"{n} B"
+
+
+def _stamp(ns: int) -> str:
+    s = ns / 1e9
+    return time.strftime("%b %d %Y %H:%M:%S", time.gmtime(int(s))) + f".{int(ns % 1_000_000_000) // 1_000_000:03d} ({s:.9f})"
+
+
+def cmd_info(args) -> int:
+    with BagReader(args.bag) as bag:
+        meta = bag.rosbag2_metadata
+        lines = [
+            f"Files:             {bag.path}",
+            f"Bag size:          {_size(bag.size)}",
+            "Storage id:        mcap",
+            f"Profile:           {bag.header.profile} (library: {bag.header.library})",
+            f"ROS Distro:        {meta.get('ros_distro', 'unknown')}",
+            f"Duration:          {bag.duration_ns / 1e9:.9f}s",
+            f"Start:             {_stamp(bag.start_ns)}",
+            f"End:               {_stamp(bag.end_ns)}",
+            f"Messages:          {bag.message_count}",
+        ]
+        duration = bag.duration_ns / 1e9
+        first = True
+        for topic in sorted(bag.topics):
+            t = bag.topics[topic]
+            rate = (t.message_count - 1) / duration if duration > 0 and t.message_count > 1 else 0.0
+            label = "Topic information: " if first else " " * 19
+            first = False
+            lines.append(f"{label}Topic: {topic} | Type: {t.type_name} | Count: {t.message_count} | "
+                         f"Serialization Format: {t.message_encoding} | Mean rate: {rate:.1f} Hz")
+        if first:
+            lines.append("Topic information: (none)")
+        print("\n".join(lines))
+    return 0
+
+
+def _load_run(bag: BagReader, namespace: str):
+    from cea_arm_model import load_params
+
+    from .run_data import load_run
+
+    params = load_params()
+    return params, load_run(bag, params.joint_names, namespace)
+
+
+def cmd_plot(args) -> int:
+    from .run_plot import plot_run
+
+    with BagReader(args.bag) as bag:
+        params, run = _load_run(bag, args.namespace)
+        if "joint_states" not in run and "tracking_error" not in run:
+            raise BagError(f"{args.bag}: no joint_states or tracking_error topic under namespace '{args.namespace}'")
+        out = Path(args.output) if args.output else Path(args.bag).with_suffix("").with_name(Path(args.bag).stem + "_plots")
+        for path in plot_run(run, params, out):
+            print(f"wrote {path}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .export_csv import export_topics
+
+    with BagReader(args.bag) as bag:
+        topics = args.topics or None
+        missing = [t for t in (topics or []) if t not in bag.topics]
+        if missing:
+            raise BagError(f"{args.bag}: no topic {', '.join(missing)} (has: {', '.join(sorted(bag.topics))})")
+        out = Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_csv")
+        for topic, (path, rows) in export_topics(bag, out, topics).items():
+            print(f"{topic}: {rows} rows -> {path}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from .run_check import check_gaps, check_torques, check_tracking
+
+    if not args.max_tracking_error > 0:
+        raise BagError(f"--max-tracking-error must be > 0, got {args.max_tracking_error}")
+    if not args.period > 0:
+        raise BagError(f"--period must be > 0, got {args.period}")
+    with BagReader(args.bag) as bag:
+        params, run = _load_run(bag, args.namespace)
+    names = params.joint_names
+    verdicts = check_tracking(run.get("tracking_error"), names, args.max_tracking_error)
+    verdicts += check_torques(run.get("joint_states"), names, params.torque_limit)
+    for stream in args.streams:
+        verdicts.append(check_gaps(run.get(stream), stream, args.period))
+    for v in verdicts:
+        print(v.line())
+    passed = all(v.passed for v in verdicts)
+    print(f"{'PASS' if passed else 'FAIL'}: {sum(v.passed for v in verdicts)}/{len(verdicts)} checks hold")
+    return 0 if passed else EXIT_FAILED_CHECK
+
+
+def cmd_recover(args) -> int:
+    from .recover import recover_bag
+
+    src = Path(args.bag)
+    out = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
+    report = recover_bag(src, out)
+    print(f"recovered {report.messages_kept} messages from {report.chunks_kept} complete chunks into {out} "
+          f"({report.chunks_dropped} damaged chunks dropped, scan stopped at byte {report.stopped_at_byte} "
+          f"of {report.file_size}{', file ended cleanly' if report.clean_end else ', file was truncated'})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bag", description="Inspect cea_arm MCAP bags (rosbag2 format).")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="file, size, duration, start/end, per-topic type, count, rate")
+    p.add_argument("bag")
+    p.set_defaults(func=cmd_info)
+    p = sub.add_parser("plot", help="PNG figures: positions, velocities, torques, tracking error")
+    p.add_argument("bag")
+    p.add_argument("-o", "--output", help="folder for the PNGs (default <bag>_plots)")
+    p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
+    p.set_defaults(func=cmd_plot)
+    p = sub.add_parser("export", help="one CSV per topic")
+    p.add_argument("bag")
+    p.add_argument("-o", "--output", help="folder for the CSVs (default <bag>_csv)")
+    p.add_argument("--topics", nargs="*", help="only these topics")
+    p.set_defaults(func=cmd_export)
+    p = sub.add_parser("check", help="verdicts: tracking error, torque limits, gaps; exit 0 only if all hold")
+    p.add_argument("bag")
+    p.add_argument("--max-tracking-error", type=float, default=0.05, help="per joint [rad] (default 0.05)")
+    p.add_argument("--period", type=float, default=0.001, help="nominal period of the streams [s] (default 0.001)")
+    p.add_argument("--streams", nargs="*", default=["joint_states", "effort_commands", "tracking_error"],
+                   help="1 kHz streams checked for gaps")
+    p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
+    p.set_defaults(func=cmd_check)
+    p = sub.add_parser("recover", help="salvage a truncated/damaged bag into a new valid one")
+    p.add_argument("bag")
+    p.add_argument("-o", "--output", help="new bag (default <bag>.recovered.mcap; never overwritten)")
+    p.set_defaults(func=cmd_recover)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except BagError as err:
+        print(f"bag {args.command}: error: {err}", file=sys.stderr)
+    except Exception as err:  # noqa: BLE001 - never a traceback for the user
+        print(f"bag {args.command}: error: {args.bag}: {type(err).__name__}: {err}", file=sys.stderr)
+    return EXIT_ERROR
+
+
+if __name__ == "__main__":
+    sys.exit(main())

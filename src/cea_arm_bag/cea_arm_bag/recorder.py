@@ -1,0 +1,302 @@
+"""Node ``cea_arm_recorder``: record topics, serialized as received, into one rosbag2-style MCAP bag.
+
+Subscriptions are raw (CDR bytes, no deserialise/serialise) and polled: the executor never
+wakes for a message (``passive``); a ``drain_period`` timer takes every queued message of
+every topic, puts them in reception order and writes them. Each message gets ``log_time`` =
+its reception time on the node's clock: the DDS reception timestamp (system clock), or under
+``use_sim_time`` the simulated time of the newest ``/clock`` received before it (the recorder
+reads ``/clock`` itself, so rclpy's own per-message ``/clock`` callback is switched off) and
+``publish_time`` = the DDS source timestamp of the sender (its system clock, as rosbag2
+records it). New topics are picked up by a periodic graph scan; completed chunks are written
+out every ``flush_period`` s; the timers run on the steady (wall) clock, so they keep going
+under use_sim_time while the simulator stalls. SIGINT/SIGTERM close the file with its summary
+(``clean_exit``: the signal ends the spin between two callbacks, never inside a write).
+
+Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
+topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
+``drain_period`` [s], ``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes].
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros.polled import passive_subscription, take_all
+from .sequence_gaps import SequenceGaps
+from . import BagError, BagWriter, offered_qos_yaml
+from .types import message_class
+from .writer import COMPRESSIONS
+
+#: At shutdown, queued messages are written for at most this long [s] (wall) ...
+DRAIN_BUDGET = 2.0
+#: ... and until one received after the stop request is taken, or none is ready for this long [s].
+DRAIN_IDLE = 0.05
+
+CLOCK_TOPIC = "/clock"
+EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
+READ_ONLY = ("output", "topics", "queue_depth", "compression", "chunk_size")
+
+
+def default_output_path() -> str:
+    """``bags/<YYYYmmdd_HHMMSS>.mcap`` (UTC, relative to the working directory)."""
+    return time.strftime("bags/%Y%m%d_%H%M%S.mcap", time.gmtime())
+
+
+def request_qos(endpoints, depth: int) -> QoSProfile:
+    """rosbag2's rule: reliable only if every publisher is, transient-local only if every one is."""
+    reliable = bool(endpoints) and all(e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints)
+    latched = bool(endpoints) and all(e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                      for e in endpoints)
+    return QoSProfile(depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Records into ``self.writer``; ``self.counts[topic]`` = messages written per topic."""
+
+    def __init__(self, **kwargs):
+        super().__init__("cea_arm_recorder", **kwargs)
+        d = ParameterDescriptor
+        self.declare_parameter("output", "", d(description="bag file to create (never overwritten); "
+                                                           "empty: bags/<UTC time>.mcap", read_only=True))
+        self.declare_parameter("topics", [""], d(description="topics to record (relative names resolve in "
+                                                             "the namespace); empty: the namespace's topics "
+                                                             "and /clock", read_only=True))
+        self.declare_parameter("discovery_period", 0.5, d(description="graph scan period for new topics [s]"))
+        self.declare_parameter("flush_period", 0.5, d(description="end and write the chunk in progress at "
+                                                                  "least this often [s] (<= 1)"))
+        self.declare_parameter("drain_period", 0.01, d(description="take and write the queued messages this "
+                                                                  "often [s] (in [0.001, 0.5]; each topic's "
+                                                                  "queue must hold what comes meanwhile)"))
+        self.declare_parameter("queue_depth", 2000, d(description="subscription queue depth (messages)",
+                                                      read_only=True))
+        self.declare_parameter("compression", "zstd", d(description="chunk compression: zstd | lz4 | none",
+                                                        read_only=True))
+        self.declare_parameter("chunk_size", 1 << 20, d(description="chunk size [bytes]", read_only=True))
+        reason = self._check(self._parameters_dict())
+        if reason:
+            raise ValueError(reason)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        output = self.get_parameter("output").value or default_output_path()
+        self.writer = BagWriter(output, compression=self.get_parameter("compression").value,
+                                chunk_size=self.get_parameter("chunk_size").value)
+        wanted = [t for t in self.get_parameter("topics").value if t]
+        self._wanted = {self.resolve_topic_name(t) for t in wanted} if wanted else None
+        self._depth = int(self.get_parameter("queue_depth").value)
+        self._recorded: dict[str, object] = {}
+        self._channels: dict[str, int] = {}
+        self.counts: dict[str, int] = {}
+        self._warned: set[str] = set()
+        self.gaps = SequenceGaps()  # messages published but never received, per topic
+        self._single_writer: dict[str, bool] = {}  # topic -> exactly one publisher (graph scan)
+        self._gap_logged: dict[str, float] = {}
+        self._sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._clock_sub = None  # /clock, polled: recorded or (under use_sim_time) only read
+        self._clock_ns = 0  # simulated time of the newest /clock taken [ns] (0 before the first)
+        if self._sim_time:
+            self._read_clock_ourselves()
+        wall = Clock(clock_type=ClockType.STEADY_TIME)  # not the node clock: sim time may stall
+        self._discovery_timer = self.create_timer(self.get_parameter("discovery_period").value, self.discover,
+                                                  clock=wall)
+        self._drain_timer = self.create_timer(self.get_parameter("drain_period").value, self.drain_queues,
+                                              clock=wall)
+        self._flush_timer = self.create_timer(self.get_parameter("flush_period").value, self.writer.flush,
+                                              clock=wall)
+        self.get_logger().info(f"recording to {self.writer.path} "
+                               f"({'topics ' + ', '.join(sorted(self._wanted)) if self._wanted else 'all topics of ' + self.get_namespace() + ' and /clock'})")
+        self.discover()
+
+    def _parameters_dict(self) -> dict:
+        return {name: self.get_parameter(name).value for name in
+                ("discovery_period", "flush_period", "drain_period", "queue_depth", "compression", "chunk_size")}
+
+    @staticmethod
+    def _check(values: dict) -> str:
+        """'' when valid, else the reason (also raised as ValueError at start-up by the caller)."""
+        for name in ("discovery_period", "flush_period"):
+            if name in values and not 0.01 <= float(values[name]) <= 1.0:
+                return f"{name}: must be in [0.01, 1.0] s, got {values[name]}"
+        if "drain_period" in values and not 0.001 <= float(values["drain_period"]) <= 0.5:
+            return f"drain_period: must be in [0.001, 0.5] s, got {values['drain_period']}"
+        if "queue_depth" in values and int(values["queue_depth"]) < 1:
+            return f"queue_depth: must be >= 1, got {values['queue_depth']}"
+        if "compression" in values and values["compression"] not in COMPRESSIONS:
+            return f"compression: expected one of {sorted(COMPRESSIONS)}, got '{values['compression']}'"
+        if "chunk_size" in values and int(values["chunk_size"]) < 1024:
+            return f"chunk_size: must be >= 1024 bytes, got {values['chunk_size']}"
+        return ""
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        reason = self._check({p.name: p.value for p in params})
+        if not reason and any(p.name == "use_sim_time" for p in params):
+            # Read at start-up; setting it (even to its value) would also bring back rclpy's own
+            # per-message /clock subscription (see _read_clock_ourselves).
+            reason = ("use_sim_time: read at start-up (the log times of the bag being written follow it); "
+                      "start a new recording to change it")
+        if not reason:
+            for p in params:
+                if p.name == "discovery_period":
+                    self._discovery_timer.timer_period_ns = int(p.value * 1e9)
+                elif p.name == "flush_period":
+                    self._flush_timer.timer_period_ns = int(p.value * 1e9)
+                elif p.name == "drain_period":
+                    self._drain_timer.timer_period_ns = int(p.value * 1e9)
+        return SetParametersResult(successful=not reason, reason=reason)
+
+    def _selected(self, topic: str) -> bool:
+        if self._wanted is not None:
+            return topic in self._wanted
+        if topic == CLOCK_TOPIC:
+            return True
+        if topic in EXCLUDED_BY_DEFAULT or "/_" in topic:
+            return False
+        ns = self.get_namespace().rstrip("/")
+        return topic.startswith(ns + "/")
+
+    def discover(self) -> None:
+        """Subscribe to every selected topic that has a publisher and is not recorded yet."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded:
+                self._single_writer[topic] = self.count_publishers(topic) == 1
+                continue
+            if not self._selected(topic):
+                continue
+            if len(types) != 1:
+                self._warn_once(topic, f"{topic}: {len(types)} types advertised ({types}); not recorded")
+                continue
+            endpoints = self.get_publishers_info_by_topic(topic)
+            if not endpoints:
+                continue
+            try:
+                self._subscribe(topic, types[0], endpoints)
+            except BagError as err:
+                self._warn_once(topic, f"{topic}: not recorded: {err}")
+
+    def _warn_once(self, topic: str, text: str) -> None:
+        if topic not in self._warned:
+            self._warned.add(topic)
+            self.get_logger().warning(text)
+
+    def _read_clock_ourselves(self) -> None:
+        """Under use_sim_time: a polled /clock gives the simulated log times (``drain_queues``),
+        and rclpy's time source stops taking every /clock message through the executor
+        (383 us of CPU each at 1 kHz, bench/bench_executors.py); the node clock is then the system clock."""
+        self._clock_sub = passive_subscription(
+            self, ClockMsg, CLOCK_TOPIC, QoSProfile(depth=self._depth, reliability=ReliabilityPolicy.BEST_EFFORT),
+            raw=True)
+        time_source = getattr(self, "_time_source", None)  # rclpy's TimeSource of this node
+        if time_source is not None and hasattr(time_source, "ros_time_is_active"):
+            time_source.ros_time_is_active = False
+
+    def _subscribe(self, topic: str, type_name: str, endpoints) -> None:
+        msg_type = message_class(type_name)
+        type_hash = next((str(e.topic_type_hash) for e in endpoints if str(e.topic_type_hash)), "")
+        channel = self.writer.add_topic(topic, type_name, offered_qos_yaml=offered_qos_yaml(
+            [e.qos_profile for e in endpoints]), type_hash=type_hash)
+        self._channels[topic] = channel
+        self.counts[topic] = 0
+        self._single_writer[topic] = len(endpoints) == 1
+        if topic == CLOCK_TOPIC and self._clock_sub is not None:
+            self._recorded[topic] = self._clock_sub  # the one read for the log times (best effort)
+        else:
+            self._recorded[topic] = passive_subscription(self, msg_type, topic,
+                                                         request_qos(endpoints, self._depth), raw=True)
+        self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def drain_queues(self) -> tuple[int, int]:
+        """Take every queued message, write them in reception order; returns how many were
+        written and the newest reception time taken [ns, system clock] (0 if none).
+
+        ``log_time``: reception time (system clock), or under use_sim_time the simulated time of
+        the newest /clock received before the message.
+        """
+        batch = []  # (received [ns], order, topic, data, info)
+        queues = dict(self._recorded)
+        if self._clock_sub is not None:
+            queues.setdefault(CLOCK_TOPIC, self._clock_sub)
+        for topic, sub in queues.items():
+            for data, info in take_all(sub):
+                batch.append((info.get("received_timestamp") or 0, len(batch), topic, data, info))
+        batch.sort()
+        write, channels, counts = self.writer.write, self._channels, self.counts
+        written = 0
+        for received, _, topic, data, info in batch:
+            if topic == CLOCK_TOPIC and self._clock_sub is not None:
+                stamp = deserialize_message(data, ClockMsg).clock
+                self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            channel = channels.get(topic)
+            if channel is None:  # /clock read for the log times only
+                continue
+            log_time = self._clock_ns if self._sim_time else received
+            sequence = info.get("publication_sequence_number") or 0
+            write(channel, data, log_time, info.get("source_timestamp") or log_time, sequence)
+            counts[topic] += 1
+            written += 1
+            missed = self.gaps.observe(topic, sequence, self._single_writer.get(topic, False))
+            if missed:
+                self._report_gap(topic, missed)
+        return written, (batch[-1][0] if batch else 0)
+
+    def _report_gap(self, topic: str, missed: int) -> None:
+        """Warn (at most every 2 s per topic) that messages of ``topic`` never reached the recorder."""
+        now = time.monotonic()
+        if now - self._gap_logged.get(topic, -1e9) >= 2.0:
+            self._gap_logged[topic] = now
+            self.get_logger().warning(
+                f"{topic}: {missed} message(s) published but never received (publication sequence numbers "
+                f"jumped); {self.gaps.missed[topic]} lost so far: the recorder or its machine fell behind")
+
+    def drain(self, budget: float = DRAIN_BUDGET) -> None:
+        """At shutdown: write what was received before now but is still queued.
+
+        Drains until a batch holds a message received after the call (caught up with the
+        publishers, which may keep going) or nothing came for ``DRAIN_IDLE`` s, for at most
+        ``budget`` s of wall time.
+        """
+        if not self.context.ok():
+            return
+        stop_ns, deadline = time.time_ns(), time.monotonic() + budget
+        while time.monotonic() < deadline:
+            written, newest_ns = self.drain_queues()
+            if newest_ns >= stop_ns:
+                break
+            if written == 0:
+                time.sleep(DRAIN_IDLE)
+                written, newest_ns = self.drain_queues()
+                if written == 0 or newest_ns >= stop_ns:
+                    break
+
+    def destroy_node(self) -> None:
+        """Drain the subscription queues, then close the bag (summary, footer) before the node goes."""
+        if not self.writer.closed:
+            self.drain()
+            self.writer.close()
+            total = sum(self.counts.values())
+            self.get_logger().info(f"closed {self.writer.path}: {total} messages "
+                                   + ", ".join(f"{t} {n}" for t, n in sorted(self.counts.items())))
+            if self.gaps.missed:
+                self.get_logger().warning("messages published but never received: " + ", ".join(
+                    f"{t} {n}" for t, n in sorted(self.gaps.missed.items())))
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    clean_exit.init(args)
+    return clean_exit.run(Recorder, lambda err: rclpy.logging.get_logger("cea_arm_recorder").error(str(err)),
+                          errors=(BagError, ValueError))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""Node ``cea_arm_replay``: republish a bag with its original timing, and ``/clock`` from bag time.
+
+Usage: ``replay <bag.mcap> [--ros-args -p rate:=2.0 -p start_offset:=1.5 -p topics:=[/joint_states]
+-p loop:=true -r /joint_states:=/other]``. Messages go out as stored (serialized bytes), each at
+``start + (log_time - t_first - start_offset) / rate`` of wall time, on publishers with the
+recorded QoS (reliability, durability). With ``clock`` true (default) a ``/clock`` message with
+the bag time is published before each new message time, replacing any recorded ``/clock``.
+Remap topics with standard ``-r from:=to`` rules. The node exits when the bag is done (unless
+``loop``).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
+
+from cea_arm_ros import node_main as clean_exit
+from . import BagError, BagReader
+from .qos_parse import parse_offered_qos
+from .types import message_class
+
+SPIN_WAIT_S = 0.0005  # below this remaining time, busy-wait instead of sleeping
+
+
+def publisher_qos(offered_qos_yaml: str, depth: int = 1000) -> QoSProfile:
+    """Offer what the recorded publishers offered (reliable / transient-local if they all did)."""
+    try:
+        profiles = parse_offered_qos(offered_qos_yaml)
+    except ValueError:
+        profiles = []
+    reliable = all(p.get("reliability") != "best_effort" for p in profiles)
+    latched = bool(profiles) and all(p.get("durability") == "transient_local" for p in profiles)
+    return QoSProfile(depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Replay(Node):
+    """Replays ``bag_path``; ``self.done`` completes when the last message has gone out."""
+
+    def __init__(self, bag_path: str, **kwargs):
+        super().__init__("cea_arm_replay", **kwargs)
+        d = ParameterDescriptor
+        self.declare_parameter("rate", 1.0, d(description="playback speed factor (> 0)", read_only=True))
+        self.declare_parameter("start_offset", 0.0, d(description="skip this much bag time at the start [s]",
+                                                      read_only=True))
+        self.declare_parameter("topics", [""], d(description="topics to replay; empty: all", read_only=True))
+        self.declare_parameter("loop", False, d(description="start again at the end", read_only=True))
+        self.declare_parameter("clock", True, d(description="publish /clock from the bag's time", read_only=True))
+        self.declare_parameter("start_delay", 0.5, d(description="wait before the first message, so "
+                                                                 "subscribers can connect [s]", read_only=True))
+        self.declare_parameter("wait_for", [""], d(description="topics that must have a subscriber before "
+                                                            "playing starts (waits up to 60 s)", read_only=True))
+        self.rate = float(self.get_parameter("rate").value)
+        self.offset_ns = int(float(self.get_parameter("start_offset").value) * 1e9)
+        self.loop = bool(self.get_parameter("loop").value)
+        self.start_delay = float(self.get_parameter("start_delay").value)
+        if not self.rate > 0:
+            raise ValueError(f"rate: must be > 0, got {self.rate}")
+        if self.offset_ns < 0:
+            raise ValueError(f"start_offset: must be >= 0 s, got {self.offset_ns / 1e9}")
+        if not 0 <= self.start_delay <= 60:
+            raise ValueError(f"start_delay: must be in [0, 60] s, got {self.start_delay}")
+        self.bag = BagReader(bag_path)
+        wanted = [t for t in self.get_parameter("topics").value if t]
+        unknown = [t for t in wanted if t not in self.bag.topics]
+        if unknown:
+            raise BagError(f"topics not in {bag_path}: {', '.join(unknown)} (has: {', '.join(sorted(self.bag.topics))})")
+        self.clock = bool(self.get_parameter("clock").value)
+        selected = wanted or list(self.bag.topics)
+        if self.clock:
+            selected = [t for t in selected if t != "/clock"]
+            # best effort, newest only: ROS's clock QoS, as the simulator publishes it
+            self._clock_pub = self.create_publisher(
+                Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self._outputs = {}
+        for topic in selected:
+            info = self.bag.topics[topic]
+            self._outputs[topic] = self.create_publisher(
+                message_class(info.type_name), topic, publisher_qos(info.metadata.get("offered_qos_profiles", "")))
+        self.published = {t: 0 for t in self._outputs}
+        self.done = Future()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self.get_logger().info(f"replaying {bag_path}: {', '.join(selected)} at rate {self.rate:g}"
+                               f"{', looping' if self.loop else ''}")
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            time.sleep(self.start_delay)
+            waits = [self._outputs[t] for t in self.get_parameter("wait_for").value if t in self._outputs]
+            deadline = time.monotonic() + 60.0
+            while any(p.get_subscription_count() == 0 for p in waits) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if waits:
+                time.sleep(0.5)  # matched is not yet connected: let reliable delivery settle
+            while not self._stop.is_set():
+                self._play_once()
+                if not self.loop:
+                    break
+            # Exiting right after the last publish would drop samples a reliable reader has
+            # not received yet: wait (bounded) until every subscriber acknowledged them.
+            for pub in [*self._outputs.values(), *([self._clock_pub] if self.clock else [])]:
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+            self.get_logger().info("replay finished: " + ", ".join(f"{t} {n}" for t, n in self.published.items()))
+        except Exception as err:  # noqa: BLE001 - reported, node then exits
+            self.get_logger().error(f"replay stopped: {err}")
+        finally:
+            self.done.set_result(True)
+
+    def _play_once(self) -> None:
+        t_first = self.bag.start_ns + self.offset_ns
+        wall_start = None  # set at the first message, after the bag's first chunk is decoded
+        last_clock = None
+        for topic, log_time, _pub, data in self.bag.messages(list(self._outputs) or None):
+            if self._stop.is_set():
+                return
+            if log_time < t_first or topic not in self._outputs:
+                continue
+            if wall_start is None:
+                wall_start = time.monotonic_ns() - (log_time - t_first) / self.rate
+            target = wall_start + (log_time - t_first) / self.rate
+            while True:
+                remaining = (target - time.monotonic_ns()) * 1e-9
+                if remaining <= 0:
+                    break
+                time.sleep(remaining - SPIN_WAIT_S if remaining > 2 * SPIN_WAIT_S else 0)
+            if self.clock and log_time != last_clock:
+                self._clock_pub.publish(Clock(clock=_time_msg(log_time)))
+                last_clock = log_time
+            self._outputs[topic].publish(data)
+            self.published[topic] += 1
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2.0)
+        self.bag.close()
+        super().destroy_node()
+
+
+def _time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def main(args=None) -> int:
+    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    clean_exit.init(args)
+    logger = rclpy.logging.get_logger("cea_arm_replay")
+    if len(argv) != 1:
+        logger.error(f"usage: replay <bag.mcap> [--ros-args ...] (got arguments {argv})")
+        rclpy.try_shutdown()
+        return 2
+    return clean_exit.run(lambda: Replay(argv[0]), lambda err: logger.error(str(err)),
+                          errors=(BagError, ValueError), until=lambda node: node.done)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""Replay: a bag's joint_states come back on the topic, same count, same order, original timing."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bag_helpers import write_run  # noqa: E402
+
+from cea_arm_bag import BagReader  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def test_replay_reproduces_joint_states(processes, ros_node, tmp_path):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    bag_path = tmp_path / "run.mcap"
+    n = write_run(bag_path, 600)
+    with BagReader(bag_path) as bag:
+        recorded = [(t, m.position[0]) for t, m in bag.deserialized("/joint_states")]
+    got, clocks = [], []
+    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+    ros_node.node.create_subscription(JointState, "/joint_states",
+                                      lambda m, info: got.append((info["received_timestamp"] * 1e-9, m.position[0])), qos)
+    ros_node.node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
+                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    proc = processes.start("cea_arm_bag", "replay", [bag_path, "--ros-args", "-p", "start_delay:=0.5", "-p", "wait_for:=[/joint_states]"])
+    assert ros_node.spin_until(lambda: len(got) >= n or not proc.running, timeout=60), proc.log_text()
+    ros_node.spin(0.3)
+    assert len(got) == n, proc.log_text()
+    assert [p for _t, p in got] == [p for _t, p in recorded]
+    expected = (np.array([t for t, _p in recorded]) - recorded[0][0]) * 1e-9
+    arrival = np.array([t for t, _p in got]) - got[0][0]
+    lag = arrival - expected
+    lag -= np.median(lag)
+    # Within one period (1 ms) for the typical message; a loaded 2-core machine delays some more.
+    assert np.median(np.abs(lag)) < 1e-3, f"timing off: median {np.median(np.abs(lag)) * 1e3:.2f} ms"
+    assert np.percentile(np.abs(lag), 90) < 10e-3, f"timing off: p90 {np.percentile(np.abs(lag), 90) * 1e3:.2f} ms"
+    assert abs(arrival[-1] - expected[-1]) < 0.05
+    assert clocks and clocks[-1] == recorded[-1][0]
+    assert proc.popen.wait(timeout=30) == 0
+
+
+def test_replay_rate_and_offset(processes, ros_node, tmp_path):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    bag_path = tmp_path / "run.mcap"
+    write_run(bag_path, 400)
+    got = []
+    ros_node.node.create_subscription(JointState, "/joint_states", lambda m, info: got.append((info["received_timestamp"] * 1e-9, m.header.stamp.nanosec)),
+                                      QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE))
+    proc = processes.start("cea_arm_bag", "replay", [bag_path, "--ros-args", "-p", "start_delay:=0.5", "-p", "wait_for:=[/joint_states]",
+                                                     "-p", "rate:=2.0", "-p", "start_offset:=0.1",
+                                                     "-p", "topics:=[/joint_states]"])
+    ros_node.spin_until(lambda: not proc.running, timeout=60)
+    ros_node.spin(0.5)
+    assert proc.popen.wait(timeout=5) == 0, proc.log_text()
+    stamps_ms = [ns // 1_000_000 for _t, ns in got]
+    # 0.1 s of bag time skipped; the very first messages may race the reliable match (count in test 1).
+    assert min(stamps_ms) >= 100 and stamps_ms[-1] == 399 and len(got) >= 250
+    span_bag = (stamps_ms[-1] - stamps_ms[0]) * 1e-3
+    assert abs((got[-1][0] - got[0][0]) - span_bag / 2) < 0.03  # rate 2
+
+
+def test_replay_bad_input(processes, tmp_path):
+    for args, text in (([tmp_path / "missing.mcap"], "no such file"), ([], "usage")):
+        proc = processes.start("cea_arm_bag", "replay", args, name=f"replay{len(args)}")
+        assert proc.popen.wait(timeout=30) != 0
+        assert text in proc.log_text() and "Traceback" not in proc.log_text()
+    bag_path = tmp_path / "run.mcap"
+    write_run(bag_path, 10)
+    proc = processes.start("cea_arm_bag", "replay", [bag_path, "--ros-args", "-p", "rate:=-1.0"], name="replay_rate")
+    assert proc.popen.wait(timeout=30) != 0 and "rate" in proc.log_text()

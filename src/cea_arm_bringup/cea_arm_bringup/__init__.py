@@ -1,0 +1,1 @@
+"""The CEA-LIST 6R arm's demo, the stack's parameter file and launch files."""

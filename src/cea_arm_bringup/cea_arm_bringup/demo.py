@@ -1,0 +1,366 @@
+"""``ros2 run cea_arm_bringup demo``: the report's scenario on the whole stack, recorded and checked.
+
+Starts the simulator, controller, planner and recorder as separate processes through the
+executables users run (ament index, ``lib/<pkg>/<exe>``), all with
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` on one ROS_DOMAIN_ID (the caller's, or a free
+one), plays the scenario through the planner's topics (``demo_scenario``), waits for each
+motion on the simulator's ``/clock``, records the run to ``bags/``, then prints the
+summary of ``demo_analysis`` computed from the bag, writes the run's plots and exits 0
+only if every check holds (1: a check failed; 2: the run itself failed; 130: Ctrl-C).
+Every process it started is ended when it exits, whatever the reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+#: (package, executable, node name) of the stack, in start order.
+STACK = (
+    ("cea_arm_bag", "recorder", "cea_arm_recorder"),
+    ("cea_arm_control", "controller", "cea_arm_controller"),
+    ("cea_arm_planner", "planner", "cea_arm_planner"),
+    ("cea_arm_sim", "sim", "cea_arm_sim"),
+)
+#: Topics the verdicts need in the bag: the recorder must be subscribed before motion starts.
+RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
+                   "joint_goal", "planner_status")
+RECORDER_OUTPUT_PARAM = "output"
+
+
+class RunFailed(RuntimeError):
+    """The run could not be completed (a process died, a goal was refused, time ran out)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ros2 run cea_arm_bringup demo",
+        description="Run the report's scenario (quintic q_di->q_df in 0.5 s, minimum-time move to q_i, "
+                    "straight line to (0.64, -0.10, 1.14) m at 1 m/s) on the simulator, controller, planner "
+                    "and recorder, each its own process; record it to a bag, print the summary, write plots. "
+                    "Exit status 0 only if every check holds.")
+    parser.add_argument("--realtime", action="store_true",
+                        help="pace the simulator by the wall clock (default: lockstep, deterministic)")
+    parser.add_argument("--bag-dir", type=Path, default=Path("bags"),
+                        help="folder for the run's MCAP bag and its output folder (default: ./bags)")
+    parser.add_argument("--settle", type=float, default=0.5,
+                        help="simulated time [s] to wait after each motion's planned end (default 0.5)")
+    parser.add_argument("--timeout", type=float, default=120.0,
+                        help="wall time [s] allowed for start-up and for each motion (default 120)")
+    parser.add_argument("--no-plots", action="store_true", help="skip writing the plots")
+    return parser
+
+
+class Progress:
+    """Timestamped progress lines on stdout (wall time since the demo started)."""
+
+    def __init__(self):
+        self.t0 = time.monotonic()
+
+    def __call__(self, text: str) -> None:
+        print(f"[demo {time.monotonic() - self.t0:7.2f} s] {text}", flush=True)
+
+
+def _check_alive(group) -> None:
+    for proc in group.processes:
+        if not proc.running:
+            tail = "\n    ".join(proc.log_text().strip().splitlines()[-15:])
+            raise RunFailed(f"process '{proc.name}' exited with status {proc.popen.returncode}; "
+                            f"last lines of its log ({proc.log_path}):\n    {tail}")
+
+
+def _poll(client, period: float = 0.02, burst: int = 50) -> None:
+    """Sleep ``period`` [s] of wall time, then run the callbacks that came meanwhile.
+
+    Polling (``/clock`` itself is taken from its passive subscription by
+    ``client.refresh_clock``) keeps the demo's own CPU share small, so the two cores go to the simulator and the
+    controller.
+    """
+    import rclpy
+
+    time.sleep(period)
+    with _interrupt_deferred():
+        client.refresh_clock()
+    for _ in range(burst):
+        before = (len(client.statuses), len(client.trajectories))
+        with _interrupt_deferred():
+            rclpy.spin_once(client, timeout_sec=0.0)
+        if (len(client.statuses), len(client.trajectories)) == before:
+            break
+
+
+def _spin_until(client, group, predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise RunFailed(f"timed out after {timeout:.0f} s waiting for {what}")
+        _poll(client)
+        _check_alive(group)
+
+
+def _wait_sim_time(client, group, t_end: float, timeout: float, stall: float, progress) -> None:
+    """Spin until the simulator's clock reaches ``t_end`` [s]; fail if it stalls for ``stall`` s of wall time."""
+    deadline = time.monotonic() + timeout
+    last_t, last_change, last_print = client.sim_time, time.monotonic(), time.monotonic()
+    while client.sim_time is None or client.sim_time < t_end:
+        _poll(client)
+        now = time.monotonic()
+        if client.sim_time != last_t:
+            last_t, last_change = client.sim_time, now
+        elif now - last_change > stall:
+            raise RunFailed(f"the simulator's clock stopped at t = {last_t} s for {stall:.0f} s of wall time")
+        if now > deadline:
+            raise RunFailed(f"timed out after {timeout:.0f} s waiting for simulated time {t_end:.3f} s "
+                            f"(now {client.sim_time} s)")
+        if now - last_print > 2.0:
+            last_print = now
+            progress(f"  simulated t = {client.sim_time:.3f} s / {t_end:.3f} s")
+        _check_alive(group)
+
+
+def _execute(client, group, motion, args, progress) -> None:
+    """Send one motion's goal, wait for the planner's status and for the motion to end."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from .demo_client import status_duration
+    from .demo_scenario import JointMove
+
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    with _interrupt_deferred():
+        if isinstance(motion, JointMove):
+            client.send_joint_goal(motion.goal, motion.duration)
+        else:
+            client.send_cartesian_goal(motion.target)
+    _spin_until(client, group, lambda: len(client.statuses) > n_status, args.timeout,
+                f"planner_status after the goal '{motion.name}'")
+    status = client.statuses[n_status]
+    t_begin = client.sim_time
+    if status.level != DiagnosticStatus.OK:
+        raise RunFailed(f"the planner refused '{motion.name}': {status.message}")
+    duration = status_duration(status)
+    if duration is None:  # the status carries no duration: take it from the plan itself
+        _spin_until(client, group, lambda: len(client.trajectories) > n_traj, 10.0,
+                    f"joint_trajectory for '{motion.name}'")
+        tfs = client.trajectories[-1].points[-1].time_from_start
+        duration = tfs.sec + 1e-9 * tfs.nanosec
+    progress(f"planned: {status.message} (duration {duration:.4f} s, starting at t = {t_begin:.3f} s)")
+    _wait_sim_time(client, group, t_begin + duration + args.settle, args.timeout, 15.0, progress)
+
+
+def _write_plots(run_data, folder: Path) -> list:
+    """The run's figures, by the bag tool's plot function (``bagfile.run_plot``); returns the files."""
+    from cea_arm_model import load_params
+
+    from cea_arm_bag.run_plot import plot_run
+
+    return plot_run(run_data.streams, load_params(), folder)
+
+
+def run(args, ros_args) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from cea_arm_model import load_params
+
+    from .demo_analysis import evaluate, format_summary, read_run
+    from .demo_client import ScenarioClient
+    from .demo_scenario import report_scenario
+    from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
+
+    progress = Progress()
+    wall0 = time.monotonic()
+    stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
+    args.bag_dir.mkdir(parents=True, exist_ok=True)
+    bag = args.bag_dir / f"demo_{stamp}.mcap"
+    k = 1
+    while bag.exists() or bag.with_suffix("").exists():
+        bag = args.bag_dir / f"demo_{stamp}_{k}.mcap"
+        k += 1
+    out_dir = bag.with_suffix("")
+    out_dir.mkdir(parents=True)
+
+    domain_id, lock = domain_id_from_environment()
+    env = ros_environment(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    mode = "realtime" if args.realtime else "lockstep"
+    scenario = report_scenario()
+    q0 = ",".join(repr(float(v)) for v in scenario.q_start)
+    node_args = {
+        "recorder": ["-p", "use_sim_time:=true", "-p", f"{RECORDER_OUTPUT_PARAM}:={bag.resolve()}"],
+        # Not use_sim_time: neither reads its node clock (the controller's time is the stamp
+        # of the state it answers, the planner's plans start on receipt), and under it each
+        # would take every 1 kHz /clock message.
+        "controller": [],
+        # A plan waits until the three readers of joint_trajectory match: the controller, the
+        # recorder and the demo's own node (it reads each plan's duration).
+        "planner": ["-p", "wait_for_subscribers:=3"],
+        # Time 0 waits until the controller, planner and recorder listen to joint_states (the
+        # recorder reads /clock from its start), so the bag holds the whole run from time 0.
+        "sim": ["-p", f"mode:={mode}", "-p", f"initial_positions:=[{q0}]", "-p", "start_subscribers:=3"],
+    }
+    progress(f"mode {mode}, ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; "
+             f"bag {bag}; output folder {out_dir}")
+    group = ProcessGroup(env=env, log_dir=out_dir / "logs")
+    client = None
+    sim_span = wall_span = float("nan")
+    try:
+        # The demo's node first, then every process but the simulator; the simulator only once
+        # they have all found each other (the recorder subscribed to the controller's and the
+        # planner's topics): discovery of a node on rclpy's EventsExecutor can take seconds,
+        # and what the 1 kHz streams carry while it goes on is at risk. Not rclpy's signal
+        # handlers: they shut the context down from another thread, which can hit a message
+        # take (RuntimeError instead of the interrupt); ours (main) raise.
+        rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        client = ScenarioClient()
+        for pkg, exe, _ in STACK:
+            if exe == "sim":
+                _spin_until(client, group, lambda: _recorder_follows(client, ("effort_commands", "tracking_error",
+                                                                              "joint_trajectory", "planner_status"))
+                            and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
+                            and "cea_arm_planner" in client.subscribers_of("joint_goal"),
+                            args.timeout, "the recorder, the controller and the planner to find each other")
+                progress("recorder, controller and planner up and connected; starting the simulator")
+            proc = group.start(pkg, exe, ["--ros-args", *node_args[exe], *ros_args])
+            progress(f"started {pkg} {exe} (pid {proc.popen.pid}, log {proc.log_path})")
+        _spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, args.timeout,
+                    "the simulator's /clock to advance (simulator and controller in the loop)")
+        progress(f"simulator running, t = {client.sim_time:.3f} s")
+        names = {n for _, _, n in STACK}
+        _spin_until(client, group,
+                    lambda: "cea_arm_planner" in client.subscribers_of("cartesian_goal")
+                    and "cea_arm_planner" in client.subscribers_of("joint_states")
+                    and _recorder_follows(client, RECORDED_TOPICS),
+                    args.timeout, "the planner, the controller and the recorder to subscribe to their topics")
+        # The graph shows the endpoints; give the nodes' own matching a moment too (the
+        # planner also waits for its readers: wait_for_subscribers).
+        t_ready = time.monotonic()
+        _spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, args.timeout, "the nodes to match")
+        progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(RECORDED_TOPICS)}")
+        wall_start, sim_start = time.monotonic(), client.sim_time
+        for k, motion in enumerate(scenario.motions, 1):
+            progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
+            _execute(client, group, motion, args, progress)
+            progress(f"motion {k} done at t = {client.sim_time:.3f} s")
+        wall_span, sim_span = time.monotonic() - wall_start, client.sim_time - sim_start
+        recorder = next(p for p in group.processes if p.name == "recorder")
+        code = group.stop(recorder, timeout=10.0)
+        progress(f"recorder stopped (exit {code}); bag {bag}")
+    except RunFailed as err:
+        print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
+        return EXIT_RUN_FAILED
+    finally:
+        if client is not None:
+            client.destroy_node()
+        rclpy.try_shutdown()
+        group.close()
+        if lock is not None:
+            lock.close()
+
+    params = load_params()
+    try:
+        run_data = read_run(bag, params.joint_names, _namespace(ros_args))
+        summary = evaluate(run_data, params)
+    except (RuntimeError, ValueError) as err:
+        print(f"demo FAILED: cannot evaluate the run from {bag}: {err}", file=sys.stderr, flush=True)
+        return EXIT_RUN_FAILED
+    wall_total = time.monotonic() - wall0
+    print(format_summary(summary, sim_span, wall_span), flush=True)
+    print(f"whole demo: {wall_total:.2f} s wall (start-up, scenario, analysis)", flush=True)
+    plots = []
+    if not args.no_plots:
+        try:
+            plots = [str(p) for p in _write_plots(run_data, out_dir / "plots")]
+            progress(f"plots written to {out_dir / 'plots'} ({len(plots)} files)")
+        except Exception as err:  # a plotting failure must not hide the verdicts
+            print(f"demo: could not write the plots: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
+    record = {
+        "bag": str(bag), "mode": mode, "domain_id": domain_id, "passed": summary.passed,
+        "max_tracking_error": summary.max_tracking_error.tolist(), "peak_torque": summary.peak_torque.tolist(),
+        "torque_limit": summary.torque_limit.tolist(), "path_error": summary.path_error,
+        "path_error_bound": summary.path_error_bound,
+        "motion_tracking_errors": [e.tolist() for e in summary.motion_errors], "sim_duration_bag": summary.sim_duration,
+        "scenario_sim_duration": sim_span, "scenario_wall_duration": wall_span,
+        "sim_wall_ratio": sim_span / wall_span, "wall_total": wall_total, "plots": plots,
+        "checks": [vars(c) for c in summary.checks],
+    }
+    (out_dir / "summary.json").write_text(json.dumps(record, indent=2))
+    if summary.passed:
+        print(f"demo PASSED: every check holds; bag {bag}, summary and plots in {out_dir}", flush=True)
+        return EXIT_PASS
+    failed = ", ".join(c.name for c in summary.checks if not c.passed)
+    print(f"demo FAILED: checks not met: {failed}; bag {bag}, details in {out_dir}", file=sys.stderr, flush=True)
+    return EXIT_CHECKS_FAILED
+
+
+def _recorder_follows(client, topics) -> bool:
+    """True if the recorder is subscribed to every one of ``topics`` (relative names)."""
+    return all("cea_arm_recorder" in client.subscribers_of(t) for t in topics)
+
+
+def _namespace(ros_args) -> str:
+    """The namespace a ``-r __ns:=/x`` among ``ros_args`` gives the nodes ('/' without one)."""
+    for arg in ros_args:
+        if arg.startswith("__ns:="):
+            return arg.split(":=", 1)[1] or "/"
+    return "/"
+
+
+class _Interrupt:
+    """Whether SIGINT/SIGTERM must wait (``deferred``) and whether one came meanwhile (``pending``)."""
+
+    deferred = False
+    pending = False
+
+
+def _raise_interrupt(signum, frame):
+    """SIGINT and SIGTERM: KeyboardInterrupt, or at the end of the rclpy call in progress."""
+    if _Interrupt.deferred:
+        _Interrupt.pending = True
+        return
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interrupt_deferred():
+    """Hold SIGINT/SIGTERM back during a short rclpy call: raised inside a message take or a
+    message conversion, KeyboardInterrupt turns into a RuntimeError from rclpy."""
+    _Interrupt.deferred = True
+    try:
+        yield
+    finally:
+        _Interrupt.deferred = False
+    if _Interrupt.pending:
+        raise KeyboardInterrupt
+
+
+def main(argv=None) -> int:
+    from rclpy.utilities import remove_ros_args
+
+    argv = sys.argv if argv is None else argv
+    own = remove_ros_args(args=argv)[1:]
+    ros_args = []
+    if "--ros-args" in argv:
+        ros_args = [a for a in argv[argv.index("--ros-args") + 1:] if a not in ("--ros-args", "--")]
+    args = build_parser().parse_args(own)
+    signal.signal(signal.SIGINT, _raise_interrupt)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        code = run(args, ros_args)
+    except KeyboardInterrupt:
+        print("demo interrupted: every process it started has been ended", file=sys.stderr, flush=True)
+        code = EXIT_INTERRUPTED
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

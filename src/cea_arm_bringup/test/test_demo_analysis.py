@@ -1,0 +1,83 @@
+"""The demo's verdict logic (cea_arm_bringup.demo_analysis) on synthetic runs, no ROS needed.
+
+Each check is shown to flip when the one thing it watches is broken: numbers come from
+identities (a point on the segment is at distance 0) and the model (forward kinematics,
+torque limits, joint limits).
+"""
+
+import numpy as np
+import pytest
+
+from cea_arm_model import gravity_torque, load_params, tool_position
+from cea_arm_model.scenario import load_report_scenario
+from cea_arm_bringup.demo_analysis import Run, Trajectory, distance_to_segment, evaluate
+
+
+def test_distance_to_segment_identities():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=3), rng.normal(size=3)
+    s = rng.uniform(0, 1, size=20)
+    on = a + s[:, None] * (b - a)
+    np.testing.assert_allclose(distance_to_segment(on, a, b), 0.0, atol=1e-12)
+    n = np.cross(b - a, rng.normal(size=3))
+    n /= np.linalg.norm(n)
+    np.testing.assert_allclose(distance_to_segment(on + 0.01 * n, a, b), 0.01, rtol=1e-9)
+    beyond = b + 0.5 * (b - a)  # past the end: the distance to the end point
+    assert distance_to_segment(beyond[None], a, b)[0] == pytest.approx(0.5 * np.linalg.norm(b - a))
+    assert distance_to_segment(on, a, a) == pytest.approx(np.linalg.norm(on - a, axis=1))
+
+
+def _still_run(params, q, line_end):
+    """The arm held at q for 3 s at 1 kHz; three (held) plans; a line to ``line_end``."""
+    t = np.arange(3001) * 1e-3
+    qs = np.tile(q, (len(t), 1))
+    hold = np.array([q, q])
+    trajs = [Trajectory(t0, np.array([0.0, 0.2]), hold) for t0 in (0.5, 1.2, 1.9)]
+    return Run(t=t, q=qs, qdot=np.zeros_like(qs), effort=np.tile(gravity_torque(params, q), (len(t), 1)),
+               t_error=t.copy(), error=np.zeros_like(qs), trajectories=trajs, cartesian_goals=[line_end])
+
+
+def _verdicts(summary):
+    return {c.name: c.passed for c in summary.checks}
+
+
+def test_each_check_flips_on_its_own_fault():
+    params = load_params()
+    rep = load_report_scenario()
+    q = np.asarray(rep.q_i)
+    good = _verdicts(evaluate(_still_run(params, q, tool_position(params, q)), params))
+    # A line whose target is the tool's own position: every check holds.
+    assert all(good.values()), [n for n, ok in good.items() if not ok]
+
+    run = _still_run(params, q, tool_position(params, q))
+    run.error[1500, 2] = 0.06
+    v = _verdicts(evaluate(run, params))
+    assert not v["joint3 tracking error"] and v["joint2 tracking error"]
+
+    run = _still_run(params, q, tool_position(params, q))
+    run.effort[100, 4] = params.torque_limit[4]  # at the limit = saturated
+    assert not _verdicts(evaluate(run, params))["joint5 peak torque"]
+
+    run = _still_run(params, q, tool_position(params, q))
+    keep = np.ones(len(run.t), bool)
+    keep[2000:2005] = False
+    for name in ("t", "q", "qdot", "effort"):
+        setattr(run, name, getattr(run, name)[keep])
+    assert not _verdicts(evaluate(run, params))["largest joint_states gap"]
+
+    run = _still_run(params, q, tool_position(params, q))
+    run.q[300, 1] = params.q_max[1] + 1e-3
+    assert not _verdicts(evaluate(run, params))["joint limits (largest excursion past a limit)"]
+
+    run = _still_run(params, q, tool_position(params, q))
+    run.q[1950:, 0] -= 0.01  # the line's window: the tool leaves the (zero-length) segment
+    v = _verdicts(evaluate(run, params))
+    assert not v["Cartesian path error during the line"] and not v["tool end error at the Cartesian target"]
+
+    run = _still_run(params, q, tool_position(params, q))
+    run.q[1100:1250, 3] += 0.01  # motion 1 has not reached its goal when motion 2 starts
+    assert not _verdicts(evaluate(run, params))["motion 1 end error (max over joints)"]
+
+    run = _still_run(params, q, tool_position(params, q))
+    run.trajectories = run.trajectories[:2]
+    assert not _verdicts(evaluate(run, params))["trajectories executed"]

@@ -1,0 +1,64 @@
+"""A minimal controller stand-in for tests and benchmarks: answers each state with G(q).
+
+Node ``gravity_responder``: on every ``joint_states`` message it publishes
+``effort_commands`` with effort = G(q) + ``effort_offset`` [N m] (joint1..joint6),
+stamped with the state's stamp (the simulator's lockstep protocol). With a zero offset
+it holds the arm still. Run: ``python -m cea_arm_control.gravity_responder [--ros-args ...]``.
+"""
+
+from __future__ import annotations
+
+import array
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from cea_arm_model import gravity_torque, load_params
+
+from cea_arm_ros import node_main as clean_exit
+
+
+class GravityResponder(Node):
+    """Answers each joint_states with effort_commands = G(q) + effort_offset."""
+
+    def __init__(self):
+        # No parameter services: fewer entities in the executor's wait set, less work per
+        # message (effort_offset is still set with --ros-args -p).
+        super().__init__("gravity_responder", start_parameter_services=False)
+        self.params = load_params()
+        self.declare_parameter("effort_offset", [0.0] * 6, ParameterDescriptor(
+            description="torque [N m] added to G(q), joint1..joint6"))
+        offset = np.asarray(self.get_parameter("effort_offset").value, dtype=float)
+        if offset.shape != (6,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"effort_offset: expected 6 finite values, got {offset.tolist()}")
+        self.offset = offset
+        self.command = JointState()
+        self.command.name = list(self.params.joint_names)
+        self.pub = self.create_publisher(JointState, "effort_commands", 10)
+        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+
+    def _on_state(self, msg: JointState) -> None:
+        if list(msg.name) != self.command.name or len(msg.position) != 6:
+            self.get_logger().warning(f"joint_states ignored: unexpected names {list(msg.name)}",
+                                      throttle_duration_sec=2.0)
+            return
+        q = np.frombuffer(msg.position, dtype=float) if isinstance(msg.position, array.array) \
+            else np.asarray(msg.position, dtype=float)
+        tau = gravity_torque(self.params, q) + self.offset
+        self.command.header.stamp = msg.header.stamp
+        self.command.effort = array.array("d", np.ascontiguousarray(tau, dtype=float).tobytes())
+        self.pub.publish(self.command)
+
+
+def main(args=None):
+    clean_exit.init(args)
+    return clean_exit.run(GravityResponder,
+                          lambda err: rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}"),
+                          events=True)
+
+
+if __name__ == "__main__":
+    main()

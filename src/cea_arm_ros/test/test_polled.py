@@ -1,0 +1,53 @@
+"""Passive subscriptions (cea_arm_ros.polled): never run by the executor, taken in order when asked."""
+
+from __future__ import annotations
+
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+from cea_arm_ros.polled import passive_subscription, take_all, take_newest
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _publish_matched(ros_node, pub, texts):
+    assert ros_node.spin_until(lambda: pub.get_subscription_count() > 0, 10.0), "not matched"
+    for text in texts:
+        pub.publish(String(data=text))
+
+
+def test_spinning_never_runs_the_callback_and_take_all_keeps_order_and_info(ros_node):
+    node = ros_node.node
+    sub = passive_subscription(node, String, "passive_test", QOS)
+    pub = node.create_publisher(String, "passive_test", QOS)
+    texts = [f"m{i}" for i in range(20)]
+    _publish_matched(ros_node, pub, texts)
+    ros_node.spin(0.5)  # a callback would raise RuntimeError here
+    taken = take_all(sub)
+    assert [msg.data for msg, _ in taken] == texts
+    received = [info["received_timestamp"] for _, info in taken]
+    assert all(r > 0 for r in received) and received == sorted(received)
+    assert [info["publication_sequence_number"] for _, info in taken] == list(range(1, 21))
+    assert take_all(sub) == []
+
+
+def test_take_all_limit_and_take_newest_raw(ros_node):
+    from rclpy.serialization import deserialize_message
+
+    node = ros_node.node
+    sub = passive_subscription(node, String, "passive_raw", QOS, raw=True)
+    pub = node.create_publisher(String, "passive_raw", QOS)
+    _publish_matched(ros_node, pub, ["a", "b", "c", "d"])
+    ros_node.spin(0.3)
+    first = take_all(sub, limit=1)
+    assert len(first) == 1 and isinstance(first[0][0], bytes)
+    assert deserialize_message(first[0][0], String).data == "a"
+    assert deserialize_message(take_newest(sub), String).data == "d"
+    assert take_newest(sub) is None
+
+
+def test_the_callback_raises_if_an_executor_ever_runs_it(ros_node):
+    sub = passive_subscription(ros_node.node, String, "passive_guard", QOS)
+    with pytest.raises(RuntimeError, match="passive subscription"):
+        sub.callback(String())
