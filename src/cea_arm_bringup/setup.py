@@ -14,6 +14,7 @@ setup(
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", glob("config/*")),
         ("share/" + PACKAGE + "/launch", glob("launch/*")),
+        ("share/" + PACKAGE + "/urdf", glob("urdf/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

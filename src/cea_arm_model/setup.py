@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "reproduce = cea_arm_model.reproduce:main",
+            "urdf = cea_arm_model.urdf:main",
         ],
     },
 )

@@ -205,8 +205,11 @@ def load_params(path: str | Path | None = None) -> ArmParams:
     if bad.size:
         raise ParamsError(f"[limits] q_min must be below q_max; not so for joints {[int(j) + 1 for j in bad]}")
     for key, section_name in (("mass", "inertia"), ("gear_ratio", "actuators"), ("motor_torque_max", "actuators")):
-        if np.any(p[key] <= 0):
-            raise ParamsError(f"[{section_name}] {key}: every value must be > 0, got {p[key].tolist()}")
+        bad = np.nonzero(p[key] <= 0)[0]
+        if bad.size:
+            what = "bodies" if key == "mass" else "joints"
+            raise ParamsError(f"[{section_name}] {key}: every value must be > 0, got {p[key].tolist()} "
+                              f"(not so for {what} {[int(j) + 1 for j in bad]})")
     for key in ("rotor_inertia", "viscous_friction"):
         if np.any(p[key] < 0):
             raise ParamsError(f"[actuators] {key}: values must be >= 0, got {p[key].tolist()}")
