@@ -148,6 +148,8 @@ def test_link_cylinders_follow_the_mdh_path(params, rng):
             found.append((pose.act(xyz - half * axis), pose.act(xyz + half * axis)))
     expected = _skeleton(params, q)
     assert len(found) == len(expected)
+    for kind, tag in ((pin.GeometryType.VISUAL, "visual"), (pin.GeometryType.COLLISION, "collision")):
+        assert pin.buildGeomFromUrdfString(model, urdf_string(params), kind).ngeoms == len(root.findall(f"link/{tag}"))
     for a, b in expected:
         assert any(np.allclose([a, b], f, atol=TOL) or np.allclose([b, a], f, atol=TOL) for f in found), (a, b)
 
