@@ -11,14 +11,19 @@
   <exec_depend>cea_arm_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
+  <!-- exec_depend without a rosdep key: mcap (PyPI mcap; see README.md) -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>std_msgs</test_depend>
+  <test_depend>trajectory_msgs</test_depend>
+  <!-- test_depend without a rosdep key: rosbags (PyPI rosbags; see README.md) -->
 
   <export>
     <build_type>ament_python</build_type>

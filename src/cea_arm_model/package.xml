@@ -10,8 +10,13 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>ament_index_python</test_depend>
+  <!-- pinocchio_model.py imports Pinocchio inside build_pinocchio_model, which only the
+       tests and benchmarks call (PyPI wheel: pin) -->
+  <test_depend>pinocchio</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -10,6 +10,7 @@
   <exec_depend>cea_arm_model</exec_depend>
   <exec_depend>cea_arm_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -17,6 +18,8 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>cea_arm_control</test_depend>
+  <test_depend>cea_arm_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
