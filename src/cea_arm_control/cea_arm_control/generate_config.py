@@ -1,6 +1,6 @@
 """Write the controller's two params files from the model (never edit them by hand).
 
-    cd /work/main && source scripts/env.sh && python -m cea_arm_control.generate_config
+    source scripts/env.sh && python -m cea_arm_control.generate_config   # from the repository root
 
 * ``controller.yaml``: ``cea_arm_model.control_design.design_pd_gains(load_params(), 1 ms)``,
   the gains designed for the controller's 1 kHz rate;

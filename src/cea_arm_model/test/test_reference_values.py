@@ -1,4 +1,5 @@
-"""Every value of /work/shared/reference.md the model core computes (the 'correct' column).
+"""Every reference value of the tutorial report that the model core computes: the correct
+value (the exact computation where the report is wrong), as the reproduction report prints it.
 
 Tolerance: 0.6 units of the last printed digit (a correctly rounded print differs by at
 most 0.5 unit), unless the value is exact (stated where used).
