@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from cea_arm_model import accel, inertia_and_gravity, inertia_matrix, gravity_torque, load_params
+from cea_arm_model import backend, inertia_and_gravity, inertia_matrix, gravity_torque, load_params
 from cea_arm_model.pinocchio_model import build_pinocchio_model
 
 SAMPLES = 7
@@ -47,7 +47,7 @@ def main():
     t_two, _ = best_of(lambda: (inertia_matrix(params, qs), gravity_torque(params, qs)), 3)
     t_pin, (a_pin, g_pin) = best_of(lambda: pin_loop(arm, qs), 3)
     a_pin = np.triu(a_pin) + np.swapaxes(np.triu(a_pin, 1), 1, 2)
-    print(f"backend: {'numba' if accel.kernels() else 'numpy'}; {qs.shape[0]} configurations")
+    print(f"backend: {'numba' if backend.kernels() else 'numpy'}; {qs.shape[0]} configurations")
     print(f"max |A - A_pin| = {np.abs(a - a_pin).max():.2e} kg m^2, max |G - G_pin| = {np.abs(g - g_pin).max():.2e} N m")
     print(f"mu1 = {np.linalg.eigvalsh(a).min():.4f}, mu2 = {np.linalg.eigvalsh(a).max():.4f} kg m^2 (reference 0.0574, 10.1986)")
     print(f"inertia_and_gravity (grid): ours {t_ours:.3f} s, pin loop {t_pin:.3f} s, ratio {t_ours / t_pin:.3f}x  (goal <= 1x)")

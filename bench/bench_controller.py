@@ -78,8 +78,8 @@ def in_process_reference(params, sc, n=20000):
     for k in range(n):
         t0 = time.perf_counter_ns()
         state = np.array((position, velocity), dtype=float)
-        coeffs, tau = sampler.segment_at((k % 500) * 1_000_000)
-        law.update(state, coeffs, tau, out)
+        coeffs, t_segment = sampler.segment_at((k % 500) * 1_000_000)
+        law.update(state, coeffs, t_segment, out)
         out[0].tolist(), out[1].tolist(), out[2].tolist()
         d[k] = time.perf_counter_ns() - t0
     return np.percentile(d * 1e-9, [50, 99])

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 from timing import per_call, report
 
-from cea_arm_model import accel, load_params
+from cea_arm_model import backend, load_params
 from cea_arm_model.inverse_kinematics import solve_ik_position
 from cea_arm_model.pinocchio_model import build_pinocchio_model
 
@@ -45,7 +45,7 @@ def pin_newton(arm, x_des, q0):
 def main():
     params = load_params()
     arm = build_pinocchio_model(params)
-    print(f"backend: {'numba' if accel.kernels() else 'numpy'}")
+    print(f"backend: {'numba' if backend.kernels() else 'numpy'}")
     for name, (x, q0) in CASES.items():
         res = solve_ik_position(params, x, q0, method="newton", tol=TOL, max_iter=MAX_ITER)
         q_pin, k_pin, err_pin = pin_newton(arm, x, q0)

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 from timing import per_call
 
-from cea_arm_model import accel, gravity_torque, load_params, rk4_step
+from cea_arm_model import backend, gravity_torque, load_params, rk4_step
 from cea_arm_model.pinocchio_model import build_pinocchio_model
 
 DT = 1e-4  # s, the simulator's physics step
@@ -44,7 +44,7 @@ def main():
 
     ours = run(lambda q, qd: rk4_step(params, q, qd, tau, DT))
     ref = run(pin_rk4)
-    print(f"backend: {'numba' if accel.kernels() else 'numpy'}; after {STEPS * DT:.1f} s max |q - q_pin| = {np.abs(ours[0] - ref[0]).max():.2e} rad")
+    print(f"backend: {'numba' if backend.kernels() else 'numpy'}; after {STEPS * DT:.1f} s max |q - q_pin| = {np.abs(ours[0] - ref[0]).max():.2e} rad")
     t_ours, _ = per_call(lambda: run(lambda q, qd: rk4_step(params, q, qd, tau, DT)), number=1, repeat=7)
     t_pin, _ = per_call(lambda: run(pin_rk4), number=1, repeat=7)
     print(f"rk4_step: {t_ours / STEPS * 1e6:.2f} us per step, real-time factor {STEPS * DT / t_ours:.1f}  (goal >= 3)")

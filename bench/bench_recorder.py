@@ -81,7 +81,7 @@ def main() -> int:
             n = bag.topics[topic].message_count if topic in bag.topics else 0
             print(f"{topic:20s} {n:10d} {seen[topic]:15d} {n - seen[topic]:6d}")
     for name, stream in run.items():
-        print(check_gaps(stream, name, 1e-3).line())
+        print(check_gaps(stream.t, 1e-3, f"no gaps in {name}").line())
     print(f"recorder CPU: {share:.1f} % of one core ({share / psutil.cpu_count():.1f} % of the machine's "
           f"{psutil.cpu_count()} cores) over {wall1 - wall0:.1f} s")
     return 0

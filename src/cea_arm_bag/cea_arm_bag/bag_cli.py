@@ -105,10 +105,11 @@ def cmd_check(args) -> int:
     with BagReader(args.bag) as bag:
         params, run = _load_run(bag, args.namespace)
     names = params.joint_names
-    verdicts = check_tracking(run.get("tracking_error"), names, args.max_tracking_error)
-    verdicts += check_torques(run.get("joint_states"), names, params.torque_limit)
+    error, states = run.get("tracking_error"), run.get("joint_states")
+    verdicts = check_tracking(None if error is None else error.position, names, args.max_tracking_error)
+    verdicts += check_torques(None if states is None else states.effort, names, params.torque_limit)
     for stream in args.streams:
-        verdicts.append(check_gaps(run.get(stream), stream, args.period))
+        verdicts.append(check_gaps(run[stream].t if stream in run else None, args.period, f"no gaps in {stream}"))
     for v in verdicts:
         print(v.line())
     passed = all(v.passed for v in verdicts)

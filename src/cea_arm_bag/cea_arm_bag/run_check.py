@@ -1,4 +1,11 @@
-"""Verdicts on a recorded run: tracking error, torque limits, gaps in the 1 kHz streams."""
+"""Checks on a recorded run's data: tracking error bound, torque limits, gaps in a stream.
+
+One implementation for ``bag check`` and for the demo's verdicts
+(``cea_arm_bringup.demo_analysis``, which adds its scenario's own expectations). Each
+check takes plain arrays (a ``run_data.JointStream``'s fields) and returns ``Check``
+records: what was measured, against which threshold, pass or fail, and a line of text.
+Angles [rad], torques [N m], times [s].
+"""
 
 from __future__ import annotations
 
@@ -6,49 +13,70 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .run_data import JointStream
-
 
 @dataclass(frozen=True)
-class Verdict:
-    """One checked property: ``passed``, and a line saying what was measured against what."""
+class Check:
+    """One checked property: the measured ``value`` against ``threshold`` [``unit``],
+    ``passed``, and ``detail``, a sentence saying what was measured against what."""
 
     name: str
+    value: float
+    threshold: float
     passed: bool
-    detail: str
+    unit: str = ""
+    detail: str = ""
 
     def line(self) -> str:
         return f"{'PASS' if self.passed else 'FAIL'}  {self.name}: {self.detail}"
 
 
-def check_tracking(stream: JointStream | None, joint_names, max_error: float) -> list[Verdict]:
-    """Max |q_d - q| per joint (tracking_error.position) against ``max_error`` [rad]."""
-    if stream is None or len(stream.t) == 0:
-        return [Verdict("tracking error", False, "no tracking_error messages in the bag")]
-    peak = np.nanmax(np.abs(stream.position), axis=0)
-    return [Verdict(f"max tracking error {j}", bool(e <= max_error), f"{e:.4f} rad (limit {max_error:g})")
-            for j, e in zip(joint_names, peak)]
+def peak_per_joint(values: np.ndarray) -> np.ndarray:
+    """max over samples of |values| (N, n) per joint, (n,); NaN entries (a field a message
+    left empty) are ignored."""
+    return np.nanmax(np.abs(values), axis=0)
 
 
-def check_torques(stream: JointStream | None, joint_names, torque_limit) -> list[Verdict]:
-    """Max |applied torque| per joint (joint_states.effort) against the joint torque limits [N m]."""
-    if stream is None or len(stream.t) == 0:
-        return [Verdict("torque limits", False, "no joint_states messages in the bag")]
-    peak = np.nanmax(np.abs(stream.effort), axis=0)
-    return [Verdict(f"torque {j}", bool(p <= lim * (1 + 1e-9)), f"max |tau| {p:.2f} N m (limit {lim:g})")
-            for j, p, lim in zip(joint_names, peak, torque_limit)]
+def check_tracking(error: np.ndarray | None, joint_names, max_error: float,
+                   name: str = "max tracking error {joint}") -> list[Check]:
+    """Per joint, max |q_d - q| over ``error`` (N, 6) (tracking_error.position) <= ``max_error``
+    [rad]; ``name`` formats each check's name from ``joint``."""
+    if error is None or len(error) == 0:
+        return [Check("tracking error", float("nan"), max_error, False, "rad", "no tracking_error messages in the bag")]
+    return [Check(name.format(joint=j), float(e), max_error, bool(e <= max_error), "rad",
+                  f"{e:.4f} rad (limit {max_error:g})")
+            for j, e in zip(joint_names, peak_per_joint(error))]
 
 
-def check_gaps(stream: JointStream | None, name: str, period: float, tolerance: float = 0.5) -> Verdict:
-    """No step between consecutive stamps longer than ``(1 + tolerance) * period`` [s]."""
-    if stream is None or len(stream.t) < 2:
-        return Verdict(f"no gaps in {name}", False, "fewer than 2 messages")
-    steps = np.diff(stream.t)
-    bad = steps > (1 + tolerance) * period
+def check_torques(effort: np.ndarray | None, joint_names, torque_limit, name: str = "torque {joint}",
+                  saturation_fails: bool = False) -> list[Check]:
+    """Per joint, max |applied torque| over ``effort`` (N, 6) (joint_states.effort) against
+    ``torque_limit`` (6,) [N m]: within the limit passes, or, with ``saturation_fails``,
+    only strictly below it (a torque at the limit is a command the simulator saturated)."""
+    if effort is None or len(effort) == 0:
+        return [Check("torque limits", float("nan"), float("nan"), False, "N m", "no joint_states messages in the bag")]
+    checks = []
+    for j, p, lim in zip(joint_names, peak_per_joint(effort), np.asarray(torque_limit, dtype=float)):
+        passed = p < lim if saturation_fails else p <= lim * (1 + 1e-9)
+        checks.append(Check(name.format(joint=j), float(p), float(lim), bool(passed), "N m",
+                            f"max |tau| {p:.2f} N m (limit {lim:g})"))
+    return checks
+
+
+def check_gaps(t: np.ndarray | None, period: float, name: str, tolerance: float = 0.5,
+               allow_repeats: bool = False) -> Check:
+    """No step between consecutive stamps ``t`` (N,) [s] longer than ``(1 + tolerance) *
+    period`` [s]; the value is the largest step. Stamps must increase, or with
+    ``allow_repeats`` not decrease (a re-sent message repeats its stamp)."""
+    threshold = (1 + tolerance) * period
+    if t is None or len(t) < 2:
+        return Check(name, float("inf"), threshold, False, "s", "fewer than 2 messages")
+    steps = np.diff(t)
+    worst = float(np.max(steps))
+    out_of_order = steps < 0 if allow_repeats else steps <= 0
+    if np.any(out_of_order):
+        return Check(name, worst, threshold, False, "s", f"{int(np.sum(out_of_order))} non-increasing stamps")
+    bad = steps > threshold
     missing = int(np.sum(np.round(steps[bad] / period) - 1))
-    worst = float(np.max(steps)) if len(steps) else 0.0
-    if np.any(steps <= 0):
-        return Verdict(f"no gaps in {name}", False, f"{int(np.sum(steps <= 0))} non-increasing stamps")
-    return Verdict(f"no gaps in {name}", not bool(np.any(bad)),
-                   f"{len(stream.t)} messages, {int(np.sum(bad))} gaps (~{missing} missing), "
-                   f"largest step {worst * 1e3:.3f} ms (period {period * 1e3:g} ms)")
+    return Check(name, worst, threshold, not bool(np.any(bad)), "s",
+                 f"{len(t)} messages, {int(np.sum(bad))} gaps (~{missing} missing), "
+                 f"largest step {worst * 1e3:.3f} ms (period {period * 1e3:g} ms)")

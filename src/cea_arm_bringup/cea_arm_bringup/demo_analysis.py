@@ -2,9 +2,11 @@
 
 ``read_run(bag)`` reads the topics the verdicts need (``joint_states``,
 ``tracking_error``, ``joint_trajectory``, ``cartesian_goal`` of one namespace) with the
-bag tool's reader (``bagfile``); ``evaluate(run, params)`` turns them
+bag tool's reader (``cea_arm_bag``); ``evaluate(run, params)`` turns them
 into a ``Summary``: per-joint maxima, the Cartesian path error during the line, and a
-list of ``Check`` verdicts with their thresholds. Times [s] are ROS time (the
+list of ``Check`` verdicts with their thresholds. The checks on the run's data (tracking
+error, torques, gaps) are ``cea_arm_bag.run_check``'s, the ones ``bag check`` makes; the
+scenario's own expectations (three motions, their end errors, the line) are here. Times [s] are ROS time (the
 simulator's clock), angles [rad], torques [N·m], positions [m] in frame 0.
 
 Thresholds (``Thresholds``), chosen before any run and documented in doc/demo.md:
@@ -33,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cea_arm_bag.run_check import Check, check_gaps, check_torques, check_tracking, peak_per_joint
 from cea_arm_model import ArmParams, jacobian, tool_position
+from cea_arm_model.cartesian import segment_distance
 
 TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal")
 
@@ -55,7 +59,7 @@ class Thresholds:
 
 
 @dataclass
-class Trajectory:
+class RecordedMotion:
     """One received ``joint_trajectory``: receive time [s], point times [s] and positions (K, 6)."""
 
     t_receive: float
@@ -77,20 +81,9 @@ class Run:
     effort: np.ndarray  # (N, 6) applied torque [N·m]
     t_error: np.ndarray  # (M,) tracking_error stamps [s]
     error: np.ndarray  # (M, 6) q_d - q [rad]
-    trajectories: list  # [Trajectory], in receive order
+    trajectories: list  # [RecordedMotion], in receive order
     cartesian_goals: list  # [(3,) ndarray] [m]
     streams: dict = field(default_factory=dict)  # bagfile.run_data.load_run's JointStreams (for plot_run)
-
-
-@dataclass
-class Check:
-    """One verdict: what, the measured value, the threshold, pass/fail."""
-
-    name: str
-    value: float
-    threshold: float
-    passed: bool
-    unit: str = ""
 
 
 @dataclass
@@ -131,7 +124,7 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
                     order = [list(msg.joint_names).index(j) for j in joint_names]
                     times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
                     pos = np.array([np.asarray(p.positions, dtype=float)[order] for p in msg.points])
-                    trajs.append(Trajectory(log_ns * 1e-9, times, pos))
+                    trajs.append(RecordedMotion(log_ns * 1e-9, times, pos))
             if topics["cartesian_goal"] is not None:
                 goals = [np.array([m.point.x, m.point.y, m.point.z])
                          for _, m in reader.deserialized(topics["cartesian_goal"])]
@@ -149,16 +142,6 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
     )
 
 
-def distance_to_segment(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distance (N,) [m] of points (N, 3) to the segment from a to b (3,)."""
-    ab = b - a
-    length2 = float(ab @ ab)
-    if length2 == 0.0:  # a degenerate segment is its one point
-        return np.linalg.norm(points - a, axis=1)
-    s = np.clip(((points - a) @ ab) / length2, 0.0, 1.0)
-    return np.linalg.norm(points - (a + s[:, None] * ab), axis=1)
-
-
 def _window(t: np.ndarray, t0: float, t1: float) -> np.ndarray:
     return (t >= t0) & (t <= t1)
 
@@ -171,24 +154,19 @@ def evaluate(run: Run, params: ArmParams, thresholds: Thresholds = Thresholds(),
     the Cartesian line, from the tool position at its first point to the last recorded
     ``cartesian_goal``. ``plan_tolerance`` [m]: the planner's own path tolerance.
     """
-    checks = []
-    max_err = np.max(np.abs(run.error), axis=0) if len(run.error) else np.full(6, np.nan)
-    peak = np.max(np.abs(run.effort), axis=0)
+    names = params.joint_names
+    max_err = peak_per_joint(run.error) if len(run.error) else np.full(6, np.nan)
+    peak = peak_per_joint(run.effort)
     limit = np.asarray(params.torque_limit, dtype=float)
-    for j in range(6):
-        checks.append(Check(f"joint{j + 1} tracking error", float(max_err[j]), thresholds.tracking_error,
-                            bool(max_err[j] < thresholds.tracking_error), "rad"))
-    for j in range(6):
-        checks.append(Check(f"joint{j + 1} peak torque", float(peak[j]), float(limit[j]),
-                            bool(peak[j] < limit[j]), "N·m"))
+    checks = check_tracking(run.error, names, thresholds.tracking_error, name="{joint} tracking error")
+    checks += check_torques(run.effort, names, limit, name="{joint} peak torque", saturation_fails=True)
     outside = np.maximum(np.asarray(params.q_min) - run.q, run.q - np.asarray(params.q_max)).max()
     checks.append(Check("joint limits (largest excursion past a limit)", float(max(outside, 0.0)),
                         thresholds.limit_excursion, bool(outside <= thresholds.limit_excursion), "rad"))
     dt = np.diff(run.t)
     period = float(np.median(dt)) if len(dt) else np.nan
-    gap = float(dt.max()) if len(dt) else np.inf
-    checks.append(Check("largest joint_states gap", gap, thresholds.gap_periods * period,
-                        bool(gap <= thresholds.gap_periods * period), "s"))
+    checks.append(check_gaps(run.t, period, "largest joint_states gap", tolerance=thresholds.gap_periods - 1.0,
+                             allow_repeats=True))
 
     path_error = np.nan
     bound = np.nan
@@ -213,7 +191,7 @@ def evaluate(run: Run, params: ArmParams, thresholds: Thresholds = Thresholds(),
         inside = _window(run.t, line.t_receive, ends[2])
         if inside.any():
             x = tool_position(params, run.q[inside])
-            path_error = float(distance_to_segment(x, a, b).max())
+            path_error = float(segment_distance(x, a, b).max())
             e_in = _window(run.t_error, line.t_receive, ends[2])
             if e_in.any():
                 q_e = run.q[np.clip(np.searchsorted(run.t, run.t_error[e_in]), 0, len(run.t) - 1)]

@@ -1,30 +1,14 @@
 """The demo's verdict logic (cea_arm_bringup.demo_analysis) on synthetic runs, no ROS needed.
 
 Each check is shown to flip when the one thing it watches is broken: numbers come from
-identities (a point on the segment is at distance 0) and the model (forward kinematics,
-torque limits, joint limits).
+the model (forward kinematics, torque limits, joint limits).
 """
 
 import numpy as np
-import pytest
 
 from cea_arm_model import gravity_torque, load_params, tool_position
 from cea_arm_model.scenario import load_report_scenario
-from cea_arm_bringup.demo_analysis import Run, Trajectory, distance_to_segment, evaluate
-
-
-def test_distance_to_segment_identities():
-    rng = np.random.default_rng(0)
-    a, b = rng.normal(size=3), rng.normal(size=3)
-    s = rng.uniform(0, 1, size=20)
-    on = a + s[:, None] * (b - a)
-    np.testing.assert_allclose(distance_to_segment(on, a, b), 0.0, atol=1e-12)
-    n = np.cross(b - a, rng.normal(size=3))
-    n /= np.linalg.norm(n)
-    np.testing.assert_allclose(distance_to_segment(on + 0.01 * n, a, b), 0.01, rtol=1e-9)
-    beyond = b + 0.5 * (b - a)  # past the end: the distance to the end point
-    assert distance_to_segment(beyond[None], a, b)[0] == pytest.approx(0.5 * np.linalg.norm(b - a))
-    assert distance_to_segment(on, a, a) == pytest.approx(np.linalg.norm(on - a, axis=1))
+from cea_arm_bringup.demo_analysis import RecordedMotion, Run, evaluate
 
 
 def _still_run(params, q, line_end):
@@ -32,7 +16,7 @@ def _still_run(params, q, line_end):
     t = np.arange(3001) * 1e-3
     qs = np.tile(q, (len(t), 1))
     hold = np.array([q, q])
-    trajs = [Trajectory(t0, np.array([0.0, 0.2]), hold) for t0 in (0.5, 1.2, 1.9)]
+    trajs = [RecordedMotion(t0, np.array([0.0, 0.2]), hold) for t0 in (0.5, 1.2, 1.9)]
     return Run(t=t, q=qs, qdot=np.zeros_like(qs), effort=np.tile(gravity_torque(params, q), (len(t), 1)),
                t_error=t.copy(), error=np.zeros_like(qs), trajectories=trajs, cartesian_goals=[line_end])
 

@@ -32,6 +32,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from cea_arm_model import load_params
+from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
 
 from .gains_files import designed_gains
 from .pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
@@ -40,8 +41,6 @@ from .trajectory_sampler import (
     TrajectoryError,
     TrajectorySampler,
     duration_to_seconds,
-    evaluate_polynomial,
-    hold_coefficients,
     validate_trajectory,
 )
 from .update_timing import UpdateTimer
@@ -182,7 +181,7 @@ class ControllerNode(Node):
     def _desired(self, t_ns: int) -> DesiredState:
         if self._sampler is not None:
             return self._sampler.sample(t_ns)
-        return evaluate_polynomial(self._hold_coeffs, 0.0)
+        return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
     def _activate_pending(self, t_ns: int) -> None:
         traj, start_ns = self._pending
@@ -238,11 +237,11 @@ class ControllerNode(Node):
         if self._pending is not None:
             self._activate_pending(t_ns)
         if self._sampler is not None:
-            coeffs, tau = self._sampler.segment_at(t_ns)
+            coeffs, t_segment = self._sampler.segment_at(t_ns)
         else:
-            coeffs, tau = self._hold_coeffs, 0.0
+            coeffs, t_segment = self._hold_coeffs, 0.0
         out = self._out
-        n_saturated = self.law.update(state, coeffs, tau, out)
+        n_saturated = self.law.update(state, coeffs, t_segment, out)
         cmd = self._command
         cmd.header.stamp = msg.header.stamp
         cmd.effort = out[0].tolist()

@@ -1,7 +1,10 @@
-"""The report's joint control law, ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``.
+"""The controller's PD + gravity law: its gains and limits, and its per-update fast path.
 
-No ROS here. Torques [N m] at the joints, gains Kp [N m/rad], Kd [N m s/rad], all (6,)
-in the arm's joint order. G(q) comes from ``cea_arm_model.gravity_torque``.
+No ROS here. The law itself, ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)`` saturated
+at the torque limits, is ``cea_arm_model.control_law.pd_gravity_torque``; the per-update
+kernel is its compiled fast path ``cea_arm_model.control_law.update_kernel()``. Torques
+[N m] at the joints, gains Kp [N m/rad], Kd [N m s/rad], all (6,) in the arm's joint order.
+G(q) comes from ``cea_arm_model.gravity_torque``.
 """
 
 from __future__ import annotations
@@ -10,23 +13,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cea_arm_model import ArmParams, accel, gravity_torque
+from cea_arm_model import ArmParams, backend, gravity_torque
+from cea_arm_model.control_law import pd_gravity_torque, update_kernel
+from cea_arm_model.polynomial import evaluate_polynomial
 
-from .trajectory_sampler import evaluate_polynomial
-from .update_kernel import KERNEL
 
 def gravity_function(params: ArmParams):
     """A callable ``q (6,) finite float64 -> G(q) (6,)`` [N m] from cea_arm_model.
 
     The array returned may be a buffer reused by the next call (copy it to keep it).
 
-    With numba (``cea_arm_model.accel.kernels()``) it calls the model's compiled G(q)
+    With numba (``cea_arm_model.backend.kernels()``) it calls the model's compiled G(q)
     kernel on preallocated buffers, skipping ``gravity_torque``'s input checks (the
     controller checks states itself) and its allocations; without numba it is
     ``gravity_torque``. The first call is made here, so that compiling or loading the
     kernel does not fall on the first control update.
     """
-    fast = accel.kernels()
+    fast = backend.kernels()
     if fast is None:
         fn = lambda q: gravity_torque(params, q)  # noqa: E731
     else:
@@ -46,11 +49,9 @@ def gravity_function(params: ArmParams):
 
 @dataclass
 class LawOutput:
-    """One evaluation: torque after saturation (6,), the unsaturated torque (6,) and the
-    mask of saturated joints (6,) bool."""
+    """One evaluation: torque after saturation (6,) [N m] and the mask of saturated joints (6,) bool."""
 
     torque: np.ndarray
-    raw_torque: np.ndarray
     saturated: np.ndarray
 
 
@@ -65,17 +66,18 @@ class PdGravityLaw:
         self.kd = check_gains(kd, "kd")
         self.torque_limits = check_limits(torque_limits, "torque_limits")
         self.gravity = gravity
+        self._kernel = update_kernel()  # None without numba: the numpy reference below
 
-    def update(self, state: np.ndarray, coeffs: np.ndarray, tau: float, out: np.ndarray) -> int:
+    def update(self, state: np.ndarray, coeffs: np.ndarray, t: float, out: np.ndarray) -> int:
         """The controller's fast path: ``out`` (4, 6) = torque, q_d - q, qdot_d - qdot,
-        saturated (1.0/0.0), with (q_d, qdot_d) the polynomial ``coeffs`` (6, 6) at ``tau`` [s]
-        and state (2, 6) = (q, qdot). Compiled with numba when available (update_kernel);
-        returns the number of saturated joints.
+        saturated (1.0/0.0), with (q_d, qdot_d) the polynomial ``coeffs`` (6, 6) at ``t`` [s]
+        and state (2, 6) = (q, qdot). The compiled ``control_law.update_kernel()`` when numba
+        is available; returns the number of saturated joints.
         """
         gravity = self.gravity(state[0])
-        if KERNEL is not None:
-            return KERNEL(state, coeffs, float(tau), gravity, self.kp, self.kd, self.torque_limits, out)
-        des = evaluate_polynomial(coeffs, tau)
+        if self._kernel is not None:
+            return self._kernel(state, coeffs, float(t), gravity, self.kp, self.kd, self.torque_limits, out)
+        des = evaluate_polynomial(coeffs, t)
         res = self.evaluate(state[0], state[1], des.q, des.qdot, gravity=gravity)
         out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated
         return int(res.saturated.sum())
@@ -85,13 +87,9 @@ class PdGravityLaw:
 
         ``gravity``: G(q) if already computed.
         """
-        raw = self.kp * (q_des - q)
-        raw += self.kd * (qdot_des - qdot)
-        raw += self.gravity(q) if gravity is None else gravity
-        limits = self.torque_limits
-        saturated = np.abs(raw) > limits
-        torque = np.minimum(np.maximum(raw, -limits), limits)
-        return LawOutput(torque=torque, raw_torque=raw, saturated=saturated)
+        g = self.gravity(q) if gravity is None else gravity
+        torque, saturated = pd_gravity_torque(q, qdot, q_des, qdot_des, g, self.kp, self.kd, self.torque_limits)
+        return LawOutput(torque=torque, saturated=saturated)
 
 
 def _six_finite(values, name: str) -> np.ndarray:

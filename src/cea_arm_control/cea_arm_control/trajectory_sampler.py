@@ -1,7 +1,7 @@
 """Joint trajectories with ros2_control joint_trajectory_controller semantics, without ROS.
 
 ``validate_trajectory`` turns the fields of a ``trajectory_msgs/JointTrajectory`` (names,
-per-point lists, times) into a checked ``JointTrajectory`` in the arm's joint order, or
+per-point lists, times) into a checked ``ValidatedTrajectory`` in the arm's joint order, or
 raises ``TrajectoryError`` (a ``ValueError``) saying what is wrong. ``TrajectorySampler``
 samples it in time: the segment between two points is
 
@@ -25,13 +25,22 @@ import bisect
 
 import numpy as np
 
+from cea_arm_model.polynomial import (
+    cubic_coefficients,
+    evaluate_polynomial,
+    hold_coefficients,
+    linear_coefficients,
+    point_coefficients,
+    quintic_coefficients,
+)
+
 
 class TrajectoryError(ValueError):
     """A trajectory that cannot be followed; the message says which field and why."""
 
 
 @dataclass(frozen=True)
-class JointTrajectory:
+class ValidatedTrajectory:
     """A validated trajectory in the arm's joint order.
 
     times: (M,) time_from_start [s], strictly increasing, >= 0.
@@ -94,7 +103,7 @@ def _point_field(points, field_name: str, k_joints: int, required: bool):
     return arr
 
 
-def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_max) -> JointTrajectory:
+def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_max) -> ValidatedTrajectory:
     """Check and reorder a trajectory.
 
     joint_names: names in the message's order; points: objects (or dicts) with
@@ -156,55 +165,13 @@ def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_ma
     for arr in (t, pos, vel, acc):
         if arr is not None:
             arr.setflags(write=False)
-    return JointTrajectory(times=t, positions=pos, velocities=vel, accelerations=acc)
+    return ValidatedTrajectory(times=t, positions=pos, velocities=vel, accelerations=acc)
 
 
 # --- one segment ---------------------------------------------------------------------------
 
-def quintic_coefficients(q0, v0, a0, q1, v1, a1, duration: float) -> np.ndarray:
-    """Coefficients c (6, n) of q(tau) = sum_k c_k tau^k meeting q, qdot, qddot at tau = 0, T."""
-    T = duration
-    h = q1 - q0 - v0 * T - 0.5 * a0 * T**2
-    hv = v1 - v0 - a0 * T
-    ha = a1 - a0
-    c3 = (10 * h - 4 * hv * T + 0.5 * ha * T**2) / T**3
-    c4 = (-15 * h + 7 * hv * T - ha * T**2) / T**4
-    c5 = (6 * h - 3 * hv * T + 0.5 * ha * T**2) / T**5
-    return np.stack([q0, v0, 0.5 * a0, c3, c4, c5])
-
-
-def cubic_coefficients(q0, v0, q1, v1, duration: float) -> np.ndarray:
-    """Coefficients c (6, n) (c4 = c5 = 0) of the cubic meeting q, qdot at tau = 0, T."""
-    T = duration
-    dq = q1 - q0
-    c2 = (3 * dq - (2 * v0 + v1) * T) / T**2
-    c3 = (-2 * dq + (v0 + v1) * T) / T**3
-    z = np.zeros_like(q0)
-    return np.stack([q0, v0, c2, c3, z, z])
-
-
-def linear_coefficients(q0, q1, duration: float) -> np.ndarray:
-    """Coefficients c (6, n) of the straight line from q0 (tau = 0) to q1 (tau = T)."""
-    z = np.zeros_like(q0)
-    return np.stack([q0, (q1 - q0) / duration, z, z, z, z])
-
-
-def evaluate_polynomial(coeffs: np.ndarray, tau: float) -> DesiredState:
-    """(q, qdot, qddot) of sum_k c_k tau^k, coeffs (6, n): one (3, 6) @ (6, n) product."""
-    t = float(tau)
-    t2 = t * t
-    t3 = t2 * t
-    basis = np.array([
-        [1.0, t, t2, t3, t2 * t2, t3 * t2],
-        [0.0, 1.0, 2.0 * t, 3.0 * t2, 4.0 * t3, 5.0 * t2 * t2],
-        [0.0, 0.0, 2.0, 6.0 * t, 12.0 * t2, 20.0 * t3],
-    ])
-    q, qd, qdd = basis @ coeffs
-    return DesiredState(q, qd, qdd)
-
-
-def segment_coefficients(start: DesiredState | None, traj: JointTrajectory, i: int, duration: float,
-                         start_q=None) -> np.ndarray:
+def segment_coefficients(start: DesiredState | None, traj: ValidatedTrajectory, i: int,
+                         duration: float) -> np.ndarray:
     """Coefficients of the segment ending at point ``i``.
 
     It starts at point ``i - 1`` (``start`` None) or at the desired state ``start``
@@ -238,7 +205,7 @@ class TrajectorySampler:
     precision.
     """
 
-    def __init__(self, traj: JointTrajectory, start_ns: int, activation_ns: int,
+    def __init__(self, traj: ValidatedTrajectory, start_ns: int, activation_ns: int,
                  activation_state: DesiredState):
         self.trajectory = traj
         self.start_ns = int(start_ns)
@@ -270,7 +237,7 @@ class TrajectorySampler:
         return (int(t_ns) - self.start_ns) * 1e-9
 
     def segment_at(self, t_ns: int) -> tuple[np.ndarray, float]:
-        """The polynomial in force at ``t_ns`` and the time into it: (coeffs (6, n), tau [s]).
+        """The polynomial in force at ``t_ns`` and the time into it: (coeffs (6, n), t [s]).
 
         Holding (after the end, or at the first point when there is no lead-in) is a
         polynomial too, so ``evaluate_polynomial(*segment_at(t))`` is the desired state.
@@ -289,21 +256,7 @@ class TrajectorySampler:
 
     def sample(self, t_ns: int) -> DesiredState:
         """Desired state at absolute time ``t_ns`` [ns]."""
-        return evaluate_polynomial(*self.segment_at(t_ns))
-
-
-def hold_coefficients(q) -> np.ndarray:
-    """Coefficients (6, n) of standing still at ``q`` (n,)."""
-    coeffs = np.zeros((6, len(q)))
-    coeffs[0] = q
-    return coeffs
-
-
-def point_coefficients(q, v, a) -> np.ndarray:
-    """Coefficients (6, n) whose value at tau = 0 is (q, v, a)."""
-    coeffs = np.zeros((6, len(q)))
-    coeffs[0], coeffs[1], coeffs[2] = q, v, 0.5 * np.asarray(a)
-    return coeffs
+        return DesiredState(*evaluate_polynomial(*self.segment_at(t_ns)))
 
 
 def duration_to_seconds(sec: int, nanosec: int) -> float:

@@ -1,4 +1,5 @@
-"""The control law: gravity compensation, PD terms, saturation, parameter checks, timing stats."""
+"""The controller's law: gravity compensation, PD terms, saturation, both paths of the
+per-update call, parameter checks, timing stats."""
 
 import numpy as np
 import pytest
@@ -6,6 +7,8 @@ import pytest
 from cea_arm_control.pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
 from cea_arm_control.update_timing import UpdateTimer
 from cea_arm_model import gravity_torque, load_params
+from cea_arm_model.control_law import pd_gravity_torque
+from cea_arm_model.polynomial import evaluate_polynomial
 
 ARM = load_params()
 
@@ -73,16 +76,16 @@ def test_update_timer_percentiles_match_numpy():
 
 
 @pytest.mark.parametrize("compiled", [True, False])
-def test_update_kernel_equals_the_numpy_law(compiled):
-    from cea_arm_control.trajectory_sampler import evaluate_polynomial
-    from cea_arm_control.update_kernel import KERNEL, PYTHON_UPDATE
-
-    kernel = KERNEL if compiled else PYTHON_UPDATE
-    if kernel is None:
-        pytest.skip("numba not installed")
+def test_update_equals_the_reference_law(compiled, monkeypatch):
+    """PdGravityLaw.update (the compiled kernel, or the numpy path without numba) against
+    cea_arm_model.control_law.pd_gravity_torque on the desired state of the polynomial."""
     rng = np.random.default_rng(0)
     gravity = gravity_function(ARM)
     law = PdGravityLaw(rng.uniform(100, 1e4, 6), rng.uniform(1, 500, 6), ARM.torque_limit, gravity)
+    if compiled and law._kernel is None:
+        pytest.skip("numba not installed")
+    if not compiled:
+        monkeypatch.setattr(law, "_kernel", None)
     out = np.zeros((4, 6))
     saw_saturation = False
     for _ in range(50):
@@ -90,14 +93,15 @@ def test_update_kernel_equals_the_numpy_law(compiled):
         state = np.stack([q, rng.uniform(-2, 2, 6)])
         coeffs = rng.uniform(-1, 1, (6, 6)) * np.array([1, 1, 1, 10, 10, 10])[:, None]
         coeffs[0] += q
-        tau = float(rng.uniform(0, 0.2))
-        n = kernel(state, coeffs, tau, gravity(q).copy(), law.kp, law.kd, law.torque_limits, out)
-        des = evaluate_polynomial(coeffs, tau)
-        ref = law.evaluate(state[0], state[1], des.q, des.qdot)
-        np.testing.assert_allclose(out[0], ref.torque, rtol=1e-12, atol=1e-9)
+        t = float(rng.uniform(0, 0.2))
+        n = law.update(state, coeffs, t, out)
+        des = evaluate_polynomial(coeffs, t)
+        torque, saturated = pd_gravity_torque(state[0], state[1], des.q, des.qdot, gravity_torque(ARM, q),
+                                              law.kp, law.kd, law.torque_limits)
+        np.testing.assert_allclose(out[0], torque, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(out[1], des.q - state[0], atol=1e-12)
         np.testing.assert_allclose(out[2], des.qdot - state[1], atol=1e-12)
-        np.testing.assert_array_equal(out[3] > 0, ref.saturated)
-        assert n == ref.saturated.sum()
+        np.testing.assert_array_equal(out[3] > 0, saturated)
+        assert n == saturated.sum()
         saw_saturation |= bool(n)
     assert saw_saturation  # the draws exercise the clipping too

@@ -7,10 +7,6 @@ from cea_arm_control.trajectory_sampler import (
     DesiredState,
     TrajectoryError,
     TrajectorySampler,
-    cubic_coefficients,
-    evaluate_polynomial,
-    linear_coefficients,
-    quintic_coefficients,
     validate_trajectory,
 )
 from cea_arm_model import load_params, quintic
@@ -34,54 +30,6 @@ def _points(positions, velocities=None, accelerations=None):
 
 def _validate(points, times, names=NAMES):
     return validate_trajectory(names, points, times, NAMES, ARM.q_min, ARM.q_max)
-
-
-def _random_state(rng, scale=1.0):
-    return rng.uniform(-scale, scale, 6)
-
-
-def _fd_check(coeffs, duration):
-    """qdot and qddot of the polynomial agree with central differences of q and qdot."""
-    h = 1e-6
-    for tau in np.linspace(0.1, 0.9, 5) * duration:
-        s = evaluate_polynomial(coeffs, tau)
-        sp, sm = evaluate_polynomial(coeffs, tau + h), evaluate_polynomial(coeffs, tau - h)
-        np.testing.assert_allclose((sp.q - sm.q) / (2 * h), s.qdot, rtol=1e-6, atol=1e-6)
-        np.testing.assert_allclose((sp.qdot - sm.qdot) / (2 * h), s.qddot, rtol=1e-6, atol=1e-5)
-
-
-def test_quintic_segment_meets_all_six_boundary_conditions():
-    rng = np.random.default_rng(0)
-    q0, v0, a0, q1, v1, a1 = (_random_state(rng) for _ in range(6))
-    T = 0.37
-    c = quintic_coefficients(q0, v0, a0, q1, v1, a1, T)
-    s0, s1 = evaluate_polynomial(c, 0.0), evaluate_polynomial(c, T)
-    for got, want in ((s0.q, q0), (s0.qdot, v0), (s0.qddot, a0), (s1.q, q1), (s1.qdot, v1), (s1.qddot, a1)):
-        np.testing.assert_allclose(got, want, atol=1e-12)
-    _fd_check(c, T)
-
-
-def test_cubic_segment_meets_positions_and_velocities():
-    rng = np.random.default_rng(0)
-    q0, v0, q1, v1 = (_random_state(rng) for _ in range(4))
-    T = 0.25
-    c = cubic_coefficients(q0, v0, q1, v1, T)
-    s0, s1 = evaluate_polynomial(c, 0.0), evaluate_polynomial(c, T)
-    for got, want in ((s0.q, q0), (s0.qdot, v0), (s1.q, q1), (s1.qdot, v1)):
-        np.testing.assert_allclose(got, want, atol=1e-12)
-    # A cubic has a constant third derivative: qddot is linear in time.
-    mid = evaluate_polynomial(c, T / 2).qddot
-    np.testing.assert_allclose(mid, (s0.qddot + s1.qddot) / 2, atol=1e-9)
-    _fd_check(c, T)
-
-
-def test_linear_segment_is_a_straight_line():
-    rng = np.random.default_rng(0)
-    q0, q1 = _random_state(rng), _random_state(rng)
-    c = linear_coefficients(q0, q1, 2.0)
-    np.testing.assert_allclose(evaluate_polynomial(c, 0.5).q, q0 + 0.25 * (q1 - q0), atol=1e-12)
-    np.testing.assert_allclose(evaluate_polynomial(c, 1.3).qdot, (q1 - q0) / 2.0, atol=1e-12)
-    np.testing.assert_allclose(evaluate_polynomial(c, 1.3).qddot, 0.0, atol=1e-12)
 
 
 def test_report_quintic_as_two_points_equals_the_models_quintic():

@@ -44,11 +44,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accel, line_kernel
+from . import backend, line_kernel
 from .checks import joint_array, vector3
 from .inverse_kinematics import position_and_jacobian, solve_ik_position
 from .kinematics import _link_frames, tool_position
 from .params import ArmParams
+from .polynomial import blend, blend_integral
 
 #: Null-space gain of the joint-limit avoidance [rad^2/s] (see the module docstring).
 DEFAULT_ALPHA = 10.0
@@ -87,12 +88,9 @@ def _time_scaling(length: float, speed: float, sample_period: float, ramp_time: 
     t = np.arange(n + 1) * sample_period
     up = np.clip(t / ramp, 0.0, 1.0)
     down = np.clip((total - t) / ramp, 0.0, 1.0)
-
-    def blend(u):  # r(u) and its integral R(u) = 2.5 u^4 - 3 u^5 + u^6 (R(1) = 1/2)
-        return 10 * u**3 - 15 * u**4 + 6 * u**5, 2.5 * u**4 - 3 * u**5 + u**6
-
-    r_up, big_up = blend(up)
-    r_down, big_down = blend(down)
+    # speed V r(u) on the ramps; distance covered V ramp R(u), R the integral of r
+    r_up, big_up = blend(up)[0], blend_integral(up)
+    r_down, big_down = blend(down)[0], blend_integral(down)
     s = np.where(
         t <= ramp,
         cruise_speed * ramp * big_up,
@@ -325,11 +323,6 @@ def _closed_loop_numpy(params, x_des, xdot_des, null_weight, q_start, sample_per
     return line_kernel.DONE, n, total
 
 
-def fast_pack(params: ArmParams) -> np.ndarray:
-    """The packed parameter vector of the compiled kernels."""
-    return accel.kernels().pack(params)
-
-
 def _empty_plan(reason: str) -> CartesianPlan:
     z6, z3, z = np.zeros((0, 6)), np.zeros((0, 3)), np.zeros(0)
     return CartesianPlan(t=z, q=z6, qdot=z6, qddot=z6, x_des=z3, x=z3, path_error=z,
@@ -397,7 +390,7 @@ def plan_cartesian_line(
         raise ValueError("use_numba: numba is not available (or CEA_ARM_MODEL_NUMBA=0)")
     if kernel is not None:
         status, filled, refine_total = kernel(
-            fast_pack(params), np.asarray(params.q_mid), np.asarray(params.q_max - params.q_min),
+            backend.kernels().pack(params), np.asarray(params.q_mid), np.asarray(params.q_max - params.q_min),
             x_des, xdot_des, null_weight, q0, sample_period, alpha, feedback_gain, refine_tol, max_refine_iter,
             q_out, qdot_out, x_out)
     else:

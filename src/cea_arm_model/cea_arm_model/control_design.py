@@ -1,7 +1,7 @@
 """Sampled-data PD + gravity control: gain design for a sampling period, and tracking runs.
 
-The control law is the report's ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``,
-evaluated from the state at each sampling instant t_k = k T and HELD (zero-order hold)
+The control law is the report's ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``
+(``control_law.pd_gravity_torque``), evaluated from the state at each sampling instant t_k = k T and HELD (zero-order hold)
 over [t_k, t_k + T], as the simulator node applies a command stamped t_k. There is no
 extra delay: the command computed from the state at t_k acts from t_k.
 
@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import joint_array
+from .control_law import pd_gravity_torque
 from .dynamics import gravity_torque, inertia_matrix
 from .integrate import rk4_step
 from .params import ArmParams
@@ -514,6 +515,7 @@ def simulate_tracking(
     q = joint_array(q_d[0] if q0 is None else q0, "q0", allow_batch=False)[0][0].copy()
     qd = np.zeros(N_JOINTS) if qdot0 is None else joint_array(qdot0, "qdot0", allow_batch=False)[0][0].copy()
     limit = np.array(params.torque_limit)
+    law_limit = limit if saturate else np.full(N_JOINTS, np.inf)
 
     qs = np.empty((n_steps + 1, N_JOINTS))
     qds = np.empty((n_steps + 1, N_JOINTS))
@@ -527,13 +529,9 @@ def simulate_tracking(
     diverged = False
     for k in range(n_steps + 1):
         if k % n_sub == 0:
-            tau = kp * (q_d[k] - q) + kd * (qd_d[k] - qd) + gravity_torque(params, q)
+            tau, sat = pd_gravity_torque(q, qd, q_d[k], qd_d[k], gravity_torque(params, q), kp, kd, law_limit)
             n_updates += 1
-            if saturate:
-                sat = np.abs(tau) > limit
-                if sat.any():
-                    tau = np.clip(tau, -limit, limit)
-                    updates_saturated += sat
+            updates_saturated += sat
         qs[k] = q
         qds[k] = qd
         taus[k] = tau

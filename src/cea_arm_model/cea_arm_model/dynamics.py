@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import accel
+from . import backend
 from .checks import joint_array, matching_batch
 from .kinematics import _link_frames, com_jacobians_from_frames, cross3
 from .params import ArmParams
@@ -53,7 +53,7 @@ def _chunked(fn, q: np.ndarray, n_out: int):
 
 def _fast_inertia_gravity(params: ArmParams, qa: np.ndarray, want_a: bool, want_g: bool):
     """A (N, 6, 6) / G (N, 6) by the numba kernel, or None without numba."""
-    fast = accel.kernels()
+    fast = backend.kernels()
     if fast is None:
         return None
     n = qa.shape[0]
@@ -141,7 +141,7 @@ def _rnea(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
 
 def _inverse_dynamics(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
     """RNEA for validated (N, 6) arrays by the numba kernel when available, else numpy."""
-    fast = accel.kernels()
+    fast = backend.kernels()
     if fast is None:
         return _rnea(params, q, qd, qdd, gravity)
     tau = np.empty(q.shape)
@@ -200,8 +200,8 @@ def _forward_dynamics_numpy(params: ArmParams, qa, qda, ta) -> np.ndarray:
 
 def forward_dynamics(params: ArmParams, q, qdot, tau) -> np.ndarray:
     """qddot = A^-1 (tau - C - G - Fv qdot) [rad/s^2], (6,) [batch]."""
-    fast = accel.kernels()
-    if fast is not None and accel.is_state(q) and accel.is_state(qdot) and accel.is_state(tau):
+    fast = backend.kernels()
+    if fast is not None and backend.is_state(q) and backend.is_state(qdot) and backend.is_state(tau):
         qdd = np.empty(6)
         if fast.forward_dynamics_one(fast.pack(params), q, qdot, tau, qdd):
             return qdd

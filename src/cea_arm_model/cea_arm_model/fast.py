@@ -22,6 +22,7 @@ import weakref
 import numpy as np
 from numba import njit
 
+from .hard_stops import apply_hard_stops
 from .params import ArmParams
 
 # Offsets into the packed parameter vector.
@@ -34,6 +35,11 @@ _REFL = 109  # (6,) reflected rotor inertia
 _FV = 115  # (6,) viscous friction
 _CA, _SA = 121, 128  # (7,) cos/sin of alpha
 PACKED_SIZE = 135
+
+# The hard-stop rule of the simulator, compiled for rk4_period. numba's disk cache of
+# rk4_period does not notice a change of hard_stops.py: test_simulation.py's bit-identity
+# test of the two paths catches a stale cache.
+_apply_hard_stops = njit(cache=True)(apply_hard_stops)
 
 _packed_cache: "weakref.WeakKeyDictionary[ArmParams, np.ndarray]" = weakref.WeakKeyDictionary()
 
@@ -343,14 +349,12 @@ def rk4_one(pv, q, qd, tau, dt, q_out, qd_out):
 
 @njit(cache=True)
 def rk4_period(pv, q, qd, tau, dt, n, q_min, q_max, in_contact, q_out, qd_out, contacts):
-    """``n`` RK4 steps (each exactly ``rk4_one``) from (q, qd) (6,) with ``tau`` held, with the
-    simulator's hard stops: the simulator's period in one call.
+    """``n`` RK4 steps (each exactly ``rk4_one``) from (q, qd) (6,) with ``tau`` held, each
+    followed by the simulator's hard stops (``hard_stops.apply_hard_stops``, compiled): the
+    simulator's period in one call.
 
-    After a step whose q leaves [q_min, q_max] (6,): q is clipped to the limits, a velocity
-    into a stop is set to 0, and ``in_contact`` (6,) bool becomes the joints touching a limit;
-    each joint that starts touching is written to ``contacts`` (6 n, 3) int64 as (joint,
-    side 0 lower / 1 upper, step index 1..n). While some joint is in contact, a step that
-    leaves no limit sets ``in_contact`` to the joints exactly at a limit. Final state into
+    ``in_contact`` (6,) bool is updated in place and each new contact written to ``contacts``
+    (6 n, 3) int64 as ``apply_hard_stops`` does, with the step index 1..n. Final state into
     q_out, qd_out. Returns the number of contacts written, or -1 if a step failed (bad
     input, A not SPD; outputs and ``in_contact`` are then unspecified).
     """
@@ -360,38 +364,10 @@ def rk4_period(pv, q, qd, tau, dt, n, q_min, q_max, in_contact, q_out, qd_out, c
     for k in range(n):
         if not rk4_one(pv, qa, va, tau, dt, q_out, qd_out):
             return -1
-        crossed = False
-        touching_before = False
+        m = _apply_hard_stops(q_out, qd_out, q_min, q_max, in_contact, contacts, m, k + 1)
         for i in range(6):
-            if q_out[i] < q_min[i] or q_out[i] > q_max[i]:
-                crossed = True
-            if in_contact[i]:
-                touching_before = True
-        for i in range(6):
-            qi = q_out[i]
-            vi = qd_out[i]
-            if crossed:
-                low = qi < q_min[i]
-                high = qi > q_max[i]
-                qi = min(max(qi, q_min[i]), q_max[i])
-                if low and vi < 0.0:
-                    vi = 0.0
-                if high and vi > 0.0:
-                    vi = 0.0
-                touching = low or high or qi == q_min[i] or qi == q_max[i]
-                if touching and not in_contact[i]:
-                    contacts[m, 0] = i
-                    contacts[m, 1] = 0 if qi == q_min[i] else 1
-                    contacts[m, 2] = k + 1
-                    m += 1
-                in_contact[i] = touching
-            elif touching_before:
-                in_contact[i] = qi == q_min[i] or qi == q_max[i]
-            qa[i] = qi
-            va[i] = vi
-    for i in range(6):
-        q_out[i] = qa[i]
-        qd_out[i] = va[i]
+            qa[i] = q_out[i]
+            va[i] = qd_out[i]
     return m
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import accel
+from . import backend
 from .dynamics import forward_dynamics
 from .params import ArmParams
 
@@ -23,8 +23,8 @@ def rk4_step(params: ArmParams, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray
     """
     if not np.isfinite(dt):
         raise ValueError(f"dt: must be a finite step [s], got {dt!r}")
-    fast = accel.kernels()
-    if fast is not None and accel.is_state(q) and accel.is_state(qdot) and accel.is_state(tau):
+    fast = backend.kernels()
+    if fast is not None and backend.is_state(q) and backend.is_state(qdot) and backend.is_state(tau):
         q_next, qdot_next = np.empty(6), np.empty(6)
         if fast.rk4_one(fast.pack(params), q, qdot, tau, float(dt), q_next, qdot_next):
             return q_next, qdot_next

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accel
+from . import backend
 from .checks import joint_array, vector3
 from .kinematics import _jacobian_from_frames, _link_frames
 from .params import ArmParams
@@ -39,8 +39,8 @@ class IKResult:
 
 def position_and_jacobian(params: ArmParams, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """p_0E (3,) [m] and the linear Jacobian Jv (3, 6) at one configuration q (6,)."""
-    fast = accel.kernels()
-    if fast is not None and accel.is_state(q):
+    fast = backend.kernels()
+    if fast is not None and backend.is_state(q):
         pos, jv = np.empty(3), np.empty((3, 6))
         if fast.position_and_jv(fast.pack(params), q, pos, jv):
             return pos, jv

@@ -5,7 +5,7 @@
 ``fast.position_and_jv`` and the pseudo-inverse ``Jv^T (Jv Jv^T)^-1`` by a 3 x 3
 adjugate, so one sample costs about a microsecond. ``kernel()`` compiles it on first
 use (cached on disk) and returns None when numba is missing or disabled
-(``CEA_ARM_MODEL_NUMBA=0``, see ``accel``); callers then use the numpy path. The two
+(``CEA_ARM_MODEL_NUMBA=0``, see ``backend``); callers then use the numpy path. The two
 paths are checked against each other in the tests.
 
 Status codes returned by the loop: 0 done, 1 refinement did not converge,
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import accel
+from . import backend
 
 DONE, NOT_CONVERGED, SINGULAR, NOT_FINITE = 0, 1, 2, 3
 #: det(Jv Jv^T) below this [m^6] is treated as a singular configuration.
@@ -127,7 +127,7 @@ def kernel():
     """The compiled ``_closed_loop_line(pv, ...)`` (pv = ``fast.pack(params)``), or None."""
     global _compiled, _position_and_jv
     if _compiled is _UNSET:
-        fast = accel.kernels()
+        fast = backend.kernels()
         if fast is None:
             _compiled = None
         else:

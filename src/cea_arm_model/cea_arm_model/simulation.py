@@ -4,10 +4,10 @@
 one publish period at a time: ``substeps`` physics steps of ``cea_arm_model.rk4_step``
 (classical RK4 of the full dynamics A, C, G and viscous friction, torque held over the
 period). With numba the whole period, hard stops included, runs as one compiled call
-(``cea_arm_model.fast.rk4_period``, the same arithmetic as ``rk4_step`` and ``_hard_stop``,
-so the states are bit-identical). Simulated time is kept as an integer count of periods, so
-stamps are exact integer nanoseconds and two runs with the same commands give bit-identical
-states.
+(``cea_arm_model.fast.rk4_period``, the same arithmetic as ``rk4_step`` and the same
+hard stops, ``hard_stops.apply_hard_stops``, so the states are bit-identical). Simulated
+time is kept as an integer count of periods, so stamps are exact integer nanoseconds and
+two runs with the same commands give bit-identical states.
 
 ``check_command`` turns a received (names, efforts) pair into a torque vector (6,) [N m]
 in the model's joint order, or raises ``CommandError`` saying what is wrong.
@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import accel
+from . import backend
+from .hard_stops import LOWER, apply_hard_stops
 from .integrate import rk4_step
 from .params import ArmParams
 
@@ -123,7 +124,7 @@ class ArmSimulation:
         self.physics_step = float(physics_step)
         self.substeps = steps_per_period(self.physics_step, float(publish_rate))
         self.period_ns = int(round(1e9 / float(publish_rate)))
-        self._fast = accel.kernels()          # the model's numba kernels, or None (numpy path)
+        self._fast = backend.kernels()          # the model's numba kernels, or None (numpy path)
         self._packed = self._fast.pack(params) if self._fast is not None else None
         self._q_buf, self._qdot_buf = np.empty(N_JOINTS), np.empty(N_JOINTS)
         self._contacts = np.empty((N_JOINTS * self.substeps, 3), dtype=np.int64)  # (joint, side, step)
@@ -202,38 +203,23 @@ class ArmSimulation:
         self.applied = tau
         q, qdot = self.q, self.qdot
         q_min, q_max = self.params.q_min, self.params.q_max
+        in_contact = self.in_contact.copy()
+        found = -1
         if self._fast is not None:
             # The whole period, hard stops included, in one compiled call.
-            in_contact = self.in_contact.copy()
             found = self._fast.rk4_period(self._packed, q, qdot, tau, self.physics_step, self.substeps,
                                           q_min, q_max, in_contact, self._q_buf, self._qdot_buf, self._contacts)
             if found >= 0:
-                for j, side, k in self._contacts[:found]:
-                    report.contacts.append((int(j), "lower" if side == 0 else "upper", int(k) * self.physics_step))
-                self.q, self.qdot, self.in_contact = self._q_buf.copy(), self._qdot_buf.copy(), in_contact
-                return report
-            # a failed step: the step-by-step loop below raises the ValueError that names it
-        k = 0
-        while k < self.substeps:
-            q, qdot = rk4_step(self.params, q, qdot, tau, self.physics_step)
-            k += 1
-            low, high = q < q_min, q > q_max
-            if low.any() or high.any():
-                q, qdot = self._hard_stop(q, qdot, low, high, report, k * self.physics_step)
-            elif self.in_contact.any():
-                self.in_contact[:] = (q == q_min) | (q == q_max)
-        self.q, self.qdot = q, qdot
+                q, qdot = self._q_buf.copy(), self._qdot_buf.copy()
+            else:
+                # a failed step: the step-by-step loop below raises the ValueError that names it
+                in_contact = self.in_contact.copy()
+        if found < 0:
+            found = 0
+            for k in range(1, self.substeps + 1):
+                q, qdot = rk4_step(self.params, q, qdot, tau, self.physics_step)
+                found = apply_hard_stops(q, qdot, q_min, q_max, in_contact, self._contacts, found, k)
+        for j, side, k in self._contacts[:found]:
+            report.contacts.append((int(j), "lower" if side == LOWER else "upper", int(k) * self.physics_step))
+        self.q, self.qdot, self.in_contact = q, qdot, in_contact
         return report
-
-    def _hard_stop(self, q, qdot, low, high, report, when):
-        """Clamp to the limits, remove the velocity into the stop, note new contacts."""
-        q = np.clip(q, self.params.q_min, self.params.q_max)
-        qdot = np.array(qdot)
-        qdot[low & (qdot < 0)] = 0.0
-        qdot[high & (qdot > 0)] = 0.0
-        touching = low | high | (q == self.params.q_min) | (q == self.params.q_max)
-        for j in np.nonzero(touching & ~self.in_contact)[0]:
-            side = "lower" if q[j] == self.params.q_min[j] else "upper"
-            report.contacts.append((int(j), side, when))
-        self.in_contact = touching
-        return q, qdot

@@ -9,13 +9,12 @@ import numpy as np
 from .checks import joint_array
 from .dynamics import inverse_dynamics
 from .params import ArmParams
-
-#: Peak of |r''(s)| for r(s) = 10 s^3 - 15 s^4 + 6 s^5, reached at s = 1/2 +- sqrt(3)/6.
-QUINTIC_PEAK_ACCEL = 10.0 / np.sqrt(3.0)
+from .polynomial import QUINTIC_PEAK_ACCEL, blend
 
 
 def quintic(q_start, q_goal, t_final: float, t):
-    """Rest-to-rest quintic ``q(t) = q_start + r(t/t_final) D``, D = q_goal - q_start.
+    """Rest-to-rest quintic ``q(t) = q_start + r(t/t_final) D``, D = q_goal - q_start,
+    r the time scaling ``polynomial.blend``.
 
     ``t`` scalar or (M,) [s], clamped to [0, t_final]. Returns (q, qdot, qddot), each
     (6,) for a scalar t or (M, 6).
@@ -30,10 +29,8 @@ def quintic(q_start, q_goal, t_final: float, t):
     scalar = t_arr.ndim == 0
     s = np.clip(np.atleast_1d(t_arr) / t_final, 0.0, 1.0)[:, None]
     d = (q1 - q0)[0]
-    r = 10 * s**3 - 15 * s**4 + 6 * s**5
-    dr = (30 * s**2 - 60 * s**3 + 30 * s**4) / t_final
-    ddr = (60 * s - 180 * s**2 + 120 * s**3) / t_final**2
-    q, qd, qdd = q0[0] + r * d, dr * d, ddr * d
+    r, dr, ddr = blend(s)
+    q, qd, qdd = q0[0] + r * d, dr / t_final * d, ddr / t_final**2 * d
     if scalar:
         return q[0], qd[0], qdd[0]
     return q, qd, qdd

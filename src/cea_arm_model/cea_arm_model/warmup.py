@@ -16,8 +16,9 @@ import numpy as np
 
 def warm_up() -> float:
     """Call every dispatched kernel once on small inputs; returns the wall time [s]."""
-    from . import accel
+    from . import backend
     from .cartesian import plan_cartesian_line
+    from .control_law import update_kernel
     from .dynamics import coriolis_torque, forward_dynamics, gravity_torque, inertia_and_gravity, inverse_dynamics
     from .dynamics import inertia_matrix
     from .integrate import rk4_step
@@ -26,7 +27,7 @@ def warm_up() -> float:
     from .params import load_params
 
     start = time.perf_counter()
-    if accel.kernels() is None:
+    if backend.kernels() is None:
         return 0.0
     p = load_params()
     q = p.q_mid.copy()
@@ -35,9 +36,10 @@ def warm_up() -> float:
     forward_dynamics(p, q, z, z)
     forward_dynamics(p, batch, batch * 0, batch * 0)
     rk4_step(p, q, z, z, 1e-4)
-    kernels = accel.kernels()  # the simulator's period kernel
+    kernels = backend.kernels()  # the simulator's period kernel
     kernels.rk4_period(kernels.pack(p), q, z, z, 1e-4, 1, p.q_min, p.q_max, np.zeros(6, dtype=bool),
                        np.empty(6), np.empty(6), np.empty((6, 3), dtype=np.int64))
+    update_kernel()  # the controller's per-update kernel
     inertia_matrix(p, q)
     gravity_torque(p, q)
     inertia_and_gravity(p, batch)

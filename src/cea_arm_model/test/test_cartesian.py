@@ -182,3 +182,17 @@ def test_line_samples_bad_input():
         line_samples(X_START, X_GOAL, speed=0.0)
     with pytest.raises(ValueError, match="sample_period"):
         line_samples(X_START, X_GOAL, sample_period=-1e-3)
+
+
+def test_segment_distance_identities():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=3), rng.normal(size=3)
+    s = rng.uniform(0, 1, size=20)
+    on = a + s[:, None] * (b - a)
+    np.testing.assert_allclose(segment_distance(on, a, b), 0.0, atol=1e-12)
+    n = np.cross(b - a, rng.normal(size=3))
+    n /= np.linalg.norm(n)
+    np.testing.assert_allclose(segment_distance(on + 0.01 * n, a, b), 0.01, rtol=1e-9)
+    beyond = b + 0.5 * (b - a)  # past the end: the distance to the end point
+    assert segment_distance(beyond[None], a, b)[0] == pytest.approx(0.5 * np.linalg.norm(b - a))
+    assert segment_distance(on, a, a) == pytest.approx(np.linalg.norm(on - a, axis=1))

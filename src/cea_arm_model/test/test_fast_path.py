@@ -1,6 +1,6 @@
 """The numba kernels (fast.py) against the numpy reference path, to 1e-12.
 
-The numpy path is forced by hiding the kernels (``accel._kernels = None``), exactly what
+The numpy path is forced by hiding the kernels (``backend._kernels = None``), exactly what
 happens when numba cannot be imported. Tolerance 1e-12 absolute for quantities of order
 1-100 (kinematics, A, G, torques); 1e-12 relative to the largest entry for accelerations.
 """
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import cea_arm_model as cam
-from cea_arm_model import accel
+from cea_arm_model import backend
 from cea_arm_model.inverse_kinematics import position_and_jacobian, solve_ik_position
 
 pytest.importorskip("numba")
@@ -25,7 +25,7 @@ def numpy_only(monkeypatch):
 
     class _Ctx:
         def __enter__(self):
-            monkeypatch.setattr(accel, "_kernels", None)
+            monkeypatch.setattr(backend, "_kernels", None)
 
         def __exit__(self, *exc):
             monkeypatch.undo()
@@ -34,10 +34,10 @@ def numpy_only(monkeypatch):
 
 
 def _both(numpy_only, fn):
-    assert accel.kernels() is not None
+    assert backend.kernels() is not None
     fast = fn()
     with numpy_only:
-        assert accel.kernels() is None
+        assert backend.kernels() is None
         ref = fn()
     return fast, ref
 
@@ -96,7 +96,7 @@ def test_bad_input_still_named_on_fast_path(params):
 
 
 def test_env_switch_forces_numpy():
-    code = "from cea_arm_model import accel; print(accel.kernels() is None)"
+    code = "from cea_arm_model import backend; print(backend.kernels() is None)"
     env = dict(os.environ, CEA_ARM_MODEL_NUMBA="0")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "True"

@@ -33,6 +33,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from cea_arm_model import load_params
+from cea_arm_model.scenario import load_report_scenario
 
 from cea_arm_ros import node_main as clean_exit
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
@@ -44,15 +45,7 @@ REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind 
 
 
 def report_q_di() -> list:
-    """The report's initial configuration q_di [rad], from the model's scenario data.
-
-    Falls back to the issue's value (-1, 0, -1, -1, -1, -1) when this cea_arm_model has
-    no scenario loader.
-    """
-    try:
-        from cea_arm_model.scenario import load_report_scenario
-    except ImportError:
-        return [-1.0, 0.0, -1.0, -1.0, -1.0, -1.0]
+    """The report's initial configuration q_di [rad], from the model's scenario data."""
     return [float(v) for v in load_report_scenario().q_di]
 
 
