@@ -6,12 +6,13 @@ bag tool's reader (``cea_arm_bag``); ``evaluate(run, params)`` turns them
 into a ``Summary``: per-joint maxima, the Cartesian path error during the line, and a
 list of ``Check`` verdicts with their thresholds. The checks on the run's data (tracking
 error, torques, gaps) are ``cea_arm_bag.run_check``'s, the ones ``bag check`` makes; the
-scenario's own expectations (three motions, their end errors, the line) are here. Times [s] are ROS time (the
-simulator's clock), angles [rad], torques [N·m], positions [m] in frame 0.
+scenario's own expectations (three motions, their end errors, the line) are here. Times
+[s] are ROS time (the simulator's clock), angles [rad], torques [N·m], positions [m] in
+frame 0.
 
 Thresholds (``Thresholds``), chosen before any run and documented in doc/demo.md:
 
-* tracking error < 0.05 rad on every joint: the report's own criterion for Q20;
+* tracking error <= 0.05 rad on every joint: the report's own criterion for Q20;
 * peak torque below the joint torque limit tau_max·r_red: a torque at the limit means
   the simulator saturated the command, i.e. the plan or the loop asked for more than
   the drives have;
@@ -83,7 +84,7 @@ class Run:
     error: np.ndarray  # (M, 6) q_d - q [rad]
     trajectories: list  # [RecordedMotion], in receive order
     cartesian_goals: list  # [(3,) ndarray] [m]
-    streams: dict = field(default_factory=dict)  # bagfile.run_data.load_run's JointStreams (for plot_run)
+    streams: dict = field(default_factory=dict)  # cea_arm_bag.run_data.load_run's JointStreams (for plot_run)
 
 
 @dataclass
