@@ -10,23 +10,18 @@ import time
 
 import numpy as np
 import pytest
-from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cea_arm_model import load_params
 from cea_arm_model.scenario import load_report_scenario
+from cea_arm_ros import qos
+from cea_arm_ros.messages import duration_from_seconds, seconds_to_ns, time_from_ns, to_seconds
 
 JOINTS = [f"joint{k}" for k in range(1, 7)]
-
-
-def _dur(seconds):
-    ns = int(round(seconds * 1e9))
-    return Duration(sec=ns // 10**9, nanosec=ns % 10**9)
 
 
 class Observer:
@@ -38,23 +33,23 @@ class Observer:
         self.clock = None
         node = probe.node
         if with_states:
-            node.create_subscription(JointState, "/joint_states", self._on_state, 100)
-        node.create_subscription(DiagnosticStatus, "/planner_status", self.statuses.append, 10)
+            node.create_subscription(JointState, "/joint_states", self._on_state, qos.with_depth(qos.JOINT_STATES, 100))
+        node.create_subscription(DiagnosticStatus, "/planner_status", self.statuses.append, qos.PLANNER_STATUS)
         # best effort: the simulator's /clock QoS (a reliable reader would not match)
-        node.create_subscription(Clock, "/clock", self._on_clock,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self.goal_pub = node.create_publisher(JointTrajectoryPoint, "/joint_goal", 10)
+        node.create_subscription(Clock, "/clock", self._on_clock, qos.with_depth(qos.CLOCK, 10))
+        self.goal_pub = node.create_publisher(JointTrajectoryPoint, "/joint_goal", qos.JOINT_GOAL)
 
     def _on_state(self, msg):
         if list(msg.name) == JOINTS and len(msg.position) == 6 and len(msg.velocity) == 6:
-            self.states.append((time.monotonic(), msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec,
+            self.states.append((time.monotonic(), to_seconds(msg.header.stamp),
                                 np.array(msg.position), np.array(msg.velocity)))
 
     def _on_clock(self, msg):
-        self.clock = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        self.clock = to_seconds(msg.clock)
 
     def send_goal(self, q, duration):
-        self.goal_pub.publish(JointTrajectoryPoint(positions=[float(v) for v in q], time_from_start=_dur(duration)))
+        self.goal_pub.publish(JointTrajectoryPoint(positions=[float(v) for v in q],
+                                                   time_from_start=duration_from_seconds(duration)))
 
 
 def _start_recorder(processes, path):
@@ -164,7 +159,7 @@ def _bad_trajectories(params):
         return JointTrajectory(joint_names=names, points=points)
 
     def pt(q, t):
-        return JointTrajectoryPoint(positions=[float(v) for v in q], time_from_start=_dur(t))
+        return JointTrajectoryPoint(positions=[float(v) for v in q], time_from_start=duration_from_seconds(t))
 
     mid = (params.q_min + params.q_max) / 2
     outside = mid.copy()
@@ -187,11 +182,11 @@ def _bad_goals(params):
     outside = mid.copy()
     outside[4] = params.q_min[4] - 0.3
     return [
-        JointTrajectoryPoint(positions=[0.0] * 5, time_from_start=_dur(1.0)),
-        JointTrajectoryPoint(positions=[math.nan] * 6, time_from_start=_dur(1.0)),
-        JointTrajectoryPoint(positions=[float(v) for v in outside], time_from_start=_dur(1.0)),
-        JointTrajectoryPoint(positions=[math.inf] + [0.0] * 5, time_from_start=_dur(1.0)),
-        JointTrajectoryPoint(positions=[], time_from_start=_dur(0.0)),
+        JointTrajectoryPoint(positions=[0.0] * 5, time_from_start=duration_from_seconds(1.0)),
+        JointTrajectoryPoint(positions=[math.nan] * 6, time_from_start=duration_from_seconds(1.0)),
+        JointTrajectoryPoint(positions=[float(v) for v in outside], time_from_start=duration_from_seconds(1.0)),
+        JointTrajectoryPoint(positions=[math.inf] + [0.0] * 5, time_from_start=duration_from_seconds(1.0)),
+        JointTrajectoryPoint(positions=[], time_from_start=duration_from_seconds(0.0)),
     ]
 
 
@@ -217,11 +212,14 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     obs = Observer(ros_node, with_states=False)
     node = ros_node.node
     pubs = {
-        "effort_commands": node.create_publisher(JointState, "/effort_commands", 100),
-        "joint_states": node.create_publisher(JointState, "/joint_states", 100),
-        "joint_trajectory": node.create_publisher(JointTrajectory, "/joint_trajectory", 100),
-        "joint_goal": node.create_publisher(JointTrajectoryPoint, "/joint_goal", 100),
-        "cartesian_goal": node.create_publisher(PointStamped, "/cartesian_goal", 100),
+        "effort_commands": node.create_publisher(JointState, "/effort_commands",
+                                                 qos.with_depth(qos.EFFORT_COMMANDS, 100)),
+        "joint_states": node.create_publisher(JointState, "/joint_states", qos.with_depth(qos.JOINT_STATES, 100)),
+        "joint_trajectory": node.create_publisher(JointTrajectory, "/joint_trajectory",
+                                                  qos.with_depth(qos.JOINT_TRAJECTORY, 100)),
+        "joint_goal": node.create_publisher(JointTrajectoryPoint, "/joint_goal", qos.with_depth(qos.JOINT_GOAL, 100)),
+        "cartesian_goal": node.create_publisher(PointStamped, "/cartesian_goal",
+                                                qos.with_depth(qos.CARTESIAN_GOAL, 100)),
     }
     states = []
     node.create_subscription(JointState, "/joint_states",
@@ -238,7 +236,7 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     t_good = obs.clock
     bad_goals, bad_points = _bad_goals(params), _bad_points()
     for rnd in range(5):
-        stamp = Time(sec=int(obs.clock), nanosec=int(round((obs.clock % 1) * 1e9)) % 10**9)
+        stamp = time_from_ns(seconds_to_ns(obs.clock))
         for msg in _bad_states():
             msg.header.stamp = stamp
             pubs["effort_commands"].publish(msg)

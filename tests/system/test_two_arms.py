@@ -10,15 +10,16 @@ simulated times advance independently and nothing publishes the global ``/clock`
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cea_arm_model.scenario import load_report_scenario
+from cea_arm_ros import qos
+from cea_arm_ros.messages import duration_from_seconds, to_seconds
 
 #: The simulators publish /clock best effort (ROS's clock QoS): a reliable reader would not match.
-CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+CLOCK_QOS = qos.with_depth(qos.CLOCK, 10)
 
 ARMS = ("/arm1", "/arm2")
 
@@ -36,12 +37,13 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     global_clock = []
     goal_pubs = {}
     for ns in ARMS:
-        node.create_subscription(DiagnosticStatus, f"{ns}/planner_status", statuses[ns].append, 10)
-        node.create_subscription(JointTrajectory, f"{ns}/joint_trajectory", trajectories[ns].append, 10)
+        node.create_subscription(DiagnosticStatus, f"{ns}/planner_status", statuses[ns].append, qos.PLANNER_STATUS)
+        node.create_subscription(JointTrajectory, f"{ns}/joint_trajectory", trajectories[ns].append,
+                                 qos.JOINT_TRAJECTORY)
         node.create_subscription(
-            Clock, f"{ns}/clock", lambda m, ns=ns: clocks.__setitem__(ns, m.clock.sec + 1e-9 * m.clock.nanosec),
+            Clock, f"{ns}/clock", lambda m, ns=ns: clocks.__setitem__(ns, to_seconds(m.clock)),
             CLOCK_QOS)
-        goal_pubs[ns] = node.create_publisher(JointTrajectoryPoint, f"{ns}/joint_goal", 10)
+        goal_pubs[ns] = node.create_publisher(JointTrajectoryPoint, f"{ns}/joint_goal", qos.JOINT_GOAL)
     node.create_subscription(Clock, "/clock", global_clock.append, CLOCK_QOS)
 
     expected = {f"{ns}/{n}" for ns in ARMS for n in ("cea_arm_sim", "cea_arm_controller", "cea_arm_planner")}
@@ -60,7 +62,7 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     for ns in ARMS:
         dur = 0.6 if ns == "/arm1" else 0.0
         goal_pubs[ns].publish(JointTrajectoryPoint(positions=[float(v) for v in goals[ns]],
-                                                   time_from_start=_duration(dur)))
+                                                   time_from_start=duration_from_seconds(dur)))
     assert ros_node.spin_until(lambda: all(statuses[ns] for ns in ARMS), 60.0), "no planner_status"
     for ns in ARMS:
         assert statuses[ns][0].level == DiagnosticStatus.OK, f"{ns}: {statuses[ns][0].message}"
@@ -77,7 +79,7 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
         np.testing.assert_allclose(end, goals[ns], atol=1e-9)
     final = {}
     subs = [node.create_subscription(JointState, f"{ns}/joint_states",
-                                     lambda m, ns=ns: final.__setitem__(ns, np.array(m.position)), 10)
+                                     lambda m, ns=ns: final.__setitem__(ns, np.array(m.position)), qos.JOINT_STATES)
             for ns in ARMS]
     assert ros_node.spin_until(lambda: len(final) == 2, 20.0)
     for ns in ARMS:
@@ -89,10 +91,3 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     for ns in ARMS:
         for name, proc in procs[ns].items():
             assert proc.running, f"{ns} {name} died"
-
-
-def _duration(seconds):
-    from builtin_interfaces.msg import Duration
-
-    ns = int(round(seconds * 1e9))
-    return Duration(sec=ns // 10**9, nanosec=ns % 10**9)

@@ -96,8 +96,14 @@ def cmd_export(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from cea_arm_model import CONTROL_PERIOD, TRACKING_TOLERANCE
+
     from .run_check import check_gaps, check_torques, check_tracking
 
+    if args.max_tracking_error is None:
+        args.max_tracking_error = TRACKING_TOLERANCE
+    if args.period is None:
+        args.period = CONTROL_PERIOD
     if not args.max_tracking_error > 0:
         raise BagError(f"--max-tracking-error must be > 0, got {args.max_tracking_error}")
     if not args.period > 0:
@@ -146,8 +152,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("check", help="verdicts: tracking error, torque limits, gaps; exit 0 only if all hold")
     p.add_argument("bag")
-    p.add_argument("--max-tracking-error", type=float, default=0.05, help="per joint [rad] (default 0.05)")
-    p.add_argument("--period", type=float, default=0.001, help="nominal period of the streams [s] (default 0.001)")
+    p.add_argument("--max-tracking-error", type=float, help="per joint [rad] (default: the report's Q20 "
+                   "criterion, cea_arm_model.TRACKING_TOLERANCE)")
+    p.add_argument("--period", type=float, help="nominal period of the streams [s] (default: the control "
+                   "period, cea_arm_model.CONTROL_PERIOD)")
     p.add_argument("--streams", nargs="*", default=["joint_states", "effort_commands", "tracking_error"],
                    help="1 kHz streams checked for gaps")
     p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")

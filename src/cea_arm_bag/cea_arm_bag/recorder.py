@@ -31,6 +31,8 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import qos
+from cea_arm_ros.messages import to_ns
 from cea_arm_ros.polled import passive_subscription, take_all
 from .sequence_gaps import SequenceGaps
 from . import BagError, BagWriter, offered_qos_yaml
@@ -194,8 +196,7 @@ class Recorder(Node):
         and rclpy's time source stops taking every /clock message through the executor
         (383 us of CPU each at 1 kHz, bench/bench_executors.py); the node clock is then the system clock."""
         self._clock_sub = passive_subscription(
-            self, ClockMsg, CLOCK_TOPIC, QoSProfile(depth=self._depth, reliability=ReliabilityPolicy.BEST_EFFORT),
-            raw=True)
+            self, ClockMsg, CLOCK_TOPIC, qos.with_depth(qos.CLOCK, self._depth), raw=True)
         time_source = getattr(self, "_time_source", None)  # rclpy's TimeSource of this node
         if time_source is not None and hasattr(time_source, "ros_time_is_active"):
             time_source.ros_time_is_active = False
@@ -235,7 +236,7 @@ class Recorder(Node):
         for received, _, topic, data, info in batch:
             if topic == CLOCK_TOPIC and self._clock_sub is not None:
                 stamp = deserialize_message(data, ClockMsg).clock
-                self._clock_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+                self._clock_ns = to_ns(stamp)
             channel = channels.get(topic)
             if channel is None:  # /clock read for the log times only
                 continue

@@ -25,6 +25,8 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import qos
+from cea_arm_ros.messages import time_from_ns
 from . import BagError, BagReader
 from .qos_parse import parse_offered_qos
 from .types import message_class
@@ -81,8 +83,7 @@ class Replay(Node):
         if self.clock:
             selected = [t for t in selected if t != "/clock"]
             # best effort, newest only: ROS's clock QoS, as the simulator publishes it
-            self._clock_pub = self.create_publisher(
-                Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            self._clock_pub = self.create_publisher(Clock, "/clock", qos.CLOCK)
         self._outputs = {}
         for topic in selected:
             info = self.bag.topics[topic]
@@ -137,7 +138,7 @@ class Replay(Node):
                     break
                 time.sleep(remaining - SPIN_WAIT_S if remaining > 2 * SPIN_WAIT_S else 0)
             if self.clock and log_time != last_clock:
-                self._clock_pub.publish(Clock(clock=_time_msg(log_time)))
+                self._clock_pub.publish(Clock(clock=time_from_ns(log_time)))
                 last_clock = log_time
             self._outputs[topic].publish(data)
             self.published[topic] += 1
@@ -148,12 +149,6 @@ class Replay(Node):
             self._thread.join(timeout=2.0)
         self.bag.close()
         super().destroy_node()
-
-
-def _time_msg(ns: int):
-    from builtin_interfaces.msg import Time
-
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def main(args=None) -> int:

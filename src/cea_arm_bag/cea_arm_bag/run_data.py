@@ -10,6 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cea_arm_model.joints import JointOrderError
+from cea_arm_ros.messages import JointStateDecoder, to_seconds
+
 from .errors import BagError
 from .reader import BagReader
 
@@ -34,33 +37,24 @@ def stream_topic(bag: BagReader, name: str, namespace: str = "/") -> str | None:
     return topic if topic in bag.topics else None
 
 
-def _column(values, order, n_msg_fields: int) -> np.ndarray:
-    if len(values) == 0:
-        return np.full(len(order), np.nan)
-    arr = np.asarray(values, dtype=float)
-    if len(arr) != n_msg_fields:
-        raise BagError(f"a message has {len(arr)} values for {n_msg_fields} joint names")
-    return arr[order]
-
-
 def load_joint_stream(bag: BagReader, topic: str, joint_names) -> JointStream:
-    """Every JointState of ``topic`` as arrays over ``joint_names``."""
+    """Every JointState of ``topic`` as arrays over ``joint_names`` (an empty field gives NaN).
+
+    Raises BagError naming the topic when a message's names cannot be put in that order
+    (``cea_arm_model.joints`` vocabulary).
+    """
     if bag.topics[topic].type_name != "sensor_msgs/msg/JointState":
         raise BagError(f"{topic}: expected sensor_msgs/msg/JointState, got {bag.topics[topic].type_name}")
-    t, q, qd, tau = [], [], [], []
+    decoder = JointStateDecoder(joint_names)
+    t, rows = [], []
     for _log, msg in bag.deserialized(topic):
-        names = list(msg.name)
         try:
-            order = [names.index(j) for j in joint_names]
-        except ValueError as err:
-            raise BagError(f"{topic}: a message lacks joint names {list(joint_names)} (has {names})") from err
-        t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-        q.append(_column(msg.position, order, len(names)))
-        qd.append(_column(msg.velocity, order, len(names)))
-        tau.append(_column(msg.effort, order, len(names)))
-    n = len(joint_names)
-    shape = (len(t), n)
-    return JointStream(topic, np.asarray(t), np.reshape(q, shape), np.reshape(qd, shape), np.reshape(tau, shape))
+            rows.append(decoder.arrays(msg, ("position", "velocity", "effort"), empty_as_nan=True))
+        except JointOrderError as err:
+            raise BagError(f"{topic}: a message at {to_seconds(msg.header.stamp):.9f} s: {err}") from err
+        t.append(to_seconds(msg.header.stamp))
+    values = np.reshape(rows, (len(t), 3, len(joint_names)))
+    return JointStream(topic, np.asarray(t), values[:, 0], values[:, 1], values[:, 2])
 
 
 def load_run(bag: BagReader, joint_names, namespace: str = "/") -> dict[str, JointStream]:

@@ -13,19 +13,17 @@ JOINTS = [f"joint{k}" for k in range(1, 7)]
 
 
 def reliable_qos_yaml() -> str:
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from cea_arm_ros import qos
 
-    return offered_qos_yaml([QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)])
+    return offered_qos_yaml([qos.JOINT_STATES])
 
 
 def joint_state_bytes(stamp_ns: int, q, qd, tau) -> bytes:
     from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
 
-    msg = JointState(name=JOINTS, position=list(map(float, q)), velocity=list(map(float, qd)),
-                     effort=list(map(float, tau)))
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return serialize_message(msg)
+    from cea_arm_ros.messages import joint_state_message
+
+    return serialize_message(joint_state_message(int(stamp_ns), q, qd, tau, JOINTS))
 
 
 def write_run(path, n: int = 500, *, error_joint: int | None = None, error: float = 0.0,
@@ -33,6 +31,8 @@ def write_run(path, n: int = 500, *, error_joint: int | None = None, error: floa
     """A synthetic 1 kHz run (joint_states, tracking_error, effort_commands, /clock); returns n."""
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
+
+    from cea_arm_ros.messages import time_from_ns
 
     rng = np.random.default_rng(seed)
     t0 = 1_000_000_000
@@ -51,8 +51,7 @@ def write_run(path, n: int = 500, *, error_joint: int | None = None, error: floa
             if error_joint is not None and i == n // 2:
                 e[error_joint] = error
             tau = rng.uniform(-100, 100, 6)
-            c = Clock()
-            c.clock.sec, c.clock.nanosec = divmod(stamp, 1_000_000_000)
+            c = Clock(clock=time_from_ns(stamp))
             bag.write(clock, serialize_message(c), stamp, stamp)
             bag.write(ids["joint_states"], joint_state_bytes(stamp, q, np.zeros(6), tau), stamp, stamp)
             bag.write(ids["tracking_error"], joint_state_bytes(stamp, e, e, np.zeros(6)), stamp, stamp)

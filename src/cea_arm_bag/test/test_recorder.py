@@ -14,6 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from bag_helpers import JOINTS, run_bag  # noqa: E402
 
+from cea_arm_ros.messages import time_from_ns  # noqa: E402
 from cea_arm_ros.processes import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.slow
@@ -26,18 +27,18 @@ def _publish(ros_node, pub, n: int, period: float = 1e-3) -> None:
     start = time.monotonic()
     for i in range(n):
         msg = JointState(name=JOINTS, position=[float(i)] * 6, velocity=[0.5] * 6, effort=[1.0] * 6)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(i * 1_000_000, 1_000_000_000)
+        msg.header.stamp = time_from_ns(i * 1_000_000)
         pub.publish(msg)
         while time.monotonic() < start + (i + 1) * period:
             pass
 
 
 def _start_recorder(processes, ros_node, output: Path, extra=()):
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    pub = ros_node.node.create_publisher(JointState, "joint_states",
-                                         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    from cea_arm_ros import qos
+
+    pub = ros_node.node.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
     proc = processes.start("cea_arm_bag", "recorder", ["--ros-args", "-p", f"output:={output}", *extra])
     ok = ros_node.spin_until(lambda: ros_node.node.get_subscriptions_info_by_topic("/joint_states")
                              and pub.get_subscription_count() > 0, timeout=30)
@@ -108,22 +109,21 @@ def _read_times(path: Path, topic: str) -> list:
 
 def test_log_time_under_use_sim_time_is_the_newest_clock_received_before(processes, ros_node, tmp_path):
     """Interleaved /clock and joint_states: each state is logged at the /clock value sent just before it."""
-    from builtin_interfaces.msg import Time
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import deserialize_message
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
+    from cea_arm_ros import qos
+
     out = tmp_path / "simtime.mcap"
-    clock_pub = ros_node.node.create_publisher(Clock, "/clock",
-                                               QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    clock_pub = ros_node.node.create_publisher(Clock, "/clock", qos.CLOCK)
     proc, pub = _start_recorder(processes, ros_node, out, ["-p", "use_sim_time:=true"])
     assert ros_node.spin_until(lambda: clock_pub.get_subscription_count() > 0, timeout=30), proc.log_text()
     time.sleep(1.0)  # the recorder's graph scan (0.5 s) has found /clock too
     n, base = 300, 7 * 10**9 + 123
     for i in range(n):
         t = base + i * 1_000_000
-        clock_pub.publish(Clock(clock=Time(sec=t // 10**9, nanosec=t % 10**9)))
+        clock_pub.publish(Clock(clock=time_from_ns(t)))
         time.sleep(0.0005)
         msg = JointState(name=JOINTS, position=[float(i)] * 6, velocity=[0.0] * 6, effort=[0.0] * 6)
         pub.publish(msg)

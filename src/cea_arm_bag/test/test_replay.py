@@ -18,20 +18,22 @@ pytestmark = pytest.mark.slow
 
 
 def test_replay_reproduces_joint_states(processes, ros_node, tmp_path):
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+
+    from cea_arm_ros import qos
+    from cea_arm_ros.messages import to_ns
 
     bag_path = tmp_path / "run.mcap"
     n = write_run(bag_path, 600)
     with BagReader(bag_path) as bag:
         recorded = [(t, m.position[0]) for t, m in bag.deserialized("/joint_states")]
     got, clocks = [], []
-    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
     ros_node.node.create_subscription(JointState, "/joint_states",
-                                      lambda m, info: got.append((info["received_timestamp"] * 1e-9, m.position[0])), qos)
-    ros_node.node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
-                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+                                      lambda m, info: got.append((info["received_timestamp"] * 1e-9, m.position[0])),
+                                      qos.with_depth(qos.JOINT_STATES, 2000))
+    ros_node.node.create_subscription(Clock, "/clock", lambda m: clocks.append(to_ns(m.clock)),
+                                      qos.with_depth(qos.CLOCK, 100))
     proc = processes.start("cea_arm_bag", "replay", [bag_path, "--ros-args", "-p", "start_delay:=0.5", "-p", "wait_for:=[/joint_states]"])
     assert ros_node.spin_until(lambda: len(got) >= n or not proc.running, timeout=60), proc.log_text()
     ros_node.spin(0.3)
@@ -50,14 +52,15 @@ def test_replay_reproduces_joint_states(processes, ros_node, tmp_path):
 
 
 def test_replay_rate_and_offset(processes, ros_node, tmp_path):
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+
+    from cea_arm_ros import qos
 
     bag_path = tmp_path / "run.mcap"
     write_run(bag_path, 400)
     got = []
     ros_node.node.create_subscription(JointState, "/joint_states", lambda m, info: got.append((info["received_timestamp"] * 1e-9, m.header.stamp.nanosec)),
-                                      QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE))
+                                      qos.with_depth(qos.JOINT_STATES, 2000))
     proc = processes.start("cea_arm_bag", "replay", [bag_path, "--ros-args", "-p", "start_delay:=0.5", "-p", "wait_for:=[/joint_states]",
                                                      "-p", "rate:=2.0", "-p", "start_offset:=0.1",
                                                      "-p", "topics:=[/joint_states]"])

@@ -131,6 +131,8 @@ def _execute(client, group, motion, args, progress) -> None:
     """Send one motion's goal, wait for the planner's status and for the motion to end."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
+    from cea_arm_ros.messages import to_seconds
+
     from .demo_client import status_duration
     from .demo_scenario import JointMove
 
@@ -150,8 +152,7 @@ def _execute(client, group, motion, args, progress) -> None:
     if duration is None:  # the status carries no duration: take it from the plan itself
         _spin_until(client, group, lambda: len(client.trajectories) > n_traj, 10.0,
                     f"joint_trajectory for '{motion.name}'")
-        tfs = client.trajectories[-1].points[-1].time_from_start
-        duration = tfs.sec + 1e-9 * tfs.nanosec
+        duration = to_seconds(client.trajectories[-1].points[-1].time_from_start)
     progress(f"planned: {status.message} (duration {duration:.4f} s, starting at t = {t_begin:.3f} s)")
     _wait_sim_time(client, group, t_begin + duration + args.settle, args.timeout, 15.0, progress)
 

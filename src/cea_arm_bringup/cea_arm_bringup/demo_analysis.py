@@ -9,7 +9,8 @@ simulator's clock), angles [rad], torques [N·m], positions [m] in frame 0.
 
 Thresholds (``Thresholds``), chosen before any run and documented in doc/demo.md:
 
-* tracking error < 0.05 rad on every joint: the report's own criterion for Q20;
+* tracking error < 0.05 rad on every joint: the report's own criterion for Q20
+  (``cea_arm_model.TRACKING_TOLERANCE``);
 * peak torque below the joint torque limit tau_max·r_red: a torque at the limit means
   the simulator saturated the command, i.e. the plan or the loop asked for more than
   the drives have;
@@ -33,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cea_arm_model import ArmParams, jacobian, tool_position
+from cea_arm_model import TRACKING_TOLERANCE, ArmParams, jacobian, reorder, tool_position
 
 TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal")
 
@@ -46,7 +47,7 @@ class BagReadError(RuntimeError):
 class Thresholds:
     """The demo's pass criteria (see the module docstring for the reasons)."""
 
-    tracking_error: float = 0.05  # rad, per joint, whole run
+    tracking_error: float = TRACKING_TOLERANCE  # rad, per joint, whole run
     path_error: float = 5e-3  # m, during the Cartesian line
     final_joint_error: float = 1e-3  # rad, end of each joint move
     final_tool_error: float = 1e-3  # m, end of the line
@@ -116,6 +117,7 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
     from cea_arm_bag.errors import BagError
     from cea_arm_bag.reader import BagReader
     from cea_arm_bag.run_data import load_run, stream_topic
+    from cea_arm_ros.messages import ns_to_seconds, to_seconds
 
     try:
         with BagReader(bag) as reader:
@@ -128,16 +130,17 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
             trajs, goals = [], []
             if topics["joint_trajectory"] is not None:
                 for log_ns, msg in reader.deserialized(topics["joint_trajectory"]):
-                    order = [list(msg.joint_names).index(j) for j in joint_names]
-                    times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
-                    pos = np.array([np.asarray(p.positions, dtype=float)[order] for p in msg.points])
-                    trajs.append(Trajectory(log_ns * 1e-9, times, pos))
+                    times = np.array([to_seconds(p.time_from_start) for p in msg.points])
+                    given = np.array([p.positions for p in msg.points], dtype=float)  # (K, names)
+                    pos = reorder(msg.joint_names, given.reshape(len(msg.points), len(msg.joint_names)),
+                                  joint_names, "positions")
+                    trajs.append(Trajectory(ns_to_seconds(log_ns), times, pos))
             if topics["cartesian_goal"] is not None:
                 goals = [np.array([m.point.x, m.point.y, m.point.z])
                          for _, m in reader.deserialized(topics["cartesian_goal"])]
     except BagError as err:
         raise BagReadError(str(err)) from err
-    except ValueError as err:  # a trajectory without our joint names
+    except ValueError as err:  # a trajectory without our joint names (JointOrderError) or ragged points
         raise BagReadError(f"{bag}: unusable joint_trajectory ({err})") from err
     if not len(js.t):
         raise BagReadError(f"{bag}: no joint_states messages")

@@ -14,23 +14,18 @@ from __future__ import annotations
 import re
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from cea_arm_ros import qos
+from cea_arm_ros.messages import duration_from_seconds, to_seconds
 from cea_arm_ros.polled import passive_subscription, take_newest
 
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
-
-
-def _duration(seconds: float) -> Duration:
-    ns = int(round(seconds * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def status_duration(status: DiagnosticStatus) -> float | None:
@@ -48,17 +43,17 @@ class ScenarioClient(Node):
 
     def __init__(self):
         super().__init__("cea_arm_demo")
-        self.joint_goal_pub = self.create_publisher(JointTrajectoryPoint, "joint_goal", 10)
-        self.cartesian_goal_pub = self.create_publisher(PointStamped, "cartesian_goal", 10)
+        self.joint_goal_pub = self.create_publisher(JointTrajectoryPoint, "joint_goal", qos.JOINT_GOAL)
+        self.cartesian_goal_pub = self.create_publisher(PointStamped, "cartesian_goal", qos.CARTESIAN_GOAL)
         self.statuses: list = []  # every planner_status received, in order
         self.trajectories: list = []  # (count at receipt, JointTrajectory)
         self._clock_raw: bytes | None = None  # newest /clock, still serialised (decoded when read)
-        self.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, 10)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, 10)
+        self.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, qos.PLANNER_STATUS)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, qos.JOINT_TRAJECTORY)
         # /clock comes at 1 kHz: polled (depth 1 keeps the newest), so that the demo's own CPU
         # use stays small and the two cores go to the simulator and the controller.
         self._clock_sub = passive_subscription(
-            self, Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+            self, Clock, "/clock", qos.CLOCK, raw=True)
 
     def refresh_clock(self) -> None:
         """Take the newest ``/clock`` received (``sim_time`` then reads it)."""
@@ -72,12 +67,12 @@ class ScenarioClient(Node):
         if self._clock_raw is None:
             return None
         msg = deserialize_message(self._clock_raw, Clock)
-        return msg.clock.sec + 1e-9 * msg.clock.nanosec
+        return to_seconds(msg.clock)
 
     def send_joint_goal(self, goal: np.ndarray, duration: float) -> None:
         """``joint_goal``: positions (6,) [rad], ``time_from_start`` = duration [s] (0 = minimum time)."""
         self.joint_goal_pub.publish(
-            JointTrajectoryPoint(positions=[float(v) for v in goal], time_from_start=_duration(duration)))
+            JointTrajectoryPoint(positions=[float(v) for v in goal], time_from_start=duration_from_seconds(duration)))
 
     def send_cartesian_goal(self, target: np.ndarray, frame_id: str = "base") -> None:
         """``cartesian_goal``: tool position (3,) [m] in the base frame 0."""

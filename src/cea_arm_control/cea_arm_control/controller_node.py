@@ -31,7 +31,9 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from cea_arm_model import load_params
+from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
+from cea_arm_ros import qos
+from cea_arm_ros.messages import JointStateDecoder, to_ns, to_seconds
 
 from .gains_files import designed_gains
 from .pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
@@ -39,25 +41,18 @@ from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,
     TrajectorySampler,
-    duration_to_seconds,
     evaluate_polynomial,
     hold_coefficients,
     validate_trajectory,
 )
 from .update_timing import UpdateTimer
 
-#: Nominal control period [s] (the simulator publishes joint_states at 1 kHz).
-CONTROL_PERIOD = 1e-3
 #: How often the state watchdog looks at the newest state's age [s] (wall time).
 WATCHDOG_PERIOD = 0.01
 
 
 class ConfigurationError(RuntimeError):
     """A start-up parameter was refused (already logged by the node)."""
-
-
-def _stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class ControllerNode(Node):
@@ -97,7 +92,7 @@ class ControllerNode(Node):
         self.law = PdGravityLaw(self._param("kp"), self._param("kd"), self._param("torque_limits"), gravity)
         self.state_timeout = float(self.get_parameter("state_timeout").value)
 
-        self._order_cache: dict = {}
+        self._states = JointStateDecoder(self.joint_names)
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
         self._out = np.zeros((4, 6))  # torque, q_d - q, qdot_d - qdot, saturated
         self._sampler: TrajectorySampler | None = None
@@ -116,12 +111,12 @@ class ControllerNode(Node):
         # Writer history 10. A deep one (1000 was tried) makes Fast DDS's shared-memory
         # transport stall this publisher once a reader is killed with SIGKILL (measured:
         # tests/system/test_faults.py, realtime kill); readers keep deep queues instead.
-        self.command_pub = self.create_publisher(JointState, "effort_commands", 10)
-        self.error_pub = self.create_publisher(JointState, "tracking_error", 10)
+        self.command_pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
+        self.error_pub = self.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR)
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
-        self.create_subscription(JointState, "joint_states", self._on_state, 1)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
+        self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"ready: kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
@@ -167,12 +162,12 @@ class ControllerNode(Node):
         try:
             traj = validate_trajectory(
                 msg.joint_names, msg.points,
-                [duration_to_seconds(p.time_from_start.sec, p.time_from_start.nanosec) for p in msg.points],
+                [to_seconds(p.time_from_start) for p in msg.points],
                 self.joint_names, self.arm.q_min, self.arm.q_max)
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             return
-        start_ns = _stamp_ns(msg.header.stamp)
+        start_ns = to_ns(msg.header.stamp)
         self._pending = (traj, start_ns)
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
         self.get_logger().info(
@@ -197,21 +192,12 @@ class ControllerNode(Node):
 
     def _state_arrays(self, msg: JointState):
         """(2, 6) array (q, qdot) in the arm's order, or a reason string when the message is unusable."""
-        key = tuple(msg.name)
-        order = self._order_cache.get(key, False)
-        if order is False:
-            if sorted(key) != sorted(self.joint_names):
-                return f"joint names {list(key)} are not {self.joint_names}"
-            order = [key.index(n) for n in self.joint_names]
-            order = None if order == list(range(6)) else np.array(order)
-            self._order_cache[key] = order
-        if len(msg.position) != 6 or len(msg.velocity) != 6:
-            return f"expected 6 positions and 6 velocities, got {len(msg.position)} and {len(msg.velocity)}"
-        state = np.array((msg.position, msg.velocity), dtype=float)  # (2, 6)
+        try:
+            state = self._states.arrays(msg, ("position", "velocity"))  # (2, 6)
+        except JointOrderError as err:
+            return str(err)
         if not np.isfinite(state).all():
             return "position or velocity holds NaN or infinite values"
-        if order is not None:
-            state = state[:, order]
         return state
 
     def _on_state(self, msg: JointState) -> None:
@@ -222,7 +208,7 @@ class ControllerNode(Node):
             self.get_logger().warn(f"ignored joint_states: {parsed}", throttle_duration_sec=1.0)
             return
         state = parsed
-        t_ns = _stamp_ns(msg.header.stamp)
+        t_ns = to_ns(msg.header.stamp)
         self._last_state_wall = time.monotonic()
         if self._stale:
             self._stale = False

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from cea_arm_model.checks import joint_array
+
 PACKAGE = "cea_arm_control"
 DESIGNED_GAINS_FILE = "controller.yaml"
 REPORT_GAINS_FILE = "controller_report_gains.yaml"
@@ -38,13 +40,10 @@ def read_gains(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     try:
         doc = yaml.safe_load(path.read_text())
         params = doc[NODE_KEY]["ros__parameters"]
-        kp = np.asarray(params["kp"], dtype=float)
-        kd = np.asarray(params["kd"], dtype=float)
-    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError) as err:
+        kp, kd = params["kp"], params["kd"]
+    except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
         raise ValueError(f"{path}: no '{NODE_KEY}: ros__parameters: kp/kd' gains ({err!r})") from err
-    if kp.shape != (6,) or kd.shape != (6,):
-        raise ValueError(f"{path}: kp and kd need 6 values each, got {kp.size} and {kd.size}")
-    return kp, kd
+    return tuple(joint_array(v, f"{path}: {name}", allow_batch=False)[0][0] for name, v in (("kp", kp), ("kd", kd)))
 
 
 def designed_gains() -> tuple[np.ndarray, np.ndarray]:

@@ -16,9 +16,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from cea_arm_model import gravity_torque, load_params
+from cea_arm_model import JointOrderError, gravity_torque, load_params
+from cea_arm_model.checks import joint_array
 
 from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import qos
+from cea_arm_ros.messages import JointStateDecoder
 
 
 class GravityResponder(Node):
@@ -31,22 +34,19 @@ class GravityResponder(Node):
         self.params = load_params()
         self.declare_parameter("effort_offset", [0.0] * 6, ParameterDescriptor(
             description="torque [N m] added to G(q), joint1..joint6"))
-        offset = np.asarray(self.get_parameter("effort_offset").value, dtype=float)
-        if offset.shape != (6,) or not np.all(np.isfinite(offset)):
-            raise ValueError(f"effort_offset: expected 6 finite values, got {offset.tolist()}")
-        self.offset = offset
+        self.offset = joint_array(self.get_parameter("effort_offset").value, "effort_offset", allow_batch=False)[0][0]
         self.command = JointState()
         self.command.name = list(self.params.joint_names)
-        self.pub = self.create_publisher(JointState, "effort_commands", 10)
-        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        self.states = JointStateDecoder(self.params.joint_names)
+        self.pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
+        self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES)
 
     def _on_state(self, msg: JointState) -> None:
-        if list(msg.name) != self.command.name or len(msg.position) != 6:
-            self.get_logger().warning(f"joint_states ignored: unexpected names {list(msg.name)}",
-                                      throttle_duration_sec=2.0)
+        try:
+            q = self.states.arrays(msg, ("position",))[0]
+        except JointOrderError as err:
+            self.get_logger().warning(f"joint_states ignored: {err}", throttle_duration_sec=2.0)
             return
-        q = np.frombuffer(msg.position, dtype=float) if isinstance(msg.position, array.array) \
-            else np.asarray(msg.position, dtype=float)
         tau = gravity_torque(self.params, q) + self.offset
         self.command.header.stamp = msg.header.stamp
         self.command.effort = array.array("d", np.ascontiguousarray(tau, dtype=float).tobytes())

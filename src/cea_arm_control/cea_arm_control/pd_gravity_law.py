@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cea_arm_model import ArmParams, accel, gravity_torque
+from cea_arm_model.checks import joint_array
 
 from .trajectory_sampler import evaluate_polynomial
 from .update_kernel import KERNEL
@@ -94,21 +95,9 @@ class PdGravityLaw:
         return LawOutput(torque=torque, raw_torque=raw, saturated=saturated)
 
 
-def _six_finite(values, name: str) -> np.ndarray:
-    try:
-        arr = np.asarray(values, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name}: expected 6 numbers ({err})") from err
-    if arr.shape != (6,):
-        raise ValueError(f"{name}: expected 6 values, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: holds NaN or infinite values")
-    return arr
-
-
 def check_gains(values, name: str) -> np.ndarray:
     """6 finite gains >= 0, or ValueError naming ``name``."""
-    arr = _six_finite(values, name)
+    arr = joint_array(values, name, allow_batch=False)[0][0]
     if np.any(arr < 0):
         raise ValueError(f"{name}: every gain must be >= 0, got {arr.tolist()}")
     return arr
@@ -116,7 +105,7 @@ def check_gains(values, name: str) -> np.ndarray:
 
 def check_limits(values, name: str) -> np.ndarray:
     """6 finite limits > 0, or ValueError naming ``name``."""
-    arr = _six_finite(values, name)
+    arr = joint_array(values, name, allow_batch=False)[0][0]
     if np.any(arr <= 0):
         raise ValueError(f"{name}: every limit must be > 0, got {arr.tolist()}")
     return arr

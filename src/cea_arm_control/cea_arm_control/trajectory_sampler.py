@@ -25,6 +25,8 @@ import bisect
 
 import numpy as np
 
+from cea_arm_model.joints import JointOrderError, joint_order
+
 
 class TrajectoryError(ValueError):
     """A trajectory that cannot be followed; the message says which field and why."""
@@ -109,15 +111,10 @@ def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_ma
     """
     names = [str(n) for n in joint_names]
     arm = list(arm_joint_names)
-    repeated = sorted({n for n in names if names.count(n) > 1})
-    if repeated:
-        raise TrajectoryError(f"repeated joint names {repeated}")
-    unknown = [n for n in names if n not in arm]
-    if unknown:
-        raise TrajectoryError(f"unknown joint names {unknown} (expected {arm})")
-    missing = [n for n in arm if n not in names]
-    if missing:
-        raise TrajectoryError(f"missing joints {missing}")
+    try:
+        order = joint_order(names, arm)
+    except JointOrderError as err:
+        raise TrajectoryError(str(err)) from err
     points = list(points)
     if not points:
         raise TrajectoryError("no points")
@@ -141,10 +138,10 @@ def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_ma
     if acc is not None and vel is None:
         raise TrajectoryError("inconsistent fields: accelerations given without velocities")
 
-    order = [names.index(n) for n in arm]
-    pos = pos[:, order]
-    vel = None if vel is None else vel[:, order]
-    acc = None if acc is None else acc[:, order]
+    if order is not None:
+        pos = pos[:, order]
+        vel = None if vel is None else vel[:, order]
+        acc = None if acc is None else acc[:, order]
     q_min = np.asarray(q_min, dtype=float)
     q_max = np.asarray(q_max, dtype=float)
     outside = (pos < q_min) | (pos > q_max)
@@ -305,7 +302,3 @@ def point_coefficients(q, v, a) -> np.ndarray:
     coeffs[0], coeffs[1], coeffs[2] = q, v, 0.5 * np.asarray(a)
     return coeffs
 
-
-def duration_to_seconds(sec: int, nanosec: int) -> float:
-    """builtin_interfaces Duration fields as seconds (via integer nanoseconds)."""
-    return (int(sec) * 1_000_000_000 + int(nanosec)) * 1e-9

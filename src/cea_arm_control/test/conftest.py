@@ -6,32 +6,27 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-NS = 1_000_000_000
+from cea_arm_ros.messages import duration_from_seconds, time_from_ns, to_ns
+
 CONTROLLER = ("cea_arm_control", "controller")
 SIM = ("cea_arm_sim", "sim")
 
 
-def stamp_ns(stamp) -> int:
-    return int(stamp.sec) * NS + int(stamp.nanosec)
-
-
 def make_trajectory(names, times, positions, velocities=None, accelerations=None, stamp_ns_=0):
     """A trajectory_msgs/JointTrajectory; times [s] (M,), per-point lists in ``names`` order."""
-    from builtin_interfaces.msg import Duration, Time
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
     msg = JointTrajectory()
-    msg.header.stamp = Time(sec=stamp_ns_ // NS, nanosec=stamp_ns_ % NS)
+    msg.header.stamp = time_from_ns(stamp_ns_)
     msg.joint_names = list(names)
     for i, t in enumerate(times):
-        t_ns = int(round(t * NS))
         p = JointTrajectoryPoint()
         p.positions = [float(v) for v in positions[i]]
         if velocities is not None:
             p.velocities = [float(v) for v in velocities[i]]
         if accelerations is not None:
             p.accelerations = [float(v) for v in accelerations[i]]
-        p.time_from_start = Duration(sec=t_ns // NS, nanosec=t_ns % NS)
+        p.time_from_start = duration_from_seconds(t)
         msg.points.append(p)
     return msg
 
@@ -40,34 +35,36 @@ class ControllerProbe:
     """Records joint_states, effort_commands and tracking_error (stamp ns -> arrays)."""
 
     def __init__(self, test_node, *, feeder: bool = False):
-        from rclpy.qos import QoSProfile
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import JointTrajectory
 
+        from cea_arm_ros import qos
+
         self.tn = test_node
         node = test_node.node
-        deep = QoSProfile(depth=10000)
+        deep = 10000  # every message of a run, even when the test process is starved of CPU
         self.states: dict = {}
         self.commands: dict = {}
         self.errors: dict = {}
         self.command_names = None
         if not feeder:
-            node.create_subscription(JointState, "joint_states", self._on_state, deep)
-        node.create_subscription(JointState, "effort_commands", self._on_command, deep)
-        node.create_subscription(JointState, "tracking_error", self._on_error, deep)
-        self.trajectory_pub = node.create_publisher(JointTrajectory, "joint_trajectory", 10)
-        self.state_pub = node.create_publisher(JointState, "joint_states", 10) if feeder else None
+            node.create_subscription(JointState, "joint_states", self._on_state, qos.with_depth(qos.JOINT_STATES, deep))
+        node.create_subscription(JointState, "effort_commands", self._on_command,
+                                 qos.with_depth(qos.EFFORT_COMMANDS, deep))
+        node.create_subscription(JointState, "tracking_error", self._on_error, qos.with_depth(qos.TRACKING_ERROR, deep))
+        self.trajectory_pub = node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
+        self.state_pub = node.create_publisher(JointState, "joint_states", qos.JOINT_STATES) if feeder else None
 
     def _on_state(self, msg):
-        self.states[stamp_ns(msg.header.stamp)] = (np.array(msg.position), np.array(msg.velocity),
+        self.states[to_ns(msg.header.stamp)] = (np.array(msg.position), np.array(msg.velocity),
                                                    np.array(msg.effort))
 
     def _on_command(self, msg):
         self.command_names = list(msg.name)
-        self.commands[stamp_ns(msg.header.stamp)] = np.array(msg.effort)
+        self.commands[to_ns(msg.header.stamp)] = np.array(msg.effort)
 
     def _on_error(self, msg):
-        self.errors[stamp_ns(msg.header.stamp)] = (np.array(msg.position), np.array(msg.velocity))
+        self.errors[to_ns(msg.header.stamp)] = (np.array(msg.position), np.array(msg.velocity))
 
     # --- helpers -------------------------------------------------------------------------
 
@@ -97,14 +94,12 @@ class ControllerProbe:
 
     def feed(self, t_ns: int, q, qdot=None, names=None, timeout: float = 10.0):
         """Publish one state stamped t_ns and wait for the command answering it (or None)."""
-        from builtin_interfaces.msg import Time
         from sensor_msgs.msg import JointState
 
-        msg = JointState()
-        msg.header.stamp = Time(sec=t_ns // NS, nanosec=t_ns % NS)
-        msg.name = list(names) if names is not None else [f"joint{j}" for j in range(1, 7)]
-        msg.position = [float(v) for v in q]
-        msg.velocity = [float(v) for v in (np.zeros(6) if qdot is None else qdot)]
+        msg = JointState(name=list(names) if names is not None else [f"joint{j}" for j in range(1, 7)],
+                         position=[float(v) for v in q],
+                         velocity=[float(v) for v in (np.zeros(6) if qdot is None else qdot)])
+        msg.header.stamp = time_from_ns(t_ns)
         self.state_pub.publish(msg)
         if self.tn.spin_until(lambda: t_ns in self.commands and t_ns in self.errors, timeout):
             return self.commands[t_ns], self.errors[t_ns]

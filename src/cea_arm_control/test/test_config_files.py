@@ -7,7 +7,7 @@ import pytest
 
 from cea_arm_control import generate_config
 from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, REPORT_GAINS_FILE, installed_config, read_gains
-from cea_arm_model import load_params
+from cea_arm_model import CONTROL_PERIOD, load_params
 from cea_arm_model.control_design import design_pd_gains
 from cea_arm_model.scenario import load_report_scenario
 
@@ -16,7 +16,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 @pytest.fixture(scope="module")
 def design():
-    return design_pd_gains(load_params(), generate_config.PERIOD)
+    return design_pd_gains(load_params(), CONTROL_PERIOD)
 
 
 def test_committed_default_gains_equal_the_design(design):

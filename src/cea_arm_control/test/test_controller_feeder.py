@@ -128,7 +128,7 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
         return fut.result().results[0]
 
     res = set_array("kp", [1.0] * 5)
-    assert not res.successful and "expected 6 values, got 5" in res.reason
+    assert not res.successful and "kp: expected shape (6,), got (5,) (5 values for 6 joints)" in res.reason
     res = set_array("kd", [1.0] * 5 + [-2.0])
     assert not res.successful and "must be >= 0" in res.reason
     res = set_array("torque_limits", [100.0] * 5 + [0.0])
@@ -148,4 +148,5 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
 def test_bad_start_up_parameter_stops_the_node_with_a_reason(processes):
     ctl = processes.start("cea_arm_control", "controller", ["--ros-args", "-p", "kp:=[1.0, 2.0]"])
     assert ctl.popen.wait(timeout=30) == 1
-    assert "invalid parameter" in ctl.log_text() and "expected 6 values, got 2" in ctl.log_text()
+    assert "invalid parameter" in ctl.log_text()
+    assert "kp: expected shape (6,), got (2,) (2 values for 6 joints)" in ctl.log_text()

@@ -46,11 +46,11 @@ def test_saturation_clips_at_the_limits_and_flags_the_joints():
 
 
 @pytest.mark.parametrize("fn, values, match", [
-    (check_gains, [1.0] * 5, "expected 6 values, got 5"),
+    (check_gains, [1.0] * 5, r"kp: expected shape \(6,\), got \(5,\) \(5 values for 6 joints\)"),
     (check_gains, [1.0] * 5 + [-1.0], "must be >= 0"),
     (check_gains, [1.0] * 5 + [float("nan")], "NaN"),
     (check_limits, [1.0] * 5 + [0.0], "must be > 0"),
-    (check_gains, ["a"] * 6, "expected 6 numbers"),
+    (check_gains, ["a"] * 6, r"kp: expected numbers, got list \(could not convert"),
 ])
 def test_bad_parameters_are_refused(fn, values, match):
     with pytest.raises(ValueError, match=match):

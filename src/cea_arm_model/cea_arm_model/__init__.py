@@ -14,6 +14,7 @@ from .cartesian import (
     plan_cartesian_line,
     plan_line_open_loop,
 )
+from .constants import CONTROL_PERIOD, TRACKING_TOLERANCE
 from .control_design import (
     PDGains,
     StabilityReport,
@@ -47,6 +48,7 @@ from .kinematics import (
     tool_position,
     velocity_manipulability,
 )
+from .joints import JOINT_NAMES, N_JOINTS, JointOrderError, joint_order, reorder
 from .params import ArmParams, ParamsError, load_params
 from .scenario import ReportScenario, load_report_scenario
 from .trajectory import (
@@ -60,6 +62,7 @@ from .trajectory import (
 
 __all__ = [
     "ArmParams", "ParamsError", "load_params",
+    "JOINT_NAMES", "N_JOINTS", "JointOrderError", "joint_order", "reorder", "CONTROL_PERIOD", "TRACKING_TOLERANCE",
     "mdh_transform", "link_frames", "forward_kinematics", "tool_position", "jacobian", "com_jacobians",
     "rotation_to_axis_angle", "axis_angle_to_rotation", "rotation_to_euler_zxz", "euler_zxz_to_rotation",
     "Manipulability", "velocity_manipulability",

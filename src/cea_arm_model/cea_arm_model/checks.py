@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-N_JOINTS = 6
+from .joints import N_JOINTS
 
 
 def joint_array(value, name: str = "q", *, allow_batch: bool = True) -> tuple[np.ndarray, bool]:
-    """Convert ``value`` to a float array of shape (N, 6).
+    """Convert ``value`` to a float array of shape (N, 6): the one check of a joint vector.
 
     Returns ``(array (N, 6), batched)`` where ``batched`` says the input had a leading
-    batch axis (so results keep it). Raises ValueError naming ``name`` on a wrong
-    shape, a non-numeric value, NaN or infinity.
+    batch axis (so results keep it); with ``allow_batch=False`` only (6,) is accepted and
+    ``array[0]`` is the vector. Raises ValueError naming ``name`` on a wrong shape (a
+    wrong count of values), a non-numeric value, NaN or infinity.
     """
     try:
         arr = np.asarray(value, dtype=float)
@@ -20,7 +21,8 @@ def joint_array(value, name: str = "q", *, allow_batch: bool = True) -> tuple[np
         raise ValueError(f"{name}: expected numbers, got {type(value).__name__} ({err})") from err
     if arr.ndim == 1:
         if arr.shape[0] != N_JOINTS:
-            raise ValueError(f"{name}: expected shape ({N_JOINTS},), got {arr.shape}")
+            raise ValueError(f"{name}: expected shape ({N_JOINTS},), got {arr.shape} "
+                             f"({arr.shape[0]} values for {N_JOINTS} joints)")
         batched = False
         arr = arr[None, :]
     elif arr.ndim == 2 and allow_batch:

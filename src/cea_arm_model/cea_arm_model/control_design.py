@@ -19,11 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import joint_array
+from .constants import TRACKING_TOLERANCE
 from .dynamics import gravity_torque, inertia_matrix
 from .integrate import rk4_step
+from .joints import N_JOINTS
 from .params import ArmParams
 
-N_JOINTS = 6
 #: A joint speed [rad/s] beyond which a tracking run is declared diverged and stopped.
 DIVERGED_SPEED = 1e6
 
@@ -330,7 +331,7 @@ def design_pd_gains(
     zeta_min: float = 0.6,
     gain_margin: float = 2.0,
     bandwidth_ratio: float = 0.3,
-    saturation_error: float = 0.05,
+    saturation_error: float = TRACKING_TOLERANCE,
     inertia_margin: float = 0.2,
     inertia_range=None,
     samples_per_joint: int = 5,
@@ -439,7 +440,7 @@ class TrackingRun:
         """No control update was clipped (the law never asked for more than the limit)."""
         return bool(np.all(self.updates_saturated == 0)) and bool(np.all(self.peak_torque <= self.torque_limit))
 
-    def ok(self, error_bound: float = 0.05) -> bool:
+    def ok(self, error_bound: float = TRACKING_TOLERANCE) -> bool:
         """Both: errors within ``error_bound`` [rad] and torques within the limits."""
         return self.within_error(error_bound) and self.within_torque_limits()
 

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-N_JOINTS = 6
+from .joints import N_JOINTS
+
 DEFAULT_PARAMS_PATH = Path(__file__).with_name("data") / "cea_arm.toml"
 
 _ANGLE_RE = re.compile(r"^\s*(-)?\s*(\d+(?:\.\d*)?)?\s*\*?\s*(pi)?\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")

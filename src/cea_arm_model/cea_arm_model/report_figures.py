@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from .cartesian import DEFAULT_ALPHA
+from .constants import TRACKING_TOLERANCE
 from .kinematics import link_frames
 from .params import ArmParams
 
@@ -139,8 +140,8 @@ def tracking(run, title: str, path: Path) -> Path:
         axes[0, j].plot(t, run.q[::stride, j], color=c, label="q")
         axes[0, j].set_title(f"joint {j + 1}")
         axes[1, j].plot(t, run.error[::stride, j], color=c)
-        axes[1, j].axhline(0.05, color="r", linestyle=":")
-        axes[1, j].axhline(-0.05, color="r", linestyle=":")
+        axes[1, j].axhline(TRACKING_TOLERANCE, color="r", linestyle=":")
+        axes[1, j].axhline(-TRACKING_TOLERANCE, color="r", linestyle=":")
         axes[1, j].set_title(f"max |e| = {run.max_abs_error[j]:.4f} rad", fontsize=9)
         axes[2, j].step(t, run.tau[::stride, j], where="post", color=c)
         axes[2, j].axhline(run.torque_limit[j], color="r", linestyle=":")
@@ -150,7 +151,7 @@ def tracking(run, title: str, path: Path) -> Path:
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("q [rad]")
-    axes[1, 0].set_ylabel("error q_d - q [rad]\n(dotted: 0.05)")
+    axes[1, 0].set_ylabel(f"error q_d - q [rad]\n(dotted: {TRACKING_TOLERANCE:g})")
     axes[2, 0].set_ylabel("torque [N m]\n(dotted: limit)")
     axes[0, 0].legend(fontsize=8)
     kp = ", ".join(f"{v:.0f}" for v in run.kp)

@@ -37,14 +37,11 @@ from .kinematics import (
     tool_position,
     velocity_manipulability,
 )
+from .constants import CONTROL_PERIOD, TRACKING_TOLERANCE
 from .params import ArmParams, load_params
 from .scenario import ReportScenario, load_report_scenario
 from .trajectory import check_torques, minimum_time, minimum_time_per_joint, quintic
 
-#: Control period of the project's 1 kHz controller [s].
-CONTROLLER_PERIOD = 1e-3
-#: Tracking tolerance of the report's Q20 claim and of the issue [rad].
-TRACKING_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True)
@@ -228,13 +225,14 @@ def _control(rep: Reproduction, params: ArmParams, sc: ReportScenario) -> None:
     _log("Q20: tracking at 0.1 ms and 1 ms with the report's gains, and with gains designed for 1 ms")
     run = functools.partial(simulate_tracking, params, ref, t_final=sc.t_f, physics_step=sc.control_loop_period)
     fast = run(sc.kp, sc.kd, control_period=sc.control_loop_period)
-    slow = run(sc.kp, sc.kd, control_period=CONTROLLER_PERIOD)
-    gains = design_pd_gains(params, CONTROLLER_PERIOD)
-    designed = run(gains.kp, gains.kd, control_period=CONTROLLER_PERIOD)
+    slow = run(sc.kp, sc.kd, control_period=CONTROL_PERIOD)
+    gains = design_pd_gains(params, CONTROL_PERIOD)
+    designed = run(gains.kp, gains.kd, control_period=CONTROL_PERIOD)
     rep.data["tracking"] = {"report_0.1ms": fast, "report_1ms": slow, "designed_1ms": designed}
     rep.data["gains"] = gains
     j = fast.worst_joint
-    rep.add("Q20", f"report gains, {sc.control_loop_period * 1e3:g} ms loop: max error [rad]", "< 0.05",
+    rep.add("Q20", f"report gains, {sc.control_loop_period * 1e3:g} ms loop: max error [rad]",
+            f"< {TRACKING_TOLERANCE:g}",
             f"{fast.max_abs_error[j]:.4f} (joint {j + 1})", f"simulated to t_f = {sc.t_f:g} s, RK4 at 0.1 ms")
     rep.add("Q20", "report gains, 0.1 ms loop: peak |torque| [N m]", "inside (500, 500, 500, 350, 350, 350)",
             _vec(fast.peak_torque, 0), "figure tracking_report_0.1ms.png")
@@ -243,18 +241,19 @@ def _control(rep: Reproduction, params: ArmParams, sc: ReportScenario) -> None:
     rep.add("Q20", "report gains, 1 ms loop (torque held): max error [rad]", "-",
             f"{slow.max_abs_error[j]:.4f} (joint {j + 1})", f"joint {j + 1} torque saturated on {sat} of "
             f"{slow.n_updates} updates: not acceptable; figure tracking_report_1ms.png")
-    stab_report = stability_report(params, sc.kp, sc.kd, CONTROLLER_PERIOD)
+    stab_report = stability_report(params, sc.kp, sc.kd, CONTROL_PERIOD)
     bad = [i + 1 for i in range(6) if not stab_report.stable[i]]
     rep.add("Q20", "report gains at 1 ms: discrete spectral radius joint 6", "-",
             f"{stab_report.worst_radius[5]:.3f}", f"unstable joints over the box: {bad} (Kd T / A66 = "
-            f"{sc.kd[5] * CONTROLLER_PERIOD / inertia_matrix(params, sc.q_di)[5, 5]:.1f})")
+            f"{sc.kd[5] * CONTROL_PERIOD / inertia_matrix(params, sc.q_di)[5, 5]:.1f})")
     j = designed.worst_joint
-    rep.add("Q20", "designed 1 ms gains Kp", "-", _vec(gains.kp, 0), "design_pd_gains(params, 1e-3)")
+    rep.add("Q20", "designed 1 ms gains Kp", "-", _vec(gains.kp, 0), f"design_pd_gains(params, {CONTROL_PERIOD:g})")
     rep.add("Q20", "designed 1 ms gains Kd", "-", _vec(gains.kd, 1),
             f"worst spectral radius {gains.worst_radius.max():.4f} over the inertia range")
     rep.add("Q20", "designed gains, 1 ms loop: max error [rad], peak |torque| [N m]", "-",
             f"{designed.max_abs_error[j]:.4f} (joint {j + 1}), {_vec(designed.peak_torque, 0)}",
-            ("within 0.05 rad and the limits" if designed.ok(TRACKING_TOLERANCE) else "FAILS 0.05 rad or the limits")
+            (f"within {TRACKING_TOLERANCE:g} rad and the limits" if designed.ok(TRACKING_TOLERANCE)
+             else f"FAILS {TRACKING_TOLERANCE:g} rad or the limits")
             + "; figure tracking_designed_1ms.png")
 
 

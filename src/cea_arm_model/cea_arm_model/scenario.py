@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import N_JOINTS, ParamsError, _array, read_params_file
+from .joints import N_JOINTS
+from .params import ParamsError, _array, read_params_file
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,64 +21,51 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import accel
+from .checks import joint_array
 from .integrate import rk4_step
+from .joints import N_JOINTS, JointOrderError, reorder
 from .params import ArmParams
 
-N_JOINTS = 6
 MODES = ("lockstep", "realtime")
 
 
 class CommandError(ValueError):
-    """A received effort command is malformed; the message says what is wrong.
+    """A received effort command is malformed; the message (starting with ``kind``) says what is wrong.
 
-    ``kind`` names the class of fault (e.g. ``"unknown names"``), for per-kind log throttling.
+    ``kind`` names the class of fault (e.g. ``"unknown joint names"``), for per-kind log throttling.
     """
 
-    def __init__(self, kind: str, detail: str):
-        super().__init__(f"{kind}: {detail}")
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
         self.kind = kind
 
 
 def check_command(names, efforts, joint_names) -> np.ndarray:
     """Efforts (6,) [N m] in ``joint_names`` order from a command's ``names`` and ``efforts``.
 
-    Names in another order are reordered by name. Raises ``CommandError`` for missing,
-    unknown or repeated names, a length mismatch, or NaN/infinite values.
+    Names in another order are reordered by name (``cea_arm_model.joints.reorder``).
+    Raises ``CommandError`` of kind ``wrong lengths``, ``unknown joint names``,
+    ``repeated joint names``, ``missing joints`` (see ``JOINT_ORDER_FAULTS``) or
+    ``non-finite effort``.
     """
-    efforts = np.asarray(efforts, dtype=float).reshape(-1)
-    if names == joint_names and efforts.shape == (N_JOINTS,):
+    if names == joint_names and len(efforts) == N_JOINTS:
         # The usual case (a controller answering in the arm's order): one finiteness test.
-        if np.isfinite(efforts).all():
-            return efforts.copy()
-    names = list(names)
-    if len(names) != len(efforts):
-        raise CommandError("wrong lengths", f"{len(names)} names but {len(efforts)} efforts")
-    unknown = sorted(set(names) - set(joint_names))
-    if unknown:
-        raise CommandError("unknown names", f"{unknown} are not joints of this arm {list(joint_names)}")
-    if len(set(names)) != len(names):
-        repeated = sorted({n for n in names if names.count(n) > 1})
-        raise CommandError("repeated names", f"{repeated} appear more than once")
-    missing = [n for n in joint_names if n not in names]
-    if missing:
-        raise CommandError("missing names", f"no effort for {missing}")
-    bad = [names[i] for i in np.nonzero(~np.isfinite(efforts))[0]]
+        tau = np.array(efforts, dtype=float)
+        if np.isfinite(tau).all():
+            return tau
+    try:
+        tau = reorder(names, np.asarray(efforts, dtype=float).reshape(-1), joint_names, what="efforts")
+    except JointOrderError as err:
+        raise CommandError(err.kind, str(err)) from err
+    bad = [joint_names[j] for j in np.nonzero(~np.isfinite(tau))[0]]
     if bad:
-        raise CommandError("non-finite effort", f"NaN or infinite value for {bad}")
-    if names == list(joint_names):
-        return efforts.copy()
-    index = {n: i for i, n in enumerate(names)}
-    return efforts[[index[n] for n in joint_names]]
+        raise CommandError("non-finite effort", f"non-finite effort: NaN or infinite value for {bad}")
+    return tau
 
 
 def check_joint_vector(value, what: str) -> np.ndarray:
     """``value`` as a finite (6,) float array, or ``ValueError`` naming ``what``."""
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.shape != (N_JOINTS,):
-        raise ValueError(f"{what}: expected {N_JOINTS} values, got {arr.size}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{what}: holds NaN or infinite values")
-    return arr
+    return joint_array(np.asarray(value, dtype=float).reshape(-1), what, allow_batch=False)[0][0]
 
 
 def steps_per_period(physics_step: float, publish_rate: float) -> int:

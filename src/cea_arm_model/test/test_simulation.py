@@ -26,13 +26,13 @@ def test_command_in_order_and_reordered_by_name():
 
 
 @pytest.mark.parametrize("names, efforts, match", [
-    (NAMES[:5] + ["elbow"], [0.0] * 6, "unknown names"),
-    (NAMES[:5], [0.0] * 5, r"missing names.*joint6"),
-    (NAMES + ["joint1"], [0.0] * 7, "repeated names"),
+    (NAMES[:5] + ["elbow"], [0.0] * 6, r"unknown joint names \['elbow'\]"),
+    (NAMES[:5], [0.0] * 5, r"missing joints \['joint6'\]"),
+    (NAMES + ["joint1"], [0.0] * 7, r"repeated joint names \['joint1'\]"),
     (NAMES, [0.0] * 5, "wrong lengths: 6 names but 5 efforts"),
     (NAMES, [0.0, np.nan, 0, 0, 0, 0], r"non-finite effort.*joint2"),
     (NAMES, [0.0, 0, 0, 0, 0, -np.inf], r"non-finite effort.*joint6"),
-    ([], [], "missing names"),
+    ([], [], r"missing joints \['joint1', 'joint2'"),
 ])
 def test_bad_commands_say_what(names, efforts, match):
     with pytest.raises(CommandError, match=match):
@@ -55,7 +55,8 @@ def test_publish_period_must_be_whole_multiple_of_step():
 def test_bad_initial_state_and_limits_refused():
     with pytest.raises(ValueError, match="initial_positions: joints \\[1\\] are outside"):
         make_sim(q_init=[0.5, 0, -1, -1, -1, -1])
-    with pytest.raises(ValueError, match="initial_positions: expected 6 values, got 5"):
+    with pytest.raises(ValueError,
+                       match=r"initial_positions: expected shape \(6,\), got \(5,\) \(5 values for 6 joints\)"):
         make_sim(q_init=[0.0] * 5)
     with pytest.raises(ValueError, match="torque_limits: every limit must be > 0"):
         make_sim(torque_limit=[1, 1, 1, 1, 1, 0])

@@ -11,14 +11,21 @@ import math
 
 import numpy as np
 
-from cea_arm_model import ArmParams
+from cea_arm_model import N_JOINTS, ArmParams
 from cea_arm_model.cartesian import workspace_shell
-
-N_JOINTS = 6
+from cea_arm_model.checks import joint_array
 
 
 class GoalError(ValueError):
     """A goal (or the state it would start from) the planner refuses; str() is the reason."""
+
+
+def _joint_vector(values, name: str) -> np.ndarray:
+    """``values`` as a float (6,) array (``cea_arm_model.checks.joint_array``), or GoalError."""
+    try:
+        return joint_array(values, name, allow_batch=False)[0][0]
+    except ValueError as err:
+        raise GoalError(str(err)) from err
 
 
 def _finite_vector(values, name: str, length: int) -> np.ndarray:
@@ -45,11 +52,6 @@ def _outside_limits(params: ArmParams, q: np.ndarray, tolerance: float = 0.0) ->
     return out
 
 
-def duration_seconds(sec: int, nanosec: int) -> float:
-    """A builtin_interfaces/Duration (sec, nanosec) as seconds [s]."""
-    return float(sec) + float(nanosec) * 1e-9
-
-
 def validate_joint_goal(params: ArmParams, positions, duration: float, velocities=(), accelerations=()) -> tuple[np.ndarray, float]:
     """Check a joint goal: 6 finite positions inside the joint limits, a duration >= 0 [s].
 
@@ -57,7 +59,7 @@ def validate_joint_goal(params: ArmParams, positions, duration: float, velocitie
     planner plans rest-to-rest moves. Returns (q_goal (6,) [rad], duration [s];
     0 means minimum time).
     """
-    q_goal = _finite_vector(positions, "joint_goal positions", N_JOINTS)
+    q_goal = _joint_vector(positions, "joint_goal positions")
     for field_name, values in (("velocities", velocities), ("accelerations", accelerations)):
         values = list(values)
         if values and (len(values) != N_JOINTS or not all(v == 0.0 for v in values)):
@@ -78,7 +80,7 @@ def validate_start(params: ArmParams, q_measured, tolerance: float) -> np.ndarra
     """
     if q_measured is None:
         raise GoalError("no joint_states received yet: cannot plan without the current state")
-    q = _finite_vector(q_measured, "measured joint state", N_JOINTS)
+    q = _joint_vector(q_measured, "measured joint state")
     outside = _outside_limits(params, q, tolerance)
     if outside:
         raise GoalError(f"current state outside the joint limits (by more than {tolerance} rad): " + "; ".join(outside))

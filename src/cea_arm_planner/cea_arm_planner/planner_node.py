@@ -21,15 +21,24 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cea_arm_model import design_pd_gains, load_params, tool_position
+from cea_arm_model import (
+    CONTROL_PERIOD,
+    TRACKING_TOLERANCE,
+    JointOrderError,
+    design_pd_gains,
+    load_params,
+    tool_position,
+)
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
 
-from .goals import GoalError, duration_seconds, validate_cartesian_goal, validate_joint_goal, validate_start
+from cea_arm_ros import qos
+from cea_arm_ros.messages import JointStateDecoder, to_seconds
+
+from .goals import GoalError, validate_cartesian_goal, validate_joint_goal, validate_start
 from .inertia_bound import inertia_bound
 from .joint_plan import plan_joint_move
 from .line_plan import plan_line
@@ -98,11 +107,11 @@ PARAMETERS = {
                         _check_fraction, False),
     "start_tolerance": (0.01, "A measured state up to this far outside a joint limit [rad] is clipped onto it "
                         "as a plan's start; further out goals are refused, >= 0.", _check_non_negative, False),
-    "tracking_tolerance": (0.05, "Minimum-time joint moves last long enough that the controller's PD feedback "
+    "tracking_tolerance": (TRACKING_TOLERANCE, "Minimum-time joint moves last long enough that the controller's PD feedback "
                            "(Kp x error; it feeds forward gravity only) produces their dynamic torque with a "
                            "tracking error within this [rad], >= 0 (0 turns the constraint off; requested "
                            "durations are not subject to it).", _check_non_negative, False),
-    "control_period": (0.001, "Control period [s] of the controller, > 0: the tracking constraint uses its "
+    "control_period": (CONTROL_PERIOD, "Control period [s] of the controller, > 0: the tracking constraint uses its "
                        "default gains, cea_arm_model.design_pd_gains(params, control_period).kp "
                        "(read at start-up).", _check_positive, True),
     "wait_for_subscribers": (1, "A plan is sent once joint_trajectory has this many matched subscriptions "
@@ -163,10 +172,10 @@ class PlannerNode(Node):
 
         self._q_measured = None
         self._start_speed = 0.0  # max |qdot| of the newest state [rad/s]
-        self._index_cache = (None, None)
         self._joint_names = list(self._params.joint_names)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
-        self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", 10)
+        self._states = JointStateDecoder(self._joint_names)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
+        self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", qos.PLANNER_STATUS)
         # joint_states comes at 1 kHz but only the newest matters, and only when a goal comes:
         # the executor never wakes for it (383 us of CPU per message otherwise, see
         # bench/bench_executors.py); the DDS reader keeps the newest (depth 1), taken
@@ -174,9 +183,9 @@ class PlannerNode(Node):
         # state is all it needs, and a reliable reader costs the simulator acknowledgements.
         self._state_sub = self.create_subscription(
             JointState, "joint_states", self._never_called,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True, callback_group=_PolledGroup())
-        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
-        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
+            qos.JOINT_STATES_POLLED, raw=True, callback_group=_PolledGroup())
+        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.JOINT_GOAL)
+        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.CARTESIAN_GOAL)
 
     def _controller_kp(self, control_period: float) -> np.ndarray:
         """The controller's default Kp (6,) [N m/rad] at ``control_period`` [s] (the default
@@ -241,28 +250,20 @@ class PlannerNode(Node):
             self._on_joint_state(deserialize_message(data, JointState))
 
     def _on_joint_state(self, msg: JointState) -> None:
-        names = tuple(msg.name)
-        if self._index_cache[0] != names:
-            try:
-                index = [names.index(j) for j in self._joint_names]
-            except ValueError:
-                self.get_logger().warn(f"joint_states ignored: expected joints {self._joint_names}, got {list(names)}",
-                                       throttle_duration_sec=5.0)
-                return
-            self._index_cache = (names, index)
-        index = self._index_cache[1]
-        if len(msg.position) != len(names):
-            self.get_logger().warn(f"joint_states ignored: {len(msg.position)} positions for {len(names)} names",
-                                   throttle_duration_sec=5.0)
+        try:
+            q = self._states.arrays(msg, ("position",))[0]
+        except JointOrderError as err:
+            self.get_logger().warn(f"joint_states ignored: {err}", throttle_duration_sec=5.0)
             return
-        q = np.asarray(msg.position, dtype=float)[index]
         if not np.all(np.isfinite(q)):
             self.get_logger().warn("joint_states ignored: NaN or infinite positions", throttle_duration_sec=5.0)
             return
         self._q_measured = q
-        velocity = np.asarray(msg.velocity, dtype=float)
-        known = velocity.shape == (len(names),) and bool(np.all(np.isfinite(velocity)))
-        self._start_speed = float(np.max(np.abs(velocity[index]))) if known else 0.0
+        try:  # a velocity missing or unusable only leaves the start speed unknown (0)
+            velocity = self._states.arrays(msg, ("velocity",))[0]
+        except JointOrderError:
+            velocity = np.zeros(len(q))
+        self._start_speed = float(np.max(np.abs(velocity))) if np.all(np.isfinite(velocity)) else 0.0
 
     # ----- goals ------------------------------------------------------------------------
     def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
@@ -270,7 +271,7 @@ class PlannerNode(Node):
         self._refresh_measured_state()
         try:
             q_goal, duration = validate_joint_goal(
-                self._params, msg.positions, duration_seconds(msg.time_from_start.sec, msg.time_from_start.nanosec),
+                self._params, msg.positions, to_seconds(msg.time_from_start),
                 msg.velocities, msg.accelerations)
             q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
             plan = plan_joint_move(self._params, q_start, q_goal, duration=duration, mu2=self._mu2,

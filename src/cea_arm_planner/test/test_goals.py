@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cea_arm_model import load_params
-from cea_arm_planner.goals import GoalError, duration_seconds, validate_cartesian_goal, validate_joint_goal, validate_start
+from cea_arm_planner.goals import GoalError, validate_cartesian_goal, validate_joint_goal, validate_start
 
 PARAMS = load_params()
 # robot.md: the report's configurations and its Q8 case-2 target.
@@ -29,9 +29,10 @@ def test_goal_on_the_limits_is_accepted():
 @pytest.mark.parametrize(
     "positions, duration, velocities, match",
     [
-        (Q_F[:5], 0.0, [], "expected 6 values, got 5"),
-        (list(Q_F) + [0.0], 0.0, [], "expected 6 values, got 7"),
-        ([0, math.nan, 0, 0, 0, 0], 0.0, [], r"NaN or infinite values \(at index \[1\]\)"),
+        (Q_F[:5], 0.0, [], r"joint_goal positions: expected shape \(6,\), got \(5,\) \(5 values for 6 joints\)"),
+        (list(Q_F) + [0.0], 0.0, [],
+         r"joint_goal positions: expected shape \(6,\), got \(7,\) \(7 values for 6 joints\)"),
+        ([0, math.nan, 0, 0, 0, 0], 0.0, [], r"NaN or infinite values \(first at index \(0, 1\)\)"),
         ([0, 0, 0, 0, math.inf, 0], 0.0, [], "NaN or infinite"),
         ([0.5, 0, 0, 0, 0, 0], 0.0, [], r"outside the joint limits: joint1=0.5000 rad not in \[-3.1416, 0.0000\]"),
         (Q_F, -0.1, [], "time_from_start: must be >= 0"),
@@ -42,10 +43,6 @@ def test_goal_on_the_limits_is_accepted():
 def test_bad_joint_goals_are_refused_with_their_reason(positions, duration, velocities, match):
     with pytest.raises(GoalError, match=match):
         validate_joint_goal(PARAMS, positions, duration, velocities)
-
-
-def test_duration_from_sec_and_nanosec():
-    assert duration_seconds(1, 500_000_000) == pytest.approx(1.5, abs=1e-12)
 
 
 def test_no_state_is_refused():

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 
 from cea_arm_model import check_torques, load_params, tool_position
+from cea_arm_ros import qos
+from cea_arm_ros.messages import duration_from_seconds, to_seconds
 
 PARAMS = load_params()
 JOINTS = [f"joint{i}" for i in range(1, 7)]
@@ -35,11 +37,11 @@ class ArmProbe:
         self.ros = ros_node
         node = ros_node.node
         self.trajectories, self.statuses = [], []
-        node.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, 10)
-        node.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, 10)
-        self.joint_goal_pub = node.create_publisher(JointTrajectoryPoint, "joint_goal", 10)
-        self.cartesian_goal_pub = node.create_publisher(PointStamped, "cartesian_goal", 10)
-        self.state_pub = node.create_publisher(JointState, "joint_states", 10)
+        node.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, qos.JOINT_TRAJECTORY)
+        node.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, qos.PLANNER_STATUS)
+        self.joint_goal_pub = node.create_publisher(JointTrajectoryPoint, "joint_goal", qos.JOINT_GOAL)
+        self.cartesian_goal_pub = node.create_publisher(PointStamped, "cartesian_goal", qos.CARTESIAN_GOAL)
+        self.state_pub = node.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
         self.q_state = None if q_state is None else np.asarray(q_state, dtype=float)
         self.qdot_state = np.zeros(6)
         self._state_msg = JointState
@@ -63,9 +65,8 @@ class ArmProbe:
     def joint_goal(self, positions, duration=0.0):
         from trajectory_msgs.msg import JointTrajectoryPoint
 
-        msg = JointTrajectoryPoint(positions=[float(v) for v in positions])
-        msg.time_from_start.sec = int(math.floor(duration))
-        msg.time_from_start.nanosec = int(round((duration - math.floor(duration)) * 1e9))
+        msg = JointTrajectoryPoint(positions=[float(v) for v in positions],
+                                   time_from_start=duration_from_seconds(duration))
         return self._send(self.joint_goal_pub, msg)
 
     def cartesian_goal(self, point, frame_id=""):
@@ -85,7 +86,7 @@ class ArmProbe:
 
 def trajectory_arrays(msg):
     """(t (M,), q, qdot, qddot (M, 6)) of a received JointTrajectory."""
-    t = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in msg.points])
+    t = np.array([to_seconds(p.time_from_start) for p in msg.points])
     q = np.array([list(p.positions) for p in msg.points])
     qd = np.array([list(p.velocities) for p in msg.points])
     qdd = np.array([list(p.accelerations) for p in msg.points])
@@ -185,7 +186,7 @@ def test_each_bad_goal_gives_an_error_status_naming_its_reason(processes, ros_no
     outside = Q_F.copy()
     outside[0] = 0.5
     bad = [
-        (probe.joint_goal, (Q_F[:5],), "expected 6 values, got 5"),
+        (probe.joint_goal, (Q_F[:5],), "joint_goal positions: expected shape (6,), got (5,) (5 values for 6 joints)"),
         (probe.joint_goal, ([0, math.nan, 0, 0, 0, 0],), "NaN"),
         (probe.joint_goal, (outside,), "outside the joint limits: joint1=0.5000"),
         (probe.cartesian_goal, (X_GOAL, "tool0"), "frame_id 'tool0': expected 'base'"),
@@ -229,7 +230,7 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     _start_planner(processes)
     probe = ArmProbe(ros_node, None)  # the simulator publishes the state
     states = []
-    ros_node.node.create_subscription(JointState, "joint_states", states.append, 100)
+    ros_node.node.create_subscription(JointState, "joint_states", states.append, qos.with_depth(qos.JOINT_STATES, 100))
     probe.wait_for_planner()
     # Start the simulator once the controller listens, so its first lockstep state is answered.
     assert ros_node.spin_until(lambda: ros_node.node.count_subscribers("joint_states") >= 3
@@ -239,7 +240,7 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     assert ros_node.spin_until(lambda: len(states) > 10, START_TIMEOUT), "no joint_states from the simulator"
 
     def sim_time(msg):
-        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        return to_seconds(msg.header.stamp)
 
     def run(send, *args):
         """Send a goal, then wait (in simulated time) for its duration plus 0.5 s to settle.
@@ -320,7 +321,7 @@ def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_no
     ros_node.spin(0.3)
     assert not probe.trajectories, "a plan was sent to fewer readers than wait_for_subscribers"
     second = []
-    ros_node.node.create_subscription(JointTrajectory, "joint_trajectory", second.append, 10)
+    ros_node.node.create_subscription(JointTrajectory, "joint_trajectory", second.append, qos.JOINT_TRAJECTORY)
     status = probe.joint_goal(Q_F, duration=1.0)
     assert status.level == DiagnosticStatus.OK, status.message
     assert ros_node.spin_until(lambda: probe.trajectories and second, REPLY_TIMEOUT), proc.log_text()[-2000:]

@@ -22,12 +22,10 @@ import time
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -35,10 +33,10 @@ from std_srvs.srv import Trigger
 from cea_arm_model import load_params
 
 from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import qos
+from cea_arm_ros.messages import time_from_ns, to_ns
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
-#: /clock: best effort, newest only (rclcpp's ClockQoS, rclpy's TimeSource subscription).
-CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
 
@@ -54,10 +52,6 @@ def report_q_di() -> list:
     except ImportError:
         return [-1.0, 0.0, -1.0, -1.0, -1.0, -1.0]
     return [float(v) for v in load_report_scenario().q_di]
-
-
-def _stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def _doubles(values: np.ndarray) -> array.array:
@@ -150,9 +144,9 @@ class SimNode(Node):
         # /clock first: a recorder that sees joint_states (start_subscribers) has seen /clock too.
         # Best effort, depth 1: ROS's clock QoS, what rclpy's and rclcpp's time sources ask for;
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
-        self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
-        self.state_pub = self.create_publisher(JointState, "joint_states", 10)
-        self.create_subscription(JointState, "effort_commands", self._on_command, 10)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
+        self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
+        self.create_subscription(JointState, "effort_commands", self._on_command, qos.EFFORT_COMMANDS)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -215,7 +209,7 @@ class SimNode(Node):
         if self.published_wall is None:
             self.refused("not started", "effort_commands refused: not started: no state published yet")
             return
-        stamp, now = _stamp_ns(msg.header.stamp), self.sim.time_ns
+        stamp, now = to_ns(msg.header.stamp), self.sim.time_ns
         if stamp == 0 and self.sim.time_ns > 0 and self.startup_duplicates < self.startup_resends:
             self.startup_duplicates += 1      # an answer to a re-sent first state: expected, ignored
             return
@@ -272,7 +266,7 @@ class SimNode(Node):
 
     def _publish(self) -> None:
         t = self.sim.time_ns
-        stamp = Time(sec=t // 1_000_000_000, nanosec=t % 1_000_000_000)
+        stamp = time_from_ns(t)
         msg = self.state_msg
         msg.header.stamp = stamp
         msg.position = _doubles(self.sim.q)

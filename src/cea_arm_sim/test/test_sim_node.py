@@ -5,11 +5,12 @@ import sys
 
 import numpy as np
 import pytest
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from cea_arm_model import gravity_torque, load_params, rk4_step
+from cea_arm_ros import qos
+from cea_arm_ros.messages import time_from_ns, to_ns
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
@@ -19,7 +20,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
 
 def stamp_ns(msg) -> int:
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return to_ns(msg.header.stamp)
 
 
 class Controller:
@@ -32,9 +33,10 @@ class Controller:
     def __init__(self, probe, answer=None):
         self.probe, self.answer = probe, answer
         self.states = {}                 # stamp [ns] -> (q, qdot, effort)
-        self.pub = probe.node.create_publisher(JointState, "effort_commands", 10)
+        self.pub = probe.node.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
         # Deep enough that a test process starved of CPU still gets every state of a run.
-        probe.node.create_subscription(JointState, "joint_states", self._on_state, 10000)
+        probe.node.create_subscription(JointState, "joint_states", self._on_state,
+                                       qos.with_depth(qos.JOINT_STATES, 10000))
 
     def _on_state(self, msg):
         t = stamp_ns(msg)
@@ -48,7 +50,7 @@ class Controller:
         cmd = JointState()
         cmd.name = list(names)
         cmd.effort = [float(e) for e in efforts]
-        cmd.header.stamp.sec, cmd.header.stamp.nanosec = divmod(int(stamp), 1_000_000_000)
+        cmd.header.stamp = time_from_ns(int(stamp))
         self.pub.publish(cmd)
 
     def latest(self):
@@ -158,7 +160,7 @@ def test_bad_commands_refused_and_node_keeps_publishing(processes, ros_node):
     drift = np.abs(ctl.positions(200 * MS) - Q_DI).max()
     assert drift < 1e-6, "reordered commands were not applied by name"
     log = sim.log_text()
-    for kind in ("unknown names", "missing names", "repeated names", "wrong lengths",
+    for kind in ("unknown joint names", "missing joints", "repeated joint names", "wrong lengths",
                  "non-finite effort", "stale stamp", "future stamp"):
         assert f"effort_commands refused: {kind}" in log, f"no refusal logged for {kind}:\n{log[-3000:]}"
     assert sim.running
@@ -236,13 +238,12 @@ def test_start_subscribers_holds_time_zero_until_enough_listeners(processes, ros
     from rosgraph_msgs.msg import Clock
 
     first, second, clocks = [], [], []
-    ros_node.node.create_subscription(JointState, "joint_states", first.append, 100)
-    ros_node.node.create_subscription(Clock, "/clock", clocks.append,
-                                      QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    ros_node.node.create_subscription(JointState, "joint_states", first.append, qos.with_depth(qos.JOINT_STATES, 100))
+    ros_node.node.create_subscription(Clock, "/clock", clocks.append, qos.with_depth(qos.CLOCK, 100))
     sim = start_sim(processes, "mode:=realtime", "start_subscribers:=2")
     assert ros_node.spin_until(lambda: "holding time 0" in sim.log_text(), 60.0), sim.log_text()[-2000:]
     ros_node.spin(1.0)
     assert not first and not clocks, f"published with one listener: {len(first)} states, {len(clocks)} clocks"
-    ros_node.node.create_subscription(JointState, "joint_states", second.append, 100)
+    ros_node.node.create_subscription(JointState, "joint_states", second.append, qos.with_depth(qos.JOINT_STATES, 100))
     assert ros_node.spin_until(lambda: len(second) > 10, 30.0), sim.log_text()[-2000:]
     assert stamp_ns(first[0]) == 0 and stamp_ns(second[0]) == 0, "the first state is not the one at time 0"

@@ -1,0 +1,134 @@
+"""Message helpers every node shares: times as integer nanoseconds, JointState <-> arrays.
+
+Imports message packages only (no rclpy), so the offline bag library and pure modules may
+use it.
+
+Times: a builtin_interfaces ``Time`` or ``Duration`` is ``sec`` (int32) + ``nanosec`` in
+[0, 1e9). ``to_ns`` gives the exact integer; ``time_from_ns`` / ``duration_from_ns`` go
+back, refusing what the fields cannot hold. Where float seconds are needed they come from
+the integer with one rounding: ``ns / 1e9`` correctly rounded (``ns_to_seconds``), and
+seconds become nanoseconds by rounding to the nearest (``seconds_to_ns``).
+
+Joint states: ``JointStateDecoder`` reads a message's fields into arrays in the arm's joint
+order with ``cea_arm_model.joints`` (its ``JointOrderError`` vocabulary);
+``joint_state_message`` builds one from arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from sensor_msgs.msg import JointState
+
+from cea_arm_model.joints import JOINT_NAMES, JointOrderError, joint_order
+
+NS_PER_S = 1_000_000_000
+_SEC_MIN, _SEC_MAX = -(2**31), 2**31 - 1  # builtin_interfaces sec is int32
+
+
+def to_ns(stamp) -> int:
+    """A ``Time`` or ``Duration`` (anything with ``sec``, ``nanosec``) as integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def _split(ns: int, what: str, minimum: int) -> tuple[int, int]:
+    if isinstance(ns, bool) or not isinstance(ns, (int, np.integer)):
+        raise TypeError(f"{what}: expected an integer number of nanoseconds, got {type(ns).__name__}")
+    sec, nanosec = divmod(int(ns), NS_PER_S)
+    if not minimum <= sec <= _SEC_MAX:
+        raise ValueError(f"{what}: {int(ns)} ns is outside what its int32 seconds hold "
+                         f"([{minimum}, {_SEC_MAX}] s)")
+    return sec, nanosec
+
+
+def time_from_ns(ns: int) -> Time:
+    """A ``Time`` of ``ns`` >= 0 nanoseconds (ROS time is never negative); ValueError otherwise."""
+    sec, nanosec = _split(ns, "time", 0)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def duration_from_ns(ns: int) -> Duration:
+    """A ``Duration`` of ``ns`` nanoseconds (negative allowed: sec < 0, nanosec in [0, 1e9))."""
+    sec, nanosec = _split(ns, "duration", _SEC_MIN)
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def ns_to_seconds(ns: int) -> float:
+    """Integer nanoseconds as seconds [s], correctly rounded (``ns / 1e9``)."""
+    return int(ns) / NS_PER_S
+
+
+def seconds_to_ns(seconds: float) -> int:
+    """Seconds [s] as the nearest integer nanoseconds (ties to even); ValueError if not finite."""
+    seconds = float(seconds)
+    if not math.isfinite(seconds):
+        raise ValueError(f"seconds: expected a finite time, got {seconds}")
+    return round(seconds * NS_PER_S)
+
+
+def to_seconds(stamp) -> float:
+    """A ``Time`` or ``Duration`` as seconds [s]: ``ns_to_seconds(to_ns(stamp))``."""
+    return ns_to_seconds(to_ns(stamp))
+
+
+def duration_from_seconds(seconds: float) -> Duration:
+    """A ``Duration`` of ``seconds`` [s], rounded to the nearest nanosecond."""
+    return duration_from_ns(seconds_to_ns(seconds))
+
+
+class JointStateDecoder:
+    """Reads ``sensor_msgs/JointState`` fields into arrays in the arm's joint order.
+
+    joint_names: the arm's order (default ``JOINT_NAMES``). The permutation of the last
+    name list seen is kept, so a stream that always lists its names the same way costs one
+    check. Refusals raise ``cea_arm_model.joints.JointOrderError``.
+    """
+
+    def __init__(self, joint_names=JOINT_NAMES):
+        self.joint_names = tuple(joint_names)
+        self._names = None
+        self._order = None
+
+    def order(self, names) -> np.ndarray | None:
+        """``joint_order(names, joint_names)``, from the cache when ``names`` did not change."""
+        names = tuple(names)
+        if names != self._names:
+            order = joint_order(names, self.joint_names)  # raises before the cache changes
+            self._names, self._order = names, order
+        return self._order
+
+    def arrays(self, msg, fields=("position", "velocity"), *, empty_as_nan: bool = False) -> np.ndarray:
+        """Float array (len(fields), 6) of ``msg``'s ``fields`` in the arm's order.
+
+        Every field must hold one value per name (``wrong lengths`` otherwise); with
+        ``empty_as_nan`` an empty field gives a row of NaN (e.g. the position of an
+        effort command). Values are not checked for finiteness.
+        """
+        order = self.order(msg.name)
+        n = len(self._names)
+        rows = []
+        for field in fields:
+            values = getattr(msg, field)
+            if len(values) == 0 and empty_as_nan:
+                rows.append(np.full(n, np.nan))
+            elif len(values) != n:
+                raise JointOrderError("wrong lengths", f"wrong lengths: {n} names but {len(values)} {field} values")
+            else:
+                rows.append(values)
+        arr = np.array(rows, dtype=float).reshape(len(fields), n)
+        return arr if order is None else arr[:, order]
+
+
+def joint_state_message(stamp_ns: int = 0, position=(), velocity=(), effort=(), joint_names=JOINT_NAMES) -> JointState:
+    """A ``JointState`` stamped ``stamp_ns`` [ns] with arrays (6,) (or empty) in ``joint_names`` order."""
+    msg = JointState(name=list(joint_names))
+    msg.header.stamp = time_from_ns(stamp_ns)
+    n = len(msg.name)
+    for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
+        values = [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
+        if values and len(values) != n:
+            raise JointOrderError("wrong lengths", f"wrong lengths: {n} names but {len(values)} {field} values")
+        setattr(msg, field, values)
+    return msg

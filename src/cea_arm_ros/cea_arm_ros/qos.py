@@ -1,0 +1,45 @@
+"""The QoS profile of each stream, written once; publishers and subscribers use these names.
+
+Unless said otherwise a profile is rclpy's default for a depth: keep last, reliable,
+volatile (what ``create_publisher(type, topic, 10)`` gives).
+
+* ``JOINT_STATES``: the simulator's ``joint_states`` publisher (depth 10), and the reader
+  of the G(q) responder (cea_arm_control.gravity_responder). The other readers want less:
+  the controller ``JOINT_STATES_NEWEST`` (depth 1: it answers the newest
+  state, an older one queued behind it only adds delay), the planner
+  ``JOINT_STATES_POLLED`` (depth 1, best effort: it takes the newest state when a goal
+  comes, and a reliable reader would cost the simulator acknowledgements at 1 kHz).
+* ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
+  ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends.
+* ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
+  TimeSource subscribes with).
+
+``with_depth(profile, depth)`` is the same profile with another history depth (a recorder
+or a test that keeps every message).
+"""
+
+from __future__ import annotations
+
+import copy
+
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+JOINT_STATES = QoSProfile(depth=10)
+JOINT_STATES_NEWEST = QoSProfile(depth=1)
+JOINT_STATES_POLLED = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+EFFORT_COMMANDS = QoSProfile(depth=10)
+TRACKING_ERROR = QoSProfile(depth=10)
+JOINT_TRAJECTORY = QoSProfile(depth=10)
+JOINT_GOAL = QoSProfile(depth=10)
+CARTESIAN_GOAL = QoSProfile(depth=10)
+PLANNER_STATUS = QoSProfile(depth=10)
+CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:
+    """A copy of ``profile`` keeping the last ``depth`` (>= 1) messages."""
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise ValueError(f"depth: expected an integer >= 1, got {depth!r}")
+    out = copy.copy(profile)
+    out.depth = depth
+    return out

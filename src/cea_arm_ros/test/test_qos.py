@@ -1,0 +1,34 @@
+"""The streams' QoS profiles (cea_arm_ros.qos): the settings each stream has always had."""
+
+import pytest
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from cea_arm_ros import qos
+
+RELIABLE_10 = ("JOINT_STATES", "EFFORT_COMMANDS", "TRACKING_ERROR", "JOINT_TRAJECTORY", "JOINT_GOAL",
+               "CARTESIAN_GOAL", "PLANNER_STATUS")
+
+
+@pytest.mark.parametrize("name", RELIABLE_10)
+def test_depth_ten_streams_are_what_an_integer_depth_gives(name):
+    profile = getattr(qos, name)
+    assert profile == QoSProfile(depth=10)  # what create_publisher(type, topic, 10) used
+    assert profile.reliability == ReliabilityPolicy.RELIABLE
+    assert profile.durability == DurabilityPolicy.VOLATILE
+    assert profile.history == HistoryPolicy.KEEP_LAST
+
+
+def test_newest_only_readers_and_clock():
+    assert qos.JOINT_STATES_NEWEST == QoSProfile(depth=1)
+    for profile in (qos.JOINT_STATES_POLLED, qos.CLOCK):
+        assert profile.depth == 1 and profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        assert profile.durability == DurabilityPolicy.VOLATILE
+
+
+def test_with_depth_copies():
+    deep = qos.with_depth(qos.CLOCK, 500)
+    assert deep.depth == 500 and deep.reliability == ReliabilityPolicy.BEST_EFFORT
+    assert qos.CLOCK.depth == 1, "the shared profile must not change"
+    for bad in (0, -1, 2.0, True):
+        with pytest.raises(ValueError, match="depth: expected an integer >= 1"):
+            qos.with_depth(qos.CLOCK, bad)
