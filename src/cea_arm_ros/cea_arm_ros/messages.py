@@ -88,15 +88,14 @@ class JointStateDecoder:
 
     def __init__(self, joint_names=JOINT_NAMES):
         self.joint_names = tuple(joint_names)
-        self._names = None
+        self._names = None  # list: the last names seen
         self._order = None
 
     def order(self, names) -> np.ndarray | None:
         """``joint_order(names, joint_names)``, from the cache when ``names`` did not change."""
-        names = tuple(names)
         if names != self._names:
             order = joint_order(names, self.joint_names)  # raises before the cache changes
-            self._names, self._order = names, order
+            self._names, self._order = list(names), order
         return self._order
 
     def arrays(self, msg, fields=("position", "velocity"), *, empty_as_nan: bool = False) -> np.ndarray:
@@ -108,16 +107,15 @@ class JointStateDecoder:
         """
         order = self.order(msg.name)
         n = len(self._names)
-        rows = []
-        for field in fields:
-            values = getattr(msg, field)
-            if len(values) == 0 and empty_as_nan:
-                rows.append(np.full(n, np.nan))
-            elif len(values) != n:
-                raise JointOrderError("wrong lengths", f"wrong lengths: {n} names but {len(values)} {field} values")
-            else:
-                rows.append(values)
-        arr = np.array(rows, dtype=float).reshape(len(fields), n)
+        rows = [getattr(msg, field) for field in fields]
+        for k, values in enumerate(rows):
+            if len(values) != n:
+                if len(values) == 0 and empty_as_nan:
+                    rows[k] = np.full(n, np.nan)
+                else:
+                    raise JointOrderError("wrong lengths",
+                                          f"wrong lengths: {n} names but {len(values)} {fields[k]} values")
+        arr = np.array(rows, dtype=float)
         return arr if order is None else arr[:, order]
 
 
