@@ -1,7 +1,8 @@
 """Message helpers every node shares: times as integer nanoseconds, JointState <-> arrays.
 
 Imports message packages only (no rclpy), so the offline bag library and pure modules may
-use it.
+use it; ``cea_arm_model`` is imported on the first JointState use, so that the recorder and
+replay, which only need the time helpers, do not load the model (scipy: ~1.5 s, 60 MB).
 
 Times: a builtin_interfaces ``Time`` or ``Duration`` is ``sec`` (int32) + ``nanosec`` in
 [0, 1e9). ``to_ns`` gives the exact integer; ``time_from_ns`` / ``duration_from_ns`` go
@@ -21,8 +22,6 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState
-
-from cea_arm_model.joints import JOINT_NAMES, JointOrderError, joint_order
 
 NS_PER_S = 1_000_000_000
 _SEC_MIN, _SEC_MAX = -(2**31), 2**31 - 1  # builtin_interfaces sec is int32
@@ -78,23 +77,31 @@ def duration_from_seconds(seconds: float) -> Duration:
     return duration_from_ns(seconds_to_ns(seconds))
 
 
+def _joints():
+    """The module ``cea_arm_model.joints`` (imported on first use, see the module docstring)."""
+    from cea_arm_model import joints
+
+    return joints
+
+
 class JointStateDecoder:
     """Reads ``sensor_msgs/JointState`` fields into arrays in the arm's joint order.
 
-    joint_names: the arm's order (default ``JOINT_NAMES``). The permutation of the last
-    name list seen is kept, so a stream that always lists its names the same way costs one
-    check. Refusals raise ``cea_arm_model.joints.JointOrderError``.
+    joint_names: the arm's order (default ``cea_arm_model.JOINT_NAMES``). The permutation of
+    the last name list seen is kept, so a stream that always lists its names the same way
+    costs one check. Refusals raise ``cea_arm_model.joints.JointOrderError``.
     """
 
-    def __init__(self, joint_names=JOINT_NAMES):
-        self.joint_names = tuple(joint_names)
+    def __init__(self, joint_names=None):
+        self._joints = _joints()
+        self.joint_names = tuple(self._joints.JOINT_NAMES if joint_names is None else joint_names)
         self._names = None  # list: the last names seen
         self._order = None
 
     def order(self, names) -> np.ndarray | None:
         """``joint_order(names, joint_names)``, from the cache when ``names`` did not change."""
         if names != self._names:
-            order = joint_order(names, self.joint_names)  # raises before the cache changes
+            order = self._joints.joint_order(names, self.joint_names)  # raises before the cache changes
             self._names, self._order = list(names), order
         return self._order
 
@@ -113,20 +120,23 @@ class JointStateDecoder:
                 if len(values) == 0 and empty_as_nan:
                     rows[k] = np.full(n, np.nan)
                 else:
-                    raise JointOrderError("wrong lengths",
-                                          f"wrong lengths: {n} names but {len(values)} {fields[k]} values")
+                    raise self._joints.JointOrderError(
+                        "wrong lengths", f"wrong lengths: {n} names but {len(values)} {fields[k]} values")
         arr = np.array(rows, dtype=float)
         return arr if order is None else arr[:, order]
 
 
-def joint_state_message(stamp_ns: int = 0, position=(), velocity=(), effort=(), joint_names=JOINT_NAMES) -> JointState:
-    """A ``JointState`` stamped ``stamp_ns`` [ns] with arrays (6,) (or empty) in ``joint_names`` order."""
-    msg = JointState(name=list(joint_names))
+def joint_state_message(stamp_ns: int = 0, position=(), velocity=(), effort=(), joint_names=None) -> JointState:
+    """A ``JointState`` stamped ``stamp_ns`` [ns] with arrays (6,) (or empty) in ``joint_names`` order
+    (default ``cea_arm_model.JOINT_NAMES``)."""
+    joints = _joints()
+    msg = JointState(name=list(joints.JOINT_NAMES if joint_names is None else joint_names))
     msg.header.stamp = time_from_ns(stamp_ns)
     n = len(msg.name)
     for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
         values = [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
         if values and len(values) != n:
-            raise JointOrderError("wrong lengths", f"wrong lengths: {n} names but {len(values)} {field} values")
+            raise joints.JointOrderError("wrong lengths",
+                                         f"wrong lengths: {n} names but {len(values)} {field} values")
         setattr(msg, field, values)
     return msg
