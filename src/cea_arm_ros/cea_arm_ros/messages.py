@@ -129,14 +129,13 @@ class JointStateDecoder:
 def joint_state_message(stamp_ns: int = 0, position=(), velocity=(), effort=(), joint_names=None) -> JointState:
     """A ``JointState`` stamped ``stamp_ns`` [ns] with arrays (6,) (or empty) in ``joint_names`` order
     (default ``cea_arm_model.JOINT_NAMES``)."""
-    joints = _joints()
-    msg = JointState(name=list(joints.JOINT_NAMES if joint_names is None else joint_names))
+    msg = JointState(name=list(_joints().JOINT_NAMES if joint_names is None else joint_names))
     msg.header.stamp = time_from_ns(stamp_ns)
     n = len(msg.name)
     for field, values in (("position", position), ("velocity", velocity), ("effort", effort)):
         values = [float(v) for v in np.asarray(values, dtype=float).reshape(-1)]
         if values and len(values) != n:
-            raise joints.JointOrderError("wrong lengths",
-                                         f"wrong lengths: {n} names but {len(values)} {field} values")
+            raise _joints().JointOrderError("wrong lengths",
+                                            f"wrong lengths: {n} names but {len(values)} {field} values")
         setattr(msg, field, values)
     return msg
