@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from cea_arm_model.checks import joint_array
+from cea_arm_model.checks import joint_vector
 
 PACKAGE = "cea_arm_control"
 DESIGNED_GAINS_FILE = "controller.yaml"
@@ -43,7 +43,7 @@ def read_gains(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         kp, kd = params["kp"], params["kd"]
     except (OSError, yaml.YAMLError, KeyError, TypeError) as err:
         raise ValueError(f"{path}: no '{NODE_KEY}: ros__parameters: kp/kd' gains ({err!r})") from err
-    return tuple(joint_array(v, f"{path}: {name}", allow_batch=False)[0][0] for name, v in (("kp", kp), ("kd", kd)))
+    return joint_vector(kp, f"{path}: kp"), joint_vector(kd, f"{path}: kd")
 
 
 def designed_gains() -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cea_arm_model import JointOrderError, gravity_torque, load_params
-from cea_arm_model.checks import joint_array
+from cea_arm_model.checks import joint_vector
 
 from cea_arm_ros import node_main as clean_exit
 from cea_arm_ros import qos
@@ -34,7 +34,7 @@ class GravityResponder(Node):
         self.params = load_params()
         self.declare_parameter("effort_offset", [0.0] * 6, ParameterDescriptor(
             description="torque [N m] added to G(q), joint1..joint6"))
-        self.offset = joint_array(self.get_parameter("effort_offset").value, "effort_offset", allow_batch=False)[0][0]
+        self.offset = joint_vector(self.get_parameter("effort_offset").value, "effort_offset")
         self.command = JointState()
         self.command.name = list(self.params.joint_names)
         self.states = JointStateDecoder(self.params.joint_names)

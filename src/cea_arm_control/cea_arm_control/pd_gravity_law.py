@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cea_arm_model import ArmParams, accel, gravity_torque
-from cea_arm_model.checks import joint_array
+from cea_arm_model.checks import joint_vector
 
 from .trajectory_sampler import evaluate_polynomial
 from .update_kernel import KERNEL
@@ -97,7 +97,7 @@ class PdGravityLaw:
 
 def check_gains(values, name: str) -> np.ndarray:
     """6 finite gains >= 0, or ValueError naming ``name``."""
-    arr = joint_array(values, name, allow_batch=False)[0][0]
+    arr = joint_vector(values, name)
     if np.any(arr < 0):
         raise ValueError(f"{name}: every gain must be >= 0, got {arr.tolist()}")
     return arr
@@ -105,7 +105,7 @@ def check_gains(values, name: str) -> np.ndarray:
 
 def check_limits(values, name: str) -> np.ndarray:
     """6 finite limits > 0, or ValueError naming ``name``."""
-    arr = joint_array(values, name, allow_batch=False)[0][0]
+    arr = joint_vector(values, name)
     if np.any(arr <= 0):
         raise ValueError(f"{name}: every limit must be > 0, got {arr.tolist()}")
     return arr

@@ -38,6 +38,11 @@ def joint_array(value, name: str = "q", *, allow_batch: bool = True) -> tuple[np
     return arr, batched
 
 
+def joint_vector(value, name: str = "q") -> np.ndarray:
+    """``value`` as one finite joint vector, a float array (6,): ``joint_array`` without a batch axis."""
+    return joint_array(value, name, allow_batch=False)[0][0]
+
+
 def matching_batch(q: np.ndarray, other: np.ndarray, name: str) -> np.ndarray:
     """Broadcast ``other`` (1, 6) to ``q``'s batch (N, 6), or raise naming the mismatch."""
     if other.shape[0] == q.shape[0]:

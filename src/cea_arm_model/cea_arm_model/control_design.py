@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import joint_array
+from .checks import joint_vector
 from .constants import TRACKING_TOLERANCE
 from .dynamics import gravity_torque, inertia_matrix
 from .integrate import rk4_step
@@ -138,8 +138,7 @@ def _check_period(period) -> float:
 
 
 def _gain_vector(value, name: str, *, positive: bool) -> np.ndarray:
-    arr, _ = joint_array(value, name, allow_batch=False)
-    arr = arr[0]
+    arr = joint_vector(value, name)
     if positive and np.any(arr <= 0):
         raise ValueError(f"{name}: every gain must be > 0, got {arr.tolist()}")
     if np.any(arr < 0):
@@ -512,8 +511,8 @@ def simulate_tracking(
     n_steps = int(round(t_end / h))
     t = np.arange(n_steps + 1) * h
     q_d, qd_d = _reference_samples(q_ref, t)
-    q = joint_array(q_d[0] if q0 is None else q0, "q0", allow_batch=False)[0][0].copy()
-    qd = np.zeros(N_JOINTS) if qdot0 is None else joint_array(qdot0, "qdot0", allow_batch=False)[0][0].copy()
+    q = joint_vector(q_d[0] if q0 is None else q0, "q0").copy()
+    qd = np.zeros(N_JOINTS) if qdot0 is None else joint_vector(qdot0, "qdot0").copy()
     limit = np.array(params.torque_limit)
 
     qs = np.empty((n_steps + 1, N_JOINTS))

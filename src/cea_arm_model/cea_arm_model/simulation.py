@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import accel
-from .checks import joint_array
+from .checks import joint_vector
 from .integrate import rk4_step
 from .joints import N_JOINTS, JointOrderError, reorder
 from .params import ArmParams
@@ -61,11 +61,6 @@ def check_command(names, efforts, joint_names) -> np.ndarray:
     if bad:
         raise CommandError("non-finite effort", f"non-finite effort: NaN or infinite value for {bad}")
     return tau
-
-
-def check_joint_vector(value, what: str) -> np.ndarray:
-    """``value`` as a finite (6,) float array, or ``ValueError`` naming ``what``."""
-    return joint_array(np.asarray(value, dtype=float).reshape(-1), what, allow_batch=False)[0][0]
 
 
 def steps_per_period(physics_step: float, publish_rate: float) -> int:
@@ -123,14 +118,14 @@ class ArmSimulation:
 
     # ---- configuration -------------------------------------------------------------
     def set_torque_limit(self, torque_limit) -> None:
-        lim = check_joint_vector(torque_limit, "torque_limits")
+        lim = joint_vector(torque_limit, "torque_limits")
         if np.any(lim <= 0):
             raise ValueError(f"torque_limits: every limit must be > 0 N m, got {lim.tolist()}")
         self.torque_limit = lim
 
     def set_initial_state(self, q_init, qdot_init) -> None:
-        q0 = check_joint_vector(q_init, "initial_positions")
-        v0 = check_joint_vector(qdot_init, "initial_velocities")
+        q0 = joint_vector(q_init, "initial_positions")
+        v0 = joint_vector(qdot_init, "initial_velocities")
         outside = np.nonzero((q0 < self.params.q_min) | (q0 > self.params.q_max))[0]
         if outside.size:
             raise ValueError(

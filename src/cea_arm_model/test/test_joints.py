@@ -81,3 +81,17 @@ def test_joint_order_refuses_like_reorder():
 def test_what_names_the_values():
     with pytest.raises(JointOrderError, match="6 names but 4 efforts"):
         reorder(NAMES, np.zeros(4), what="efforts")
+
+
+def test_joint_vector_is_the_one_check_of_a_joint_vector():
+    from cea_arm_model.checks import joint_vector
+
+    np.testing.assert_array_equal(joint_vector([1, 2, 3, 4, 5, 6], "kp"), np.arange(1.0, 7.0))
+    with pytest.raises(ValueError, match=r"^kp: expected shape \(6,\), got \(5,\) \(5 values for 6 joints\)$"):
+        joint_vector([1.0] * 5, "kp")
+    with pytest.raises(ValueError, match=r"^kp: expected shape \(6,\), got \(2, 6\)$"):
+        joint_vector(np.zeros((2, 6)), "kp")
+    with pytest.raises(ValueError, match=r"^kp: holds NaN or infinite values \(first at index \(0, 3\)\)$"):
+        joint_vector([0, 0, 0, np.inf, 0, 0], "kp")
+    with pytest.raises(ValueError, match=r"^kp: expected numbers, got list"):
+        joint_vector(["a"] * 6, "kp")

@@ -13,7 +13,7 @@ import numpy as np
 
 from cea_arm_model import N_JOINTS, ArmParams
 from cea_arm_model.cartesian import workspace_shell
-from cea_arm_model.checks import joint_array
+from cea_arm_model.checks import joint_vector
 
 
 class GoalError(ValueError):
@@ -21,9 +21,9 @@ class GoalError(ValueError):
 
 
 def _joint_vector(values, name: str) -> np.ndarray:
-    """``values`` as a float (6,) array (``cea_arm_model.checks.joint_array``), or GoalError."""
+    """``values`` as a float (6,) array (``cea_arm_model.checks.joint_vector``), or GoalError."""
     try:
-        return joint_array(values, name, allow_batch=False)[0][0]
+        return joint_vector(values, name)
     except ValueError as err:
         raise GoalError(str(err)) from err
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cea_arm_model import ArmParams, TorqueCheck, gravity_torque, inverse_dynamics, minimum_time, quintic
-from cea_arm_model.checks import joint_array
+from cea_arm_model.checks import joint_vector
 
 #: Points of the path s in [0, 1] where the torque is checked (1 % of the duration apart).
 TORQUE_CHECK_SAMPLES = 101
@@ -102,7 +102,7 @@ def tracking_minimum_time(profile: TorqueProfile, kp, tracking_tolerance: float)
     produces from a tracking error of ``tracking_tolerance`` [rad]. kp (6,) [N m/rad] > 0.
     0 (no constraint) when ``tracking_tolerance`` is 0.
     """
-    kp = joint_array(kp, "kp", allow_batch=False)[0][0]
+    kp = joint_vector(kp, "kp")
     if np.any(kp <= 0.0):
         raise ValueError(f"kp: every gain must be > 0 N m/rad, got {kp.tolist()}")
     if not (math.isfinite(tracking_tolerance) and tracking_tolerance >= 0.0):
