@@ -18,13 +18,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import joint_array
+from .checks import joint_vector
+from .constants import TRACKING_TOLERANCE
 from .control_law import pd_gravity_torque
 from .dynamics import gravity_torque, inertia_matrix
 from .integrate import rk4_step
+from .joints import N_JOINTS
 from .params import ArmParams
 
-N_JOINTS = 6
 #: A joint speed [rad/s] beyond which a tracking run is declared diverged and stopped.
 DIVERGED_SPEED = 1e6
 
@@ -138,8 +139,7 @@ def _check_period(period) -> float:
 
 
 def _gain_vector(value, name: str, *, positive: bool) -> np.ndarray:
-    arr, _ = joint_array(value, name, allow_batch=False)
-    arr = arr[0]
+    arr = joint_vector(value, name)
     if positive and np.any(arr <= 0):
         raise ValueError(f"{name}: every gain must be > 0, got {arr.tolist()}")
     if np.any(arr < 0):
@@ -331,7 +331,7 @@ def design_pd_gains(
     zeta_min: float = 0.6,
     gain_margin: float = 2.0,
     bandwidth_ratio: float = 0.3,
-    saturation_error: float = 0.05,
+    saturation_error: float = TRACKING_TOLERANCE,
     inertia_margin: float = 0.2,
     inertia_range=None,
     samples_per_joint: int = 5,
@@ -440,7 +440,7 @@ class TrackingRun:
         """No control update was clipped (the law never asked for more than the limit)."""
         return bool(np.all(self.updates_saturated == 0)) and bool(np.all(self.peak_torque <= self.torque_limit))
 
-    def ok(self, error_bound: float = 0.05) -> bool:
+    def ok(self, error_bound: float = TRACKING_TOLERANCE) -> bool:
         """Both: errors within ``error_bound`` [rad] and torques within the limits."""
         return self.within_error(error_bound) and self.within_torque_limits()
 
@@ -512,8 +512,8 @@ def simulate_tracking(
     n_steps = int(round(t_end / h))
     t = np.arange(n_steps + 1) * h
     q_d, qd_d = _reference_samples(q_ref, t)
-    q = joint_array(q_d[0] if q0 is None else q0, "q0", allow_batch=False)[0][0].copy()
-    qd = np.zeros(N_JOINTS) if qdot0 is None else joint_array(qdot0, "qdot0", allow_batch=False)[0][0].copy()
+    q = joint_vector(q_d[0] if q0 is None else q0, "q0").copy()
+    qd = np.zeros(N_JOINTS) if qdot0 is None else joint_vector(qdot0, "qdot0").copy()
     limit = np.array(params.torque_limit)
     law_limit = limit if saturate else np.full(N_JOINTS, np.inf)
 
