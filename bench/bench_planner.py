@@ -19,12 +19,12 @@ Run: source scripts/env.sh && python bench/bench_planner.py
 import numpy as np
 from timing import per_call
 
-from cea_arm_model import design_pd_gains, load_params
+from cea_arm_model import load_params
 from cea_arm_planner.goals import validate_cartesian_goal, validate_joint_goal, validate_start
 from cea_arm_planner.inertia_bound import inertia_bound
 from cea_arm_planner.joint_plan import plan_joint_move
 from cea_arm_planner.line_plan import plan_line
-from cea_arm_planner.planner_node import PARAMETERS, trajectory_message
+from cea_arm_planner.planner_node import parameter_spec, trajectory_message
 from cea_arm_planner.trajectory_arrays import trajectory_arrays
 
 Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
@@ -33,14 +33,17 @@ Q_DI = np.array([-1.0, 0, -1, -1, -1, -1])
 Q_DF = np.array([0.0, 1, 0, 0, 0, 0])
 
 
+SPEC = parameter_spec()
+
+
 def default(name):
-    return PARAMETERS[name][0]
+    return SPEC[name].default
 
 
 def main():
     params = load_params()
     mu2, _ = inertia_bound(params, default("inertia_bound_samples"))
-    kp = design_pd_gains(params, default("control_period")).kp  # node start-up, untimed
+    kp = default("kp")  # the controller's default gains
 
     def cartesian():
         x_goal = validate_cartesian_goal(params, X_GOAL, "", default("base_frame"))

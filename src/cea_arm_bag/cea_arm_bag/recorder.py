@@ -10,7 +10,7 @@ reads ``/clock`` itself, so rclpy's own per-message ``/clock`` callback is switc
 records it). New topics are picked up by a periodic graph scan; completed chunks are written
 out every ``flush_period`` s; the timers run on the steady (wall) clock, so they keep going
 under use_sim_time while the simulator stalls. SIGINT/SIGTERM close the file with its summary
-(``clean_exit``: the signal ends the spin between two callbacks, never inside a write).
+(``node_main``: the signal ends the spin between two callbacks, never inside a write).
 
 Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
 topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
@@ -22,15 +22,14 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import node_main
+from cea_arm_ros.parameters import Param, ParameterSpec, at_least, one_of
 from cea_arm_ros.polled import passive_subscription, take_all
 from .sequence_gaps import SequenceGaps
 from . import BagError, BagWriter, offered_qos_yaml
@@ -44,7 +43,20 @@ DRAIN_IDLE = 0.05
 
 CLOCK_TOPIC = "/clock"
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
-READ_ONLY = ("output", "topics", "queue_depth", "compression", "chunk_size")
+PARAMETERS = ParameterSpec(
+    Param("output", str, "", "bag file to create (never overwritten); empty: bags/<UTC time>.mcap", read_only=True),
+    Param("topics", list[str], [""], "topics to record (relative names resolve in the namespace); empty: the "
+          "namespace's topics and /clock", read_only=True),
+    Param("discovery_period", float, 0.5, "graph scan period for new topics [s]", range=(0.01, 1.0)),
+    Param("flush_period", float, 0.5, "end and write the chunk in progress at least this often [s] (<= 1)",
+          range=(0.01, 1.0)),
+    Param("drain_period", float, 0.01, "take and write the queued messages this often [s] (in [0.001, 0.5]; each "
+          "topic's queue must hold what comes meanwhile)", range=(0.001, 0.5)),
+    Param("queue_depth", int, 2000, "subscription queue depth (messages)", read_only=True, validator=at_least(1)),
+    Param("compression", str, "zstd", "chunk compression: zstd | lz4 | none", read_only=True,
+          validator=one_of(sorted(COMPRESSIONS))),
+    Param("chunk_size", int, 1 << 20, "chunk size [bytes]", read_only=True, validator=at_least(1024)),
+)
 
 
 def default_output_path() -> str:
@@ -67,34 +79,13 @@ class Recorder(Node):
 
     def __init__(self, **kwargs):
         super().__init__("cea_arm_recorder", **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter("output", "", d(description="bag file to create (never overwritten); "
-                                                           "empty: bags/<UTC time>.mcap", read_only=True))
-        self.declare_parameter("topics", [""], d(description="topics to record (relative names resolve in "
-                                                             "the namespace); empty: the namespace's topics "
-                                                             "and /clock", read_only=True))
-        self.declare_parameter("discovery_period", 0.5, d(description="graph scan period for new topics [s]"))
-        self.declare_parameter("flush_period", 0.5, d(description="end and write the chunk in progress at "
-                                                                  "least this often [s] (<= 1)"))
-        self.declare_parameter("drain_period", 0.01, d(description="take and write the queued messages this "
-                                                                  "often [s] (in [0.001, 0.5]; each topic's "
-                                                                  "queue must hold what comes meanwhile)"))
-        self.declare_parameter("queue_depth", 2000, d(description="subscription queue depth (messages)",
-                                                      read_only=True))
-        self.declare_parameter("compression", "zstd", d(description="chunk compression: zstd | lz4 | none",
-                                                        read_only=True))
-        self.declare_parameter("chunk_size", 1 << 20, d(description="chunk size [bytes]", read_only=True))
-        reason = self._check(self._parameters_dict())
-        if reason:
-            raise ValueError(reason)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        values = PARAMETERS.declare(self, self._on_set_parameters)
 
-        output = self.get_parameter("output").value or default_output_path()
-        self.writer = BagWriter(output, compression=self.get_parameter("compression").value,
-                                chunk_size=self.get_parameter("chunk_size").value)
-        wanted = [t for t in self.get_parameter("topics").value if t]
+        self.writer = BagWriter(values["output"] or default_output_path(), compression=values["compression"],
+                                chunk_size=values["chunk_size"])
+        wanted = [t for t in values["topics"] if t]
         self._wanted = {self.resolve_topic_name(t) for t in wanted} if wanted else None
-        self._depth = int(self.get_parameter("queue_depth").value)
+        self._depth = values["queue_depth"]
         self._recorded: dict[str, object] = {}
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
@@ -108,52 +99,25 @@ class Recorder(Node):
         if self._sim_time:
             self._read_clock_ourselves()
         wall = Clock(clock_type=ClockType.STEADY_TIME)  # not the node clock: sim time may stall
-        self._discovery_timer = self.create_timer(self.get_parameter("discovery_period").value, self.discover,
-                                                  clock=wall)
-        self._drain_timer = self.create_timer(self.get_parameter("drain_period").value, self.drain_queues,
-                                              clock=wall)
-        self._flush_timer = self.create_timer(self.get_parameter("flush_period").value, self.writer.flush,
-                                              clock=wall)
+        self._discovery_timer = self.create_timer(values["discovery_period"], self.discover, clock=wall)
+        self._drain_timer = self.create_timer(values["drain_period"], self.drain_queues, clock=wall)
+        self._flush_timer = self.create_timer(values["flush_period"], self.writer.flush, clock=wall)
         self.get_logger().info(f"recording to {self.writer.path} "
                                f"({'topics ' + ', '.join(sorted(self._wanted)) if self._wanted else 'all topics of ' + self.get_namespace() + ' and /clock'})")
         self.discover()
 
-    def _parameters_dict(self) -> dict:
-        return {name: self.get_parameter(name).value for name in
-                ("discovery_period", "flush_period", "drain_period", "queue_depth", "compression", "chunk_size")}
-
-    @staticmethod
-    def _check(values: dict) -> str:
-        """'' when valid, else the reason (also raised as ValueError at start-up by the caller)."""
-        for name in ("discovery_period", "flush_period"):
-            if name in values and not 0.01 <= float(values[name]) <= 1.0:
-                return f"{name}: must be in [0.01, 1.0] s, got {values[name]}"
-        if "drain_period" in values and not 0.001 <= float(values["drain_period"]) <= 0.5:
-            return f"drain_period: must be in [0.001, 0.5] s, got {values['drain_period']}"
-        if "queue_depth" in values and int(values["queue_depth"]) < 1:
-            return f"queue_depth: must be >= 1, got {values['queue_depth']}"
-        if "compression" in values and values["compression"] not in COMPRESSIONS:
-            return f"compression: expected one of {sorted(COMPRESSIONS)}, got '{values['compression']}'"
-        if "chunk_size" in values and int(values["chunk_size"]) < 1024:
-            return f"chunk_size: must be >= 1024 bytes, got {values['chunk_size']}"
-        return ""
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        reason = self._check({p.name: p.value for p in params})
-        if not reason and any(p.name == "use_sim_time" for p in params):
+    def _on_set_parameters(self, values: dict) -> str:
+        """Run-time changes (each already checked by the spec): the three periods; use_sim_time refused."""
+        if "use_sim_time" in values:
             # Read at start-up; setting it (even to its value) would also bring back rclpy's own
             # per-message /clock subscription (see _read_clock_ourselves).
-            reason = ("use_sim_time: read at start-up (the log times of the bag being written follow it); "
-                      "start a new recording to change it")
-        if not reason:
-            for p in params:
-                if p.name == "discovery_period":
-                    self._discovery_timer.timer_period_ns = int(p.value * 1e9)
-                elif p.name == "flush_period":
-                    self._flush_timer.timer_period_ns = int(p.value * 1e9)
-                elif p.name == "drain_period":
-                    self._drain_timer.timer_period_ns = int(p.value * 1e9)
-        return SetParametersResult(successful=not reason, reason=reason)
+            return ("use_sim_time: read at start-up (the log times of the bag being written follow it); "
+                    "start a new recording to change it")
+        for name, timer in (("discovery_period", self._discovery_timer), ("flush_period", self._flush_timer),
+                            ("drain_period", self._drain_timer)):
+            if name in values:
+                timer.timer_period_ns = int(values[name] * 1e9)
+        return ""
 
     def _selected(self, topic: str) -> bool:
         if self._wanted is not None:
@@ -293,9 +257,8 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
-    clean_exit.init(args)
-    return clean_exit.run(Recorder, lambda err: rclpy.logging.get_logger("cea_arm_recorder").error(str(err)),
-                          errors=(BagError, ValueError))
+    node_main.init(args)
+    return node_main.run(Recorder, "cea_arm_recorder", errors=(BagError, ValueError))
 
 
 if __name__ == "__main__":

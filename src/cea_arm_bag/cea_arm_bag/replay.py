@@ -15,8 +15,6 @@ import sys
 import threading
 import time
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -24,7 +22,8 @@ from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
-from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import node_main
+from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, positive
 from . import BagError, BagReader
 from .qos_parse import parse_offered_qos
 from .types import message_class
@@ -45,38 +44,36 @@ def publisher_qos(offered_qos_yaml: str, depth: int = 1000) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+PARAMETERS = ParameterSpec(
+    Param("rate", float, 1.0, "playback speed factor (> 0)", read_only=True, validator=positive),
+    Param("start_offset", float, 0.0, "skip this much bag time at the start [s]", read_only=True,
+          validator=non_negative),
+    Param("topics", list[str], [""], "topics to replay; empty: all", read_only=True),
+    Param("loop", bool, False, "start again at the end", read_only=True),
+    Param("clock", bool, True, "publish /clock from the bag's time", read_only=True),
+    Param("start_delay", float, 0.5, "wait before the first message, so subscribers can connect [s]",
+          range=(0.0, 60.0), read_only=True),
+    Param("wait_for", list[str], [""], "topics that must have a subscriber before playing starts (waits up to 60 s)",
+          read_only=True),
+)
+
+
 class Replay(Node):
     """Replays ``bag_path``; ``self.done`` completes when the last message has gone out."""
 
     def __init__(self, bag_path: str, **kwargs):
         super().__init__("cea_arm_replay", **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter("rate", 1.0, d(description="playback speed factor (> 0)", read_only=True))
-        self.declare_parameter("start_offset", 0.0, d(description="skip this much bag time at the start [s]",
-                                                      read_only=True))
-        self.declare_parameter("topics", [""], d(description="topics to replay; empty: all", read_only=True))
-        self.declare_parameter("loop", False, d(description="start again at the end", read_only=True))
-        self.declare_parameter("clock", True, d(description="publish /clock from the bag's time", read_only=True))
-        self.declare_parameter("start_delay", 0.5, d(description="wait before the first message, so "
-                                                                 "subscribers can connect [s]", read_only=True))
-        self.declare_parameter("wait_for", [""], d(description="topics that must have a subscriber before "
-                                                            "playing starts (waits up to 60 s)", read_only=True))
-        self.rate = float(self.get_parameter("rate").value)
-        self.offset_ns = int(float(self.get_parameter("start_offset").value) * 1e9)
-        self.loop = bool(self.get_parameter("loop").value)
-        self.start_delay = float(self.get_parameter("start_delay").value)
-        if not self.rate > 0:
-            raise ValueError(f"rate: must be > 0, got {self.rate}")
-        if self.offset_ns < 0:
-            raise ValueError(f"start_offset: must be >= 0 s, got {self.offset_ns / 1e9}")
-        if not 0 <= self.start_delay <= 60:
-            raise ValueError(f"start_delay: must be in [0, 60] s, got {self.start_delay}")
+        values = PARAMETERS.declare(self)
+        self.rate = values["rate"]
+        self.offset_ns = int(values["start_offset"] * 1e9)
+        self.loop = values["loop"]
+        self.start_delay = values["start_delay"]
         self.bag = BagReader(bag_path)
-        wanted = [t for t in self.get_parameter("topics").value if t]
+        wanted = [t for t in values["topics"] if t]
         unknown = [t for t in wanted if t not in self.bag.topics]
         if unknown:
             raise BagError(f"topics not in {bag_path}: {', '.join(unknown)} (has: {', '.join(sorted(self.bag.topics))})")
-        self.clock = bool(self.get_parameter("clock").value)
+        self.clock = values["clock"]
         selected = wanted or list(self.bag.topics)
         if self.clock:
             selected = [t for t in selected if t != "/clock"]
@@ -89,6 +86,7 @@ class Replay(Node):
             self._outputs[topic] = self.create_publisher(
                 message_class(info.type_name), topic, publisher_qos(info.metadata.get("offered_qos_profiles", "")))
         self.published = {t: 0 for t in self._outputs}
+        self._wait_for = values["wait_for"]
         self.done = Future()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -99,7 +97,7 @@ class Replay(Node):
     def _run(self) -> None:
         try:
             time.sleep(self.start_delay)
-            waits = [self._outputs[t] for t in self.get_parameter("wait_for").value if t in self._outputs]
+            waits = [self._outputs[t] for t in self._wait_for if t in self._outputs]
             deadline = time.monotonic() + 60.0
             while any(p.get_subscription_count() == 0 for p in waits) and time.monotonic() < deadline:
                 time.sleep(0.05)
@@ -158,14 +156,12 @@ def _time_msg(ns: int):
 
 def main(args=None) -> int:
     argv = remove_ros_args(args if args is not None else sys.argv)[1:]
-    clean_exit.init(args)
-    logger = rclpy.logging.get_logger("cea_arm_replay")
     if len(argv) != 1:
-        logger.error(f"usage: replay <bag.mcap> [--ros-args ...] (got arguments {argv})")
-        rclpy.try_shutdown()
+        print(f"usage: replay <bag.mcap> [--ros-args ...] (got arguments {argv})", file=sys.stderr)
         return 2
-    return clean_exit.run(lambda: Replay(argv[0]), lambda err: logger.error(str(err)),
-                          errors=(BagError, ValueError), until=lambda node: node.done)
+    node_main.init(args)
+    return node_main.run(lambda: Replay(argv[0]), "cea_arm_replay", errors=(BagError, ValueError),
+                         until=lambda node: node.done)
 
 
 if __name__ == "__main__":

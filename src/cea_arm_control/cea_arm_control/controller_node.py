@@ -16,25 +16,21 @@ at that time (the current motion continues until then).
 
 from __future__ import annotations
 
-import signal
 import time
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from cea_arm_model import load_params
 
-from .gains_files import designed_gains
-from .pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
+from cea_arm_ros import node_main
+from cea_arm_ros.parameters import Param, ParameterSpec
+
+from .gains_files import gain_parameters
+from .pd_gravity_law import PdGravityLaw, check_limits, gravity_function
 from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,
@@ -52,8 +48,16 @@ CONTROL_PERIOD = 1e-3
 WATCHDOG_PERIOD = 0.01
 
 
-class ConfigurationError(RuntimeError):
-    """A start-up parameter was refused (already logged by the node)."""
+def parameter_spec(arm) -> ParameterSpec:
+    """The controller's parameters (torque limits' default from the model ``arm``)."""
+    return ParameterSpec(
+        *gain_parameters(),
+        Param("torque_limits", list[float], [float(v) for v in arm.torque_limit],
+              "Saturation of each joint torque, 6 values > 0 [N m]. Default: the arm's limits tau_max * r_red.",
+              validator=check_limits),
+        Param("state_timeout", float, 0.2, "Wall time [s] after the newest joint_states message beyond which the "
+              "controller logs an error and stops commanding until states resume.", range=(1e-3, 60.0)),
+    )
 
 
 def _stamp_ns(stamp) -> int:
@@ -67,35 +71,10 @@ class ControllerNode(Node):
         super().__init__("cea_arm_controller")
         self.arm = load_params()
         self.joint_names = list(self.arm.joint_names)
-        design_kp, design_kd = designed_gains()
-
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        try:
-            self.declare_parameter(
-                "kp", [float(v) for v in design_kp],
-                ParameterDescriptor(description=(
-                    "Proportional gains Kp, 6 values >= 0 [N m/rad], joint1..joint6. Default: those of "
-                    "share/cea_arm_control/config/controller.yaml, generated from "
-                    "cea_arm_model.control_design.design_pd_gains(params, 1 ms).")))
-            self.declare_parameter(
-                "kd", [float(v) for v in design_kd],
-                ParameterDescriptor(description="Derivative gains Kd, 6 values >= 0 [N m s/rad], joint1..joint6. "
-                                                "Default: the same gain design."))
-            self.declare_parameter(
-                "torque_limits", [float(v) for v in self.arm.torque_limit],
-                ParameterDescriptor(description="Saturation of each joint torque, 6 values > 0 [N m]. "
-                                                "Default: the arm's limits tau_max * r_red."))
-            self.declare_parameter(
-                "state_timeout", 0.2,
-                ParameterDescriptor(description="Wall time [s] after the newest joint_states message beyond which the "
-                                                "controller logs an error and stops commanding until states resume.",
-                                    floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=60.0)]))
-        except ParameterException as err:
-            self.get_logger().fatal(f"invalid parameter: {err}")
-            raise ConfigurationError(str(err)) from err
+        values = parameter_spec(self.arm).declare(self, self._on_set_parameters)
         gravity = gravity_function(self.arm)
-        self.law = PdGravityLaw(self._param("kp"), self._param("kd"), self._param("torque_limits"), gravity)
-        self.state_timeout = float(self.get_parameter("state_timeout").value)
+        self.law = PdGravityLaw(values["kp"], values["kd"], values["torque_limits"], gravity)
+        self.state_timeout = values["state_timeout"]
 
         self._order_cache: dict = {}
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
@@ -130,35 +109,13 @@ class ControllerNode(Node):
 
     # --- parameters -------------------------------------------------------------------------
 
-    def _param(self, name: str) -> np.ndarray:
-        return np.asarray(self.get_parameter(name).value, dtype=float)
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        """Validate every change; apply gains and limits atomically when all are good."""
-        updates = {}
-        for p in params:
-            try:
-                if p.name in ("kp", "kd"):
-                    updates[p.name] = check_gains(list(p.value) if p.value is not None else None, p.name)
-                elif p.name == "torque_limits":
-                    updates[p.name] = check_limits(list(p.value) if p.value is not None else None, p.name)
-                elif p.name == "state_timeout":
-                    v = float(p.value)
-                    if not (np.isfinite(v) and v > 0):
-                        raise ValueError(f"state_timeout: must be > 0 s, got {p.value!r}")
-                    updates[p.name] = v
-            except (TypeError, ValueError) as err:
-                return SetParametersResult(successful=False, reason=str(err))
-        law = getattr(self, "law", None)
-        if law is not None:  # after start-up: apply now
-            for name in ("kp", "kd"):
-                if name in updates:
-                    setattr(law, name, updates[name])
-            if "torque_limits" in updates:
-                law.torque_limits = updates["torque_limits"]
-            if "state_timeout" in updates:
-                self.state_timeout = updates["state_timeout"]
-        return SetParametersResult(successful=True)
+    def _on_set_parameters(self, values: dict) -> str:
+        """Apply run-time changes (each already checked by the spec) together, from the next update."""
+        for name in ("kp", "kd", "torque_limits"):
+            if name in values:
+                setattr(self.law, name, np.asarray(values[name], dtype=float))
+        self.state_timeout = values.get("state_timeout", self.state_timeout)
+        return ""
 
     # --- trajectories -------------------------------------------------------------------------
 
@@ -293,41 +250,10 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    # Exit 0 on SIGINT/SIGTERM. Not rclpy's handlers: they shut the context down from another
-    # thread, which can hit a message take (RuntimeError, exit 1); nor a raised KeyboardInterrupt,
-    # which can fire inside the take too. A signal sets a flag read between two callbacks (a
-    # signal does not wake the wait, hence the 0.1 s timeout); a second signal raises.
     # EventsExecutor: C++ dispatch of the 1 kHz joint_states, 0.28x the CPU per message of
-    # SingleThreadedExecutor (bench/bench_executors.py); every callback here takes the
-    # message only, as it requires in rclpy 7.1.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signals = []
-
-    def on_signal(signum, frame):
-        if signals:
-            raise KeyboardInterrupt
-        signals.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    node = None
-    executor = EventsExecutor()
-    status = 0
-    try:
-        node = ControllerNode()
-        executor.add_node(node)
-        while not signals and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except ConfigurationError:
-        status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    # SingleThreadedExecutor (bench/bench_executors.py).
+    node_main.init(args)
+    return node_main.run(ControllerNode, "cea_arm_controller", events=True)
 
 
 if __name__ == "__main__":

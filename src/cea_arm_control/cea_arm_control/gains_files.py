@@ -3,9 +3,10 @@
 ``controller.yaml`` holds the gains designed for the 1 ms period
 (``cea_arm_model.control_design.design_pd_gains``) and ``controller_report_gains.yaml``
 the report's gains; both are written by ``python -m cea_arm_control.generate_config``.
-The node takes its default ``kp``/``kd`` from the installed ``controller.yaml``, so that
-the default is the design without running the design (seconds) at every start.
-No ROS client library here (only the ament index).
+The controller's ``kp``/``kd`` parameters (``gain_parameters``) take their defaults from the
+installed ``controller.yaml``, so that the default is the design without running the design
+(seconds) at every start; the planner declares the same two parameters, with the same
+defaults, for its tracking bound.
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
+from cea_arm_ros.parameters import Param
+
+from .pd_gravity_law import check_gains
 
 PACKAGE = "cea_arm_control"
 DESIGNED_GAINS_FILE = "controller.yaml"
@@ -50,3 +55,16 @@ def read_gains(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 def designed_gains() -> tuple[np.ndarray, np.ndarray]:
     """The default gains: those of the installed controller.yaml."""
     return read_gains(installed_config(DESIGNED_GAINS_FILE))
+
+
+def gain_parameters(note: str = "") -> tuple[Param, Param]:
+    """The ``kp`` and ``kd`` parameters of the controller (and of the planner, whose tracking
+    bound uses them), defaults ``designed_gains()``; ``note`` ends both descriptions."""
+    kp, kd = designed_gains()
+    return (Param("kp", list[float], kp.tolist(),
+                  "Proportional gains Kp, 6 values >= 0 [N m/rad], joint1..joint6. Default: those of "
+                  "share/cea_arm_control/config/controller.yaml, generated from "
+                  "cea_arm_model.control_design.design_pd_gains(params, 1 ms)." + note, validator=check_gains),
+            Param("kd", list[float], kd.tolist(),
+                  "Derivative gains Kd, 6 values >= 0 [N m s/rad], joint1..joint6. Default: the same gain "
+                  "design." + note, validator=check_gains))

@@ -11,14 +11,25 @@ from __future__ import annotations
 import array
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cea_arm_model import gravity_torque, load_params
 
-from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import node_main
+from cea_arm_ros.parameters import Param, ParameterSpec
+
+
+def _check_offset(values, name: str) -> None:
+    offset = np.asarray(values, dtype=float)
+    if offset.shape != (6,) or not np.all(np.isfinite(offset)):
+        raise ValueError(f"{name}: expected 6 finite values, got {offset.tolist()}")
+
+
+PARAMETERS = ParameterSpec(
+    Param("effort_offset", list[float], [0.0] * 6, "torque [N m] added to G(q), joint1..joint6",
+          validator=_check_offset),
+)
 
 
 class GravityResponder(Node):
@@ -29,12 +40,7 @@ class GravityResponder(Node):
         # message (effort_offset is still set with --ros-args -p).
         super().__init__("gravity_responder", start_parameter_services=False)
         self.params = load_params()
-        self.declare_parameter("effort_offset", [0.0] * 6, ParameterDescriptor(
-            description="torque [N m] added to G(q), joint1..joint6"))
-        offset = np.asarray(self.get_parameter("effort_offset").value, dtype=float)
-        if offset.shape != (6,) or not np.all(np.isfinite(offset)):
-            raise ValueError(f"effort_offset: expected 6 finite values, got {offset.tolist()}")
-        self.offset = offset
+        self.offset = np.asarray(PARAMETERS.declare(self)["effort_offset"], dtype=float)
         self.command = JointState()
         self.command.name = list(self.params.joint_names)
         self.pub = self.create_publisher(JointState, "effort_commands", 10)
@@ -54,10 +60,8 @@ class GravityResponder(Node):
 
 
 def main(args=None):
-    clean_exit.init(args)
-    return clean_exit.run(GravityResponder,
-                          lambda err: rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}"),
-                          events=True)
+    node_main.init(args)
+    return node_main.run(GravityResponder, "gravity_responder", events=True)
 
 
 if __name__ == "__main__":

@@ -9,25 +9,23 @@ numbers, ERROR with the reason a goal was refused). See the package README.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.callback_groups import CallbackGroup
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cea_arm_model import design_pd_gains, load_params, tool_position
+from cea_arm_control.gains_files import gain_parameters
+from cea_arm_model import load_params, tool_position
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
+from cea_arm_ros import node_main
+from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, positive
+from cea_arm_ros.polled import passive_subscription, take_newest
 
 from .goals import GoalError, duration_seconds, validate_cartesian_goal, validate_joint_goal, validate_start
 from .inertia_bound import inertia_bound
@@ -43,74 +41,50 @@ CONTROLLER_WAIT = 5.0
 MOVING_SPEED = 0.05
 
 
-class _PolledGroup(CallbackGroup):
-    """A callback group the executor never runs: the node takes its messages itself, when needed."""
-
-    def can_execute(self, entity) -> bool:
-        return False
-
-    beginning_execution = can_execute
-
-    def ending_execution(self, entity) -> None:
-        pass
+def _check_fraction(value, name: str) -> None:
+    if not 0.0 < value <= 1.0:
+        raise ValueError(f"{name}: must be in (0, 1], got {value!r}")
 
 
-def _check_positive(value) -> str:
-    return "" if isinstance(value, (int, float)) and math.isfinite(value) and value > 0 else "must be > 0"
+def _check_frame(value, name: str) -> None:
+    if not (value and value.strip() == value):
+        raise ValueError(f"{name}: must be a non-empty frame name without spaces around it, got {value!r}")
 
 
-def _check_non_negative(value) -> str:
-    return "" if isinstance(value, (int, float)) and math.isfinite(value) and value >= 0 else "must be >= 0"
-
-
-def _check_fraction(value) -> str:
-    return "" if isinstance(value, (int, float)) and 0.0 < value <= 1.0 else "must be in (0, 1]"
-
-
-def _check_frame(value) -> str:
-    return "" if isinstance(value, str) and value.strip() == value and value else "must be a non-empty frame name"
-
-
-def _check_subscribers(value) -> str:
-    return "" if isinstance(value, int) and 1 <= value <= 100 else "must be an integer in [1, 100]"
-
-
-def _check_samples(value) -> str:
-    return "" if isinstance(value, int) and 2 <= value <= 12 else "must be an integer in [2, 12]"
-
-
-#: name -> (default, description, validator returning '' or the reason, read_only)
-PARAMETERS = {
-    "base_frame": ("base", "Name of frame 0 (the arm's base); cartesian_goal must use it or an empty frame_id.",
-                   _check_frame, False),
-    "cartesian_speed": (1.0, "Cruise speed of the tool along a Cartesian line [m/s], > 0.", _check_positive, False),
-    "sample_period": (0.001, "Sample period of Cartesian lines [s], > 0.", _check_positive, False),
-    "joint_sample_period": (0.01, "Spacing of the published samples of a quintic joint move [s], > 0 "
-                            "(quintic interpolation between them is exact).", _check_positive, False),
-    "avoidance_gain": (float(DEFAULT_ALPHA), "Gain alpha of the null-space joint-limit avoidance on Cartesian "
-                       "lines, >= 0 (0 turns it off).", _check_non_negative, False),
-    "ramp_time": (0.2, "Time [s] the tool takes to reach cartesian_speed from rest and to stop again, >= 0 "
-                  "(0 = the report's velocity step, which no controller can follow).", _check_non_negative, False),
-    "path_tolerance": (1e-4, "Largest accepted distance of a Cartesian plan from the straight line [m], > 0.",
-                       _check_positive, False),
-    "torque_fraction": (0.9, "Joint moves are timed so inverse dynamics stays within this fraction of each "
-                        "torque limit, in (0, 1]; the rest is left to the controller's feedback.",
-                        _check_fraction, False),
-    "start_tolerance": (0.01, "A measured state up to this far outside a joint limit [rad] is clipped onto it "
-                        "as a plan's start; further out goals are refused, >= 0.", _check_non_negative, False),
-    "tracking_tolerance": (0.05, "Minimum-time joint moves last long enough that the controller's PD feedback "
-                           "(Kp x error; it feeds forward gravity only) produces their dynamic torque with a "
-                           "tracking error within this [rad], >= 0 (0 turns the constraint off; requested "
-                           "durations are not subject to it).", _check_non_negative, False),
-    "control_period": (0.001, "Control period [s] of the controller, > 0: the tracking constraint uses its "
-                       "default gains, cea_arm_model.design_pd_gains(params, control_period).kp "
-                       "(read at start-up).", _check_positive, True),
-    "wait_for_subscribers": (1, "A plan is sent once joint_trajectory has this many matched subscriptions "
-                             f"(the controller, and e.g. a recorder), waited for up to {CONTROLLER_WAIT:g} s; "
-                             "fewer: the goal is refused, saying so.", _check_subscribers, False),
-    "inertia_bound_samples": (4, "Grid samples per joint for the inertia bound mu2 that seeds the minimum "
-                              "time (read at start-up).", _check_samples, True),
-}
+def parameter_spec() -> ParameterSpec:
+    """The planner's parameters; ``kp`` is the controller's parameter (same name, same default)."""
+    kp, _kd = gain_parameters(" The planner's tracking bound uses kp: it must equal the controller's kp "
+                              "(the stack's parameter file sets both at once; kd does not enter the bound).")
+    return ParameterSpec(
+        Param("base_frame", str, "base", "Name of frame 0 (the arm's base); cartesian_goal must use it or an "
+              "empty frame_id.", validator=_check_frame),
+        Param("cartesian_speed", float, 1.0, "Cruise speed of the tool along a Cartesian line [m/s], > 0.",
+              validator=positive),
+        Param("sample_period", float, 0.001, "Sample period of Cartesian lines [s], > 0.", validator=positive),
+        Param("joint_sample_period", float, 0.01, "Spacing of the published samples of a quintic joint move [s], > 0 "
+              "(quintic interpolation between them is exact).", validator=positive),
+        Param("avoidance_gain", float, float(DEFAULT_ALPHA), "Gain alpha of the null-space joint-limit avoidance on "
+              "Cartesian lines, >= 0 (0 turns it off).", validator=non_negative),
+        Param("ramp_time", float, 0.2, "Time [s] the tool takes to reach cartesian_speed from rest and to stop "
+              "again, >= 0 (0 = the report's velocity step, which no controller can follow).", validator=non_negative),
+        Param("path_tolerance", float, 1e-4, "Largest accepted distance of a Cartesian plan from the straight line "
+              "[m], > 0.", validator=positive),
+        Param("torque_fraction", float, 0.9, "Joint moves are timed so inverse dynamics stays within this fraction "
+              "of each torque limit, in (0, 1]; the rest is left to the controller's feedback.",
+              validator=_check_fraction),
+        Param("start_tolerance", float, 0.01, "A measured state up to this far outside a joint limit [rad] is "
+              "clipped onto it as a plan's start; further out goals are refused, >= 0.", validator=non_negative),
+        Param("tracking_tolerance", float, 0.05, "Minimum-time joint moves last long enough that the controller's "
+              "PD feedback (kp x error; it feeds forward gravity only) produces their dynamic torque with a "
+              "tracking error within this [rad], >= 0 (0 turns the constraint off; requested durations are not "
+              "subject to it).", validator=non_negative),
+        kp,
+        Param("wait_for_subscribers", int, 1, "A plan is sent once joint_trajectory has this many matched "
+              f"subscriptions (the controller, and e.g. a recorder), waited for up to {CONTROLLER_WAIT:g} s; "
+              "fewer: the goal is refused, saying so.", range=(1, 100)),
+        Param("inertia_bound_samples", int, 4, "Grid samples per joint for the inertia bound mu2 that seeds the "
+              "minimum time (read at start-up).", range=(2, 12), read_only=True),
+    )
 
 
 def trajectory_message(joint_names, arrays: TrajectoryArrays) -> JointTrajectory:
@@ -136,30 +110,14 @@ class PlannerNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         self._params = load_params()
-        samples = PARAMETERS["inertia_bound_samples"][0]
-        control_period = PARAMETERS["control_period"][0]
-        for name, (default, description, check, read_only) in PARAMETERS.items():
-            # dynamic_typing: a wrong type given at start-up is reported and replaced, not fatal.
-            descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=True)
-            value = self.declare_parameter(name, default, descriptor).value
-            reason = self._check(name, value)
-            if reason:
-                # Bad values given at start-up (-p / --params-file) fall back to the default.
-                self.get_logger().error(f"parameter {reason}; using the default {default!r}")
-                if not read_only:
-                    self.set_parameters([Parameter(name, value=default)])
-            elif name == "inertia_bound_samples":
-                samples = value
-            elif name == "control_period":
-                control_period = float(value)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        samples = parameter_spec().declare(self)["inertia_bound_samples"]
 
         started = time.perf_counter()
         self._mu2, source = inertia_bound(self._params, samples)
-        self._tracking_kp = self._controller_kp(control_period)
         self._warm_up()
         self.get_logger().info(f"inertia bound mu2 = {self._mu2:.4f} kg m^2 ({samples} samples per joint, {source}); "
-                               f"ready in {time.perf_counter() - started:.2f} s")
+                               f"tracking constraint with kp = ({', '.join(f'{v:.0f}' for v in self._value('kp'))}) "
+                               f"N m/rad; ready in {time.perf_counter() - started:.2f} s")
 
         self._q_measured = None
         self._start_speed = 0.0  # max |qdot| of the newest state [rad/s]
@@ -172,26 +130,10 @@ class PlannerNode(Node):
         # bench/bench_executors.py); the DDS reader keeps the newest (depth 1), taken
         # serialised and decoded on a goal (_refresh_measured_state). Best effort: the newest
         # state is all it needs, and a reliable reader costs the simulator acknowledgements.
-        self._state_sub = self.create_subscription(
-            JointState, "joint_states", self._never_called,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True, callback_group=_PolledGroup())
+        self._state_sub = passive_subscription(
+            self, JointState, "joint_states", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
-
-    def _controller_kp(self, control_period: float) -> np.ndarray:
-        """The controller's default Kp (6,) [N m/rad] at ``control_period`` [s] (the default
-        period if no gains meet the design criteria at that one)."""
-        default = PARAMETERS["control_period"][0]
-        try:
-            kp = np.asarray(design_pd_gains(self._params, control_period).kp, dtype=float)
-        except ValueError as err:
-            self.get_logger().error(f"parameter control_period={control_period!r}: {err}; "
-                                    f"using the default {default!r}")
-            control_period = default
-            kp = np.asarray(design_pd_gains(self._params, default).kp, dtype=float)
-        self.get_logger().info(f"tracking constraint uses the controller's gains at {control_period:g} s: "
-                               f"Kp = ({', '.join(f'{v:.0f}' for v in kp)}) N m/rad")
-        return kp
 
     def _warm_up(self) -> None:
         """Plan one small move of each kind, so the model's compiled kernels are loaded
@@ -201,42 +143,14 @@ class PlannerNode(Node):
         x_mid = tool_position(self._params, q_mid)
         plan_cartesian_line(self._params, x_mid + 0.005, q_mid, speed=1.0, sample_period=0.001, ramp_time=0.002)
 
-    # ----- parameters -------------------------------------------------------------------
-    @staticmethod
-    def _check(name: str, value) -> str:
-        """'' if ``value`` suits parameter ``name``, else the reason (naming both)."""
-        default, _, check, _ = PARAMETERS[name]
-        if isinstance(default, float) and type(value) is int:
-            value = float(value)
-        if type(value) is not type(default):
-            return f"{name}={value!r}: expected a {type(default).__name__}"
-        reason = check(value)
-        return f"{name}={value!r}: {reason}" if reason else ""
-
-    def _on_set_parameters(self, parameters) -> SetParametersResult:
-        for param in parameters:
-            if param.name in PARAMETERS:
-                reason = self._check(param.name, param.value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
-
     def _value(self, name: str):
-        value = self.get_parameter(name).value
-        return float(value) if isinstance(PARAMETERS[name][0], float) else value
+        return self.get_parameter(name).value
 
     # ----- measured state ---------------------------------------------------------------
-    @staticmethod
-    def _never_called(data: bytes) -> None:
-        raise RuntimeError("joint_states is polled: its callback group keeps it out of the executor")
-
     def _refresh_measured_state(self) -> None:
         """Decode the newest joint_states received since the last goal, if any (a bad one is
         logged and the previous good state stays)."""
-        data = None
-        with self._state_sub.handle:
-            while (taken := self._state_sub.handle.take_message(JointState, True)) is not None:
-                data = taken[0]
+        data = take_newest(self._state_sub)
         if data is not None:
             self._on_joint_state(deserialize_message(data, JointState))
 
@@ -276,7 +190,7 @@ class PlannerNode(Node):
             plan = plan_joint_move(self._params, q_start, q_goal, duration=duration, mu2=self._mu2,
                                    sample_period=self._value("joint_sample_period"),
                                    torque_fraction=self._value("torque_fraction"),
-                                   tracking_kp=self._tracking_kp,
+                                   tracking_kp=self._value("kp"),
                                    tracking_tolerance=self._value("tracking_tolerance"))
             arrays = trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
         except (GoalError, ValueError) as err:
@@ -384,39 +298,8 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    # Exit 0 on SIGINT/SIGTERM. Not rclpy's handlers: they shut the context down from another
-    # thread, which can hit a message take (RuntimeError, exit 1); nor a raised KeyboardInterrupt,
-    # which can fire inside the take too. A signal sets a flag read between two callbacks (a
-    # signal does not wake the wait, hence the 0.1 s timeout); a second signal raises.
-    import signal
-
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signals = []
-
-    def on_signal(signum, frame):
-        if signals:
-            raise KeyboardInterrupt
-        signals.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    node = None
-    executor = SingleThreadedExecutor()
-    try:
-        node = PlannerNode()
-        executor.add_node(node)
-        while not signals and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    node_main.init(args)
+    return node_main.run(PlannerNode, NODE_NAME)
 
 
 if __name__ == "__main__":

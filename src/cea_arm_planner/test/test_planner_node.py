@@ -263,14 +263,23 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     np.testing.assert_allclose(q_end, Q_F, atol=1e-3)
 
 
+@pytest.mark.timeout(90)
+def test_a_bad_start_up_value_stops_the_planner_with_a_one_line_reason(processes):
+    """The policy of every node: a bad start-up value is logged in one line and the exit status is 1."""
+    planner = _start_planner(processes, "-p", "cartesian_speed:=-1.0")
+    assert planner.popen.wait(timeout=60) == 1
+    log = planner.log_text()
+    assert "invalid parameter cartesian_speed: must be > 0, got -1.0" in log and "Traceback" not in log
+
+
 @pytest.mark.slow
 def test_parameters_are_described_and_validated(processes, ros_node):
-    """A bad start-up value falls back to the default (logged); bad run-time values are refused."""
+    """Start-up values are taken (an integer for a float too); bad run-time values are refused naming the
+    parameter; read-only ones are refused; an unknown -p is warned about."""
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    planner = _start_planner(processes, "-p", "cartesian_speed:=-1.0", "-p", "ramp_time:=0.1",
-                             "-p", "control_period:=-1.0")
+    planner = _start_planner(processes, "-p", "cartesian_speed:=2", "-p", "ramp_time:=0.1", "-p", "ramp_tme:=0.3")
     client = AsyncParameterClient(ros_node.node, "cea_arm_planner")
     assert ros_node.spin_until(lambda: client.services_are_ready(), START_TIMEOUT), "no parameter services"
 
@@ -279,19 +288,17 @@ def test_parameters_are_described_and_validated(processes, ros_node):
         return future.result()
 
     values = call(client.get_parameters(["cartesian_speed", "ramp_time"])).values
-    assert [v.double_value for v in values] == [1.0, 0.1]
-    assert "cartesian_speed=-1.0: must be > 0; using the default 1.0" in planner.log_text()
-    assert "control_period=-1.0: must be > 0; using the default 0.001" in planner.log_text()
-    assert "tracking constraint uses the controller's gains at 0.001 s" in planner.log_text()
+    assert [v.double_value for v in values] == [2.0, 0.1]
+    assert "unknown parameter 'ramp_tme' given with -p" in planner.log_text()
     names = ["base_frame", "cartesian_speed", "sample_period", "joint_sample_period", "avoidance_gain", "ramp_time",
              "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples", "tracking_tolerance",
-             "control_period", "wait_for_subscribers"]
+             "kp", "wait_for_subscribers"]
     for descriptor in call(client.describe_parameters(names)).descriptors:
         assert descriptor.description, f"{descriptor.name} has no description"
     refused = {
         "sample_period": 0.0, "cartesian_speed": -0.5, "avoidance_gain": -1.0, "ramp_time": math.inf,
         "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast", "tracking_tolerance": -0.01,
-        "wait_for_subscribers": 0,
+        "wait_for_subscribers": 0, "kp": [1.0] * 5, "inertia_bound_samples": 5,
     }
     for name, value in refused.items():
         result = call(client.set_parameters([Parameter(name, value=value)])).results[0]
@@ -299,6 +306,40 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     result = call(client.set_parameters([Parameter("sample_period", value=0.002)])).results[0]
     assert result.successful, result.reason
     assert call(client.get_parameters(["sample_period"])).values[0].double_value == 0.002
+    result = call(client.set_parameters([Parameter("cartesian_speed", value=3)])).results[0]
+    assert result.successful, result.reason
+    assert call(client.get_parameters(["cartesian_speed"])).values[0].double_value == 3.0
+
+
+@pytest.mark.slow
+def test_the_tracking_bound_uses_the_kp_parameter(processes, ros_node):
+    """kp given to the planner (the controller's parameter) sets its tracking bound: with a quarter of the
+    default gains the minimum-time move lasts what the model's plan with those gains says, longer than
+    with the default ones."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from cea_arm_planner.inertia_bound import inertia_bound
+    from cea_arm_planner.joint_plan import plan_joint_move
+    from cea_arm_planner.planner_node import parameter_spec
+
+    spec = parameter_spec()
+    kp_default = np.asarray(spec["kp"].default)
+    kp = kp_default / 4
+    _start_planner(processes, "-p", f"kp:=[{', '.join(repr(float(v)) for v in kp)}]")
+    probe = ArmProbe(ros_node, Q_I)
+    probe.wait_for_planner()
+    status = probe.joint_goal(Q_F, 0.0)
+    assert status.level == DiagnosticStatus.OK, status.message
+    mu2, _ = inertia_bound(PARAMS, 4)
+
+    def tracking_bound(gains):
+        return plan_joint_move(PARAMS, Q_I, Q_F, duration=0.0, mu2=mu2, sample_period=spec["joint_sample_period"].default,
+                               torque_fraction=spec["torque_fraction"].default, tracking_kp=gains,
+                               tracking_tolerance=spec["tracking_tolerance"].default).tracking_bound
+
+    expected = tracking_bound(kp)
+    assert expected > tracking_bound(kp_default)
+    assert float(status_values(status)["tracking_bound"]) == pytest.approx(expected, rel=1e-5)
 
 
 @pytest.mark.slow

@@ -9,9 +9,9 @@ write). So a signal here only records itself; ``spin`` looks between two callbac
 and the caller's ``finally`` destroys the node (the recorder closes its bag there). A second
 signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
 
-Usage, in a node's ``main``: ``clean_exit.init(args)`` instead of ``rclpy.init(args=args)``,
-then ``return clean_exit.run(MyNode, refuse)`` (or ``clean_exit.spin(node)`` instead of
-``rclpy.spin(node)`` in a main of one's own).
+Usage, every node's ``main``: ``node_main.init(args)`` instead of ``rclpy.init(args=args)``,
+then ``return node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
+``parameters.ParameterError``) is refused in one log line, exit status 1, no traceback.
 
 ``events=True`` spins with rclpy's ``EventsExecutor`` (C++ dispatch, measured 107 us of CPU
 per 1 kHz message against 383 us for ``SingleThreadedExecutor``: ``bench/bench_executors.py``).
@@ -27,9 +27,12 @@ from __future__ import annotations
 import signal
 
 import rclpy
+import rclpy.logging
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+
+from .parameters import ParameterError
 
 #: Longest wait between two looks at the flag [s]: a signal does not wake a wait for ROS events.
 POLL_PERIOD = 0.1
@@ -70,18 +73,19 @@ def spin(node, future=None, *, events: bool = False) -> None:
         executor.shutdown()
 
 
-def run(make_node, refuse, *, errors=(ValueError,), until=None, events: bool = False) -> int:
+def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool = False) -> int:
     """A node's main after ``init``: the exit status of building ``make_node()`` and spinning it.
 
-    An exception of a type in ``errors`` from ``make_node`` goes to ``refuse(err)`` (which logs
-    it) and gives 1. Otherwise the node spins until a signal, the context's shutdown or
-    ``until(node)`` (a future, if given) done, is destroyed, and the result is 0. ``events``:
-    see ``spin``.
+    An exception of a type in ``errors`` from ``make_node`` is logged in one line by the logger
+    ``name`` (the node's name) and gives 1. Otherwise the node spins until a signal, the
+    context's shutdown or ``until(node)`` (a future, if given) done, is destroyed, and the
+    result is 0. ``events``: see ``spin``.
     """
     try:
         node = make_node()
     except errors as err:
-        refuse(err)
+        text = f"invalid parameter {err}" if isinstance(err, ParameterError) else f"cannot start: {err}"
+        rclpy.logging.get_logger(name).fatal(text)
         rclpy.try_shutdown()
         return 1
     try:

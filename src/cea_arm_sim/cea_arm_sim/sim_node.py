@@ -21,20 +21,18 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from cea_arm_model import load_params
+from cea_arm_model import ArmParams, load_params
 
-from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros import node_main
+from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
 #: /clock: best effort, newest only (rclcpp's ClockQoS, rclpy's TimeSource subscription).
@@ -64,6 +62,32 @@ def _doubles(values: np.ndarray) -> array.array:
     return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
 
 
+def parameter_spec(params: ArmParams) -> ParameterSpec:
+    """The simulator's parameters (defaults from the model ``params``)."""
+    return ParameterSpec(
+        Param("mode", str, "lockstep", "'lockstep' (wait for the command answering each state; deterministic) or "
+              "'realtime' (paced by the wall clock, newest command held)", read_only=True, validator=one_of(MODES)),
+        Param("physics_step", float, 1e-4, "integration step [s] of the RK4 integrator (torque held over each period)",
+              range=(0.0, 1e9), read_only=True),
+        Param("publish_rate", float, 1000.0, "joint_states and /clock rate [Hz]; 1/publish_rate must be a whole "
+              "multiple of physics_step", range=(0.0, 1e9), read_only=True),
+        Param("initial_positions", list[float], report_q_di(),
+              "initial (and ~/reset) joint positions [rad], joint1..joint6, inside the joint limits"),
+        Param("initial_velocities", list[float], [0.0] * 6,
+              "initial (and ~/reset) joint velocities [rad/s], joint1..joint6"),
+        Param("torque_limits", list[float], params.torque_limit.tolist(),
+              "joint torque limits [N m] at which commands saturate (default tau_max * r_red)"),
+        Param("lockstep_timeout", float, 1.0, "lockstep: wall time [s] to wait (once a first command has come) for "
+              "the command answering a state before advancing with the previous command", range=(0.0, 1e9),
+              validator=positive),
+        Param("command_timeout", float, 0.1, "realtime: wall time [s] without a command after which the brakes "
+              "engage", range=(0.0, 1e9), validator=positive),
+        Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
+              "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
+              "they listen; 0 starts at once", read_only=True, validator=non_negative),
+    )
+
+
 class Throttled:
     """Log one line per ``kind`` at most every ``period`` s (wall), counting the others."""
 
@@ -87,47 +111,14 @@ class SimNode(Node):
         super().__init__("cea_arm_sim")
         self.params = load_params()
         self.joint_names = list(self.params.joint_names)
-        positive = FloatingPointRange(from_value=0.0, to_value=1e9)
-        self.declare_parameter("mode", "lockstep", ParameterDescriptor(
-            description="'lockstep' (wait for the command answering each state; deterministic) or "
-                        "'realtime' (paced by the wall clock, newest command held)", read_only=True))
-        self.declare_parameter("physics_step", 1e-4, ParameterDescriptor(
-            description="integration step [s] of the RK4 integrator (torque held over each period)",
-            read_only=True, floating_point_range=[positive]))
-        self.declare_parameter("publish_rate", 1000.0, ParameterDescriptor(
-            description="joint_states and /clock rate [Hz]; 1/publish_rate must be a whole multiple of "
-                        "physics_step", read_only=True, floating_point_range=[positive]))
-        self.declare_parameter("initial_positions", report_q_di(), ParameterDescriptor(
-            description="initial (and ~/reset) joint positions [rad], joint1..joint6, inside the joint limits"))
-        self.declare_parameter("initial_velocities", [0.0] * 6, ParameterDescriptor(
-            description="initial (and ~/reset) joint velocities [rad/s], joint1..joint6"))
-        self.declare_parameter("torque_limits", self.params.torque_limit.tolist(), ParameterDescriptor(
-            description="joint torque limits [N m] at which commands saturate (default tau_max * r_red)"))
-        self.declare_parameter("lockstep_timeout", 1.0, ParameterDescriptor(
-            description="lockstep: wall time [s] to wait (once a first command has come) for the command answering a state before "
-                        "advancing with the previous command", floating_point_range=[positive]))
-        self.declare_parameter("command_timeout", 0.1, ParameterDescriptor(
-            description="realtime: wall time [s] without a command after which the brakes engage",
-            floating_point_range=[positive]))
-        self.declare_parameter("start_subscribers", 0, ParameterDescriptor(
-            description="hold the first state (simulated time 0) until joint_states has at least this many "
-                        "subscriptions, e.g. controller + recorder, so nothing they must see is published "
-                        "before they listen; 0 starts at once", read_only=True))
-
-        self.mode = self.get_parameter("mode").value
-        if self.mode not in MODES:
-            raise ValueError(f"mode: must be one of {list(MODES)}, got {self.mode!r}")
-        self.sim = ArmSimulation(
-            self.params, self.get_parameter("physics_step").value, self.get_parameter("publish_rate").value,
-            self.get_parameter("initial_positions").value, self.get_parameter("initial_velocities").value,
-            self.get_parameter("torque_limits").value)
+        values = parameter_spec(self.params).declare(self, self._on_set_parameters)
+        self.mode = values["mode"]
+        self.sim = ArmSimulation(self.params, values["physics_step"], values["publish_rate"],
+                                 values["initial_positions"], values["initial_velocities"], values["torque_limits"])
         self.sim.warm_up()
-        self.lockstep_timeout = float(self.get_parameter("lockstep_timeout").value)
-        self.command_timeout = float(self.get_parameter("command_timeout").value)
-        self.start_subscribers = int(self.get_parameter("start_subscribers").value)
-        if self.start_subscribers < 0:
-            raise ValueError(f"start_subscribers: must be >= 0, got {self.start_subscribers}")
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.lockstep_timeout = values["lockstep_timeout"]
+        self.command_timeout = values["command_timeout"]
+        self.start_subscribers = values["start_subscribers"]
         self.context.on_shutdown(self._stop_loop)
 
         self.lock = threading.Lock()          # guards command / sim between the loop thread and callbacks
@@ -179,25 +170,22 @@ class SimNode(Node):
             f"initial_positions={self.sim.q_init.tolist()}")
 
     # ---- parameters ----------------------------------------------------------------
-    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Validate changes (applied at once; new initial state used by the next reset)."""
-        values = {p.name: p.value for p in parameters}
-        q0 = values.get("initial_positions", self.sim.q_init)
-        v0 = values.get("initial_velocities", self.sim.qdot_init)
+    def _on_set_parameters(self, values: dict) -> str:
+        """Run-time changes (each already checked by the spec): the initial state and torque
+        limits must make a simulation; applied at once (the new initial state at the next reset)."""
         try:
-            for name in ("lockstep_timeout", "command_timeout"):
-                if name in values and not (values[name] is not None and float(values[name]) > 0):
-                    raise ValueError(f"{name}: must be > 0 s, got {values[name]}")
-            probe = ArmSimulation(self.params, self.sim.physics_step, 1e9 / self.sim.period_ns, q0, v0,
+            probe = ArmSimulation(self.params, self.sim.physics_step, 1e9 / self.sim.period_ns,
+                                  values.get("initial_positions", self.sim.q_init),
+                                  values.get("initial_velocities", self.sim.qdot_init),
                                   values.get("torque_limits", self.sim.torque_limit))
-        except (ValueError, TypeError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
+        except ValueError as err:
+            return str(err)
         with self.lock:
             self.sim.set_torque_limit(probe.torque_limit)
             self.sim.set_initial_state(probe.q_init, probe.qdot_init)
-            self.lockstep_timeout = float(values.get("lockstep_timeout", self.lockstep_timeout))
-            self.command_timeout = float(values.get("command_timeout", self.command_timeout))
-        return SetParametersResult(successful=True)
+            self.lockstep_timeout = values.get("lockstep_timeout", self.lockstep_timeout)
+            self.command_timeout = values.get("command_timeout", self.command_timeout)
+        return ""
 
     # ---- commands ------------------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
@@ -385,10 +373,8 @@ class SimNode(Node):
 
 
 def main(args=None):
-    clean_exit.init(args)
-    return clean_exit.run(SimNode,
-                          lambda err: rclpy.logging.get_logger("cea_arm_sim").fatal(f"bad parameter: {err}"),
-                          events=True)
+    node_main.init(args)
+    return node_main.run(SimNode, "cea_arm_sim", events=True)
 
 
 if __name__ == "__main__":
