@@ -1,6 +1,4 @@
 """ament_python package cea_arm_sim."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = "cea_arm_sim"
@@ -13,7 +11,6 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        ("share/" + PACKAGE + "/config", glob("config/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

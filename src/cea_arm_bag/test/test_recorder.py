@@ -96,6 +96,9 @@ def test_refuses_existing_output_and_bad_parameters(processes, tmp_path):
                                                        "-p", "compression:=rar"], name="rec2")
     assert proc.popen.wait(timeout=30) == 1
     assert "compression" in proc.log_text() and "Traceback" not in proc.log_text()
+    lines = proc.log_text().strip().splitlines()
+    assert len(lines) == 1 and "invalid parameter compression: must be one of ['lz4', 'none', 'zstd'], got 'rar'" \
+        in lines[0], lines
 
 
 def _read_times(path: Path, topic: str) -> list:

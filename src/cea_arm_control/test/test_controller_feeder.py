@@ -149,3 +149,5 @@ def test_bad_start_up_parameter_stops_the_node_with_a_reason(processes):
     ctl = processes.start("cea_arm_control", "controller", ["--ros-args", "-p", "kp:=[1.0, 2.0]"])
     assert ctl.popen.wait(timeout=30) == 1
     assert "invalid parameter" in ctl.log_text() and "expected 6 values, got 2" in ctl.log_text()
+    lines = ctl.log_text().strip().splitlines()
+    assert len(lines) == 1 and "invalid parameter kp: expected 6 values, got 2" in lines[0], lines

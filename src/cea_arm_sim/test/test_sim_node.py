@@ -231,6 +231,42 @@ def test_bad_parameters_stop_the_node_with_a_reason(processes):
     assert "mode: must be one of ['lockstep', 'realtime'], got 'fast'" in sim2.log_text()
 
 
+def test_a_bad_start_up_value_is_one_log_line_and_exit_1(processes):
+    """The policy of every node (cea_arm_ros.parameters): no traceback, the parameter, the value, the rule."""
+    sim = start_sim(processes, "publish_rate:=-5.0")
+    assert sim.popen.wait(timeout=60) == 1
+    lines = sim.log_text().strip().splitlines()
+    assert len(lines) == 1 and "invalid parameter publish_rate: must be in [0, 1e+09], got -5.0" in lines[0], lines
+
+
+def test_an_unknown_parameter_is_warned_about_and_run_time_sets_are_checked(processes, ros_node):
+    """-p naming no parameter: a warning naming it; at run time a bad value is refused with its reason,
+    a read-only one is refused, a good one is taken."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    sim = start_sim(processes, "lockstep_timeout:=2", "publish_rat:=500.0")
+    client = AsyncParameterClient(ros_node.node, "cea_arm_sim")
+    assert ros_node.spin_until(client.services_are_ready, 60.0), "no parameter services"
+
+    def set_one(name, value):
+        future = client.set_parameters([Parameter(name, value=value)])
+        assert ros_node.spin_until(future.done, 20.0)
+        return future.result().results[0]
+
+    assert "unknown parameter 'publish_rat' given with -p" in sim.log_text()
+    for name, value, words in (("command_timeout", -1.0, "command_timeout: must be > 0, got -1.0"),
+                               ("publish_rate", 500.0, "read-only"),
+                               ("initial_positions", [0.0] * 5, "expected 6 values")):
+        result = set_one(name, value)
+        assert not result.successful and words in result.reason, (name, result.reason)
+    assert set_one("command_timeout", 0.2).successful
+    future = client.get_parameters(["lockstep_timeout", "command_timeout"])
+    assert ros_node.spin_until(future.done, 20.0)
+    assert [v.double_value for v in future.result().values] == [2.0, 0.2]
+    assert sim.running
+
+
 def test_start_subscribers_holds_time_zero_until_enough_listeners(processes, ros_node):
     """With start_subscribers:=2 nothing is published (states or clock) until joint_states has 2 readers."""
     from rosgraph_msgs.msg import Clock

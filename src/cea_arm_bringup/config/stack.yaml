@@ -1,0 +1,36 @@
+# Parameters of the stack: simulator, controller, planner, recorder. The stack's launch file
+# loads this file; one node alone takes it with `--ros-args --params-file <this file>`.
+#
+# Each value is written once. Every parameter not set here takes its node's declared default
+# (`ros2 param describe <node> <name>`, the package READMEs); this file holds only what the
+# stack sets on top of them. A test (cea_arm_bringup/test/test_stack_parameters.py) checks
+# that every key below is a declared parameter of the node(s) its section targets.
+#
+# /** (every node): what several nodes must share.
+#   kp, kd: the controller's gains [N m/rad], [N m s/rad], joint1..joint6; kp is also the
+#   planner's tracking bound (its parameter of the same name must equal the controller's).
+#   Both nodes default them to the designed gains of share/cea_arm_control/config/controller.yaml
+#   (generated from cea_arm_model.control_design.design_pd_gains at the 1 ms period; a test
+#   regenerates it), so the stack runs with one set of gains without repeating them here. To run
+#   the stack with other gains, set kp (and kd) in this section, never in one node's section.
+#   The control period is the simulator's publish_rate (the controller answers each state);
+#   the tracking tolerance is the planner's tracking_tolerance: one node each, defaults kept.
+/**:
+  ros__parameters: {}
+
+cea_arm_sim:
+  ros__parameters:
+    # Time 0 waits for joint_states' readers: the controller, the planner and the recorder
+    # (a launch without the recorder gives 2).
+    start_subscribers: 3
+
+cea_arm_controller:
+  ros__parameters: {}
+
+cea_arm_planner:
+  ros__parameters: {}
+
+cea_arm_recorder:
+  ros__parameters:
+    # Log times in simulated time (the recorder reads /clock itself).
+    use_sim_time: true
