@@ -84,3 +84,22 @@ def test_the_planner_bound_takes_the_controller_gains(specs):
     assert controller.type == planner.type and controller.default == planner.default
     assert "must equal the controller's kp" in planner.description
     np.testing.assert_allclose(planner.default, design_pd_gains(load_params(), 1e-3).kp, rtol=1e-12)
+
+
+def test_rcl_reads_the_stack_file_as_written(stack, ros_domain_id):
+    """rcl's params-file parser gives each node the /** values and those of its own section."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(args=["stack", "--ros-args", "--params-file", str(STACK_FILE)], context=context, domain_id=ros_domain_id)
+    try:
+        for node_name in ("cea_arm_sim", "cea_arm_controller", "cea_arm_planner", "cea_arm_recorder"):
+            node = rclpy.create_node(node_name, context=context, start_parameter_services=False)
+            try:
+                overrides = {name: p.value for name, p in node._parameter_overrides.items()}
+            finally:
+                node.destroy_node()
+            assert overrides == {**stack["/**"], **stack[node_name]}, node_name
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -18,8 +18,9 @@ on_change)`` in its ``__init__``. Then:
   checked that way: its ``/**`` section addresses several nodes at once.
 
 Types: ``bool``, ``int``, ``float``, ``str``, ``list[float]``, ``list[int]``, ``list[str]``.
-Descriptors are dynamically typed so that a value of the wrong type reaches ``check`` (and
-its reason names the parameter) instead of rclpy's nameless type error.
+Descriptors are dynamically typed and carry the range as text (``additional_constraints``),
+so that every value reaches ``check`` (and its reason names the parameter) instead of
+rclpy's own type and range checks.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
 #: Parameter types of the spec and their names in messages.
@@ -59,16 +60,11 @@ class Param:
     validator: Callable[[Any, str], Any] | None = None
 
     def descriptor(self) -> ParameterDescriptor:
-        descriptor = ParameterDescriptor(description=self.description, read_only=self.read_only,
-                                         dynamic_typing=True)
-        if self.range is not None:
-            lo, hi = self.range
-            descriptor.additional_constraints = f"in [{lo:g}, {hi:g}]"
-            if self.type is float:
-                descriptor.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
-            else:
-                descriptor.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi))]
-        return descriptor
+        """What ``ros2 param describe`` shows; the range as text: rclpy's own range check would be
+        a second validation path (with its own wording) ahead of ``check``."""
+        constraints = f"in [{self.range[0]:g}, {self.range[1]:g}]" if self.range is not None else ""
+        return ParameterDescriptor(description=self.description, read_only=self.read_only, dynamic_typing=True,
+                                   additional_constraints=constraints)
 
 
 def coerce(kind, value, name: str):

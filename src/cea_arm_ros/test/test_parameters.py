@@ -70,7 +70,7 @@ def test_start_up_values_go_through_the_same_check(ros_node):
         assert values["rate"] == 250.0 and type(values["rate"]) is float and values["count"] == 3
         assert node.get_parameter("rate").value == 250.0
         descriptor = node.describe_parameter("rate")
-        assert descriptor.description == "publish rate [Hz]" and descriptor.floating_point_range[0].to_value == 1e9
+        assert descriptor.description == "publish rate [Hz]" and descriptor.additional_constraints == "in [0, 1e+09]"
         assert node.describe_parameter("mode").read_only
     finally:
         node.destroy_node()

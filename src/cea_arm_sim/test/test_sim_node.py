@@ -254,8 +254,8 @@ def test_an_unknown_parameter_is_warned_about_and_run_time_sets_are_checked(proc
         assert ros_node.spin_until(future.done, 20.0)
         return future.result().results[0]
 
-    assert "unknown parameter 'publish_rat' given with -p" in sim.log_text()
-    for name, value, words in (("command_timeout", -1.0, "command_timeout: must be > 0, got -1.0"),
+    assert ros_node.spin_until(lambda: "unknown parameter 'publish_rat' given with -p" in sim.log_text(), 30.0)
+    for name, value, words in (("command_timeout", 0.0, "command_timeout: must be > 0, got 0.0"),
                                ("publish_rate", 500.0, "read-only"),
                                ("initial_positions", [0.0] * 5, "expected 6 values")):
         result = set_one(name, value)
