@@ -6,7 +6,7 @@
 * Joint: the report's quintic (Q18) from q_di = (-1, 0, -1, -1, -1, -1) to
   q_df = (0, 1, 0, 0, 0, 0) at minimum time (report's bound, stretched by inverse
   dynamics to 0.9 x the torque limits, and checked against the tracking bound with the
-  controller's gains at the node's control_period), samples every 10 ms: goal <= 0.01x.
+  node's default kp, the controller's), samples every 10 ms: goal <= 0.01x.
 
 "Planning" is what the node does between receiving a goal and publishing: goal and
 start checks, the plan with its torque check, and the conversion to message arrays.
