@@ -107,6 +107,8 @@ def test_run_time_sets_are_checked_then_given_to_on_change(ros_node):
         assert node.set_parameters([Parameter("rate", value=20)])[0].successful
         assert node.get_parameter("rate").value == 20.0 and type(node.get_parameter("rate").value) is float
         assert changes[-1] == {"rate": 20.0}
+        assert node.set_parameters([Parameter("offset", value=[1, 2])])[0].successful
+        assert node.get_parameter("offset").value == [1.0, 2.0] and changes[-1] == {"offset": [1.0, 2.0]}
         assert node.set_parameters([Parameter("use_sim_time", value=True)])[0].successful
         assert changes[-1] == {"use_sim_time": True}
     finally:
