@@ -53,8 +53,8 @@ def _check_frame(value, name: str) -> None:
 
 def parameter_spec() -> ParameterSpec:
     """The planner's parameters; ``kp`` is the controller's parameter (same name, same default)."""
-    kp, _kd = gain_parameters(" The planner's tracking bound uses kp: it must equal the controller's kp "
-                              "(the stack's parameter file sets both at once; kd does not enter the bound).")
+    kp, _kd = gain_parameters(" The planner's tracking bound uses kp (not kd): it must equal the controller's "
+                              "kp (set it for both in the /** section of the stack's parameter file).")
     return ParameterSpec(
         Param("base_frame", str, "base", "Name of frame 0 (the arm's base); cartesian_goal must use it or an "
               "empty frame_id.", validator=_check_frame),
