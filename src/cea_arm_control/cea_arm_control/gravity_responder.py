@@ -11,17 +11,20 @@ from __future__ import annotations
 import array
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from cea_arm_model import JointOrderError, gravity_torque, load_params
 from cea_arm_model.checks import joint_vector
 
-from cea_arm_ros import node_main as clean_exit
-from cea_arm_ros import qos
+from cea_arm_ros import node_main, qos
 from cea_arm_ros.messages import JointStateDecoder
+from cea_arm_ros.parameters import Param, ParameterSpec
+
+PARAMETERS = ParameterSpec(
+    Param("effort_offset", list[float], [0.0] * 6, "torque [N m] added to G(q), joint1..joint6",
+          validator=joint_vector),
+)
 
 
 class GravityResponder(Node):
@@ -32,9 +35,7 @@ class GravityResponder(Node):
         # message (effort_offset is still set with --ros-args -p).
         super().__init__("gravity_responder", start_parameter_services=False)
         self.params = load_params()
-        self.declare_parameter("effort_offset", [0.0] * 6, ParameterDescriptor(
-            description="torque [N m] added to G(q), joint1..joint6"))
-        self.offset = joint_vector(self.get_parameter("effort_offset").value, "effort_offset")
+        self.offset = joint_vector(PARAMETERS.declare(self)["effort_offset"], "effort_offset")
         self.command = JointState()
         self.command.name = list(self.params.joint_names)
         self.states = JointStateDecoder(self.params.joint_names)
@@ -54,10 +55,8 @@ class GravityResponder(Node):
 
 
 def main(args=None):
-    clean_exit.init(args)
-    return clean_exit.run(GravityResponder,
-                          lambda err: rclpy.logging.get_logger("gravity_responder").fatal(f"bad parameter: {err}"),
-                          events=True)
+    node_main.init(args)
+    return node_main.run(GravityResponder, "gravity_responder", events=True)
 
 
 if __name__ == "__main__":

@@ -148,5 +148,5 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
 def test_bad_start_up_parameter_stops_the_node_with_a_reason(processes):
     ctl = processes.start("cea_arm_control", "controller", ["--ros-args", "-p", "kp:=[1.0, 2.0]"])
     assert ctl.popen.wait(timeout=30) == 1
-    assert "invalid parameter" in ctl.log_text()
-    assert "kp: expected shape (6,), got (2,) (2 values for 6 joints)" in ctl.log_text()
+    lines = ctl.log_text().strip().splitlines()
+    assert len(lines) == 1 and "invalid parameter kp: expected shape (6,), got (2,) (2 values for 6 joints)" in lines[0], lines
