@@ -7,7 +7,9 @@
   <maintainer email="cea-arm-dev@example.com">cea-arm developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>cea_arm_model</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

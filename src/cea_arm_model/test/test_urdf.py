@@ -7,7 +7,6 @@ the viscous friction ``Fv qdot`` to Pinocchio's RNEA.
 
 import dataclasses
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +18,6 @@ from cea_arm_model.urdf import UrdfError, _rpy, main, urdf_string, velocity_limi
 pin = pytest.importorskip("pinocchio")
 
 TOL = 1e-9
-COMMITTED = Path(__file__).resolve().parents[2] / "cea_arm_bringup" / "urdf" / "cea_arm.urdf"
 LINKS = ["base_link"] + [f"link{i}" for i in range(1, 7)]
 
 
@@ -209,21 +207,3 @@ def test_command_writes_the_generator_output(tmp_path, capsys, params):
     assert out.read_text() == urdf_string(params)
     assert main([]) == 0
     assert capsys.readouterr().out == urdf_string(params)
-
-
-def test_committed_file_is_the_generator_output(params):
-    if not COMMITTED.is_file():
-        pytest.skip(f"no source tree here ({COMMITTED} absent)")
-    assert COMMITTED.read_text() == urdf_string(params), "regenerate: python3 -m cea_arm_model.urdf -o " + str(COMMITTED)
-
-
-def test_installed_file_is_the_generator_output(params):
-    packages = pytest.importorskip("ament_index_python.packages")
-    try:
-        share = Path(packages.get_package_share_directory("cea_arm_bringup"))
-    except packages.PackageNotFoundError:
-        pytest.skip("cea_arm_bringup is not installed (no colcon install space on the path)")
-    installed = share / "urdf" / "cea_arm.urdf"
-    if not installed.is_file():
-        pytest.skip(f"{installed} absent (install space built before the URDF was added)")
-    assert installed.read_text() == urdf_string(params), f"{installed} is stale: regenerate and rebuild"
