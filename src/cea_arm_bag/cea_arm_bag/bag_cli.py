@@ -96,7 +96,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .run_check import check_gaps, check_torques, check_tracking
+    from .run_check import check_applied_torques, check_gaps, check_tracking
 
     if not args.max_tracking_error > 0:
         raise BagError(f"--max-tracking-error must be > 0, got {args.max_tracking_error}")
@@ -107,7 +107,7 @@ def cmd_check(args) -> int:
     names = params.joint_names
     error, states = run.get("tracking_error"), run.get("joint_states")
     verdicts = check_tracking(None if error is None else error.position, names, args.max_tracking_error)
-    verdicts += check_torques(None if states is None else states.effort, names, params.torque_limit)
+    verdicts += check_applied_torques(None if states is None else states.effort, names, params.torque_limit)
     for stream in args.streams:
         verdicts.append(check_gaps(run[stream].t if stream in run else None, args.period, f"no gaps in {stream}"))
     for v in verdicts:

@@ -47,7 +47,7 @@ def check_tracking(error: np.ndarray | None, joint_names, max_error: float,
             for j, e in zip(joint_names, peak_per_joint(error))]
 
 
-def check_torques(effort: np.ndarray | None, joint_names, torque_limit, name: str = "torque {joint}",
+def check_applied_torques(effort: np.ndarray | None, joint_names, torque_limit, name: str = "torque {joint}",
                   saturation_fails: bool = False) -> list[Check]:
     """Per joint, max |applied torque| over ``effort`` (N, 6) (joint_states.effort) against
     ``torque_limit`` (6,) [N m]: within the limit passes, or, with ``saturation_fails``,

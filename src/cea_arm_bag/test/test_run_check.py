@@ -5,7 +5,7 @@ Numbers are identities: a stream at exactly 1 ms with 3 messages dropped has one
 
 import numpy as np
 
-from cea_arm_bag.run_check import check_gaps, check_torques, check_tracking
+from cea_arm_bag.run_check import check_applied_torques, check_gaps, check_tracking
 
 NAMES = [f"joint{j}" for j in range(1, 7)]
 
@@ -34,12 +34,12 @@ def test_torque_at_the_limit_passes_unless_saturation_fails():
     limit = np.arange(1.0, 7.0) * 10
     effort = np.zeros((5, 6))
     effort[2] = -limit  # every joint reaches its limit once
-    assert all(c.passed for c in check_torques(effort, NAMES, limit))
-    strict = check_torques(effort, NAMES, limit, name="{joint} peak torque", saturation_fails=True)
+    assert all(c.passed for c in check_applied_torques(effort, NAMES, limit))
+    strict = check_applied_torques(effort, NAMES, limit, name="{joint} peak torque", saturation_fails=True)
     assert [c.name for c in strict] == [f"{n} peak torque" for n in NAMES]
     assert not any(c.passed for c in strict)
     effort[2] *= 0.999
-    assert all(c.passed for c in check_torques(effort, NAMES, limit, saturation_fails=True))
+    assert all(c.passed for c in check_applied_torques(effort, NAMES, limit, saturation_fails=True))
 
 
 def test_tracking_checks_each_joint_and_refuses_an_empty_stream():

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cea_arm_bag.run_check import Check, check_gaps, check_torques, check_tracking, peak_per_joint
+from cea_arm_bag.run_check import Check, check_applied_torques, check_gaps, check_tracking, peak_per_joint
 from cea_arm_model import ArmParams, jacobian, tool_position
 from cea_arm_model.cartesian import segment_distance
 
@@ -160,7 +160,7 @@ def evaluate(run: Run, params: ArmParams, thresholds: Thresholds = Thresholds(),
     peak = peak_per_joint(run.effort)
     limit = np.asarray(params.torque_limit, dtype=float)
     checks = check_tracking(run.error, names, thresholds.tracking_error, name="{joint} tracking error")
-    checks += check_torques(run.effort, names, limit, name="{joint} peak torque", saturation_fails=True)
+    checks += check_applied_torques(run.effort, names, limit, name="{joint} peak torque", saturation_fails=True)
     outside = np.maximum(np.asarray(params.q_min) - run.q, run.q - np.asarray(params.q_max)).max()
     checks.append(Check("joint limits (largest excursion past a limit)", float(max(outside, 0.0)),
                         thresholds.limit_excursion, bool(outside <= thresholds.limit_excursion), "rad"))
