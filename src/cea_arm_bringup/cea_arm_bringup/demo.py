@@ -1,7 +1,8 @@
 """``ros2 run cea_arm_bringup demo``: the report's scenario on the whole stack, recorded and checked.
 
-Starts the simulator, controller, planner and recorder as separate processes through the
-executables users run (ament index, ``lib/<pkg>/<exe>``), all with
+Starts the simulator, controller, planner and recorder as separate processes, as the
+stack's launch file ``stack.launch.xml`` describes them (read by ``launch_xml``), through
+the executables users run (ament index, ``lib/<pkg>/<exe>``), all with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` on one ROS_DOMAIN_ID (the caller's, or a free
 one), plays the scenario through the planner's topics (``demo_scenario``), waits for each
 motion on the simulator's ``/clock``, records the run to ``bags/``, then prints the
@@ -24,17 +25,12 @@ from pathlib import Path
 
 EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 
-#: (package, executable, node name) of the stack, in start order.
-STACK = (
-    ("cea_arm_bag", "recorder", "cea_arm_recorder"),
-    ("cea_arm_control", "controller", "cea_arm_controller"),
-    ("cea_arm_planner", "planner", "cea_arm_planner"),
-    ("cea_arm_sim", "sim", "cea_arm_sim"),
-)
+#: Node names the demo needs from the launch file; the simulator starts last (see ``run``).
+SIM_NODE = "cea_arm_sim"
+STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
 #: Topics the verdicts need in the bag: the recorder must be subscribed before motion starts.
 RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
                    "joint_goal", "planner_status")
-RECORDER_OUTPUT_PARAM = "output"
 
 
 class RunFailed(RuntimeError):
@@ -174,6 +170,7 @@ def run(args, ros_args) -> int:
     from .demo_analysis import evaluate, format_summary, read_run
     from .demo_client import ScenarioClient
     from .demo_scenario import report_scenario
+    from .launch_xml import LaunchFileError
     from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
 
     progress = Progress()
@@ -188,25 +185,27 @@ def run(args, ros_args) -> int:
     out_dir = bag.with_suffix("")
     out_dir.mkdir(parents=True)
 
+    mode = "realtime" if args.realtime else "lockstep"
+    scenario = report_scenario()
+    try:
+        stack = _stack_nodes({
+            "namespace": _namespace(ros_args), "mode": mode, "record": "true", "bag": str(bag.resolve()),
+            # The recorder's log times are simulated time; the controller and the planner
+            # never read their node clock, so the launch file does not give it to them.
+            "use_sim_time": "true",
+            # Time 0 waits until the controller, planner and recorder listen to joint_states
+            # (the recorder reads /clock from its start), so the bag holds the run from time 0.
+            "start_subscribers": "3",
+            # A plan waits until the three readers of joint_trajectory match: the controller,
+            # the recorder and the demo's own node (it reads each plan's duration).
+            "wait_for_subscribers": "3",
+        }, progress)
+    except (LaunchFileError, RunFailed) as err:
+        print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
+        return EXIT_RUN_FAILED
     domain_id, lock = domain_id_from_environment()
     env = ros_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    mode = "realtime" if args.realtime else "lockstep"
-    scenario = report_scenario()
-    q0 = ",".join(repr(float(v)) for v in scenario.q_start)
-    node_args = {
-        "recorder": ["-p", "use_sim_time:=true", "-p", f"{RECORDER_OUTPUT_PARAM}:={bag.resolve()}"],
-        # Not use_sim_time: neither reads its node clock (the controller's time is the stamp
-        # of the state it answers, the planner's plans start on receipt), and under it each
-        # would take every 1 kHz /clock message.
-        "controller": [],
-        # A plan waits until the three readers of joint_trajectory match: the controller, the
-        # recorder and the demo's own node (it reads each plan's duration).
-        "planner": ["-p", "wait_for_subscribers:=3"],
-        # Time 0 waits until the controller, planner and recorder listen to joint_states (the
-        # recorder reads /clock from its start), so the bag holds the whole run from time 0.
-        "sim": ["-p", f"mode:={mode}", "-p", f"initial_positions:=[{q0}]", "-p", "start_subscribers:=3"],
-    }
     progress(f"mode {mode}, ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; "
              f"bag {bag}; output folder {out_dir}")
     group = ProcessGroup(env=env, log_dir=out_dir / "logs")
@@ -222,20 +221,20 @@ def run(args, ros_args) -> int:
         rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
         client = ScenarioClient()
-        for pkg, exe, _ in STACK:
-            if exe == "sim":
+        for node in stack:
+            if node.name == SIM_NODE:
                 _spin_until(client, group, lambda: _recorder_follows(client, ("effort_commands", "tracking_error",
                                                                               "joint_trajectory", "planner_status"))
                             and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
                             and "cea_arm_planner" in client.subscribers_of("joint_goal"),
                             args.timeout, "the recorder, the controller and the planner to find each other")
                 progress("recorder, controller and planner up and connected; starting the simulator")
-            proc = group.start(pkg, exe, ["--ros-args", *node_args[exe], *ros_args])
-            progress(f"started {pkg} {exe} (pid {proc.popen.pid}, log {proc.log_path})")
+            proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
+            progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
         _spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, args.timeout,
                     "the simulator's /clock to advance (simulator and controller in the loop)")
         progress(f"simulator running, t = {client.sim_time:.3f} s")
-        names = {n for _, _, n in STACK}
+        names = {node.name or node.executable for node in stack}
         _spin_until(client, group,
                     lambda: "cea_arm_planner" in client.subscribers_of("cartesian_goal")
                     and "cea_arm_planner" in client.subscribers_of("joint_states")
@@ -300,6 +299,21 @@ def run(args, ros_args) -> int:
     failed = ", ".join(c.name for c in summary.checks if not c.passed)
     print(f"demo FAILED: checks not met: {failed}; bag {bag}, details in {out_dir}", file=sys.stderr, flush=True)
     return EXIT_CHECKS_FAILED
+
+
+def _stack_nodes(arguments: dict, log) -> list:
+    """The nodes of ``stack.launch.xml`` with ``arguments``, in the demo's start order: the
+    file's order, the simulator moved last. Raises RunFailed if one of STACK_NODES is missing
+    (for example its package is not installed: ``log`` says which)."""
+    from .launch_xml import load_launch, stack_launch_file
+
+    path = stack_launch_file()
+    nodes = load_launch(path, arguments, log=log)
+    missing = [name for name in STACK_NODES if name not in {node.name for node in nodes}]
+    if missing:
+        raise RunFailed(f"{path} with {arguments} starts no node named {', '.join(missing)}; "
+                        f"the demo needs {', '.join(STACK_NODES)}")
+    return [node for node in nodes if node.name != SIM_NODE] + [node for node in nodes if node.name == SIM_NODE]
 
 
 def _recorder_follows(client, topics) -> bool:

@@ -1,6 +1,7 @@
 """The report's demo scenario: three motions, in order, as goals for the planner.
 
-1. the quintic of Q18/Q19 from ``q_di`` to ``q_df`` in 0.5 s (the simulator starts at q_di);
+1. the quintic of Q18/Q19 from ``q_di`` to ``q_df`` in 0.5 s (the simulator starts at q_di,
+   its default ``initial_positions``, read from the same model data);
 2. a minimum-time joint move to ``q_i`` (``time_from_start`` zero);
 3. the straight line of Q9-Q11 from the tool position at ``q_i``, (-0.1, -0.7, 0.3) m,
    to (0.64, -0.10, 1.14) m at the planner's Cartesian speed (default 1 m/s) with
@@ -38,9 +39,8 @@ class CartesianLine:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Initial configuration (6,) [rad] and the motions, in order."""
+    """The motions, in order."""
 
-    q_start: np.ndarray
     motions: tuple
 
 
@@ -49,7 +49,6 @@ def report_scenario() -> Scenario:
     rep = load_report_scenario()
     end = ", ".join(f"{v:.2f}" for v in rep.line_end)
     return Scenario(
-        q_start=np.array(rep.q_di),
         motions=(
             JointMove(f"quintic q_di -> q_df in {rep.t_f:g} s", np.array(rep.q_df), float(rep.t_f)),
             JointMove("minimum-time joint move -> q_i", np.array(rep.q_i), 0.0),

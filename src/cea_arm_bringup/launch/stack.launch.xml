@@ -1,0 +1,66 @@
+<?xml version="1.0"?>
+<!--
+  The cea-arm stack: recorder (record:=true), controller, planner and simulator.
+
+    ros2 launch cea_arm_bringup stack.launch.xml
+    ros2 launch cea_arm_bringup stack.launch.xml mode:=realtime namespace:=/arm1
+
+  `ros2 run cea_arm_bringup demo` starts its processes from this same file, read by
+  cea_arm_bringup.launch_xml: keep to the subset it reads (doc/launch.md) - arg (with
+  choice), let, group, push-ros-namespace, node with param (name/value or from) and remap,
+  if/unless, $(var NAME) and $(find-pkg-share PKG).
+  Nodes are listed in the order the demo starts them; it holds the simulator back until
+  the others have found each other.
+-->
+<launch>
+  <arg name="namespace" default=""
+       description="Namespace of every node and topic (e.g. /arm1); /clock stays global"/>
+  <arg name="mode" default="lockstep"
+       description="Simulator pacing: lockstep (each period waits for the controller's answer; deterministic) or realtime (paced by the wall clock)">
+    <choice value="lockstep"/>
+    <choice value="realtime"/>
+  </arg>
+  <arg name="use_sim_time" default="true"
+       description="Nodes that read their node clock follow the simulator's /clock (today the recorder: its bag's log times); the controller and the planner never read it">
+    <choice value="true"/>
+    <choice value="false"/>
+  </arg>
+  <arg name="params_file" default="$(find-pkg-share cea_arm_bringup)/config/stack.yaml"
+       description="The stack's parameter file, given to every node"/>
+  <arg name="record" default="true" description="Start the recorder">
+    <choice value="true"/>
+    <choice value="false"/>
+  </arg>
+  <!-- '' is YAML for the empty string: the recorder then names the bag itself. -->
+  <arg name="bag" default="''"
+       description="Bag file the recorder creates (never overwritten); '' = bags/UTC-time.mcap in the working directory"/>
+  <arg name="start_subscribers" default="0"
+       description="The simulator holds time 0 until joint_states has this many subscribers (3: controller, planner and recorder, so the bag starts at time 0)"/>
+  <arg name="wait_for_subscribers" default="1"
+       description="A plan is sent once joint_trajectory has this many matched readers (1: the controller; 2 with the recorder)"/>
+
+  <group>
+    <push-ros-namespace namespace="$(var namespace)"/>
+
+    <node pkg="cea_arm_bag" exec="recorder" name="cea_arm_recorder" output="screen" if="$(var record)">
+      <param from="$(var params_file)"/>
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
+      <param name="output" value="$(var bag)"/>
+    </node>
+
+    <node pkg="cea_arm_control" exec="controller" name="cea_arm_controller" output="screen">
+      <param from="$(var params_file)"/>
+    </node>
+
+    <node pkg="cea_arm_planner" exec="planner" name="cea_arm_planner" output="screen">
+      <param from="$(var params_file)"/>
+      <param name="wait_for_subscribers" value="$(var wait_for_subscribers)"/>
+    </node>
+
+    <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim" output="screen">
+      <param from="$(var params_file)"/>
+      <param name="mode" value="$(var mode)"/>
+      <param name="start_subscribers" value="$(var start_subscribers)"/>
+    </node>
+  </group>
+</launch>

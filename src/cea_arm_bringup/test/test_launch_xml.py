@@ -1,0 +1,334 @@
+"""The launch XML subset reader (cea_arm_bringup.launch_xml) on the shipped stack.launch.xml and on
+small files: exact command lines, arguments, scoping, skipped packages, and every error it must raise.
+
+The expected command lines are written out by hand from launch_ros's rules (name, namespace,
+parameter files, name/value parameters, remappings); the share path comes from the ament index.
+"""
+
+import re
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import pytest
+from ament_index_python.packages import get_package_share_directory
+
+from cea_arm_bringup.launch_xml import (
+    LaunchFileError, declared_arguments, load_launch, package_installed, stack_launch_file,
+)
+
+STACK = Path(__file__).resolve().parents[1] / "launch" / "stack.launch.xml"
+DOC = Path(__file__).resolve().parents[1] / "doc" / "launch.md"
+PARAMS = str(Path(get_package_share_directory("cea_arm_bringup")) / "config" / "stack.yaml")
+
+
+def _commands(nodes):
+    return {n.name: [n.package, n.executable, *n.ros_arguments()] for n in nodes}
+
+
+def _write(tmp_path, body: str) -> Path:
+    path = tmp_path / "t.launch.xml"
+    path.write_text(f'<?xml version="1.0"?>\n<launch>\n{body}\n</launch>\n')
+    return path
+
+
+def test_installed_file_is_the_source_file():
+    assert stack_launch_file().read_text() == STACK.read_text()
+
+
+def test_stack_defaults_exact_command_lines():
+    nodes = load_launch(STACK)
+    assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+    assert _commands(nodes) == {
+        "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder",
+                             "--params-file", PARAMS, "-p", "use_sim_time:=true", "-p", "output:=''"],
+        "cea_arm_controller": ["cea_arm_control", "controller", "--ros-args", "-r", "__node:=cea_arm_controller",
+                               "--params-file", PARAMS],
+        "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner",
+                            "--params-file", PARAMS, "-p", "wait_for_subscribers:=1"],
+        "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim",
+                        "--params-file", PARAMS, "-p", "mode:=lockstep", "-p", "start_subscribers:=0"],
+    }
+
+
+def test_stack_with_the_demos_arguments(tmp_path):
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters: {}\n")
+    nodes = load_launch(STACK, {"namespace": "/arm1", "mode": "realtime", "use_sim_time": "false",
+                                "params_file": str(params), "bag": "/tmp/b.mcap", "start_subscribers": "3",
+                                "wait_for_subscribers": "3"})
+    ns = ["-r", "__ns:=/arm1", "--params-file", str(params)]
+    assert _commands(nodes) == {
+        "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder", *ns,
+                             "-p", "use_sim_time:=false", "-p", "output:=/tmp/b.mcap"],
+        "cea_arm_controller": ["cea_arm_control", "controller", "--ros-args", "-r", "__node:=cea_arm_controller",
+                               *ns],
+        "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner", *ns,
+                            "-p", "wait_for_subscribers:=3"],
+        "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim", *ns,
+                        "-p", "mode:=realtime", "-p", "start_subscribers:=3"],
+    }
+
+
+@pytest.mark.parametrize("given, namespace", [("arm1", "/arm1"), ("/arm1/", "/arm1"), ("/", ""), ("/a/b", "/a/b")])
+def test_stack_namespace_forms(given, namespace):
+    assert {n.namespace for n in load_launch(STACK, {"namespace": given})} == {namespace}
+
+
+def test_record_false_skips_the_recorder():
+    nodes = load_launch(STACK, {"record": "false"})
+    assert [n.name for n in nodes] == ["cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+
+
+def test_stack_argument_errors():
+    with pytest.raises(LaunchFileError, match=r"launch argument 'mode' is 'fast', not one of lockstep, realtime"):
+        load_launch(STACK, {"mode": "fast"})
+    # The record argument's choices are exactly true and false (a condition alone would take 1 or False).
+    with pytest.raises(LaunchFileError, match=r"launch argument 'record' is '1', not one of true, false"):
+        load_launch(STACK, {"record": "1"})
+    with pytest.raises(LaunchFileError, match=r"unknown launch argument\(s\) moed, recrod; the file declares: bag, "):
+        load_launch(STACK, {"moed": "realtime", "recrod": "true"})
+    with pytest.raises(LaunchFileError, match=r"stack.launch.xml:\d+: <push-ros-namespace>: "
+                                              r"namespace='\$\(var namespace\)' gives '/1arm' \(in /\), not a valid"):
+        load_launch(STACK, {"namespace": "/1arm"})
+
+
+def test_declared_arguments_and_their_documentation():
+    args = declared_arguments(STACK)
+    assert list(args) == ["namespace", "mode", "use_sim_time", "params_file", "record", "bag",
+                          "start_subscribers", "wait_for_subscribers"]
+    assert all(args.values()), "every argument has a description"
+    doc = DOC.read_text()
+    for name in args:
+        assert f"`{name}`" in doc, f"doc/launch.md does not describe the argument {name}"
+
+
+def _as_rclpy_reads_it(node_launch, domain_id):
+    """(node name, namespace, {parameter: value}) a node started with ``node_launch``'s
+    --ros-args gets from rcl (which reads each -p value as YAML, as launch_ros reads a param's)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    ctx = Context()
+    rclpy.init(args=["t", *node_launch.ros_arguments()], context=ctx, domain_id=domain_id)
+    try:
+        node = Node("t", context=ctx, automatically_declare_parameters_from_overrides=True,
+                    start_parameter_services=False)
+        try:
+            values = {name: p.value for name, p in node.get_parameters_by_prefix("").items()}
+            return node.get_name(), node.get_namespace(), values
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def test_the_command_lines_parse_as_launch_would_type_them(ros_domain_id):
+    by_name = {n.name: n for n in load_launch(STACK)}
+    name, ns, values = _as_rclpy_reads_it(by_name["cea_arm_recorder"], ros_domain_id)
+    # The bag default '' is the empty string: the recorder then names the bag itself.
+    assert (name, ns, values["use_sim_time"], values["output"]) == ("cea_arm_recorder", "/", True, "")
+    _, _, values = _as_rclpy_reads_it(by_name["cea_arm_sim"], ros_domain_id)
+    assert (values["mode"], values["start_subscribers"]) == ("lockstep", 0)
+    _, _, values = _as_rclpy_reads_it(by_name["cea_arm_planner"], ros_domain_id)
+    assert values["wait_for_subscribers"] == 1
+    recorder = next(n for n in load_launch(STACK, {"bag": "/tmp/x.mcap", "namespace": "/arm1"})
+                    if n.name == "cea_arm_recorder")
+    _, ns, values = _as_rclpy_reads_it(recorder, ros_domain_id)
+    assert (ns, values["output"]) == ("/arm1", "/tmp/x.mcap")
+
+
+def test_let_group_scope_namespaces_remaps_and_parameter_order(tmp_path):
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters: {}\n")
+    path = _write(tmp_path, f"""
+  <arg name="ns" default="robot"/>
+  <let name="rate" value="500.0"/>
+  <group>
+    <push-ros-namespace namespace="$(var ns)"/>
+    <let name="rate" value="250.0"/>
+    <group>
+      <push_ros_namespace namespace="inner"/>
+      <node pkg="cea_arm_sim" exec="sim" name="a">
+        <param name="publish_rate" value="$(var rate)"/>
+        <param from="{params}"/>
+        <remap from="/clock" to="/$(var ns)/clock"/>
+      </node>
+    </group>
+    <node pkg="cea_arm_sim" exec="sim" namespace="/abs"/>
+    <node pkg="cea_arm_sim" exec="sim" namespace="rel" name="c"/>
+  </group>
+  <node pkg="cea_arm_control" exec="controller" name="d">
+    <param name="rate" value="$(var rate)"/>
+  </node>""")
+    a, b, c, d = load_launch(path)
+    # Parameter files first, then the name/value parameters (launch_ros's order, whatever the file's).
+    assert a.ros_arguments() == ["--ros-args", "-r", "__node:=a", "-r", "__ns:=/robot/inner", "--params-file",
+                                 str(params), "-p", "publish_rate:=250.0", "-r", "/clock:=/robot/clock"]
+    assert b.ros_arguments() == ["--ros-args", "-r", "__ns:=/abs"] and b.name is None
+    assert c.namespace == "/robot/rel"
+    # Out of the group: its let and its namespace are gone.
+    assert d.ros_arguments() == ["--ros-args", "-r", "__node:=d", "-p", "rate:=500.0"]
+    assert a.line == 11 and d.line == 20
+
+
+@pytest.mark.parametrize("condition, started", [
+    ('if="true"', True), ('if="True"', True), ('if="1"', True), ('if="false"', False), ('if="0"', False),
+    ('unless="true"', False), ('unless="FALSE"', True),
+])
+def test_conditions(tmp_path, condition, started):
+    path = _write(tmp_path, f'<node pkg="cea_arm_sim" exec="sim" {condition}/>')
+    assert len(load_launch(path)) == int(started)
+
+
+def test_conditions_on_groups_and_lets(tmp_path):
+    path = _write(tmp_path, """
+  <arg name="two" default="false"/>
+  <let name="n" value="one"/>
+  <let name="n" value="two" if="$(var two)"/>
+  <group unless="$(var two)"><node pkg="cea_arm_sim" exec="sim" name="$(var n)"/></group>
+  <group if="$(var two)"><node pkg="cea_arm_control" exec="controller" name="$(var n)"/></group>""")
+    assert [(n.package, n.name) for n in load_launch(path)] == [("cea_arm_sim", "one")]
+    assert [(n.package, n.name) for n in load_launch(path, {"two": "true"})] == [("cea_arm_control", "two")]
+
+
+def test_uninstalled_package_is_skipped_with_a_log_line(tmp_path):
+    path = _write(tmp_path, """
+  <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher"/>
+  <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim"/>""")
+    lines = []
+    nodes = load_launch(path, is_installed=lambda pkg: pkg != "robot_state_publisher", log=lines.append)
+    assert [n.name for n in nodes] == ["cea_arm_sim"]
+    assert lines == [f"launch {path}:4: skipping node robot_state_publisher (robot_state_publisher "
+                     "robot_state_publisher): package 'robot_state_publisher' is not installed (not in the "
+                     "ament index)"]
+
+
+def test_package_installed_reads_the_ament_index(tmp_path, caplog):
+    assert package_installed("cea_arm_sim") and not package_installed("cea_arm_no_such_package")
+    path = _write(tmp_path, '<node pkg="cea_arm_no_such_package" exec="x"/>')
+    with caplog.at_level("WARNING", logger="cea_arm_bringup.launch_xml"):
+        assert load_launch(path) == []
+    assert "skipping node x (cea_arm_no_such_package x): package 'cea_arm_no_such_package' is not installed" \
+        in caplog.text
+
+
+@pytest.mark.parametrize("body, message", [
+    ('<include file="x.launch.xml"/>', r":3: <include>: unsupported tag in <launch> \(this subset reads: arg, "),
+    ('<group if="false"><executable cmd="ls"/></group>', r":3: <executable>: unsupported tag in <group>"),
+    ('<node pkg="cea_arm_sim" exec="sim" respawn="true"/>', r":3: <node>: unsupported attribute\(s\) respawn"),
+    ('<group scoped="false"/>', r":3: <group>: unsupported attribute\(s\) scoped \(this subset reads: if, unless\)"),
+    ('<node pkg="cea_arm_sim" exec="sim">\n<env name="A" value="1"/></node>', r":4: <env>: unsupported tag in <node>"),
+    ('<node pkg="cea_arm_sim" exec="sim">\n<param name="a">\n<param name="b" value="1"/></param></node>',
+     r":5: <param>: unsupported tag in <param> \(it takes none\)"),
+    ('<node pkg="cea_arm_sim" exec="sim" name="$(eval 1+1)"/>',
+     r":3: <node>: name: substitution \$\(eval 1\+1\) is outside this subset \(supported: \$\(var NAME\), "),
+    ('<let name="a" value="x"/><let name="b" value="$(find-pkg-share $(var a))"/>',
+     r":3: <let>: value=.*unterminated or nested substitution"),
+    ('<let name="a" value="\\$(var b)"/>', r"<let>: value=.*escapes \(backslashes\) are outside this subset"),
+    ('<node pkg="cea_arm_sim" exec="sim" name="$(var nothing)"/>',
+     r"name: \$\(var nothing\): no launch argument or let named 'nothing' is set here"),
+    ('<node pkg="cea_arm_sim" exec="sim"><param from="$(find-pkg-share cea_arm_no_such_package)/a.yaml"/></node>',
+     r"\$\(find-pkg-share cea_arm_no_such_package\): package not in the ament index"),
+    ('<node pkg="cea_arm_sim" exec="sim"><param from="/nonexistent/p.yaml"/></node>',
+     r"<param>: parameter file /nonexistent/p.yaml does not exist"),
+    ('<node pkg="cea_arm_sim" exec="sim"><param name="a" value=""/></node>', r"<param>: value='' is empty"),
+    ('<node pkg="cea_arm_sim" exec="sim"><param name="a" from="x"/></node>', r"'from' excludes 'name' and 'value'"),
+    ('<node pkg="cea_arm_sim" exec="sim"><param name="a"/></node>', r"needs either 'from', or 'name' and 'value'"),
+    ('<node exec="sim"/>', r"<node>: attribute 'pkg' is required"),
+    ('<node pkg="cea_arm_sim" exec="sim" name="a/b"/>', r"node name 'a/b' is not a valid ROS node name"),
+    ('<node pkg="cea_arm_sim" exec="sim" output="file"/>', r"output='file': not one of both, log, screen"),
+    ('<node pkg="cea_arm_sim" exec="sim" if="yes"/>', r"if='yes' gives 'yes', not true/false/1/0"),
+    ('<node pkg="cea_arm_sim" exec="sim" if="1" unless="0"/>', r"'if' and 'unless' exclude each other"),
+    ('<arg name="robot" description="which arm"/>', r":3: <arg>: required launch argument 'robot' was not given "
+                                                     r"\(which arm\)"),
+    ('<node pkg="cea_arm_sim" exec="sim">remap me</node>', r":3: text 'remap me' outside the launch XML subset"),
+    ('<node pkg="cea_arm_sim" exec="sim">', r"not well-formed XML"),
+])
+def test_errors_name_what_and_where(tmp_path, body, message):
+    path = _write(tmp_path, body)
+    with pytest.raises(LaunchFileError, match=message) as err:
+        load_launch(path)
+    assert str(err.value).startswith(f"{path}:")
+
+
+def test_root_must_be_launch(tmp_path):
+    path = tmp_path / "t.xml"
+    path.write_text('<launch_file><node pkg="a" exec="b"/></launch_file>')
+    with pytest.raises(LaunchFileError, match=r"t.xml:1: the root tag is <launch_file>, not <launch>"):
+        load_launch(path)
+
+
+# What ROS 2 Jazzy's launch/launch_ros XML front end reads, per tag (their parse methods:
+# Action.parse adds if/unless to every action; ExecuteProcess.parse and Node.parse the node's;
+# DeclareLaunchArgument, SetLaunchConfiguration, GroupAction, PushRosNamespace), independently
+# of the subset the reader above implements.
+JAZZY_ACTION_ATTRIBUTES = {
+    "arg": {"name", "default", "description"},
+    "let": {"name", "value"},
+    "group": {"scoped", "forwarding"},
+    "push-ros-namespace": {"namespace"},
+    "node": {"pkg", "exec", "name", "namespace", "args", "ros_args", "exec_name", "output", "respawn",
+             "respawn_delay", "launch-prefix", "cwd", "emulate_tty", "shell", "sigterm_timeout",
+             "sigkill_timeout"},
+}
+JAZZY_CHILD_ATTRIBUTES = {"arg": {"choice": {"value"}}, "group": {"keep": {"name", "value"}},
+                          "node": {"param": {"name", "value", "from", "sep"}, "remap": {"from", "to"},
+                                   "env": {"name", "value"}}}
+JAZZY_SUBSTITUTIONS = {"var", "find-pkg-share", "find-pkg-prefix", "find-exec", "env", "optenv", "eval",
+                       "command", "dirname", "filename", "anon", "not", "and", "or", "equals", "not-equals"}
+
+
+def test_stack_file_is_jazzy_launch_xml():
+    root = ET.parse(STACK).getroot()
+    assert root.tag == "launch" and not root.attrib
+
+    def walk(parent):
+        for el in parent:
+            assert el.tag in JAZZY_ACTION_ATTRIBUTES, f"<{el.tag}> is not a Jazzy launch XML action"
+            assert set(el.attrib) <= JAZZY_ACTION_ATTRIBUTES[el.tag] | {"if", "unless"}, (el.tag, el.attrib)
+            children = JAZZY_CHILD_ATTRIBUTES.get(el.tag, {})
+            for child in el:
+                if el.tag == "group" and child.tag in JAZZY_ACTION_ATTRIBUTES:
+                    continue
+                assert child.tag in children, f"<{child.tag}> is not read inside <{el.tag}>"
+                assert set(child.attrib) <= children[child.tag], (child.tag, child.attrib)
+            if el.tag == "group":
+                walk(el)
+
+    walk(root)
+    # Every substitution is one launch knows, every $(var) names an argument declared before
+    # it, and every default is among its argument's choices.
+    declared = []
+    for el in root.iter():
+        for value in el.attrib.values():
+            for body in re.findall(r"\$\(([^()]*)\)", value):
+                kind, *args = body.split()
+                assert kind in JAZZY_SUBSTITUTIONS, body
+                if kind == "var":
+                    assert args[0] in declared, f"$(var {args[0]}) before its <arg>"
+        if el.tag == "arg":
+            declared.append(el.get("name"))
+            choices = [c.get("value") for c in el.iter("choice")]
+            assert not choices or el.get("default") in choices, el.attrib
+    # Each node parameter file: the same params_file argument for every node.
+    for node in root.iter("node"):
+        assert [p.get("from") for p in node.iter("param") if "from" in p.attrib] == ["$(var params_file)"]
+
+
+def test_required_attributes_are_checked_before_anything_runs(tmp_path):
+    path = _write(tmp_path, '<group if="false"><arg default="x"/></group>')
+    with pytest.raises(LaunchFileError, match=r":3: <arg>: attribute 'name' is required"):
+        load_launch(path)
+    with pytest.raises(LaunchFileError, match=r":3: <arg>: attribute 'name' is required"):
+        declared_arguments(path)
+
+
+def test_the_demo_starts_the_file_with_the_simulator_last():
+    from cea_arm_bringup.demo import RunFailed, _stack_nodes
+
+    nodes = _stack_nodes({"mode": "realtime", "start_subscribers": "3"}, print)
+    assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+    assert nodes[-1].params == (("mode", "realtime"), ("start_subscribers", "3"))
+    with pytest.raises(RunFailed, match=r"starts no node named cea_arm_recorder; the demo needs cea_arm_recorder, "):
+        _stack_nodes({"record": "false"}, print)
