@@ -14,6 +14,7 @@
   <exec_depend>cea_arm_control</exec_depend>
   <exec_depend>cea_arm_planner</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -25,7 +26,6 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-yaml</test_depend>
-  <test_depend>ament_index_python</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

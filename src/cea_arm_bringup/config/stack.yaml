@@ -15,14 +15,15 @@
 #   the stack with other gains, set kp (and kd) in this section, never in one node's section.
 #   The control period is the simulator's publish_rate (the controller answers each state);
 #   the tracking tolerance is the planner's tracking_tolerance: one node each, defaults kept.
+#
+# What a launch chooses (mode, use_sim_time, the bag, start_subscribers, wait_for_subscribers,
+# record) is an argument of launch/stack.launch.xml, not a value here: the launch file's
+# parameters come after this file on each node's command line and would override it.
 /**:
   ros__parameters: {}
 
 cea_arm_sim:
-  ros__parameters:
-    # Time 0 waits for joint_states' readers: the controller, the planner and the recorder
-    # (a launch without the recorder gives 2).
-    start_subscribers: 3
+  ros__parameters: {}
 
 cea_arm_controller:
   ros__parameters: {}
@@ -31,6 +32,4 @@ cea_arm_planner:
   ros__parameters: {}
 
 cea_arm_recorder:
-  ros__parameters:
-    # Log times in simulated time (the recorder reads /clock itself).
-    use_sim_time: true
+  ros__parameters: {}
