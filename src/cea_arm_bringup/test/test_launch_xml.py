@@ -54,12 +54,12 @@ def test_stack_with_the_demos_arguments(tmp_path):
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters: {}\n")
     nodes = load_launch(STACK, {"namespace": "/arm1", "mode": "realtime", "use_sim_time": "false",
-                                "params_file": str(params), "bag": "/tmp/b.mcap", "start_subscribers": "3",
+                                "params_file": str(params), "bag": "runs/b.mcap", "start_subscribers": "3",
                                 "wait_for_subscribers": "3"})
     ns = ["-r", "__ns:=/arm1", "--params-file", str(params)]
     assert _commands(nodes) == {
         "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder", *ns,
-                             "-p", "use_sim_time:=false", "-p", "output:=/tmp/b.mcap"],
+                             "-p", "use_sim_time:=false", "-p", "output:=runs/b.mcap"],
         "cea_arm_controller": ["cea_arm_control", "controller", "--ros-args", "-r", "__node:=cea_arm_controller",
                                *ns],
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner", *ns,
@@ -132,10 +132,10 @@ def test_the_command_lines_parse_as_launch_would_type_them(ros_domain_id):
     assert (values["mode"], values["start_subscribers"]) == ("lockstep", 0)
     _, _, values = _as_rclpy_reads_it(by_name["cea_arm_planner"], ros_domain_id)
     assert values["wait_for_subscribers"] == 1
-    recorder = next(n for n in load_launch(STACK, {"bag": "/tmp/x.mcap", "namespace": "/arm1"})
+    recorder = next(n for n in load_launch(STACK, {"bag": "runs/x.mcap", "namespace": "/arm1"})
                     if n.name == "cea_arm_recorder")
     _, ns, values = _as_rclpy_reads_it(recorder, ros_domain_id)
-    assert (ns, values["output"]) == ("/arm1", "/tmp/x.mcap")
+    assert (ns, values["output"]) == ("/arm1", "runs/x.mcap")
 
 
 def test_let_group_scope_namespaces_remaps_and_parameter_order(tmp_path):
