@@ -42,8 +42,10 @@ def split_seconds(t) -> tuple[np.ndarray, np.ndarray]:
 
 
 def join_seconds(sec, nanosec) -> np.ndarray:
-    """Inverse of ``split_seconds``: (sec, nanosec) -> t [s] (M,)."""
-    return np.asarray(sec, dtype=float) + np.asarray(nanosec, dtype=float) * 1e-9
+    """Inverse of ``split_seconds``: (sec, nanosec) -> t [s] (M,), from the integer nanoseconds
+    with one rounding (the rule of ``cea_arm_ros.messages.ns_to_seconds``)."""
+    total_ns = np.asarray(sec, dtype=np.int64) * NANOSECONDS_PER_SECOND + np.asarray(nanosec, dtype=np.int64)
+    return total_ns / NANOSECONDS_PER_SECOND
 
 
 def trajectory_arrays(t, q, qdot, qddot) -> TrajectoryArrays:

@@ -46,3 +46,11 @@ def test_times_that_collapse_on_rounding_are_refused():
 def test_malformed_plans_are_refused(t, q, match):
     with pytest.raises(ValueError, match=match):
         trajectory_arrays(t, q, np.zeros((2, 6)), np.zeros((2, 6)))
+
+
+def test_join_uses_the_one_nanoseconds_to_seconds_rule():
+    from cea_arm_ros.messages import ns_to_seconds
+
+    sec, nanosec = np.array([0, 1, 123_456, 3]), np.array([1, 999_999_999, 5, 500_000_000])
+    expected = [ns_to_seconds(int(s) * 1_000_000_000 + int(n)) for s, n in zip(sec, nanosec)]
+    assert join_seconds(sec, nanosec).tolist() == expected
