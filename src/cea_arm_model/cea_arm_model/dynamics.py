@@ -43,12 +43,13 @@ def _mass_and_gravity(params: ArmParams, q: np.ndarray, want_a=True, want_g=True
     return a, g
 
 
-def _chunked(fn, q: np.ndarray, n_out: int):
-    """Apply ``fn`` to blocks of ``q`` (N, 6) and concatenate each of its outputs."""
+def _chunked(fn, q: np.ndarray):
+    """Apply ``fn`` to blocks of ``q`` (N, 6) and concatenate each of its outputs (a tuple;
+    an output that is None stays None)."""
     if q.shape[0] <= _CHUNK:
         return fn(q)
     parts = [fn(q[i : i + _CHUNK]) for i in range(0, q.shape[0], _CHUNK)]
-    return tuple(np.concatenate([p[k] for p in parts]) for k in range(n_out))
+    return tuple(None if out is None else np.concatenate([p[k] for p in parts]) for k, out in enumerate(parts[0]))
 
 
 def _fast_inertia_gravity(params: ArmParams, qa: np.ndarray, want_a: bool, want_g: bool):
@@ -60,7 +61,19 @@ def _fast_inertia_gravity(params: ArmParams, qa: np.ndarray, want_a: bool, want_
     a = np.empty((n if want_a else 1, 6, 6))
     g = np.empty((n if want_g else 1, 6))
     fast.inertia_gravity_batch(fast.pack(params), np.ascontiguousarray(qa), a, g, want_a, want_g)
-    return a, g
+    return (a if want_a else None), (g if want_g else None)
+
+
+def _inertia_gravity(params: ArmParams, q, want_a: bool, want_g: bool):
+    """(A(q), G(q)) as wanted, shapes (6, 6) and (6,) [batch]; None for the one not wanted."""
+    qa, batched = joint_array(q)
+    out = _fast_inertia_gravity(params, qa, want_a, want_g)
+    if out is None:
+        out = _chunked(lambda x: _mass_and_gravity(params, x, want_a=want_a, want_g=want_g), qa)
+    a, g = out
+    if batched:
+        return a, g
+    return (None if a is None else a[0]), (None if g is None else g[0])
 
 
 def inertia_matrix(params: ArmParams, q) -> np.ndarray:
@@ -68,35 +81,17 @@ def inertia_matrix(params: ArmParams, q) -> np.ndarray:
 
     ``sum_i m_i Jv_Gi^T Jv_Gi + Jw_i^T (R_0i I_Gi R_0i^T) Jw_i + diag(Jm r_red^2)``.
     """
-    qa, batched = joint_array(q)
-    out = _fast_inertia_gravity(params, qa, True, False)
-    if out is not None:
-        a = out[0]
-    else:
-        (a,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_g=False)[0],), qa, 1)
-    return a if batched else a[0]
+    return _inertia_gravity(params, q, True, False)[0]
 
 
 def gravity_torque(params: ArmParams, q) -> np.ndarray:
     """G(q) = -sum_i m_i Jv_Gi^T g [N m], (6,) [batch]."""
-    qa, batched = joint_array(q)
-    out = _fast_inertia_gravity(params, qa, False, True)
-    if out is not None:
-        g = out[1]
-    else:
-        (g,) = _chunked(lambda x: (_mass_and_gravity(params, x, want_a=False)[1],), qa, 1)
-    return g if batched else g[0]
+    return _inertia_gravity(params, q, False, True)[1]
 
 
 def inertia_and_gravity(params: ArmParams, q) -> tuple[np.ndarray, np.ndarray]:
     """(A(q), G(q)) in one pass, shapes (6, 6) and (6,) [batch]."""
-    qa, batched = joint_array(q)
-    out = _fast_inertia_gravity(params, qa, True, True)
-    if out is not None:
-        a, g = out
-    else:
-        a, g = _chunked(lambda x: _mass_and_gravity(params, x), qa, 2)
-    return (a, g) if batched else (a[0], g[0])
+    return _inertia_gravity(params, q, True, True)
 
 
 def _rnea(params: ArmParams, q, qd, qdd, gravity: bool) -> np.ndarray:
