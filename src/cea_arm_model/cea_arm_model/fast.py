@@ -104,13 +104,18 @@ def _frames(pv, q, rot, pos):
                 pos[i, a] = p0 * t0 + p1 * t1 + p2 * t2 + pos[i - 1, a]
 
 
+@njit(cache=True, inline="always")
+def _frame_buffers():
+    """Scratch for ``_frames``: rotations R_0i (7, 3, 3) and origins p_0i (7, 3)."""
+    return np.empty((7, 3, 3)), np.empty((7, 3))
+
+
 @njit(cache=True)
 def position_and_jv(pv, q, pe_out, jv_out):
     """p_0E (3,) and linear Jacobian Jv (3, 6) at q (6,); False if q is not finite."""
     if not _all_finite(q):
         return False
-    rot = np.empty((7, 3, 3))
-    pos = np.empty((7, 3))
+    rot, pos = _frame_buffers()
     _frames(pv, q, rot, pos)
     pe0, pe1, pe2 = pos[6, 0], pos[6, 1], pos[6, 2]
     pe_out[0], pe_out[1], pe_out[2] = pe0, pe1, pe2
@@ -270,8 +275,17 @@ def _cholesky_solve(a, b, x):
     return True
 
 
+@njit(cache=True, inline="always")
+def _forward_dynamics_buffers():
+    """Scratch for ``_forward_dynamics``: (rot, pos) of ``_frames``, A (6, 6), bias, rhs and a zero qddot (6,)."""
+    rot, pos = _frame_buffers()
+    return rot, pos, np.empty((6, 6)), np.empty(6), np.empty(6), np.zeros(6)
+
+
 @njit(cache=True)
-def _forward_dynamics(pv, q, qd, tau, qdd_out, rot, pos, a, bias, rhs, zero):
+def _forward_dynamics(pv, q, qd, tau, qdd_out, buffers):
+    """qddot (6,) into qdd_out using ``buffers`` from ``_forward_dynamics_buffers``; False if A is not SPD."""
+    rot, pos, a, bias, rhs, zero = buffers
     _frames(pv, q, rot, pos)
     _inertia_gravity_from_frames(pv, rot, pos, a, bias, True, False)
     _rnea_from_frames(pv, rot, pos, qd, zero, True, bias)  # C + G
@@ -285,22 +299,15 @@ def forward_dynamics_one(pv, q, qd, tau, qdd_out):
     """qddot (6,) into qdd_out; False if an input is not finite or A is not SPD."""
     if not (_all_finite(q) and _all_finite(qd) and _all_finite(tau)):
         return False
-    return _forward_dynamics(
-        pv, q, qd, tau, qdd_out, np.empty((7, 3, 3)), np.empty((7, 3)), np.empty((6, 6)), np.empty(6), np.empty(6), np.zeros(6)
-    )
+    return _forward_dynamics(pv, q, qd, tau, qdd_out, _forward_dynamics_buffers())
 
 
 @njit(cache=True)
 def forward_dynamics_batch(pv, q, qd, tau, qdd_out):
     """Rows of (N, 6) inputs; False if some A is not SPD (inputs already validated)."""
-    rot = np.empty((7, 3, 3))
-    pos = np.empty((7, 3))
-    a = np.empty((6, 6))
-    bias = np.empty(6)
-    rhs = np.empty(6)
-    zero = np.zeros(6)
+    buffers = _forward_dynamics_buffers()
     for n in range(q.shape[0]):
-        if not _forward_dynamics(pv, q[n], qd[n], tau[n], qdd_out[n], rot, pos, a, bias, rhs, zero):
+        if not _forward_dynamics(pv, q[n], qd[n], tau[n], qdd_out[n], buffers):
             return False
     return True
 
@@ -310,12 +317,7 @@ def rk4_one(pv, q, qd, tau, dt, q_out, qd_out):
     """One RK4 step (as integrate.rk4_step) into q_out, qd_out; False on bad input."""
     if not (_all_finite(q) and _all_finite(qd) and _all_finite(tau) and math.isfinite(dt)):
         return False
-    rot = np.empty((7, 3, 3))
-    pos = np.empty((7, 3))
-    a = np.empty((6, 6))
-    bias = np.empty(6)
-    rhs = np.empty(6)
-    zero = np.zeros(6)
+    buffers = _forward_dynamics_buffers()
     k1v = np.empty(6)
     k2v = np.empty(6)
     k3v = np.empty(6)
@@ -324,22 +326,22 @@ def rk4_one(pv, q, qd, tau, dt, q_out, qd_out):
     k3q = np.empty(6)
     k4q = np.empty(6)
     qs = np.empty(6)
-    if not _forward_dynamics(pv, q, qd, tau, k1v, rot, pos, a, bias, rhs, zero):
+    if not _forward_dynamics(pv, q, qd, tau, k1v, buffers):
         return False
     for i in range(6):
         k2q[i] = qd[i] + 0.5 * dt * k1v[i]
         qs[i] = q[i] + 0.5 * dt * qd[i]
-    if not _forward_dynamics(pv, qs, k2q, tau, k2v, rot, pos, a, bias, rhs, zero):
+    if not _forward_dynamics(pv, qs, k2q, tau, k2v, buffers):
         return False
     for i in range(6):
         k3q[i] = qd[i] + 0.5 * dt * k2v[i]
         qs[i] = q[i] + 0.5 * dt * k2q[i]
-    if not _forward_dynamics(pv, qs, k3q, tau, k3v, rot, pos, a, bias, rhs, zero):
+    if not _forward_dynamics(pv, qs, k3q, tau, k3v, buffers):
         return False
     for i in range(6):
         k4q[i] = qd[i] + dt * k3v[i]
         qs[i] = q[i] + dt * k3q[i]
-    if not _forward_dynamics(pv, qs, k4q, tau, k4v, rot, pos, a, bias, rhs, zero):
+    if not _forward_dynamics(pv, qs, k4q, tau, k4v, buffers):
         return False
     for i in range(6):
         q_out[i] = q[i] + dt / 6.0 * (qd[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
@@ -374,8 +376,7 @@ def rk4_period(pv, q, qd, tau, dt, n, q_min, q_max, in_contact, q_out, qd_out, c
 @njit(cache=True)
 def inertia_gravity_batch(pv, q, a_out, g_out, want_a, want_g):
     """A (N, 6, 6) and/or G (N, 6) for validated q (N, 6)."""
-    rot = np.empty((7, 3, 3))
-    pos = np.empty((7, 3))
+    rot, pos = _frame_buffers()
     for n in range(q.shape[0]):
         _frames(pv, q[n], rot, pos)
         _inertia_gravity_from_frames(pv, rot, pos, a_out[n if want_a else 0], g_out[n if want_g else 0], want_a, want_g)
@@ -384,8 +385,7 @@ def inertia_gravity_batch(pv, q, a_out, g_out, want_a, want_g):
 @njit(cache=True)
 def rnea_batch(pv, q, qd, qdd, gravity, tau_out):
     """Inverse dynamics (N, 6) for validated (N, 6) inputs, rotor inertia included."""
-    rot = np.empty((7, 3, 3))
-    pos = np.empty((7, 3))
+    rot, pos = _frame_buffers()
     for n in range(q.shape[0]):
         _frames(pv, q[n], rot, pos)
         _rnea_from_frames(pv, rot, pos, qd[n], qdd[n], gravity, tau_out[n])
