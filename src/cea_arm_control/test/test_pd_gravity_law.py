@@ -7,8 +7,7 @@ import pytest
 from cea_arm_control.pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
 from cea_arm_control.update_timing import UpdateTimer
 from cea_arm_model import gravity_torque, load_params
-from cea_arm_model.control_law import pd_gravity_torque
-from cea_arm_model.polynomial import evaluate_polynomial
+from cea_arm_model.testing import check_update_against_reference
 
 ARM = load_params()
 
@@ -86,22 +85,5 @@ def test_update_equals_the_reference_law(compiled, monkeypatch):
         pytest.skip("numba not installed")
     if not compiled:
         monkeypatch.setattr(law, "_kernel", None)
-    out = np.zeros((4, 6))
-    saw_saturation = False
-    for _ in range(50):
-        q = rng.uniform(ARM.q_min, ARM.q_max)
-        state = np.stack([q, rng.uniform(-2, 2, 6)])
-        coeffs = rng.uniform(-1, 1, (6, 6)) * np.array([1, 1, 1, 10, 10, 10])[:, None]
-        coeffs[0] += q
-        t = float(rng.uniform(0, 0.2))
-        n = law.update(state, coeffs, t, out)
-        des = evaluate_polynomial(coeffs, t)
-        torque, saturated = pd_gravity_torque(state[0], state[1], des.q, des.qdot, gravity_torque(ARM, q),
-                                              law.kp, law.kd, law.torque_limits)
-        np.testing.assert_allclose(out[0], torque, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(out[1], des.q - state[0], atol=1e-12)
-        np.testing.assert_allclose(out[2], des.qdot - state[1], atol=1e-12)
-        np.testing.assert_array_equal(out[3] > 0, saturated)
-        assert n == saturated.sum()
-        saw_saturation |= bool(n)
-    assert saw_saturation  # the draws exercise the clipping too
+    check_update_against_reference(lambda state, coeffs, t, g, out: law.update(state, coeffs, t, out),
+                                   ARM, rng, law.kp, law.kd, law.torque_limits)

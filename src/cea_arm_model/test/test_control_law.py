@@ -9,7 +9,7 @@ import pytest
 
 from cea_arm_model import control_law, gravity_torque, load_params
 from cea_arm_model.control_law import pd_gravity_torque, pd_gravity_update, update_kernel
-from cea_arm_model.polynomial import evaluate_polynomial
+from cea_arm_model.testing import check_update_against_reference
 
 ARM = load_params()
 
@@ -50,25 +50,9 @@ def test_update_kernel_equals_the_reference(compiled):
         pytest.skip("numba not installed")
     rng = np.random.default_rng(0)
     kp, kd = rng.uniform(100, 1e4, 6), rng.uniform(1, 500, 6)
-    out = np.zeros((4, 6))
-    saw_saturation = False
-    for _ in range(50):
-        q = rng.uniform(ARM.q_min, ARM.q_max)
-        state = np.stack([q, rng.uniform(-2, 2, 6)])
-        coeffs = rng.uniform(-1, 1, (6, 6)) * np.array([1, 1, 1, 10, 10, 10])[:, None]
-        coeffs[0] += q
-        t = float(rng.uniform(0, 0.2))
-        g = gravity_torque(ARM, q)
-        n = kernel(state, coeffs, t, g, kp, kd, ARM.torque_limit, out)
-        des = evaluate_polynomial(coeffs, t)
-        torque, saturated = pd_gravity_torque(state[0], state[1], des.q, des.qdot, g, kp, kd, ARM.torque_limit)
-        np.testing.assert_allclose(out[0], torque, rtol=1e-12, atol=1e-9)
-        np.testing.assert_allclose(out[1], des.q - state[0], atol=1e-12)
-        np.testing.assert_allclose(out[2], des.qdot - state[1], atol=1e-12)
-        np.testing.assert_array_equal(out[3] > 0, saturated)
-        assert n == saturated.sum()
-        saw_saturation |= bool(n)
-    assert saw_saturation  # the draws exercise the clipping too
+    limit = ARM.torque_limit
+    check_update_against_reference(lambda state, coeffs, t, g, out: kernel(state, coeffs, t, g, kp, kd, limit, out),
+                                   ARM, rng, kp, kd, limit)
 
 
 def test_kernel_torque_is_bit_identical_given_the_same_desired_state():
