@@ -173,81 +173,82 @@ class PlannerNode(Node):
 
     # ----- goals ------------------------------------------------------------------------
     def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
+        self._serve_goal("joint_goal", lambda: self._plan_joint_goal(msg))
+
+    def _on_cartesian_goal(self, msg: PointStamped) -> None:
+        self._serve_goal("cartesian_goal", lambda: self._plan_cartesian_goal(msg))
+
+    def _serve_goal(self, goal: str, plan_goal) -> None:
+        """Plan one goal and publish its trajectory and status, or refuse it with the reason.
+
+        ``plan_goal()`` validates and plans against the freshly refreshed measured state and
+        returns (trajectory arrays, status message, status values, warn); a GoalError or
+        ValueError it raises is the refusal's reason. Planning time and start speed are added
+        to the values, the moving note to the message (which then is a warning).
+        """
         started = time.perf_counter()
         self._refresh_measured_state()
         try:
-            q_goal, duration = validate_joint_goal(
-                self._params, msg.positions, to_seconds(msg.time_from_start),
-                msg.velocities, msg.accelerations)
-            q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
-            plan = plan_joint_move(self._params, q_start, q_goal, duration=duration, mu2=self._mu2,
-                                   sample_period=self._value("joint_sample_period"),
-                                   torque_fraction=self._value("torque_fraction"),
-                                   tracking_kp=self._value("kp"),
-                                   tracking_tolerance=self._value("tracking_tolerance"))
-            arrays = trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
+            arrays, message, values, warn = plan_goal()
         except (GoalError, ValueError) as err:
-            self._refuse("joint_goal", err)
+            self._refuse(goal, err)
             return
         except Exception as err:  # noqa: BLE001 - a goal must never take the node down
-            self._refuse("joint_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
+            self._refuse(goal, f"planning failed unexpectedly ({type(err).__name__}: {err})")
             return
         planning_time = time.perf_counter() - started
         unsent = self._publish_trajectory(arrays)
         if unsent:
-            self._refuse("joint_goal", unsent)
+            self._refuse(goal, unsent)
             return
-        values = {
-            "kind": "joint", "duration": plan.duration, "samples": len(arrays),
-            "peak_torque_ratio": float(np.max(plan.torque.ratio)), "requested_duration": plan.requested,
-            "report_bound": plan.report_bound, "torque_bound": plan.torque_bound,
-            "tracking_bound": plan.tracking_bound, "duration_bound": plan.bound,
-            "stretched": str(plan.stretched).lower(), "planning_time": planning_time,
-            "start_speed": self._start_speed,
-        }
-        message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}" + self._moving_note()
-        if plan.stretched or self._moving_note():
+        values.update(planning_time=planning_time, start_speed=self._start_speed)
+        message += self._moving_note()
+        if warn or self._moving_note():
             self.get_logger().warn(message)
         else:
             self.get_logger().info(message)
         self._publish_status(DiagnosticStatus.OK, message, values)
 
-    def _on_cartesian_goal(self, msg: PointStamped) -> None:
-        started = time.perf_counter()
-        self._refresh_measured_state()
-        try:
-            x_goal = validate_cartesian_goal(self._params, (msg.point.x, msg.point.y, msg.point.z),
-                                             msg.header.frame_id, self._value("base_frame"))
-            q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
-            line = plan_line(self._params, x_goal, q_start, speed=self._value("cartesian_speed"),
-                             sample_period=self._value("sample_period"), alpha=self._value("avoidance_gain"),
-                             ramp_time=self._value("ramp_time"), path_tolerance=self._value("path_tolerance"))
-            plan = line.plan
-            arrays = trajectory_arrays(np.asarray(plan.t) - plan.t[0], plan.q, plan.qdot, plan.qddot)
-        except (GoalError, ValueError) as err:
-            self._refuse("cartesian_goal", err)
-            return
-        except Exception as err:  # noqa: BLE001 - a goal must never take the node down
-            self._refuse("cartesian_goal", f"planning failed unexpectedly ({type(err).__name__}: {err})")
-            return
-        planning_time = time.perf_counter() - started
-        unsent = self._publish_trajectory(arrays)
-        if unsent:
-            self._refuse("cartesian_goal", unsent)
-            return
+    def _plan_joint_goal(self, msg: JointTrajectoryPoint):
+        """Validate and plan a joint goal: (trajectory arrays, message, values, warn), see ``_serve_goal``."""
+        q_goal, duration = validate_joint_goal(
+            self._params, msg.positions, to_seconds(msg.time_from_start),
+            msg.velocities, msg.accelerations)
+        q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
+        plan = plan_joint_move(self._params, q_start, q_goal, duration=duration, mu2=self._mu2,
+                               sample_period=self._value("joint_sample_period"),
+                               torque_fraction=self._value("torque_fraction"),
+                               tracking_kp=self._value("kp"),
+                               tracking_tolerance=self._value("tracking_tolerance"))
+        arrays = trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
+        values = {
+            "kind": "joint", "duration": plan.duration, "samples": len(arrays),
+            "peak_torque_ratio": float(np.max(plan.torque.ratio)), "requested_duration": plan.requested,
+            "report_bound": plan.report_bound, "torque_bound": plan.torque_bound,
+            "tracking_bound": plan.tracking_bound, "duration_bound": plan.bound,
+            "stretched": str(plan.stretched).lower(),
+        }
+        message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}"
+        return arrays, message, values, plan.stretched
+
+    def _plan_cartesian_goal(self, msg: PointStamped):
+        """Validate and plan a Cartesian goal: (trajectory arrays, message, values, warn), see ``_serve_goal``."""
+        x_goal = validate_cartesian_goal(self._params, (msg.point.x, msg.point.y, msg.point.z),
+                                         msg.header.frame_id, self._value("base_frame"))
+        q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
+        line = plan_line(self._params, x_goal, q_start, speed=self._value("cartesian_speed"),
+                         sample_period=self._value("sample_period"), alpha=self._value("avoidance_gain"),
+                         ramp_time=self._value("ramp_time"), path_tolerance=self._value("path_tolerance"))
+        plan = line.plan
+        arrays = trajectory_arrays(np.asarray(plan.t) - plan.t[0], plan.q, plan.qdot, plan.qddot)
         values = {
             "kind": "cartesian", "duration": line.duration, "samples": len(arrays),
             "peak_torque_ratio": float(np.max(line.torque.ratio)), "path_error": float(plan.max_path_error),
             "limit_margin": float(np.min(plan.limit_margin)), "length": line.length,
-            "planning_time": planning_time, "start_speed": self._start_speed,
         }
         message = (f"Cartesian line planned: {line.length:.4f} m in {line.duration:.4f} s, {len(arrays)} samples, "
-                   f"path error {plan.max_path_error * 1e3:.4f} mm" + self._moving_note())
-        if self._moving_note():
-            self.get_logger().warn(message)
-        else:
-            self.get_logger().info(message)
-        self._publish_status(DiagnosticStatus.OK, message, values)
+                   f"path error {plan.max_path_error * 1e3:.4f} mm")
+        return arrays, message, values, False
 
     def _moving_note(self) -> str:
         if self._start_speed <= MOVING_SPEED:
