@@ -169,23 +169,17 @@ def test_log_time_without_sim_time_is_the_reception_time(processes, ros_node, tm
 
 def test_run_time_parameters_are_validated(processes, ros_node, tmp_path):
     """drain_period out of range and a use_sim_time change are refused with the reason; a good value is taken."""
-    from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
     proc, _pub = _start_recorder(processes, ros_node, tmp_path / "params.mcap", ["-p", "use_sim_time:=true"])
     client = AsyncParameterClient(ros_node.node, "cea_arm_recorder")
     assert ros_node.spin_until(client.services_are_ready, 30.0), "no parameter services"
 
-    def set_one(name, value):
-        future = client.set_parameters([Parameter(name, value=value)])
-        assert ros_node.spin_until(future.done, 20.0)
-        return future.result().results[0]
-
     for name, value, words in (("drain_period", 0.0, "drain_period"), ("drain_period", 2.0, "drain_period"),
                                ("use_sim_time", False, "read at start-up")):
-        result = set_one(name, value)
+        result = ros_node.set_parameter(client, name, value)
         assert not result.successful and words in result.reason, (name, value, result.reason)
-    assert set_one("drain_period", 0.02).successful
+    assert ros_node.set_parameter(client, "drain_period", 0.02).successful
     future = client.describe_parameters(["drain_period"])
     assert ros_node.spin_until(future.done, 20.0) and future.result().descriptors[0].description
     assert proc.running, proc.log_text()

@@ -83,6 +83,15 @@ class TestNode:
             self.executor.spin_once(timeout_sec=0.01)
         return bool(predicate())
 
+    def set_parameter(self, client, name: str, value, timeout: float = 20.0):
+        """Set one parameter of another node through ``client`` (an rclpy AsyncParameterClient
+        whose services are ready); returns its SetParametersResult (``successful``, ``reason``)."""
+        from rclpy.parameter import Parameter
+
+        future = client.set_parameters([Parameter(name, value=value)])
+        assert self.spin_until(future.done, timeout), f"no answer to setting {name} within {timeout} s"
+        return future.result().results[0]
+
     def close(self) -> None:
         import rclpy
 

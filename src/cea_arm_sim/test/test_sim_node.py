@@ -244,25 +244,19 @@ def test_a_bad_start_up_value_is_one_log_line_and_exit_1(processes):
 def test_an_unknown_parameter_is_warned_about_and_run_time_sets_are_checked(processes, ros_node):
     """-p naming no parameter: a warning naming it; at run time a bad value is refused with its reason,
     a read-only one is refused, a good one is taken."""
-    from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
     sim = start_sim(processes, "lockstep_timeout:=2", "publish_rat:=500.0")
     client = AsyncParameterClient(ros_node.node, "cea_arm_sim")
     assert ros_node.spin_until(client.services_are_ready, 60.0), "no parameter services"
 
-    def set_one(name, value):
-        future = client.set_parameters([Parameter(name, value=value)])
-        assert ros_node.spin_until(future.done, 20.0)
-        return future.result().results[0]
-
     assert ros_node.spin_until(lambda: "unknown parameter 'publish_rat' given with -p" in sim.log_text(), 30.0)
     for name, value, words in (("command_timeout", 0.0, "command_timeout: must be > 0, got 0.0"),
                                ("publish_rate", 500.0, "read-only"),
                                ("initial_positions", [0.0] * 5, "expected 6 values")):
-        result = set_one(name, value)
+        result = ros_node.set_parameter(client, name, value)
         assert not result.successful and words in result.reason, (name, result.reason)
-    assert set_one("command_timeout", 0.2).successful
+    assert ros_node.set_parameter(client, "command_timeout", 0.2).successful
     future = client.get_parameters(["lockstep_timeout", "command_timeout"])
     assert ros_node.spin_until(future.done, 20.0)
     assert [v.double_value for v in future.result().values] == [2.0, 0.2]
