@@ -11,29 +11,25 @@ Usage: .venv/bin/python bench/bench_sim_lockstep.py [window_wall_seconds]
 import os
 import re
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import psutil
 from sensor_msgs.msg import JointState
 
-from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
 from cea_arm_ros.testing import TestNode
+from sim_processes import bench_processes, last_diagnostics, start_responder
 
 
 def main():
     window = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
-    domain, lock = domain_id_from_environment()
-    log_dir = Path(tempfile.mkdtemp(prefix="bench_sim_lockstep_"))
-    probe = TestNode(domain, "bench_probe")
-    samples = []   # (wall receive time [s], stamp [ns])
-    probe.node.create_subscription(
-        JointState, "joint_states",
-        lambda m: samples.append((time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 100)
-    with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
+    with bench_processes("bench_sim_lockstep") as (domain, group):
+        probe = TestNode(domain, "bench_probe")
+        samples = []   # (wall receive time [s], stamp [ns])
+        probe.node.create_subscription(
+            JointState, "joint_states",
+            lambda m: samples.append((time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), 100)
         sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
-        responder = group.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
+        responder = start_responder(group)
         if not probe.spin_until(lambda: len(samples) > 0 and samples[-1][1] > 200 * 10**6, 60.0):
             print("lockstep: the loop did not start within 60 s; sim log:\n" + sim.log_text()[-2000:])
             return 1
@@ -45,8 +41,9 @@ def main():
         cpu1 = [sum(p.cpu_times()[:2]) for p in procs]
         load = os.getloadavg()[0]
         group.close()
-    line = [x for x in sim.log_text().splitlines() if "diagnostics:" in x][-1]
-    print(line)
+    line = last_diagnostics(sim, "lockstep")
+    if line is None:
+        return 1
     match = re.search(r"since the first command: ([0-9.]+) s simulated in ([0-9.]+) s wall", line)
     simulated, wall = float(match.group(1)), float(match.group(2))
     print(f"lockstep: {simulated:.3f} s simulated in {wall:.3f} s wall (sim + responder processes over DDS)")
@@ -57,8 +54,6 @@ def main():
     print(f"lockstep: CPU per 1 ms period: sim {sim_us:.0f} us, responder {resp_us:.0f} us "
           f"(they alternate, so an idle machine runs at most about {1e3 / (sim_us + resp_us):.2f} x real time "
           f"before DDS latency)")
-    if lock is not None:
-        lock.close()
     return 0
 
 

@@ -10,37 +10,29 @@ Usage: .venv/bin/python bench/bench_sim_realtime.py [seconds]   (default 30)
 
 import re
 import sys
-import tempfile
 import time
-from pathlib import Path
 
-from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
+from sim_processes import bench_processes, last_diagnostics, start_responder
 
 
 def main():
     seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 30.0
-    domain, lock = domain_id_from_environment()
-    log_dir = Path(tempfile.mkdtemp(prefix="bench_sim_realtime_"))
-    with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
-        group.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
+    with bench_processes("bench_sim_realtime") as (_domain, group):
+        start_responder(group)
         time.sleep(2.0)                      # let the responder start before the clock runs
         sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=1000.0"])
         time.sleep(seconds)
         group.close()
-    lines = [x for x in sim.log_text().splitlines() if "diagnostics:" in x]
-    if not lines:
-        print("realtime: no diagnostics line; sim log:\n" + sim.log_text()[-2000:])
+    line = last_diagnostics(sim, "realtime")
+    if line is None:
         return 1
-    print(lines[-1])
     m = re.search(r"realtime periods (\d+): p50 ([0-9.]+) ms, p99 ([0-9.]+) ms, max ([0-9.]+) ms, "
-                  r"missed deadlines (\d+)", lines[-1])
-    brakes = re.search(r"brake engagements (\d+)", lines[-1]).group(1)
-    sim_t = float(re.search(r"t=([0-9.]+) s simulated", lines[-1]).group(1))
+                  r"missed deadlines (\d+)", line)
+    brakes = re.search(r"brake engagements (\d+)", line).group(1)
+    sim_t = float(re.search(r"t=([0-9.]+) s simulated", line).group(1))
     print(f"realtime 1 kHz: {m.group(1)} periods; period p50 {m.group(2)} ms, p99 {m.group(3)} ms, "
           f"max {m.group(4)} ms; missed deadlines {m.group(5)}; simulated {sim_t:.3f} s "
           f"in about {seconds:.1f} s wall; brake engagements {brakes}")
-    if lock is not None:
-        lock.close()
     return 0
 
 
