@@ -38,7 +38,10 @@ def _report_quintic_trajectory():
     return t, q, qd, qdd
 
 
-def _run_quintic(processes, probe, gains_file, settle=0.3):
+def _run_quintic(processes, probe, gains_file, label, settle=0.3):
+    """Track the report's quintic in closed loop; prints the per-joint max |error| and peak
+    |command| under ``label``. Returns (controller process, errors (N, 6), commands (M, 6),
+    applied torques (K, 6), final q (6,), max |error| (6,), peak |command| (6,))."""
     ctl = _start_loop(processes, probe, gains_file)
     t, q, qd, qdd = _report_quintic_trajectory()
     sent_after = probe.latest_stamp()
@@ -52,16 +55,17 @@ def _run_quintic(processes, probe, gains_file, settle=0.3):
     cmd = np.array([probe.commands[s] for s in sorted(probe.commands) if s > sent_after])
     applied = np.array([probe.states[s][2] for s in sorted(probe.states) if s > sent_after])
     final_q = probe.states[max(probe.states)][0]
-    return ctl, err, cmd, applied, final_q
+    max_err = np.abs(err).max(axis=0)
+    peak_cmd = np.abs(cmd).max(axis=0)
+    print(f"{label} at 1 kHz: max |error| {np.round(max_err, 4)}, peak |command| {np.round(peak_cmd, 1)}")
+    return ctl, err, cmd, applied, final_q, max_err, peak_cmd
 
 
 @pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_designed_gains_track_the_report_quintic(processes, probe):
-    ctl, err, cmd, applied, final_q = _run_quintic(processes, probe, DESIGNED_GAINS_FILE)
-    max_err = np.abs(err).max(axis=0)
-    peak_cmd = np.abs(cmd).max(axis=0)
-    print(f"designed gains at 1 kHz: max |error| {np.round(max_err, 4)}, peak |command| {np.round(peak_cmd, 1)}")
+    ctl, err, cmd, applied, final_q, max_err, peak_cmd = _run_quintic(processes, probe, DESIGNED_GAINS_FILE,
+                                                                      "designed gains")
     assert len(err) > 700
     assert np.all(max_err < ERROR_BOUND), f"max |q_d - q| per joint {max_err}"
     assert np.all(peak_cmd < ARM.torque_limit), f"peak command {peak_cmd} vs limits {ARM.torque_limit}"
@@ -74,10 +78,7 @@ def test_designed_gains_track_the_report_quintic(processes, probe):
 @pytest.mark.timeout(180)
 def test_report_gains_fail_on_joint6_at_1khz(processes, probe):
     """The report's finding at 1 ms: joint 6 goes unstable (error over the bound, torque on its limit)."""
-    ctl, err, cmd, applied, _ = _run_quintic(processes, probe, REPORT_GAINS_FILE)
-    max_err = np.abs(err).max(axis=0)
-    peak_cmd = np.abs(cmd).max(axis=0)
-    print(f"report gains at 1 kHz: max |error| {np.round(max_err, 4)}, peak |command| {np.round(peak_cmd, 1)}")
+    ctl, _, cmd, _, _, max_err, _ = _run_quintic(processes, probe, REPORT_GAINS_FILE, "report gains")
     j6 = 5
     on_limit = np.isclose(np.abs(cmd[:, j6]), ARM.torque_limit[j6], rtol=0, atol=1e-9)
     assert max_err[j6] > ERROR_BOUND or on_limit.any(), "joint 6 did not fail with the report's gains"
