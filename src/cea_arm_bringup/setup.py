@@ -15,6 +15,7 @@ setup(
         ("share/" + PACKAGE + "/config", glob("config/*")),
         ("share/" + PACKAGE + "/launch", glob("launch/*")),
         ("share/" + PACKAGE + "/urdf", glob("urdf/*")),
+        ("share/" + PACKAGE + "/foxglove", glob("foxglove/*")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -26,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "demo = cea_arm_bringup.demo:main",
+            "arm_markers = cea_arm_bringup.arm_markers:main",
         ],
     },
 )

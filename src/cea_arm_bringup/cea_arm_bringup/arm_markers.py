@@ -1,0 +1,255 @@
+"""Node ``cea_arm_markers``: the arm in 3D without TF, and the robot description.
+
+* ``arm_markers`` (visualization_msgs/MarkerArray, frame ``base``): the links (a line strip
+  along the MDH path), the joint axes (arrows along z_i) and joints (spheres at O_i), each
+  joint coloured by its distance to its limits (green far, red at a limit), the tool (a
+  sphere at O_E) and a fading trail of its path, the planned motion's tool path (FK of the
+  newest ``joint_trajectory``'s points) and the newest goal (``cartesian_goal``, or the FK
+  tool position of a ``joint_goal``). RViz and Foxglove's 3D panel draw it in the fixed
+  frame ``base`` with no TF. Every marker's stamp is the stamp of the ``joint_states`` it
+  draws, so a recorded frame can be checked against forward kinematics of that state.
+* ``robot_description`` (std_msgs/String): the installed URDF
+  (``share/cea_arm_bringup/urdf/cea_arm.urdf``), published once, reliable and transient
+  local with depth 1 as robot_state_publisher offers it, so a late subscriber gets it.
+
+``joint_states`` (1 kHz) is a passive subscription (best effort, depth 1): the executor
+never wakes for it; a steady-clock timer at ``rate`` takes the newest state and
+publishes one frame when it is new (nothing while the simulator stands still). The
+geometry is ``cea_arm_model.arm_geometry`` (pure); this module only builds messages.
+"""
+
+from __future__ import annotations
+
+import collections
+import operator
+import sys
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, PointStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from cea_arm_model import load_params, tool_position
+from cea_arm_model.arm_geometry import arm_pose, reach, tool_path, trail_alpha
+from cea_arm_ros import node_main as clean_exit
+from cea_arm_ros.polled import passive_subscription, take_newest
+
+#: The node's parameters: (name, default, description, (comparison, bound) or None). All read-only.
+PARAMETERS = (
+    ("rate", 30.0, "marker frames per second [Hz] at most (steady clock); one per new joint_states", (">", 0)),
+    ("trail_length", 90, "tool trail length (points, one per published frame)", (">=", 2)),
+    ("plan_points", 200, "most points drawn of a planned motion's tool path", (">=", 2)),
+    ("urdf", "", "URDF file published on robot_description; empty: the installed "
+                 "share/cea_arm_bringup/urdf/cea_arm.urdf", None),
+)
+_COMPARE = {">": operator.gt, ">=": operator.ge}
+
+FRAME = "base"
+URDF_RELATIVE = Path("urdf") / "cea_arm.urdf"
+#: robot_description as robot_state_publisher offers it.
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: joint_states: only the newest is wanted.
+STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+LINK_RGBA = (0.55, 0.57, 0.62, 1.0)
+TOOL_RGBA = (0.15, 0.45, 1.0, 1.0)
+PLAN_RGBA = (0.2, 0.8, 1.0, 0.8)
+GOAL_RGBA = (1.0, 0.2, 0.9, 0.5)
+#: Sizes as fractions of the arm's reach (sum of the MDH lengths, 1.5 m here).
+LINK_WIDTH, JOINT_SIZE, AXIS_LENGTH, TOOL_SIZE, TRAIL_WIDTH = 1 / 30, 1 / 15, 1 / 8, 1 / 20, 1 / 150
+
+
+def declare_parameters(node: Node) -> dict:
+    """Declare ``PARAMETERS`` on ``node`` (read-only); their values, or ValueError naming the bad one."""
+    values = {}
+    for name, default, description, check in PARAMETERS:
+        node.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
+        value = node.get_parameter(name).value
+        if check is not None and not _COMPARE[check[0]](value, check[1]):
+            raise ValueError(f"{name}: must be {check[0]} {check[1]}, got {value}")
+        values[name] = value
+    return values
+
+
+def installed_urdf() -> Path:
+    """``share/cea_arm_bringup/urdf/cea_arm.urdf`` of the installed package."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("cea_arm_bringup")) / URDF_RELATIVE
+
+
+def _rgba(values) -> ColorRGBA:
+    r, g, b, a = (float(v) for v in values)
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def _points(xyz: np.ndarray) -> list:
+    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(xyz, dtype=float).tolist()]
+
+
+def _marker(ns: str, marker_id: int, kind: int, size: float, rgba) -> Marker:
+    m = Marker()
+    m.header.frame_id = FRAME
+    m.ns, m.id, m.type, m.action = ns, marker_id, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = float(size)
+    m.color = _rgba(rgba)
+    return m
+
+
+class MarkerBuilder:
+    """Builds the MarkerArray of a pose (``cea_arm_model.arm_geometry.ArmPose``); sizes from ``scale`` [m]."""
+
+    def __init__(self, scale: float):
+        self.scale = scale
+        self.plan: Marker | None = None
+        self.goal: Marker | None = None
+
+    def set_plan(self, path: np.ndarray) -> None:
+        """The planned tool path (K, 3) [m]; K < 2 removes it."""
+        if len(path) < 2:
+            self.plan = None
+            return
+        self.plan = _marker("plan", 0, Marker.LINE_STRIP, TRAIL_WIDTH * self.scale, PLAN_RGBA)
+        self.plan.points = _points(path)
+
+    def set_goal(self, position: np.ndarray) -> None:
+        """The goal tool position (3,) [m]."""
+        self.goal = _marker("goal", 0, Marker.SPHERE, 2 * TOOL_SIZE * self.scale, GOAL_RGBA)
+        self.goal.pose.position = _points(np.reshape(position, (1, 3)))[0]
+
+    def build(self, pose, trail: np.ndarray, stamp) -> MarkerArray:
+        """Markers of ``pose`` (one configuration) and the tool ``trail`` (n, 3), oldest first, at ``stamp``."""
+        s = self.scale
+        links = _marker("links", 0, Marker.LINE_STRIP, LINK_WIDTH * s, LINK_RGBA)
+        links.points = _points(pose.path)
+        joints = _marker("joints", 0, Marker.SPHERE_LIST, JOINT_SIZE * s, LINK_RGBA)
+        joints.points = _points(pose.origins[1:7])
+        joints.colors = [_rgba(c) for c in pose.colours]
+        markers = [links, joints]
+        for i in range(6):
+            arrow = _marker("joint_axes", i, Marker.ARROW, 0.0, pose.colours[i])
+            arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.25 * JOINT_SIZE * s, 0.5 * JOINT_SIZE * s, 0.3 * AXIS_LENGTH * s
+            arrow.points = _points([pose.origins[i + 1], pose.origins[i + 1] + AXIS_LENGTH * s * pose.axes[i]])
+            markers.append(arrow)
+        tool = _marker("tool", 0, Marker.SPHERE, TOOL_SIZE * s, TOOL_RGBA)
+        tool.pose.position = _points(np.reshape(pose.tool, (1, 3)))[0]
+        markers.append(tool)
+        if len(trail) >= 2:
+            line = _marker("trail", 0, Marker.LINE_STRIP, TRAIL_WIDTH * s, TOOL_RGBA)
+            line.points = _points(trail)
+            line.colors = [_rgba((*TOOL_RGBA[:3], a)) for a in trail_alpha(len(trail))]
+            markers.append(line)
+        markers += [m for m in (self.plan, self.goal) if m is not None]
+        for m in markers:
+            m.header.stamp = stamp
+        return MarkerArray(markers=markers)
+
+
+class ArmMarkers(Node):
+    """Node ``cea_arm_markers``: ``joint_states`` -> ``arm_markers``; publishes ``robot_description``."""
+
+    def __init__(self, **kwargs):
+        super().__init__("cea_arm_markers", **kwargs)
+        values = declare_parameters(self)
+        urdf = Path(values["urdf"]) if values["urdf"] else installed_urdf()
+        if not urdf.is_file():
+            raise ValueError(f"urdf: no URDF file at {urdf} (build and install cea_arm_bringup, or regenerate it: "
+                             f"python3 -m cea_arm_model.urdf -o {urdf})")
+        self.params = load_params()
+        self.joint_names = list(self.params.joint_names)
+        self.builder = MarkerBuilder(reach(self.params))
+        self.trail = collections.deque(maxlen=int(values["trail_length"]))
+        self.plan_points = int(values["plan_points"])
+        self.frames_published = 0
+        self._last_stamp = None
+        self._description_pub = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self._description_pub.publish(String(data=urdf.read_text()))
+        self._markers_pub = self.create_publisher(MarkerArray, "arm_markers", 10)
+        self._states = passive_subscription(self, JointState, "joint_states", STATE_QOS)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
+        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, 10)
+        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, 10)
+        self.create_timer(1.0 / float(values["rate"]), self.publish_frame,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"robot_description from {urdf}; arm_markers at up to {values['rate']} Hz "
+                               f"in frame '{FRAME}'")
+
+    def _joint_order(self, names, what: str):
+        """Indices of joint1..joint6 in ``names``, or None (logged) when one is missing."""
+        names = list(names)
+        try:
+            return [names.index(j) for j in self.joint_names]
+        except ValueError:
+            self.get_logger().warning(f"{what} ignored: joint names {names}, expected {self.joint_names}",
+                                      throttle_duration_sec=2.0)
+            return None
+
+    def _positions(self, values, order, n: int, what: str):
+        """``values`` (n finite numbers) reordered by ``order``, or None (logged)."""
+        q = np.asarray(values, dtype=float)
+        if len(q) != n or not np.all(np.isfinite(q)):
+            self.get_logger().warning(f"{what} ignored: positions {q.tolist()}, expected {n} finite values",
+                                      throttle_duration_sec=2.0)
+            return None
+        return q[order]
+
+    def publish_frame(self) -> bool:
+        """Take the newest joint_states; publish its frame if it is new. True if published."""
+        msg = take_newest(self._states)
+        if msg is None or msg.header.stamp == self._last_stamp:
+            return False
+        order = self._joint_order(msg.name, "joint_states")
+        q = None if order is None else self._positions(msg.position, order, len(msg.name), "joint_states")
+        if q is None:
+            return False
+        self._last_stamp = msg.header.stamp
+        pose = arm_pose(self.params, q)
+        self.trail.append(pose.tool)
+        self._markers_pub.publish(self.builder.build(pose, np.array(self.trail), msg.header.stamp))
+        self.frames_published += 1
+        return True
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        if not msg.points:
+            self.builder.set_plan(np.zeros((0, 3)))
+            return
+        order = self._joint_order(msg.joint_names, "joint_trajectory")
+        if order is None:
+            return
+        rows = [self._positions(p.positions, order, len(msg.joint_names), "joint_trajectory") for p in msg.points]
+        if any(r is None for r in rows):
+            return
+        self.builder.set_plan(tool_path(self.params, np.array(rows), self.plan_points))
+
+    def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
+        q = self._positions(msg.positions, list(range(6)), 6, "joint_goal")
+        if q is not None:
+            self.builder.set_goal(tool_position(self.params, q))
+
+    def _on_cartesian_goal(self, msg: PointStamped) -> None:
+        p = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not np.all(np.isfinite(p)):
+            self.get_logger().warning(f"cartesian_goal ignored: {p.tolist()} is not finite")
+            return
+        self.builder.set_goal(p)
+
+
+def main(args=None) -> int:
+    clean_exit.init(args)
+    return clean_exit.run(ArmMarkers, lambda err: rclpy.logging.get_logger("cea_arm_markers").fatal(str(err)),
+                          errors=(ValueError, ParameterException))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,240 @@
+"""The ``arm_markers`` node: its MarkerArray against forward kinematics, robot_description, refusals.
+
+Unit tests build the messages from seeded random configurations and compare the marker
+points with ``link_frames`` / ``forward_kinematics``; the node tests run ``sim``
+(lockstep), the G(q) responder and ``arm_markers`` as processes and compare every
+received frame with forward kinematics of the joint_states of the same stamp.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from visualization_msgs.msg import Marker
+
+from cea_arm_model import forward_kinematics, link_frames, load_params, tool_position
+from cea_arm_model.arm_geometry import arm_pose, limit_colour, reach, tool_path, trail_alpha
+from cea_arm_bringup.arm_markers import FRAME, MarkerBuilder
+
+PARAMS = load_params()
+NAMES = list(PARAMS.joint_names)
+MS = 1_000_000
+
+
+def random_q(n, seed):
+    return np.random.default_rng(seed).uniform(PARAMS.q_min, PARAMS.q_max, size=(n, 6))
+
+
+def xyz(points) -> np.ndarray:
+    return np.array([[p.x, p.y, p.z] for p in points])
+
+
+def by_ns(array) -> dict:
+    return {(m.ns, m.id): m for m in array.markers}
+
+
+def check_against_kinematics(array, q) -> None:
+    """Every marker of ``array`` where forward kinematics at ``q`` puts it (1e-9 m)."""
+    frames = link_frames(PARAMS, q)
+    origins = np.vstack([np.zeros(3), frames[:, :3, 3]])          # O_0, O_1..O_6, O_E
+    m = by_ns(array)
+    np.testing.assert_allclose(xyz(m["links", 0].points)[0::2], origins, atol=1e-9)
+    np.testing.assert_allclose(xyz(m["joints", 0].points), origins[1:7], atol=1e-9)
+    for i in range(6):
+        start, end = xyz(m["joint_axes", i].points)
+        np.testing.assert_allclose(start, origins[i + 1], atol=1e-9)
+        direction = (end - start) / np.linalg.norm(end - start)
+        np.testing.assert_allclose(direction, frames[i, :3, 2], atol=1e-9)
+    tool = m["tool", 0].pose.position
+    np.testing.assert_allclose([tool.x, tool.y, tool.z], forward_kinematics(PARAMS, q)[:3, 3], atol=1e-9)
+    assert all(x.header.frame_id == FRAME for x in array.markers)
+
+
+def test_markers_sit_on_the_forward_kinematics_frames():
+    builder = MarkerBuilder(reach(PARAMS))
+    for k, q in enumerate(random_q(20, seed=0)):
+        stamp = Time(sec=k, nanosec=5)
+        array = builder.build(arm_pose(PARAMS, q), np.zeros((0, 3)), stamp)
+        check_against_kinematics(array, q)
+        assert all(x.header.stamp == stamp for x in array.markers)
+
+
+def test_joint_colours_follow_the_limits():
+    q = PARAMS.q_mid.copy()
+    q[0], q[3] = PARAMS.q_min[0], PARAMS.q_max[3]       # joint 1 and joint 4 on a limit
+    array = MarkerBuilder(reach(PARAMS)).build(arm_pose(PARAMS, q), np.zeros((0, 3)), Time())
+    m = by_ns(array)
+    colours = np.array([[c.r, c.g, c.b, c.a] for c in m["joints", 0].colors])
+    red, green = limit_colour(0.0), limit_colour(1.0)
+    np.testing.assert_allclose(colours[[0, 3]], [red, red], atol=1e-7)      # ColorRGBA holds float32
+    np.testing.assert_allclose(colours[[1, 2, 4, 5]], [green] * 4, atol=1e-7)
+    arrow = m["joint_axes", 0].color
+    np.testing.assert_allclose([arrow.r, arrow.g, arrow.b, arrow.a], red, atol=1e-7)
+
+
+def test_trail_plan_and_goal():
+    q = random_q(40, seed=1)
+    trail = tool_position(PARAMS, q)
+    builder = MarkerBuilder(reach(PARAMS))
+    plan = random_q(500, seed=2)
+    builder.set_plan(tool_path(PARAMS, plan, 100))
+    builder.set_goal(tool_position(PARAMS, plan[-1]))
+    m = by_ns(builder.build(arm_pose(PARAMS, q[-1]), trail, Time()))
+    np.testing.assert_allclose(xyz(m["trail", 0].points), trail, atol=1e-12)
+    np.testing.assert_allclose([c.a for c in m["trail", 0].colors], trail_alpha(40), atol=1e-7)
+    path = xyz(m["plan", 0].points)
+    assert m["plan", 0].type == Marker.LINE_STRIP and len(path) == 100
+    np.testing.assert_allclose(path[[0, -1]], tool_position(PARAMS, plan[[0, -1]]), atol=1e-12)
+    goal = m["goal", 0].pose.position
+    np.testing.assert_allclose([goal.x, goal.y, goal.z], tool_position(PARAMS, plan[-1]), atol=1e-12)
+    builder.set_plan(np.zeros((0, 3)))                    # an empty trajectory removes the plan
+    assert ("plan", 0) not in by_ns(builder.build(arm_pose(PARAMS, q[-1]), trail, Time()))
+
+
+# ---------------------------------------------------------------- the node as a process
+
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _installed_urdf_text() -> str:
+    from cea_arm_bringup.arm_markers import installed_urdf
+
+    return installed_urdf().read_text()
+
+
+def _description_qos():
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _start_moving_arm(processes, ros_node, q0):
+    """sim (lockstep, from q0) and the G(q) responder with an offset, so the arm moves."""
+    from sensor_msgs.msg import JointState
+
+    states = {}
+
+    def on_state(msg):
+        states.setdefault(_stamp_ns(msg.header.stamp), np.array(msg.position))
+
+    ros_node.node.create_subscription(JointState, "joint_states", on_state, 10000)
+    init = "initial_positions:=[" + ",".join(repr(float(v)) for v in q0) + "]"
+    processes.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep", "-p", init])
+    assert ros_node.spin_until(lambda: 0 in states, 60.0), "the simulator's first state never came"
+    offset = "effort_offset:=[20.0, -20.0, 10.0, 5.0, -5.0, 2.0]"
+    processes.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder", "--ros-args", "-p", offset],
+                            name="responder")
+    return states
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_node_markers_equal_forward_kinematics_of_the_states(processes, ros_node):
+    from std_msgs.msg import String
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from visualization_msgs.msg import MarkerArray
+
+    q0 = PARAMS.q_mid + np.random.default_rng(3).uniform(-0.3, 0.3, 6)
+    states = _start_moving_arm(processes, ros_node, q0)
+    frames = []
+    ros_node.node.create_subscription(MarkerArray, "arm_markers", frames.append, 100)
+    node = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", "rate:=20.0"])
+
+    # A joint goal and a plan: the goal sphere at FK of the goal, the plan at FK of its points.
+    goal_pub = ros_node.node.create_publisher(JointTrajectoryPoint, "joint_goal", 10)
+    plan_pub = ros_node.node.create_publisher(JointTrajectory, "joint_trajectory", 10)
+    assert ros_node.spin_until(lambda: len(frames) >= 3, 120.0), "no arm_markers\n" + node.log_text()
+    goal = PARAMS.q_mid
+    plan = random_q(30, seed=4)
+    ros_node.spin_until(lambda: goal_pub.get_subscription_count() > 0 and plan_pub.get_subscription_count() > 0, 30.0)
+    goal_pub.publish(JointTrajectoryPoint(positions=goal.tolist()))
+    traj = JointTrajectory(joint_names=NAMES[::-1])      # another joint order: the node reorders by name
+    for k, row in enumerate(plan):
+        point = JointTrajectoryPoint(positions=row[::-1].tolist())
+        point.time_from_start.nanosec = (k + 1) * 10 * MS
+        traj.points.append(point)
+    plan_pub.publish(traj)
+    n_before = len(frames)
+    assert ros_node.spin_until(lambda: len(frames) >= n_before + 15 and ("plan", 0) in by_ns(frames[-1])
+                               and ("goal", 0) in by_ns(frames[-1]), 120.0), node.log_text()
+
+    # Every frame whose state the probe heard (a reader starved of CPU can miss some of the
+    # 1 kHz states: the simulator's writer keeps 10): the markers where forward kinematics of
+    # the state of its stamp puts them.
+    stamps = []
+    for array in frames:
+        t = _stamp_ns(array.markers[0].header.stamp)
+        assert all(_stamp_ns(m.header.stamp) == t for m in array.markers)
+        assert t % MS == 0 and t <= max(states), f"frame stamped {t} ns: no such joint_states stamp"
+        stamps.append(t)
+        if t in states:
+            check_against_kinematics(array, states[t])
+    checked = [t for t in stamps if t in states]
+    assert len(checked) >= 15, f"only {len(checked)} of {len(stamps)} frames have their state in the probe"
+    assert len(set(stamps)) == len(stamps)                                  # one frame per new state
+    moved = np.abs(states[checked[-1]] - states[checked[0]]).max()
+    assert moved > 1e-2, f"the arm moved only {moved} rad: the test compares a still arm"
+    last = by_ns(frames[-1])
+    goal_xyz = last["goal", 0].pose.position
+    np.testing.assert_allclose([goal_xyz.x, goal_xyz.y, goal_xyz.z], tool_position(PARAMS, goal), atol=1e-9)
+    np.testing.assert_allclose(xyz(last["plan", 0].points), tool_position(PARAMS, plan), atol=1e-9)
+    trail = xyz(last["trail", 0].points)
+    assert len(trail) >= 2
+    if stamps[-1] in states:
+        np.testing.assert_allclose(trail[-1], tool_position(PARAMS, states[stamps[-1]]), atol=1e-9)
+
+    # robot_description: a subscriber created now (late) still gets the URDF.
+    descriptions = []
+    ros_node.node.create_subscription(String, "robot_description", descriptions.append, _description_qos())
+    assert ros_node.spin_until(lambda: descriptions, 30.0), "a late subscriber got no robot_description"
+    assert descriptions[0].data == _installed_urdf_text()
+    assert node.running
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+def test_recorder_records_markers_and_the_latched_description(processes, ros_node, tmp_path):
+    from cea_arm_bag import BagReader
+
+    states = _start_moving_arm(processes, ros_node, PARAMS.q_mid)
+    node = processes.start("cea_arm_bringup", "arm_markers", [])
+    assert ros_node.spin_until(lambda: ros_node.node.count_publishers("/robot_description") > 0
+                               and len(states) > 100, 120.0), node.log_text()
+    time.sleep(1.0)                       # the description was published long before the recorder starts
+    out = tmp_path / "view.mcap"
+    recorder = processes.start("cea_arm_bag", "recorder", ["--ros-args", "-p", f"output:={out}"])
+
+    def recording(topic):
+        return any(i.node_name == "cea_arm_recorder" for i in ros_node.node.get_subscriptions_info_by_topic(topic))
+
+    assert ros_node.spin_until(lambda: recording("/arm_markers") and recording("/robot_description"), 60.0), \
+        recorder.log_text()
+    ros_node.spin(2.0)
+    assert processes.stop(recorder, timeout=20.0) == 0, recorder.log_text()
+    with BagReader(out) as bag:
+        assert bag.topics["/robot_description"].message_count == 1
+        assert "durability: transient_local" in bag.topics["/robot_description"].metadata["offered_qos_profiles"]
+        assert bag.topics["/arm_markers"].message_count > 0
+        (_, description), = list(bag.deserialized("/robot_description"))
+        assert description.data == _installed_urdf_text()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("arg, reason", [
+    ("rate:=0.0", "rate: must be > 0, got 0.0"),
+    ("trail_length:=1", "trail_length: must be >= 2, got 1"),
+    ("urdf:=/nonexistent/cea_arm.urdf", "urdf: no URDF file at /nonexistent/cea_arm.urdf"),
+    ("rate:=30", "rate"),                                # an integer for a double parameter
+])
+def test_bad_start_up_parameter_is_one_line_and_exit_1(processes, arg, reason):
+    proc = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", arg])
+    assert proc.popen.wait(timeout=60) == 1, proc.log_text()
+    lines = [x for x in proc.log_text().splitlines() if x.strip()]
+    assert len(lines) == 1 and reason in lines[0], proc.log_text()
+    assert "Traceback" not in proc.log_text()
