@@ -1,4 +1,4 @@
-"""``bag``: inspect recorded runs. Commands: info, plot, export, check, recover.
+"""``bag``: inspect recorded runs. Commands: info, plot, export, check, recover, animate.
 
 Every failure is one line on stderr (``bag <command>: error: ...``) and a non-zero exit:
 2 unreadable input or bad arguments, 1 a ``check`` that did not pass.
@@ -128,6 +128,21 @@ def cmd_recover(args) -> int:
     return 0
 
 
+def cmd_animate(args) -> int:
+    from cea_arm_model import load_params
+
+    from .animate import animate_bag
+
+    out = Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_animation.gif")
+    started = time.monotonic()
+    written = animate_bag(args.bag, load_params(), out, namespace=args.namespace, fps=args.fps, speed=args.speed,
+                          start=args.start, end=args.end, trail=args.trail, mp4=args.mp4)
+    for path in written:
+        print(f"wrote {path}")
+    print(f"animation written in {time.monotonic() - started:.1f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bag", description="Inspect cea_arm MCAP bags (rosbag2 format).")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -156,6 +171,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag")
     p.add_argument("-o", "--output", help="new bag (default <bag>.recovered.mcap; never overwritten)")
     p.set_defaults(func=cmd_recover)
+    p = sub.add_parser("animate", help="GIF of the run (3D arm, tool trail, goal, time, motion); MP4 too with ffmpeg")
+    p.add_argument("bag")
+    p.add_argument("-o", "--output", help="the GIF to write (default <bag>_animation.gif)")
+    p.add_argument("--fps", type=float, default=15.0, help="frames per second of the animation (default 15, <= 50)")
+    p.add_argument("--speed", type=float, default=1.0, help="run seconds per animation second (default 1)")
+    p.add_argument("--start", type=float, default=0.0, help="window start [s] after the first joint_states (default 0)")
+    p.add_argument("--end", type=float, default=None, help="window end [s] after the first joint_states (default: the last)")
+    p.add_argument("--trail", type=float, default=2.0, help="tool trail length [s] (default 2)")
+    p.add_argument("--mp4", action="store_true", help="also write <output>.mp4 (needs ffmpeg; skipped with a note without)")
+    p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
+    p.set_defaults(func=cmd_animate)
     return parser
 
 

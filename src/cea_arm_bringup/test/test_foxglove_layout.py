@@ -1,0 +1,106 @@
+"""The shipped Foxglove layout: valid JSON, panels laid out, every topic and field it plots exists."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cea_arm_bringup.demo_analysis import Thresholds
+from cea_arm_model import load_params
+
+LAYOUT = Path(__file__).resolve().parents[1] / "foxglove" / "cea_arm_layout.json"
+SAMPLE_BAG = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
+#: Recorded by default once the markers node runs (the sample bag predates it).
+VIEW_TOPICS = {"/arm_markers": "visualization_msgs/msg/MarkerArray", "/robot_description": "std_msgs/msg/String"}
+PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+)\.(?P<field>[a-z_]+)\[(?P<index>\d+)\]$")
+
+
+def demo_topics() -> dict:
+    """topic -> type of the demo's bag (the sample run) plus the view's topics."""
+    from cea_arm_bag import BagReader
+
+    with BagReader(SAMPLE_BAG) as bag:
+        topics = {t: s.type_name for t, s in bag.topics.items()}
+    return {**topics, **VIEW_TOPICS}
+
+
+def leaves(node) -> list:
+    """Panel ids of a layout tree (a string, or a split with 'first' and 'second')."""
+    if isinstance(node, str):
+        return [node]
+    assert set(node) >= {"first", "second", "direction"}, node
+    return leaves(node["first"]) + leaves(node["second"])
+
+
+@pytest.fixture(scope="module")
+def layout():
+    return json.loads(LAYOUT.read_text())
+
+
+def test_every_panel_is_laid_out_and_configured(layout):
+    ids = leaves(layout["layout"])
+    assert sorted(ids) == sorted(layout["configById"])
+    assert {i.split("!")[0] for i in ids} == {"3D", "Plot"}
+
+
+def test_3d_panel_shows_the_markers_in_base(layout):
+    (panel,) = [c for i, c in layout["configById"].items() if i.startswith("3D!")]
+    assert panel["followTf"] == "base"
+    assert panel["topics"] == {"/arm_markers": {"visible": True}}
+    assert demo_topics()["/arm_markers"] == "visualization_msgs/msg/MarkerArray"
+
+
+def test_plotted_topics_and_fields_exist(layout):
+    from cea_arm_bag.types import message_class
+
+    topics = demo_topics()
+    plotted = set()
+    for panel_id, config in layout["configById"].items():
+        if not panel_id.startswith("Plot!"):
+            continue
+        for path in config["paths"]:
+            value = path["value"]
+            try:
+                float(value)             # a number: a reference line
+                continue
+            except ValueError:
+                pass
+            m = PATH.match(value)
+            assert m, f"{panel_id}: unexpected path {value!r}"
+            topic, field, index = m["topic"], m["field"], int(m["index"])
+            assert topic in topics, f"{panel_id}: {topic} is not a topic of the demo's bag ({sorted(topics)})"
+            fields = message_class(topics[topic]).get_fields_and_field_types()
+            assert field in fields, f"{panel_id}: {topics[topic]} has no field {field}"
+            assert 0 <= index < 6
+            plotted.add((topic, field, index))
+    for topic, field in (("/joint_states", "position"), ("/tracking_error", "position"), ("/joint_states", "effort")):
+        assert {(topic, field, i) for i in range(6)} <= plotted, f"{topic}.{field}: not every joint plotted"
+
+
+def reference_lines(config) -> set:
+    out = set()
+    for path in config["paths"]:
+        try:
+            out.add(float(path["value"]))
+        except ValueError:
+            pass
+    return out
+
+
+def test_reference_lines_are_the_band_and_the_torque_limits(layout):
+    by_field = {}
+    for panel_id, config in layout["configById"].items():
+        if panel_id.startswith("Plot!"):
+            fields = {PATH.match(p["value"])["topic"] + "." + PATH.match(p["value"])["field"]
+                      for p in config["paths"] if PATH.match(p["value"])}
+            (field,) = fields
+            by_field[field] = reference_lines(config)
+    band = Thresholds().tracking_error                                  # the demo's criterion, 0.05 rad
+    assert by_field["/tracking_error.position"] == {band, -band}
+    limits = np.unique(load_params().torque_limit)
+    assert by_field["/joint_states.effort"] == set(limits) | set(-limits)
+    assert by_field["/joint_states.position"] == set()
