@@ -134,9 +134,10 @@ def cmd_animate(args) -> int:
     from .animate import animate_bag
 
     out = Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_animation.gif")
+    view = {"view_angles": tuple(args.view)} if args.view else {}
     started = time.monotonic()
     written = animate_bag(args.bag, load_params(), out, namespace=args.namespace, fps=args.fps, speed=args.speed,
-                          start=args.start, end=args.end, trail=args.trail, mp4=args.mp4)
+                          start=args.start, end=args.end, trail=args.trail, mp4=args.mp4, **view)
     for path in written:
         print(f"wrote {path}")
     print(f"animation written in {time.monotonic() - started:.1f} s")
@@ -179,6 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", type=float, default=0.0, help="window start [s] after the first joint_states (default 0)")
     p.add_argument("--end", type=float, default=None, help="window end [s] after the first joint_states (default: the last)")
     p.add_argument("--trail", type=float, default=2.0, help="tool trail length [s] (default 2)")
+    p.add_argument("--view", type=float, nargs=2, metavar=("ELEV", "AZIM"), default=None,
+                   help="camera elevation and azimuth [deg] (default 25 -130)")
     p.add_argument("--mp4", action="store_true", help="also write <output>.mp4 (needs ffmpeg; skipped with a note without)")
     p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
     p.set_defaults(func=cmd_animate)

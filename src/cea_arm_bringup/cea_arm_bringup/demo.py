@@ -27,6 +27,7 @@ EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: (package, executable, node name) of the stack, in start order.
 STACK = (
     ("cea_arm_bag", "recorder", "cea_arm_recorder"),
+    ("cea_arm_bringup", "arm_markers", "cea_arm_markers"),
     ("cea_arm_control", "controller", "cea_arm_controller"),
     ("cea_arm_planner", "planner", "cea_arm_planner"),
     ("cea_arm_sim", "sim", "cea_arm_sim"),
@@ -35,6 +36,8 @@ STACK = (
 RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
                    "joint_goal", "planner_status")
 RECORDER_OUTPUT_PARAM = "output"
+#: Frames per second of the demo's animation: 10 keeps it near 10 s of CPU for the ~6 s run (about 0.1 s a frame).
+ANIMATION_FPS = 10.0
 
 
 class RunFailed(RuntimeError):
@@ -56,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="simulated time [s] to wait after each motion's planned end (default 0.5)")
     parser.add_argument("--timeout", type=float, default=120.0,
                         help="wall time [s] allowed for start-up and for each motion (default 120)")
-    parser.add_argument("--no-plots", action="store_true", help="skip writing the plots")
+    parser.add_argument("--no-plots", action="store_true", help="skip writing the plots and the animation")
     return parser
 
 
@@ -165,6 +168,15 @@ def _write_plots(run_data, folder: Path) -> list:
     return plot_run(run_data.streams, load_params(), folder)
 
 
+def _write_animation(bag: Path, folder: Path, namespace: str) -> list:
+    """The run's animation (``bag animate``) as ``folder/animation.gif``, at ANIMATION_FPS; returns the files."""
+    from cea_arm_model import load_params
+
+    from cea_arm_bag.animate import animate_bag
+
+    return animate_bag(bag, load_params(), folder / "animation.gif", namespace=namespace, fps=ANIMATION_FPS)
+
+
 def run(args, ros_args) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -200,6 +212,8 @@ def run(args, ros_args) -> int:
         # of the state it answers, the planner's plans start on receipt), and under it each
         # would take every 1 kHz /clock message.
         "controller": [],
+        # The 3D view (arm_markers) and robot_description, recorded with the rest.
+        "arm_markers": [],
         # A plan waits until the three readers of joint_trajectory match: the controller, the
         # recorder and the demo's own node (it reads each plan's duration).
         "planner": ["-p", "wait_for_subscribers:=3"],
@@ -283,6 +297,11 @@ def run(args, ros_args) -> int:
             progress(f"plots written to {out_dir / 'plots'} ({len(plots)} files)")
         except Exception as err:  # a plotting failure must not hide the verdicts
             print(f"demo: could not write the plots: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
+        try:
+            plots += [str(p) for p in _write_animation(bag, out_dir / "plots", _namespace(ros_args))]
+            progress(f"animation written to {out_dir / 'plots' / 'animation.gif'}")
+        except Exception as err:  # an animation failure must not hide the verdicts either
+            print(f"demo: could not write the animation: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
     record = {
         "bag": str(bag), "mode": mode, "domain_id": domain_id, "passed": summary.passed,
         "max_tracking_error": summary.max_tracking_error.tolist(), "peak_torque": summary.peak_torque.tolist(),

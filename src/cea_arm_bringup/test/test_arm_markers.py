@@ -222,6 +222,14 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
         assert bag.topics["/arm_markers"].message_count > 0
         (_, description), = list(bag.deserialized("/robot_description"))
         assert description.data == _installed_urdf_text()
+        # The recorded frames against forward kinematics of the recorded states of their stamps.
+        recorded = {_stamp_ns(m.header.stamp): np.array(m.position)[[list(m.name).index(j) for j in NAMES]]
+                    for _, m in bag.deserialized("/joint_states")}
+        arrays = [m for _, m in bag.deserialized("/arm_markers")]
+    matched = [a for a in arrays if _stamp_ns(a.markers[0].header.stamp) in recorded]
+    assert len(matched) >= 0.9 * len(arrays) and matched, f"{len(matched)} of {len(arrays)} frames have their state"
+    for array in matched:
+        check_against_kinematics(array, recorded[_stamp_ns(array.markers[0].header.stamp)])
 
 
 @pytest.mark.slow
