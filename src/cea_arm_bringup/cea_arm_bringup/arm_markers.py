@@ -47,7 +47,7 @@ from cea_arm_ros.polled import passive_subscription, take_newest
 PARAMETERS = (
     ("rate", 30.0, "marker frames per second [Hz] at most (steady clock); one per new joint_states", (">", 0)),
     ("trail_length", 90, "tool trail length (points, one per published frame)", (">=", 2)),
-    ("plan_points", 200, "most points drawn of a planned motion's tool path", (">=", 2)),
+    ("plan_points", 100, "most points drawn of a planned motion's tool path", (">=", 2)),
     ("urdf", "", "URDF file published on robot_description; empty: the installed "
                  "share/cea_arm_bringup/urdf/cea_arm.urdf", None),
 )
@@ -108,12 +108,30 @@ def _marker(ns: str, marker_id: int, kind: int, size: float, rgba) -> Marker:
 
 
 class MarkerBuilder:
-    """Builds the MarkerArray of a pose (``cea_arm_model.arm_geometry.ArmPose``); sizes from ``scale`` [m]."""
+    """Builds the MarkerArray of successive poses (``cea_arm_model.arm_geometry.ArmPose``), keeping
+    the tool trail (the last ``trail_length`` tool positions); sizes from ``scale`` [m].
 
-    def __init__(self, scale: float):
+    The markers are made once and updated in place (rclpy message objects are costly to
+    create): an array returned by ``build`` changes with the next call.
+    """
+
+    def __init__(self, scale: float, trail_length: int):
         self.scale = scale
         self.plan: Marker | None = None
         self.goal: Marker | None = None
+        self.links = _marker("links", 0, Marker.LINE_STRIP, LINK_WIDTH * scale, LINK_RGBA)
+        self.joints = _marker("joints", 0, Marker.SPHERE_LIST, JOINT_SIZE * scale, LINK_RGBA)
+        self.joints.colors = [_rgba(LINK_RGBA) for _ in range(6)]
+        self.axes = []
+        for i in range(6):
+            arrow = _marker("joint_axes", i, Marker.ARROW, 0.0, LINK_RGBA)
+            arrow.scale.x, arrow.scale.y = 0.25 * JOINT_SIZE * scale, 0.5 * JOINT_SIZE * scale
+            arrow.scale.z = 0.3 * AXIS_LENGTH * scale
+            self.axes.append(arrow)
+        self.tool = _marker("tool", 0, Marker.SPHERE, TOOL_SIZE * scale, TOOL_RGBA)
+        self.trail = _marker("trail", 0, Marker.LINE_STRIP, TRAIL_WIDTH * scale, TOOL_RGBA)
+        self._trail_points = collections.deque(maxlen=int(trail_length))
+        self._trail_colours: dict[int, list] = {}      # trail length -> its fading colours
 
     def set_plan(self, path: np.ndarray) -> None:
         """The planned tool path (K, 3) [m]; K < 2 removes it."""
@@ -128,28 +146,28 @@ class MarkerBuilder:
         self.goal = _marker("goal", 0, Marker.SPHERE, 2 * TOOL_SIZE * self.scale, GOAL_RGBA)
         self.goal.pose.position = _points(np.reshape(position, (1, 3)))[0]
 
-    def build(self, pose, trail: np.ndarray, stamp) -> MarkerArray:
-        """Markers of ``pose`` (one configuration) and the tool ``trail`` (n, 3), oldest first, at ``stamp``."""
-        s = self.scale
-        links = _marker("links", 0, Marker.LINE_STRIP, LINK_WIDTH * s, LINK_RGBA)
-        links.points = _points(pose.path)
-        joints = _marker("joints", 0, Marker.SPHERE_LIST, JOINT_SIZE * s, LINK_RGBA)
-        joints.points = _points(pose.origins[1:7])
-        joints.colors = [_rgba(c) for c in pose.colours]
-        markers = [links, joints]
-        for i in range(6):
-            arrow = _marker("joint_axes", i, Marker.ARROW, 0.0, pose.colours[i])
-            arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.25 * JOINT_SIZE * s, 0.5 * JOINT_SIZE * s, 0.3 * AXIS_LENGTH * s
-            arrow.points = _points([pose.origins[i + 1], pose.origins[i + 1] + AXIS_LENGTH * s * pose.axes[i]])
-            markers.append(arrow)
-        tool = _marker("tool", 0, Marker.SPHERE, TOOL_SIZE * s, TOOL_RGBA)
-        tool.pose.position = _points(np.reshape(pose.tool, (1, 3)))[0]
-        markers.append(tool)
-        if len(trail) >= 2:
-            line = _marker("trail", 0, Marker.LINE_STRIP, TRAIL_WIDTH * s, TOOL_RGBA)
-            line.points = _points(trail)
-            line.colors = [_rgba((*TOOL_RGBA[:3], a)) for a in trail_alpha(len(trail))]
-            markers.append(line)
+    def _fading(self, n: int) -> list:
+        if n not in self._trail_colours:
+            self._trail_colours[n] = [_rgba((*TOOL_RGBA[:3], a)) for a in trail_alpha(n)]
+        return self._trail_colours[n]
+
+    def build(self, pose, stamp) -> MarkerArray:
+        """Markers of ``pose`` (one configuration) at ``stamp``; its tool point joins the trail."""
+        self.links.points = _points(pose.path)
+        self.joints.points = _points(pose.origins[1:7])
+        ends = pose.origins[1:7] + AXIS_LENGTH * self.scale * pose.axes
+        for i, (arrow, colour) in enumerate(zip(self.axes, pose.colours.tolist())):
+            arrow.points = _points((pose.origins[i + 1], ends[i]))
+            arrow.color = _rgba(colour)
+            self.joints.colors[i] = arrow.color
+        tool = _points(np.reshape(pose.tool, (1, 3)))[0]
+        self.tool.pose.position = tool
+        self._trail_points.append(tool)
+        markers = [self.links, self.joints, *self.axes, self.tool]
+        if len(self._trail_points) >= 2:
+            self.trail.points = list(self._trail_points)
+            self.trail.colors = self._fading(len(self._trail_points))
+            markers.append(self.trail)
         markers += [m for m in (self.plan, self.goal) if m is not None]
         for m in markers:
             m.header.stamp = stamp
@@ -160,7 +178,9 @@ class ArmMarkers(Node):
     """Node ``cea_arm_markers``: ``joint_states`` -> ``arm_markers``; publishes ``robot_description``."""
 
     def __init__(self, **kwargs):
-        super().__init__("cea_arm_markers", **kwargs)
+        # No parameter services (every parameter is a read-only start-up value): six services
+        # fewer in the executor's wait set on each of the timer's wake-ups.
+        super().__init__("cea_arm_markers", start_parameter_services=False, **kwargs)
         values = declare_parameters(self)
         urdf = Path(values["urdf"]) if values["urdf"] else installed_urdf()
         if not urdf.is_file():
@@ -168,8 +188,7 @@ class ArmMarkers(Node):
                              f"python3 -m cea_arm_model.urdf -o {urdf})")
         self.params = load_params()
         self.joint_names = list(self.params.joint_names)
-        self.builder = MarkerBuilder(reach(self.params))
-        self.trail = collections.deque(maxlen=int(values["trail_length"]))
+        self.builder = MarkerBuilder(reach(self.params), int(values["trail_length"]))
         self.plan_points = int(values["plan_points"])
         self.frames_published = 0
         self._last_stamp = None
@@ -214,9 +233,7 @@ class ArmMarkers(Node):
         if q is None:
             return False
         self._last_stamp = msg.header.stamp
-        pose = arm_pose(self.params, q)
-        self.trail.append(pose.tool)
-        self._markers_pub.publish(self.builder.build(pose, np.array(self.trail), msg.header.stamp))
+        self._markers_pub.publish(self.builder.build(arm_pose(self.params, q), msg.header.stamp))
         self.frames_published += 1
         return True
 

@@ -55,10 +55,10 @@ def check_against_kinematics(array, q) -> None:
 
 
 def test_markers_sit_on_the_forward_kinematics_frames():
-    builder = MarkerBuilder(reach(PARAMS))
+    builder = MarkerBuilder(reach(PARAMS), 10)
     for k, q in enumerate(random_q(20, seed=0)):
         stamp = Time(sec=k, nanosec=5)
-        array = builder.build(arm_pose(PARAMS, q), np.zeros((0, 3)), stamp)
+        array = builder.build(arm_pose(PARAMS, q), stamp)
         check_against_kinematics(array, q)
         assert all(x.header.stamp == stamp for x in array.markers)
 
@@ -66,7 +66,7 @@ def test_markers_sit_on_the_forward_kinematics_frames():
 def test_joint_colours_follow_the_limits():
     q = PARAMS.q_mid.copy()
     q[0], q[3] = PARAMS.q_min[0], PARAMS.q_max[3]       # joint 1 and joint 4 on a limit
-    array = MarkerBuilder(reach(PARAMS)).build(arm_pose(PARAMS, q), np.zeros((0, 3)), Time())
+    array = MarkerBuilder(reach(PARAMS), 10).build(arm_pose(PARAMS, q), Time())
     m = by_ns(array)
     colours = np.array([[c.r, c.g, c.b, c.a] for c in m["joints", 0].colors])
     red, green = limit_colour(0.0), limit_colour(1.0)
@@ -78,21 +78,22 @@ def test_joint_colours_follow_the_limits():
 
 def test_trail_plan_and_goal():
     q = random_q(40, seed=1)
-    trail = tool_position(PARAMS, q)
-    builder = MarkerBuilder(reach(PARAMS))
+    builder = MarkerBuilder(reach(PARAMS), 25)
     plan = random_q(500, seed=2)
     builder.set_plan(tool_path(PARAMS, plan, 100))
     builder.set_goal(tool_position(PARAMS, plan[-1]))
-    m = by_ns(builder.build(arm_pose(PARAMS, q[-1]), trail, Time()))
-    np.testing.assert_allclose(xyz(m["trail", 0].points), trail, atol=1e-12)
-    np.testing.assert_allclose([c.a for c in m["trail", 0].colors], trail_alpha(40), atol=1e-7)
+    assert ("trail", 0) not in by_ns(builder.build(arm_pose(PARAMS, q[0]), Time()))   # one point: no line yet
+    for row in q[1:]:
+        m = by_ns(builder.build(arm_pose(PARAMS, row), Time()))
+    np.testing.assert_allclose(xyz(m["trail", 0].points), tool_position(PARAMS, q[-25:]), atol=1e-12)
+    np.testing.assert_allclose([c.a for c in m["trail", 0].colors], trail_alpha(25), atol=1e-7)
     path = xyz(m["plan", 0].points)
     assert m["plan", 0].type == Marker.LINE_STRIP and len(path) == 100
     np.testing.assert_allclose(path[[0, -1]], tool_position(PARAMS, plan[[0, -1]]), atol=1e-12)
     goal = m["goal", 0].pose.position
     np.testing.assert_allclose([goal.x, goal.y, goal.z], tool_position(PARAMS, plan[-1]), atol=1e-12)
     builder.set_plan(np.zeros((0, 3)))                    # an empty trajectory removes the plan
-    assert ("plan", 0) not in by_ns(builder.build(arm_pose(PARAMS, q[-1]), trail, Time()))
+    assert ("plan", 0) not in by_ns(builder.build(arm_pose(PARAMS, q[-1]), Time()))
 
 
 # ---------------------------------------------------------------- the node as a process
