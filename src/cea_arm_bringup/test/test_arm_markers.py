@@ -167,6 +167,8 @@ def test_node_markers_equal_forward_kinematics_of_the_states(processes, ros_node
     # Every frame whose state the probe heard (a reader starved of CPU can miss some of the
     # 1 kHz states: the simulator's writer keeps 10): the markers where forward kinematics of
     # the state of its stamp puts them.
+    frames = list(frames)
+    ros_node.spin(1.0)                    # the states the probe has queued behind the last frames
     stamps = []
     for array in frames:
         t = _stamp_ns(array.markers[0].header.stamp)
