@@ -27,7 +27,6 @@ EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: (package, executable, node name) of the stack, in start order.
 STACK = (
     ("cea_arm_bag", "recorder", "cea_arm_recorder"),
-    ("cea_arm_bringup", "arm_markers", "cea_arm_markers"),
     ("cea_arm_control", "controller", "cea_arm_controller"),
     ("cea_arm_planner", "planner", "cea_arm_planner"),
     ("cea_arm_sim", "sim", "cea_arm_sim"),
@@ -212,8 +211,6 @@ def run(args, ros_args) -> int:
         # of the state it answers, the planner's plans start on receipt), and under it each
         # would take every 1 kHz /clock message.
         "controller": [],
-        # The 3D view (arm_markers) and robot_description, recorded with the rest.
-        "arm_markers": [],
         # A plan waits until the three readers of joint_trajectory match: the controller, the
         # recorder and the demo's own node (it reads each plan's duration).
         "planner": ["-p", "wait_for_subscribers:=3"],
