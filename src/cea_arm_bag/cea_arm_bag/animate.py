@@ -25,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cea_arm_model.arm_geometry import arm_pose, reach, sample_indices, tool_path, trail_alpha
+from cea_arm_model.arm_geometry import (
+    GOAL_RGBA, LINK_RGBA, PLAN_RGBA, TOOL_RGBA, arm_pose, limit_colour, reach, sample_indices, tool_path, trail_alpha,
+)
 from cea_arm_model.progress import Progress
 
 from .errors import BagError
@@ -40,7 +42,7 @@ VIEW = (25.0, -130.0)
 MAX_PATH_POINTS = 120
 #: GIF frame durations are whole hundredths of a second: fps above 50 cannot be shown.
 MAX_FPS = 50.0
-LINK_COLOUR, TOOL_COLOUR, PLAN_COLOUR, GOAL_COLOUR = "#8c919e", "#2673ff", "#ff9900", "#ff33e6"
+LINK_COLOUR, TOOL_COLOUR, PLAN_COLOUR, GOAL_COLOUR = LINK_RGBA[:3], TOOL_RGBA[:3], PLAN_RGBA[:3], GOAL_RGBA[:3]
 
 
 @dataclass
@@ -187,8 +189,8 @@ def animate(view: RunView, params, output: Path, *, fps: float = 15.0, speed: fl
     (goal_dot,) = ax.plot([], [], [], "*", color=GOAL_COLOUR, ms=14, mec="k", mew=0.5)
     ax.plot([0], [0], [0], "s", color="k", ms=6)
     legend = [Line2D([], [], color=LINK_COLOUR, lw=5, label="links"),
-              Line2D([], [], ls="", marker="o", color="#00ff00", mec="k", label="joint far from its limits"),
-              Line2D([], [], ls="", marker="o", color="#ff0000", mec="k", label="joint at a limit"),
+              Line2D([], [], ls="", marker="o", color=limit_colour(1.0), mec="k", label="joint far from its limits"),
+              Line2D([], [], ls="", marker="o", color=limit_colour(0.0), mec="k", label="joint at a limit"),
               Line2D([], [], ls="", marker="o", color=TOOL_COLOUR, mec="k", label="tool and its trail"),
               Line2D([], [], ls="--", color=PLAN_COLOUR, label="planned tool path"),
               Line2D([], [], ls="", marker="*", ms=10, color=GOAL_COLOUR, mec="k", label="goal")]

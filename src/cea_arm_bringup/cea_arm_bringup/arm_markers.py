@@ -39,7 +39,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
 from cea_arm_model import load_params, tool_position
-from cea_arm_model.arm_geometry import arm_pose, reach, tool_path, trail_alpha
+from cea_arm_model.arm_geometry import (
+    GOAL_RGBA, LINK_RGBA, PLAN_RGBA, TOOL_RGBA, arm_pose, reach, tool_path, trail_alpha,
+)
 from cea_arm_ros import node_main as clean_exit
 from cea_arm_ros.polled import passive_subscription, take_newest
 
@@ -61,10 +63,6 @@ DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 #: joint_states: only the newest is wanted.
 STATE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
-LINK_RGBA = (0.55, 0.57, 0.62, 1.0)
-TOOL_RGBA = (0.15, 0.45, 1.0, 1.0)
-PLAN_RGBA = (0.2, 0.8, 1.0, 0.8)
-GOAL_RGBA = (1.0, 0.2, 0.9, 0.5)
 #: Sizes as fractions of the arm's reach (sum of the MDH lengths, 1.5 m here).
 LINK_WIDTH, JOINT_SIZE, AXIS_LENGTH, TOOL_SIZE, TRAIL_WIDTH = 1 / 30, 1 / 15, 1 / 8, 1 / 20, 1 / 150
 
@@ -178,9 +176,7 @@ class ArmMarkers(Node):
     """Node ``cea_arm_markers``: ``joint_states`` -> ``arm_markers``; publishes ``robot_description``."""
 
     def __init__(self, **kwargs):
-        # No parameter services (every parameter is a read-only start-up value): six services
-        # fewer in the executor's wait set on each of the timer's wake-ups.
-        super().__init__("cea_arm_markers", start_parameter_services=False, **kwargs)
+        super().__init__("cea_arm_markers", **kwargs)
         values = declare_parameters(self)
         urdf = Path(values["urdf"]) if values["urdf"] else installed_urdf()
         if not urdf.is_file():

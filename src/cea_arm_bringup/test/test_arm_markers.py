@@ -215,9 +215,9 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
     def recording(topic):
         return any(i.node_name == "cea_arm_recorder" for i in ros_node.node.get_subscriptions_info_by_topic(topic))
 
-    assert ros_node.spin_until(lambda: recording("/arm_markers") and recording("/robot_description"), 60.0), \
-        recorder.log_text()
-    ros_node.spin(2.0)
+    assert ros_node.spin_until(lambda: all(recording(t) for t in ("/arm_markers", "/robot_description",
+                                                                   "/joint_states")), 60.0), recorder.log_text()
+    ros_node.spin(4.0)
     assert processes.stop(recorder, timeout=20.0) == 0, recorder.log_text()
     with BagReader(out) as bag:
         assert bag.topics["/robot_description"].message_count == 1
@@ -229,8 +229,11 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
         recorded = {_stamp_ns(m.header.stamp): np.array(m.position)[[list(m.name).index(j) for j in NAMES]]
                     for _, m in bag.deserialized("/joint_states")}
         arrays = [m for _, m in bag.deserialized("/arm_markers")]
+    # (Frames from before the recorder's joint_states subscription matched have no recorded state.)
+    arrays = [a for a in arrays if _stamp_ns(a.markers[0].header.stamp) >= min(recorded)]
     matched = [a for a in arrays if _stamp_ns(a.markers[0].header.stamp) in recorded]
-    assert len(matched) >= 0.9 * len(arrays) and matched, f"{len(matched)} of {len(arrays)} frames have their state"
+    assert len(matched) >= 0.9 * len(arrays) and len(matched) >= 10, \
+        f"{len(matched)} of {len(arrays)} frames have their state in the bag"
     for array in matched:
         check_against_kinematics(array, recorded[_stamp_ns(array.markers[0].header.stamp)])
 

@@ -27,6 +27,11 @@ N_ORIGINS = N_FRAMES + 1
 N_PATH = 2 * N_FRAMES + 1
 #: Alpha of the oldest point of a fading trail (the newest has 1).
 TRAIL_ALPHA_MIN = 0.05
+#: RGBA of what is drawn besides the joints: links, tool (and its trail), plan, goal.
+LINK_RGBA = (0.55, 0.57, 0.62, 1.0)
+TOOL_RGBA = (0.15, 0.45, 1.0, 1.0)
+PLAN_RGBA = (1.0, 0.6, 0.0, 0.9)
+GOAL_RGBA = (1.0, 0.2, 0.9, 0.6)
 
 
 @dataclass(frozen=True)
