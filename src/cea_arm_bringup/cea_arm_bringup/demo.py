@@ -31,6 +31,8 @@ STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_
 #: Topics the verdicts need in the bag: the recorder must be subscribed before motion starts.
 RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
                    "joint_goal", "planner_status")
+#: Frames per second of the demo's animation: 10 keeps it near 10 s of CPU for the ~6 s run (about 0.1 s a frame).
+ANIMATION_FPS = 10.0
 
 
 class RunFailed(RuntimeError):
@@ -52,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="simulated time [s] to wait after each motion's planned end (default 0.5)")
     parser.add_argument("--timeout", type=float, default=120.0,
                         help="wall time [s] allowed for start-up and for each motion (default 120)")
-    parser.add_argument("--no-plots", action="store_true", help="skip writing the plots")
+    parser.add_argument("--no-plots", action="store_true", help="skip writing the plots and the animation")
     return parser
 
 
@@ -160,6 +162,15 @@ def _write_plots(run_data, folder: Path) -> list:
     from cea_arm_bag.run_plot import plot_run
 
     return plot_run(run_data.streams, load_params(), folder)
+
+
+def _write_animation(bag: Path, folder: Path, namespace: str) -> list:
+    """The run's animation (``bag animate``) as ``folder/animation.gif``, at ANIMATION_FPS; returns the files."""
+    from cea_arm_model import load_params
+
+    from cea_arm_bag.animate import animate_bag
+
+    return animate_bag(bag, load_params(), folder / "animation.gif", namespace=namespace, fps=ANIMATION_FPS)
 
 
 def run(args, ros_args) -> int:
@@ -283,6 +294,11 @@ def run(args, ros_args) -> int:
             progress(f"plots written to {out_dir / 'plots'} ({len(plots)} files)")
         except Exception as err:  # a plotting failure must not hide the verdicts
             print(f"demo: could not write the plots: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
+        try:
+            plots += [str(p) for p in _write_animation(bag, out_dir / "plots", _namespace(ros_args))]
+            progress(f"animation written to {out_dir / 'plots' / 'animation.gif'}")
+        except Exception as err:  # an animation failure must not hide the verdicts either
+            print(f"demo: could not write the animation: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
     record = {
         "bag": str(bag), "mode": mode, "domain_id": domain_id, "passed": summary.passed,
         "max_tracking_error": summary.max_tracking_error.tolist(), "peak_torque": summary.peak_torque.tolist(),

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 JOINT_STATES = QoSProfile(depth=10)
 JOINT_STATES_NEWEST = QoSProfile(depth=1)
@@ -34,6 +34,11 @@ JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)
 PLANNER_STATUS = QoSProfile(depth=10)
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: robot_description as robot_state_publisher offers it: a late subscriber still gets the URDF.
+ROBOT_DESCRIPTION = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: arm_markers (cea_arm_bringup.arm_markers): rclpy's default for depth 10.
+ARM_MARKERS = QoSProfile(depth=10)
 
 
 def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:

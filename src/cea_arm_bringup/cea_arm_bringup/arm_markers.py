@@ -1,0 +1,247 @@
+"""Node ``cea_arm_markers``: the arm in 3D without TF, and the robot description.
+
+* ``arm_markers`` (visualization_msgs/MarkerArray, frame ``base``): the links (a line strip
+  along the MDH path), the joint axes (arrows along z_i) and joints (spheres at O_i), each
+  joint coloured by its distance to its limits (green far, red at a limit), the tool (a
+  sphere at O_E) and a fading trail of its path, the planned motion's tool path (FK of the
+  newest ``joint_trajectory``'s points) and the newest goal (``cartesian_goal``, or the FK
+  tool position of a ``joint_goal``). RViz and Foxglove's 3D panel draw it in the fixed
+  frame ``base`` with no TF. Every marker's stamp is the stamp of the ``joint_states`` it
+  draws, so a recorded frame can be checked against forward kinematics of that state.
+* ``robot_description`` (std_msgs/String): the installed URDF
+  (``share/cea_arm_bringup/urdf/cea_arm.urdf``), published once, reliable and transient
+  local with depth 1 as robot_state_publisher offers it, so a late subscriber gets it.
+
+``joint_states`` (1 kHz) is a passive subscription (best effort, depth 1): the executor
+never wakes for it; a steady-clock timer at ``rate`` takes the newest state and
+publishes one frame when it is new (nothing while the simulator stands still). The
+geometry is ``cea_arm_model.arm_geometry`` (pure); this module only builds messages.
+"""
+
+from __future__ import annotations
+
+import collections
+import sys
+from pathlib import Path
+
+import numpy as np
+from geometry_msgs.msg import Point, PointStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from cea_arm_model import load_params, tool_position
+from cea_arm_model.arm_geometry import (
+    GOAL_RGBA, LINK_RGBA, PLAN_RGBA, TOOL_RGBA, arm_pose, reach, tool_path, trail_alpha,
+)
+from cea_arm_ros import node_main, qos
+from cea_arm_ros.parameters import Param, ParameterSpec, at_least, positive
+from cea_arm_ros.polled import passive_subscription, take_newest
+
+PARAMETERS = ParameterSpec(
+    Param("rate", float, 30.0, "marker frames per second [Hz] at most (steady clock); one per new joint_states",
+          read_only=True, validator=positive),
+    Param("trail_length", int, 90, "tool trail length (points, one per published frame), >= 2",
+          read_only=True, validator=at_least(2)),
+    Param("plan_points", int, 100, "most points drawn of a planned motion's tool path, >= 2",
+          read_only=True, validator=at_least(2)),
+    Param("urdf", str, "", "URDF file published on robot_description; empty: the installed "
+          "share/cea_arm_bringup/urdf/cea_arm.urdf", read_only=True),
+)
+
+FRAME = "base"
+URDF_RELATIVE = Path("urdf") / "cea_arm.urdf"
+
+#: Sizes as fractions of the arm's reach (sum of the MDH lengths, 1.5 m here).
+LINK_WIDTH, JOINT_SIZE, AXIS_LENGTH, TOOL_SIZE, TRAIL_WIDTH = 1 / 30, 1 / 15, 1 / 8, 1 / 20, 1 / 150
+
+
+def installed_urdf() -> Path:
+    """``share/cea_arm_bringup/urdf/cea_arm.urdf`` of the installed package."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("cea_arm_bringup")) / URDF_RELATIVE
+
+
+def _rgba(values) -> ColorRGBA:
+    r, g, b, a = (float(v) for v in values)
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def _points(xyz: np.ndarray) -> list:
+    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(xyz, dtype=float).tolist()]
+
+
+def _marker(ns: str, marker_id: int, kind: int, size: float, rgba) -> Marker:
+    m = Marker()
+    m.header.frame_id = FRAME
+    m.ns, m.id, m.type, m.action = ns, marker_id, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = float(size)
+    m.color = _rgba(rgba)
+    return m
+
+
+class MarkerBuilder:
+    """Builds the MarkerArray of successive poses (``cea_arm_model.arm_geometry.ArmPose``), keeping
+    the tool trail (the last ``trail_length`` tool positions); sizes from ``scale`` [m].
+
+    The markers are made once and updated in place (rclpy message objects are costly to
+    create): an array returned by ``build`` changes with the next call.
+    """
+
+    def __init__(self, scale: float, trail_length: int):
+        self.scale = scale
+        self.plan: Marker | None = None
+        self.goal: Marker | None = None
+        self.links = _marker("links", 0, Marker.LINE_STRIP, LINK_WIDTH * scale, LINK_RGBA)
+        self.joints = _marker("joints", 0, Marker.SPHERE_LIST, JOINT_SIZE * scale, LINK_RGBA)
+        self.joints.colors = [_rgba(LINK_RGBA) for _ in range(6)]
+        self.axes = []
+        for i in range(6):
+            arrow = _marker("joint_axes", i, Marker.ARROW, 0.0, LINK_RGBA)
+            arrow.scale.x, arrow.scale.y = 0.25 * JOINT_SIZE * scale, 0.5 * JOINT_SIZE * scale
+            arrow.scale.z = 0.3 * AXIS_LENGTH * scale
+            self.axes.append(arrow)
+        self.tool = _marker("tool", 0, Marker.SPHERE, TOOL_SIZE * scale, TOOL_RGBA)
+        self.trail = _marker("trail", 0, Marker.LINE_STRIP, TRAIL_WIDTH * scale, TOOL_RGBA)
+        self._trail_points = collections.deque(maxlen=int(trail_length))
+        self._trail_colours: dict[int, list] = {}      # trail length -> its fading colours
+
+    def set_plan(self, path: np.ndarray) -> None:
+        """The planned tool path (K, 3) [m]; K < 2 removes it."""
+        if len(path) < 2:
+            self.plan = None
+            return
+        self.plan = _marker("plan", 0, Marker.LINE_STRIP, TRAIL_WIDTH * self.scale, PLAN_RGBA)
+        self.plan.points = _points(path)
+
+    def set_goal(self, position: np.ndarray) -> None:
+        """The goal tool position (3,) [m]."""
+        self.goal = _marker("goal", 0, Marker.SPHERE, 2 * TOOL_SIZE * self.scale, GOAL_RGBA)
+        self.goal.pose.position = _points(np.reshape(position, (1, 3)))[0]
+
+    def _fading(self, n: int) -> list:
+        if n not in self._trail_colours:
+            self._trail_colours[n] = [_rgba((*TOOL_RGBA[:3], a)) for a in trail_alpha(n)]
+        return self._trail_colours[n]
+
+    def build(self, pose, stamp) -> MarkerArray:
+        """Markers of ``pose`` (one configuration) at ``stamp``; its tool point joins the trail."""
+        self.links.points = _points(pose.path)
+        self.joints.points = _points(pose.origins[1:7])
+        ends = pose.origins[1:7] + AXIS_LENGTH * self.scale * pose.axes
+        for i, (arrow, colour) in enumerate(zip(self.axes, pose.colours.tolist())):
+            arrow.points = _points((pose.origins[i + 1], ends[i]))
+            arrow.color = _rgba(colour)
+            self.joints.colors[i] = arrow.color
+        tool = _points(np.reshape(pose.tool, (1, 3)))[0]
+        self.tool.pose.position = tool
+        self._trail_points.append(tool)
+        markers = [self.links, self.joints, *self.axes, self.tool]
+        if len(self._trail_points) >= 2:
+            self.trail.points = list(self._trail_points)
+            self.trail.colors = self._fading(len(self._trail_points))
+            markers.append(self.trail)
+        markers += [m for m in (self.plan, self.goal) if m is not None]
+        for m in markers:
+            m.header.stamp = stamp
+        return MarkerArray(markers=markers)
+
+
+class ArmMarkers(Node):
+    """Node ``cea_arm_markers``: ``joint_states`` -> ``arm_markers``; publishes ``robot_description``."""
+
+    def __init__(self, **kwargs):
+        super().__init__("cea_arm_markers", **kwargs)
+        values = PARAMETERS.declare(self)
+        urdf = Path(values["urdf"]) if values["urdf"] else installed_urdf()
+        if not urdf.is_file():
+            raise ValueError(f"urdf: no URDF file at {urdf} (build and install cea_arm_bringup, or regenerate it: "
+                             f"python3 -m cea_arm_model.urdf -o {urdf})")
+        self.params = load_params()
+        self.joint_names = list(self.params.joint_names)
+        self.builder = MarkerBuilder(reach(self.params), int(values["trail_length"]))
+        self.plan_points = int(values["plan_points"])
+        self.frames_published = 0
+        self._last_stamp = None
+        self._description_pub = self.create_publisher(String, "robot_description", qos.ROBOT_DESCRIPTION)
+        self._description_pub.publish(String(data=urdf.read_text()))
+        self._markers_pub = self.create_publisher(MarkerArray, "arm_markers", qos.ARM_MARKERS)
+        self._states = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
+        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.JOINT_GOAL)
+        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.CARTESIAN_GOAL)
+        self.create_timer(1.0 / float(values["rate"]), self.publish_frame,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"robot_description from {urdf}; arm_markers at up to {values['rate']} Hz "
+                               f"in frame '{FRAME}'")
+
+    def _joint_order(self, names, what: str):
+        """Indices of joint1..joint6 in ``names``, or None (logged) when one is missing."""
+        names = list(names)
+        try:
+            return [names.index(j) for j in self.joint_names]
+        except ValueError:
+            self.get_logger().warning(f"{what} ignored: joint names {names}, expected {self.joint_names}",
+                                      throttle_duration_sec=2.0)
+            return None
+
+    def _positions(self, values, order, n: int, what: str):
+        """``values`` (n finite numbers) reordered by ``order``, or None (logged)."""
+        q = np.asarray(values, dtype=float)
+        if len(q) != n or not np.all(np.isfinite(q)):
+            self.get_logger().warning(f"{what} ignored: positions {q.tolist()}, expected {n} finite values",
+                                      throttle_duration_sec=2.0)
+            return None
+        return q[order]
+
+    def publish_frame(self) -> bool:
+        """Take the newest joint_states; publish its frame if it is new. True if published."""
+        msg = take_newest(self._states)
+        if msg is None or msg.header.stamp == self._last_stamp:
+            return False
+        order = self._joint_order(msg.name, "joint_states")
+        q = None if order is None else self._positions(msg.position, order, len(msg.name), "joint_states")
+        if q is None:
+            return False
+        self._last_stamp = msg.header.stamp
+        self._markers_pub.publish(self.builder.build(arm_pose(self.params, q), msg.header.stamp))
+        self.frames_published += 1
+        return True
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        if not msg.points:
+            self.builder.set_plan(np.zeros((0, 3)))
+            return
+        order = self._joint_order(msg.joint_names, "joint_trajectory")
+        if order is None:
+            return
+        rows = [self._positions(p.positions, order, len(msg.joint_names), "joint_trajectory") for p in msg.points]
+        if any(r is None for r in rows):
+            return
+        self.builder.set_plan(tool_path(self.params, np.array(rows), self.plan_points))
+
+    def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
+        q = self._positions(msg.positions, list(range(6)), 6, "joint_goal")
+        if q is not None:
+            self.builder.set_goal(tool_position(self.params, q))
+
+    def _on_cartesian_goal(self, msg: PointStamped) -> None:
+        p = np.array([msg.point.x, msg.point.y, msg.point.z])
+        if not np.all(np.isfinite(p)):
+            self.get_logger().warning(f"cartesian_goal ignored: {p.tolist()} is not finite")
+            return
+        self.builder.set_goal(p)
+
+
+def main(args=None) -> int:
+    node_main.init(args)
+    return node_main.run(ArmMarkers, "cea_arm_markers")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
