@@ -36,6 +36,8 @@ ROSDEP_KEYS = {
     "numpy": "python3-numpy",
     "scipy": "python3-scipy",
     "matplotlib": "python3-matplotlib",
+    "mpl_toolkits": "python3-matplotlib",  # mplot3d ships inside matplotlib
+    "PIL": "python3-pil",
     "yaml": "python3-yaml",
     "numba": "python3-numba",
     "pytest": "python3-pytest",

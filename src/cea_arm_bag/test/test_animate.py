@@ -96,7 +96,7 @@ def _bag_without_joint_states(path: Path) -> None:
 
 @pytest.mark.parametrize("make, args, message", [
     (_bag_without_joint_states, (), "no joint_states topic under namespace '/'"),
-    (_bag_with_five_joints, (), "a message lacks joint names"),
+    (_bag_with_five_joints, (), "missing joints ['joint6']"),
     (None, ("--fps", "0"), "--fps must be in (0, 50]"),
     (None, ("--speed", "-1"), "--speed must be > 0"),
     (None, ("--start", "0.15", "--end", "0.1"), "need 0 <= --start < --end"),
