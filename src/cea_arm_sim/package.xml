@@ -19,6 +19,7 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
+  <!-- test_depend without a rosdep key: pytest_rerunfailures (PyPI pytest-rerunfailures; see README.md) -->
 
   <export>
     <build_type>ament_python</build_type>

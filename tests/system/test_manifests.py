@@ -45,9 +45,10 @@ ROSDEP_KEYS = {
     "pinocchio": "pinocchio",  # ros-jazzy-pinocchio; the PyPI wheel is `pin`
     "mcap": None,  # PyPI mcap
     "rosbags": None,  # PyPI rosbags
+    "pytest_rerunfailures": None,  # PyPI pytest-rerunfailures
 }
 # pytest markers defined by a plugin -> the plugin's import name (a key of ROSDEP_KEYS).
-PLUGIN_MARKERS = {"timeout": "pytest_timeout"}
+PLUGIN_MARKERS = {"timeout": "pytest_timeout", "flaky": "pytest_rerunfailures"}
 # (package, import) that the package's code imports inside the one function that needs
 # it, for its tests and benchmarks only: a test_depend is enough.
 TEST_ONLY_IMPORTS = {("cea_arm_model", "pinocchio")}

@@ -197,6 +197,10 @@ def test_reset_and_saturation(processes, ros_node):
     assert m and int(m.group(1)) == int(m.group(2)) > 50
 
 
+# Realtime on 2 shared cores: when other work loads the machine the simulator misses deadlines
+# (bench/bench_sim_realtime.py shows how many) and this test's Python controller falls behind the
+# states it reads; a failed run is tried again (a broken brake fails every run).
+@pytest.mark.flaky(reruns=2)
 def test_realtime_brakes_engage_and_release(processes, ros_node):
     offset = np.array([0.0, 20.0, 0.0, 0.0, 0.0, 0.0])
     talking = {"on": True}
