@@ -46,8 +46,15 @@ import numpy as np
 
 from . import backend, line_kernel
 from .checks import joint_array, vector3
-from .inverse_kinematics import position_and_jacobian, solve_ik_position
-from .kinematics import _link_frames, tool_position
+from .inverse_kinematics import (  # limit_margins, workspace_shell: also importable from here
+    limit_margins,
+    limit_problem,
+    position_and_jacobian,
+    reach_problem,
+    solve_ik_position,
+    workspace_shell,
+)
+from .kinematics import tool_position
 from .params import ArmParams
 from .polynomial import blend, blend_integral
 
@@ -150,31 +157,15 @@ def joint_limit_gradient(params: ArmParams, q) -> np.ndarray:
     return g if batched else g[0]
 
 
-def limit_margins(params: ArmParams, q) -> np.ndarray:
-    """Distance of each joint to its nearest limit, min(q - q_min, q_max - q) [rad],
-    (6,) [batch]; negative where the limit is violated."""
-    qa, batched = joint_array(q)
-    m = np.minimum(qa - params.q_min, params.q_max - qa)
-    return m if batched else m[0]
-
-
-def workspace_shell(params: ArmParams) -> tuple[np.ndarray, float, float]:
-    """Centre O_2 (3,) [m] and inner/outer radii [m] of the positions O_E can reach,
-    joint limits ignored: O_E is d3 from O_2 to O_3, then r4 to the wrist centre,
-    then rE to the tool, so ``|d3 - r4 - rE| <= |O_2 O_E| <= d3 + r4 + rE``."""
-    centre = _link_frames(params, np.zeros((1, 6)))[0, 1, :3, 3]
-    d3, r4, r_e = float(params.d[2]), float(abs(params.r[3])), float(abs(params.r[6]))
-    return centre, abs(d3 - r4 - r_e), d3 + r4 + r_e
-
-
 def reachability_problem(params: ArmParams, x_start, x_goal) -> str:
-    """'' when the whole segment lies inside the reachable shell, else why not."""
-    centre, inner, outer = workspace_shell(params)
+    """'' when the whole segment lies inside the reachable shell (``workspace_shell``),
+    else why not: the goal outside it (``reach_problem``, the IK results' diagnosis), or
+    the segment through its inner ball."""
+    problem = reach_problem(params, x_goal, "x_goal")
+    if problem:
+        return problem
+    centre, inner, _ = workspace_shell(params)
     xs, xg = np.asarray(x_start, dtype=float), np.asarray(x_goal, dtype=float)
-    dist_goal = float(np.linalg.norm(xg - centre))
-    if dist_goal > outer:
-        return (f"goal outside the reachable workspace: |x_goal - O_2| = {dist_goal:.4f} m "
-                f"> reach {outer:.4f} m (O_2 = {np.round(centre, 4).tolist()})")
     nearest = float(segment_distance(centre[None], xs, xg)[0])
     if nearest < inner:
         return (f"line passes {nearest:.4f} m from O_2, inside the unreachable inner ball "
@@ -187,10 +178,11 @@ def reachability_problem(params: ArmParams, x_start, x_goal) -> str:
 class OpenLoopLine:
     """The report's Q9-Q11 computation on a line of M samples.
 
-    t (M,) [s]; x_des (M, 3) [m]; q_ik (M, 6) [rad] Newton IK per sample, no limits (Q9/Q10);
-    q (M, 6) [rad] the open-loop integration with null-space avoidance (Q11); qdot (M, 6)
-    [rad/s] the integrated rates; x (M, 3) [m] p_0E(q); path_error (M,) [m] distance of x
-    from the segment; ik_converged: every Newton solve met its tolerance.
+    t (M,) [s]; x_des, xdot_des (M, 3) [m, m/s]; q_ik (M, 6) [rad] Newton IK per sample,
+    no limits (Q9/Q10); q (M, 6) [rad] the open-loop integration with null-space avoidance
+    of gain alpha [rad^2/s] (Q11); qdot (M, 6) [rad/s] the integrated rates; x (M, 3) [m]
+    p_0E(q); path_error (M,) [m] distance of x from the segment; ik_converged: every
+    Newton solve met its tolerance.
     """
 
     t: np.ndarray
@@ -201,6 +193,8 @@ class OpenLoopLine:
     x: np.ndarray
     path_error: np.ndarray
     ik_converged: bool
+    xdot_des: np.ndarray
+    alpha: float
 
     @property
     def max_path_error(self) -> float:
@@ -235,6 +229,21 @@ def plan_line_open_loop(
         converged &= res.converged
         q = res.q
         q_ik[k] = q
+    return _integrate_open_loop(params, t, x_des, xdot_des, q_ik, q0[0], alpha, bool(converged))
+
+
+def open_loop_with_alpha(params: ArmParams, line: OpenLoopLine, alpha: float) -> OpenLoopLine:
+    """``line`` integrated again with the null-space gain ``alpha`` [rad^2/s]: the same
+    IK samples q_ik (they do not depend on alpha), the same start; equal to
+    ``plan_line_open_loop`` with that alpha, without solving the IK again."""
+    alpha = _positive(alpha, "alpha", allow_zero=True)
+    return _integrate_open_loop(params, line.t, line.x_des, line.xdot_des, line.q_ik, line.q[0], alpha,
+                                line.ik_converged)
+
+
+def _integrate_open_loop(params, t, x_des, xdot_des, q_ik, q0, alpha, converged) -> OpenLoopLine:
+    """The report's qdot_k along q_ik (M, 6) integrated by the trapezoidal rule from q0 (6,)."""
+    n = t.shape[0]
     qdot = np.empty((n, 6))
     grad = joint_limit_gradient(params, q_ik)
     for k in range(n):
@@ -243,11 +252,12 @@ def plan_line_open_loop(
         z = -alpha * grad[k]
         qdot[k] = pinv @ xdot_des[k] + z - pinv @ (jv @ z)
     q_int = np.empty((n, 6))
-    q_int[0] = q0[0]
-    q_int[1:] = q0[0] + np.cumsum(0.5 * (qdot[1:] + qdot[:-1]) * np.diff(t)[:, None], axis=0)
+    q_int[0] = q0
+    q_int[1:] = q0 + np.cumsum(0.5 * (qdot[1:] + qdot[:-1]) * np.diff(t)[:, None], axis=0)
     x = tool_position(params, q_int)
     return OpenLoopLine(t=t, x_des=x_des, q_ik=q_ik, q=q_int, qdot=qdot, x=x,
-                        path_error=segment_distance(x, xs, xg), ik_converged=bool(converged))
+                        path_error=segment_distance(x, x_des[0], x_des[-1]), ik_converged=converged,
+                        xdot_des=xdot_des, alpha=float(alpha))
 
 
 # ----------------------------------------------------------------------------- closed loop
@@ -372,11 +382,9 @@ def plan_cartesian_line(
         raise ValueError(f"feedback_gain: K * sample_period must be < 2 for a stable loop, "
                          f"got {feedback_gain * sample_period:.3g}")
 
-    start_margin = limit_margins(params, q0)
-    if start_margin.min() < 0:
-        j = int(np.argmin(start_margin))
-        return _empty_plan(f"q_start outside the joint limits: joint {j + 1} = {q0[j]:.4f} rad, "
-                           f"range [{params.q_min[j]:.4f}, {params.q_max[j]:.4f}]")
+    outside = limit_problem(params, q0)
+    if outside:
+        return _empty_plan(f"q_start outside the joint limits: {outside}")
     problem = reachability_problem(params, xs, xg)
     if problem:
         return _empty_plan(problem)

@@ -7,6 +7,14 @@ import numpy as np
 from .joints import N_JOINTS
 
 
+def _check_finite(arr: np.ndarray, name: str) -> None:
+    """Raise ValueError naming ``name`` and the index (in ``arr``'s own shape) of the first
+    NaN or infinity: ``(2,)`` in a vector, ``(1, 3)`` in a batch."""
+    bad = np.argwhere(~np.isfinite(arr))
+    if bad.size:
+        raise ValueError(f"{name}: holds NaN or infinite values (first at index {tuple(int(i) for i in bad[0])})")
+
+
 def joint_array(value, name: str = "q", *, allow_batch: bool = True) -> tuple[np.ndarray, bool]:
     """Convert ``value`` to a float array of shape (N, 6): the one check of a joint vector.
 
@@ -24,7 +32,6 @@ def joint_array(value, name: str = "q", *, allow_batch: bool = True) -> tuple[np
             raise ValueError(f"{name}: expected shape ({N_JOINTS},), got {arr.shape} "
                              f"({arr.shape[0]} values for {N_JOINTS} joints)")
         batched = False
-        arr = arr[None, :]
     elif arr.ndim == 2 and allow_batch:
         if arr.shape[1] != N_JOINTS:
             raise ValueError(f"{name}: expected shape (N, {N_JOINTS}), got {arr.shape}")
@@ -32,10 +39,8 @@ def joint_array(value, name: str = "q", *, allow_batch: bool = True) -> tuple[np
     else:
         expected = f"({N_JOINTS},) or (N, {N_JOINTS})" if allow_batch else f"({N_JOINTS},)"
         raise ValueError(f"{name}: expected shape {expected}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        bad = np.argwhere(~np.isfinite(arr))
-        raise ValueError(f"{name}: holds NaN or infinite values (first at index {tuple(int(i) for i in bad[0])})")
-    return arr, batched
+    _check_finite(arr, name)  # before the batch axis is added: the index is the caller's
+    return (arr if batched else arr[None, :]), batched
 
 
 def joint_vector(value, name: str = "q") -> np.ndarray:
@@ -62,8 +67,7 @@ def vector3(value, name: str) -> np.ndarray:
         raise ValueError(f"{name}: expected 3 numbers ({err})") from err
     if arr.shape != (3,):
         raise ValueError(f"{name}: expected shape (3,), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: holds NaN or infinite values")
+    _check_finite(arr, name)
     return arr
 
 
@@ -72,6 +76,5 @@ def rotation_matrix(value, name: str = "R") -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim < 2 or arr.shape[-2:] != (3, 3):
         raise ValueError(f"{name}: expected shape (3, 3) or (N, 3, 3), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: holds NaN or infinite values")
+    _check_finite(arr, name)
     return arr

@@ -70,9 +70,11 @@ def ellipsoid(params: ArmParams, q, manip, title: str, path: Path) -> Path:
     for k, colour in enumerate(("r", "g", "b")):
         s = manip.singular_values[k]
         ax.quiver(*g[:3, 3], *(s * manip.axes[:, k]), color=colour, linewidth=2,
-                  label=f"U{k + 1} = ({', '.join(f'{c:.3f}' for c in manip.axes[:, k])}), sigma{k + 1} = {s:.4f}")
+                  label=f"U{k + 1} = ({', '.join(f'{c:.3f}' for c in manip.axes[:, k])}), "
+                        f"sigma{k + 1} = {s:.4f} m/s per rad/s")
     _equal_axes(ax, pts.reshape(-1, 3))
-    ax.set_title(f"{title}\nw = s1 s2 s3 = {manip.w:.4f}")
+    ax.set_title(f"{title}\nw = s1 s2 s3 = {manip.w:.4f}; semi-axes sigma_i in m/s per rad/s,\n"
+                 "drawn from O_E on the metre axes (1 m/s per rad/s as 1 m)", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
     return _save(fig, path)
 
@@ -111,18 +113,34 @@ def joints(params: ArmParams, t: np.ndarray, curves: list, title: str, path: Pat
     return _save(fig, path)
 
 
-def quintic_figure(t, q, qd, qdd, path: Path) -> Path:
-    """Q19: the quintic's positions, velocities and accelerations per joint."""
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for data, ax, label in zip((q, qd, qdd), axes, ("q [rad]", "qdot [rad/s]", "qddot [rad/s^2]")):
+def _group_label(group) -> str:
+    return "all six joints" if len(group) == 6 else "joints " + ", ".join(str(j + 1) for j in group)
+
+
+def quintic_figure(t, q, qd, qdd, path: Path, coinciding: dict | None = None) -> Path:
+    """Q19: the quintic's positions, velocities and accelerations per joint.
+
+    ``coinciding``: {"q" | "qdot" | "qddot": groups of 0-based joints with equal curves}
+    (``reproduce.coinciding_joints``); each panel says which curves lie on one another,
+    and those are drawn with decreasing widths so every colour stays visible.
+    """
+    coinciding = coinciding or {}
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.4))
+    for name, data, ax, label in zip(("q", "qdot", "qddot"), (q, qd, qdd), axes,
+                                     ("q [rad]", "qdot [rad/s]", "qddot [rad/s^2]")):
+        groups = coinciding.get(name, [])
         for j in range(6):
-            ax.plot(t, data[:, j], color=_JOINT_COLOURS[j], label=f"joint {j + 1}")
+            group = next((g for g in groups if j in g), [j])
+            width = 1.5 + 2.0 * (len(group) - 1 - group.index(j))  # the first of a group widest
+            ax.plot(t, data[:, j], color=_JOINT_COLOURS[j], linewidth=width, label=f"joint {j + 1}")
         ax.set_xlabel("t [s]")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+        if groups:
+            ax.set_title("; ".join(f"{_group_label(g)}: one curve" for g in groups), fontsize=9)
     axes[0].legend(fontsize=8)
     fig.suptitle(f"Q19: quintic q_di -> q_df, t_f = {t[-1]:g} s")
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.13, top=0.88, wspace=0.3)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.13, top=0.84, wspace=0.3)
     return _save(fig, path)
 
 
@@ -146,7 +164,12 @@ def tracking(run, title: str, path: Path) -> Path:
         axes[2, j].step(t, run.tau[::stride, j], where="post", color=c)
         axes[2, j].axhline(run.torque_limit[j], color="r", linestyle=":")
         axes[2, j].axhline(-run.torque_limit[j], color="r", linestyle=":")
-        axes[2, j].set_title(f"peak {run.peak_torque[j]:.0f} N m", fontsize=9)
+        n_sat = int(run.updates_saturated[j])
+        if n_sat:
+            axes[2, j].set_title(f"peak {run.peak_torque[j]:.0f} N m: SATURATED\non {n_sat} of {run.n_updates} "
+                                 "updates", fontsize=9, color="r")
+        else:
+            axes[2, j].set_title(f"peak {run.peak_torque[j]:.0f} N m", fontsize=9)
         axes[2, j].set_xlabel("t [s]")
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
@@ -156,8 +179,11 @@ def tracking(run, title: str, path: Path) -> Path:
     axes[0, 0].legend(fontsize=8)
     kp = ", ".join(f"{v:.0f}" for v in run.kp)
     kd = ", ".join(f"{v:.1f}" for v in run.kd)
+    saturated = [j for j in range(6) if run.updates_saturated[j]]
+    warning = (f"; torque held on its limit (saturated) on joint{'s' if len(saturated) > 1 else ''} "
+               f"{', '.join(str(j + 1) for j in saturated)}" if saturated else "")
     fig.suptitle(f"{title}: control every {run.control_period * 1e3:g} ms (torque held), RK4 at "
-                 f"{run.physics_step * 1e3:g} ms\nKp = ({kp}), Kd = ({kd})")
+                 f"{run.physics_step * 1e3:g} ms{warning}\nKp = ({kp}), Kd = ({kd})")
     fig.subplots_adjust(left=0.05, right=0.99, bottom=0.07, top=0.88, wspace=0.35, hspace=0.3)
     return _save(fig, path)
 
@@ -181,7 +207,7 @@ def draw_all(data: dict, params: ArmParams, sc, out_dir: Path) -> list:
         (f"closed-loop IK, alpha = {DEFAULT_ALPHA:g} (project)", closed.q, "g-"),
     ], "Q11: joints with joint-limit avoidance (report's open-loop method vs closed loop)",
         out_dir / "joints_q11.png"))
-    out.append(quintic_figure(*data["quintic"], out_dir / "quintic_q19.png"))
+    out.append(quintic_figure(*data["quintic"], out_dir / "quintic_q19.png", data.get("quintic_coinciding")))
     titles = {"report_0.1ms": "Q20, report's gains, 0.1 ms loop", "report_1ms": "Q20, report's gains, 1 ms loop",
               "designed_1ms": "Q20, gains designed for 1 ms, 1 ms loop"}
     for key, run in data["tracking"].items():

@@ -12,11 +12,12 @@ BAD_Q = [
     (np.zeros((4, 5)), r"q: expected shape \(N, 6\), got \(4, 5\)"),
     (np.zeros((2, 2, 6)), r"q: expected shape \(6,\) or \(N, 6\), got \(2, 2, 6\)"),
     (np.zeros(()), r"q: expected shape .* got \(\)"),
-    (NAN_Q, r"q: holds NaN or infinite values \(first at index \(0, 2\)\)"),
+    (NAN_Q, r"q: holds NaN or infinite values \(first at index \(2,\)\)"),  # the vector's own index
+    (np.where(np.arange(12).reshape(2, 6) == 9, np.nan, 0.0), r"q: holds NaN or infinite values \(first at index \(1, 3\)\)"),
     ([0, 0, 0, np.inf, 0, 0], r"q: holds NaN or infinite"),
     (["a"] * 6, r"q: expected numbers"),
 ]
-IDS = ["length", "columns", "3d", "scalar", "nan", "inf", "text"]
+IDS = ["length", "columns", "3d", "scalar", "nan", "nan_batch", "inf", "text"]
 
 
 @pytest.mark.parametrize("fn", [forward_kinematics, jacobian, inertia_matrix], ids=lambda f: f.__name__)
@@ -62,7 +63,7 @@ Q0 = (-1.57, 0, -1.47, -1.47, -1.47, -1.47)
     "kwargs, match",
     [
         (dict(x_des=(0.1, 0.2)), r"x_des: expected shape \(3,\), got \(2,\)"),
-        (dict(x_des=(0.1, np.nan, 0.2)), r"x_des: holds NaN"),
+        (dict(x_des=(0.1, np.nan, 0.2)), r"x_des: holds NaN or infinite values \(first at index \(1,\)\)"),
         (dict(q0=Q0[:5]), r"q0: expected shape \(6,\), got \(5,\)"),
         (dict(q0=np.zeros((2, 6))), r"q0: expected shape \(6,\), got \(2, 6\)"),
         (dict(q0=NAN_Q), r"q0: holds NaN"),

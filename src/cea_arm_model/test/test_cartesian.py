@@ -12,7 +12,14 @@ from cea_arm_model import (
     plan_line_open_loop,
     tool_position,
 )
-from cea_arm_model.cartesian import limit_margins, reachability_problem, segment_distance, workspace_shell
+from cea_arm_model.cartesian import (
+    limit_margins,
+    open_loop_with_alpha,
+    reachability_problem,
+    segment_distance,
+    workspace_shell,
+)
+from cea_arm_model.inverse_kinematics import reach_problem
 
 # The report's line (robot.md, "The scenarios of the report").
 Q_I = np.array([-np.pi / 2, 0.0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
@@ -76,6 +83,19 @@ def test_q11_report_open_loop_method(params, open_loop):
     assert open_loop.max_path_error == pytest.approx(0.078, abs=0.8e-3)  # reference.md: up to 78 mm
 
 
+def test_open_loop_with_alpha_equals_a_fresh_plan(params, open_loop):
+    """Re-integrating the same IK samples with another alpha is the report's method at that alpha."""
+    again = open_loop_with_alpha(params, open_loop, 5.0)
+    fresh = plan_line_open_loop(params, X_START, X_GOAL, Q_I, alpha=5.0)
+    assert again.alpha == fresh.alpha == 5.0
+    for name in ("t", "x_des", "xdot_des", "q_ik", "q", "qdot", "x", "path_error"):
+        np.testing.assert_allclose(getattr(again, name), getattr(fresh, name), rtol=0, atol=1e-12, err_msg=name)
+    same = open_loop_with_alpha(params, open_loop, 1.0)
+    np.testing.assert_allclose(same.q, open_loop.q, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="alpha"):
+        open_loop_with_alpha(params, open_loop, -1.0)
+
+
 def test_closed_loop_report_line_inside_limits_and_on_the_line(params, report_plan):
     plan = report_plan
     assert isinstance(plan, CartesianPlan)
@@ -137,6 +157,8 @@ def test_unreachable_goals_are_refused_with_reason(params):
     through_base = plan_cartesian_line(params, centre + [0.1, 0.0, 0.0], Q_I)
     assert not through_base.ok and "inner ball" in through_base.reason
     assert reachability_problem(params, X_START, X_GOAL) == ""
+    # one diagnosis: the planner's reason for a goal outside the shell is the IK results' one
+    assert far.reason == reach_problem(params, [2.0, 0.0, 0.5], "x_goal") != ""
 
 
 def test_limit_violation_and_non_convergence_are_reported(params):

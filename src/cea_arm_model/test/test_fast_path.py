@@ -89,7 +89,7 @@ def test_bad_input_still_named_on_fast_path(params):
     q = np.zeros(6)
     bad = q.copy()
     bad[3] = np.nan
-    with pytest.raises(ValueError, match=r"qdot: holds NaN.*index \(0, 3\)"):
+    with pytest.raises(ValueError, match=r"qdot: holds NaN.*index \(3,\)"):
         cam.forward_dynamics(params, q, bad, q)
     with pytest.raises(ValueError, match="tau: holds NaN"):
         cam.rk4_step(params, q, q, bad, 1e-3)

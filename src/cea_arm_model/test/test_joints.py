@@ -91,7 +91,7 @@ def test_joint_vector_is_the_one_check_of_a_joint_vector():
         joint_vector([1.0] * 5, "kp")
     with pytest.raises(ValueError, match=r"^kp: expected shape \(6,\), got \(2, 6\)$"):
         joint_vector(np.zeros((2, 6)), "kp")
-    with pytest.raises(ValueError, match=r"^kp: holds NaN or infinite values \(first at index \(0, 3\)\)$"):
+    with pytest.raises(ValueError, match=r"^kp: holds NaN or infinite values \(first at index \(3,\)\)$"):
         joint_vector([0, 0, 0, np.inf, 0, 0], "kp")
     with pytest.raises(ValueError, match=r"^kp: expected numbers, got list"):
         joint_vector(["a"] * 6, "kp")

@@ -32,7 +32,7 @@ def test_goal_on_the_limits_is_accepted():
         (Q_F[:5], 0.0, [], r"joint_goal positions: expected shape \(6,\), got \(5,\) \(5 values for 6 joints\)"),
         (list(Q_F) + [0.0], 0.0, [],
          r"joint_goal positions: expected shape \(6,\), got \(7,\) \(7 values for 6 joints\)"),
-        ([0, math.nan, 0, 0, 0, 0], 0.0, [], r"NaN or infinite values \(first at index \(0, 1\)\)"),
+        ([0, math.nan, 0, 0, 0, 0], 0.0, [], r"NaN or infinite values \(first at index \(1,\)\)"),
         ([0, 0, 0, 0, math.inf, 0], 0.0, [], "NaN or infinite"),
         ([0.5, 0, 0, 0, 0, 0], 0.0, [], r"outside the joint limits: joint1=0.5000 rad not in \[-3.1416, 0.0000\]"),
         (Q_F, -0.1, [], "time_from_start: must be >= 0"),
