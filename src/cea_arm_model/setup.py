@@ -24,6 +24,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
+            "beyond = cea_arm_model.beyond:main",
             "reproduce = cea_arm_model.reproduce:main",
             "urdf = cea_arm_model.urdf:main",
         ],

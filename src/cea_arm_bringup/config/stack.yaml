@@ -15,12 +15,16 @@
 #   the stack with other gains, set kp (and kd) in this section, never in one node's section.
 #   The control period is the simulator's publish_rate (the controller answers each state);
 #   the tracking tolerance is the planner's tracking_tolerance: one node each, defaults kept.
+#   law: the controller's control law, pd_gravity (the report's) or computed_torque; the
+#   planner's tracking bound depends on it (none under computed torque), so it is set here,
+#   for both. `demo --law` writes its own copy of this file with another value.
 #
 # What a launch chooses (mode, use_sim_time, the bag, start_subscribers, wait_for_subscribers,
 # record) is an argument of launch/stack.launch.xml, not a value here: the launch file's
 # parameters come after this file on each node's command line and would override it.
 /**:
-  ros__parameters: {}
+  ros__parameters:
+    law: pd_gravity
 
 cea_arm_sim:
   ros__parameters: {}

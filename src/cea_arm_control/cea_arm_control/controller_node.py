@@ -1,7 +1,9 @@
-"""Node ``cea_arm_controller``: the 1 kHz PD + gravity joint controller.
+"""Node ``cea_arm_controller``: the 1 kHz joint controller (PD + gravity or computed torque).
 
-Once per ``joint_states`` message it evaluates
-``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``, saturates it at ``torque_limits``
+Once per ``joint_states`` message it evaluates its ``law``: the report's
+``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)`` (``pd_gravity``, the default) or
+``A(q) (qddot_d + Kp e + Kd edot) + C(q, qdot) + G(q) + Fv qdot`` (``computed_torque``, the
+trajectory's accelerations fed forward through the controller's nominal model); saturates it at ``torque_limits``
 and publishes ``effort_commands`` stamped with the state's stamp (so the simulator's
 lockstep mode advances) and ``tracking_error`` (position = q_d - q, velocity =
 qdot_d - qdot, same stamp). The desired state comes from the newest accepted
@@ -33,7 +35,7 @@ from cea_arm_ros import node_main
 from cea_arm_ros.parameters import Param, ParameterSpec
 
 from .gains_files import gain_parameters
-from .pd_gravity_law import PdGravityLaw, check_limits, gravity_function
+from .pd_gravity_law import check_limits, make_law
 from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,
@@ -59,15 +61,14 @@ def parameter_spec(arm) -> ParameterSpec:
 
 
 class ControllerNode(Node):
-    """PD + gravity controller; see the module docstring for topics and semantics."""
+    """The joint controller; see the module docstring for topics and semantics."""
 
     def __init__(self):
         super().__init__("cea_arm_controller")
         self.arm = load_params()
         self.joint_names = list(self.arm.joint_names)
         values = parameter_spec(self.arm).declare(self, self._on_set_parameters)
-        gravity = gravity_function(self.arm)
-        self.law = PdGravityLaw(values["kp"], values["kd"], values["torque_limits"], gravity)
+        self.law = make_law(values["law"], self.arm, values)
         self.state_timeout = values["state_timeout"]
 
         self._states = JointStateDecoder(self.joint_names)
@@ -96,18 +97,20 @@ class ControllerNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        model = ("A, C, G, friction from cea_arm_model (nominal), qddot_d fed forward"
+                 if self.law.name == "computed_torque" else "G(q) from cea_arm_model.gravity_torque")
         self.get_logger().info(
-            f"ready: kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
-            f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, "
-            "G(q) from cea_arm_model.gravity_torque")
+            f"ready: law={self.law.name} kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
+            f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, {model}")
 
     # --- parameters -------------------------------------------------------------------------
 
     def _on_set_parameters(self, values: dict) -> str:
         """Apply run-time changes (each already checked by the spec) together, from the next update."""
-        for name in ("kp", "kd", "torque_limits"):
+        prefix = "computed_torque_" if self.law.name == "computed_torque" else ""
+        for name, attr in ((prefix + "kp", "kp"), (prefix + "kd", "kd"), ("torque_limits", "torque_limits")):
             if name in values:
-                setattr(self.law, name, np.asarray(values[name], dtype=float))
+                setattr(self.law, attr, np.asarray(values[name], dtype=float))
         self.state_timeout = values.get("state_timeout", self.state_timeout)
         return ""
 

@@ -1,10 +1,15 @@
-"""The controller's PD + gravity law: its gains and limits, and its per-update fast path.
+"""The controller's laws (PD + gravity, computed torque): gains, limits, per-update fast paths.
 
 No ROS here. The law itself, ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)`` saturated
 at the torque limits, is ``cea_arm_model.control_law.pd_gravity_torque``; the per-update
 kernel is its compiled fast path ``cea_arm_model.control_law.update_kernel()``. Torques
 [N m] at the joints, gains Kp [N m/rad], Kd [N m s/rad], all (6,) in the arm's joint order.
 G(q) comes from ``cea_arm_model.gravity_torque``.
+
+``ComputedTorqueLaw`` runs ``cea_arm_model.control_law.computed_torque``
+(``A(q) (qddot_d + Kp e + Kd edot) + C(q, qdot) + G(q) + Fv qdot``, gains Kp [1/s^2],
+Kd [1/s]) through its compiled per-update form ``computed_torque_kernel()``, with the
+controller's (nominal) model. ``make_law`` builds the one the ``law`` parameter names.
 """
 
 from __future__ import annotations
@@ -13,9 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cea_arm_model import ArmParams, backend, gravity_torque
+from cea_arm_model import ArmParams, backend, coriolis_torque, gravity_torque, inertia_and_gravity
 from cea_arm_model.checks import joint_vector
-from cea_arm_model.control_law import pd_gravity_torque, update_kernel
+from cea_arm_model.control_law import (
+    check_law,
+    computed_torque,
+    computed_torque_kernel,
+    pd_gravity_torque,
+    update_kernel,
+)
 from cea_arm_model.polynomial import evaluate_polynomial
 
 
@@ -62,6 +73,8 @@ class PdGravityLaw:
     kp, kd: (6,) >= 0; torque_limits: (6,) > 0 [N m]; gravity: callable q -> G(q).
     """
 
+    name = "pd_gravity"
+
     def __init__(self, kp, kd, torque_limits, gravity):
         self.kp = check_gains(kp, "kp")
         self.kd = check_gains(kd, "kd")
@@ -91,6 +104,55 @@ class PdGravityLaw:
         g = self.gravity(q) if gravity is None else gravity
         torque, saturated = pd_gravity_torque(q, qdot, q_des, qdot_des, g, self.kp, self.kd, self.torque_limits)
         return LawOutput(torque=torque, saturated=saturated)
+
+
+class ComputedTorqueLaw:
+    """Computed torque with the model ``params`` (the controller's, nominal), saturated at
+    ``torque_limits``: kp (6,) >= 0 [1/s^2], kd (6,) >= 0 [1/s], torque_limits (6,) > 0 [N m].
+    Same interface as ``PdGravityLaw``.
+    """
+
+    name = "computed_torque"
+
+    def __init__(self, params: ArmParams, kp, kd, torque_limits):
+        self.params = params
+        self.kp = check_gains(kp, "computed_torque_kp")
+        self.kd = check_gains(kd, "computed_torque_kd")
+        self.torque_limits = check_limits(torque_limits, "torque_limits")
+        self._friction = np.array(params.viscous_friction)
+        self._kernel = computed_torque_kernel()  # None without numba: the numpy reference below
+        fast = backend.kernels()
+        self._packed = fast.pack(params) if fast is not None else None
+        self._scratch = np.zeros((2, 6))
+        self.update(np.zeros((2, 6)), np.zeros((6, 6)), 0.0, np.zeros((4, 6)))  # first call: load the kernels now
+
+    def update(self, state: np.ndarray, coeffs: np.ndarray, t: float, out: np.ndarray) -> int:
+        """As ``PdGravityLaw.update``, with qddot_d fed forward through the model."""
+        if self._kernel is not None:
+            return self._kernel(self._packed, state, coeffs, float(t), self.kp, self.kd, self._friction,
+                                self.torque_limits, out, self._scratch)
+        des = evaluate_polynomial(coeffs, t)
+        res = self.evaluate(state[0], state[1], des.q, des.qdot, des.qddot)
+        out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated
+        return int(res.saturated.sum())
+
+    def evaluate(self, q, qdot, q_des, qdot_des, qddot_des) -> LawOutput:
+        """Torque for measured (q, qdot) and desired (q_des, qdot_des, qddot_des), each (6,) (numpy reference)."""
+        inertia, gravity = inertia_and_gravity(self.params, q)
+        bias = coriolis_torque(self.params, q, qdot) + gravity + self._friction * np.asarray(qdot, dtype=float)
+        torque, saturated = computed_torque(q, qdot, q_des, qdot_des, qddot_des, inertia, bias, self.kp, self.kd,
+                                            self.torque_limits)
+        return LawOutput(torque=torque, saturated=saturated)
+
+
+def make_law(law: str, params: ArmParams, values: dict):
+    """The controller's law named ``law`` ("pd_gravity" or "computed_torque") from its parameter
+    ``values`` (kp, kd or computed_torque_kp, computed_torque_kd; torque_limits)."""
+    check_law(law)
+    if law == "computed_torque":
+        return ComputedTorqueLaw(params, values["computed_torque_kp"], values["computed_torque_kd"],
+                                 values["torque_limits"])
+    return PdGravityLaw(values["kp"], values["kd"], values["torque_limits"], gravity_function(params))
 
 
 def check_gains(values, name: str) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Sampled-data PD + gravity control: gain design for a sampling period, and tracking runs.
+"""Sampled-data joint control (PD + gravity, computed torque): gain design for a sampling
+period, and tracking runs.
 
 The control law is the report's ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``
 (``control_law.pd_gravity_torque``), evaluated from the state at each sampling instant t_k = k T and HELD (zero-order hold)
@@ -10,6 +11,13 @@ with J_j anywhere in [min, max] of A_jj(q) over the joint box. The plant is disc
 exactly (ZOH) for the period T; the closed loop ``x_{k+1} = (Ad - Bd [Kp Kd]) x_k`` is a
 2 x 2 matrix per joint whose eigenvalues (the discrete poles) are checked over the whole
 inertia range. See ``design_pd_gains`` for the criteria.
+
+Computed torque (``control_law.computed_torque``) cancels A, C, G and friction with the
+controller's model, leaving each axis ``qddot = r v`` with v = Kp e + Kd edot (plus the fed
+forward qddot_d) and r the ratio of the true to the modelled inertia (1 for an exact model).
+The same design applies to that axis: unit inertia, ratio range [1/(1+m), 1+m], no friction
+(``design_pd_gains(..., law="computed_torque")``); Kp [1/s^2] and Kd [1/s] then act on
+accelerations.
 """
 
 from __future__ import annotations
@@ -20,8 +28,9 @@ import numpy as np
 
 from .checks import joint_vector
 from .constants import TRACKING_TOLERANCE
-from .control_law import pd_gravity_torque
-from .dynamics import gravity_torque, inertia_matrix
+from .control_law import check_law, computed_torque, pd_gravity_torque
+from .dynamics import coriolis_torque, gravity_torque, inertia_and_gravity, inertia_matrix
+from .hard_stops import apply_hard_stops
 from .integrate import rk4_step
 from .joints import N_JOINTS
 from .params import ArmParams
@@ -223,8 +232,13 @@ def stability_report(
     kp = _gain_vector(kp, "kp", positive=True)
     kd = _gain_vector(kd, "kd", positive=False)
     j_min, j_max = _checked_range(params, inertia_range, samples_per_joint)
+    return _stability(params.viscous_friction, kp, kd, t, j_min, j_max, n_inertia)
+
+
+def _stability(friction, kp, kd, t, j_min, j_max, n_inertia: int = 101) -> StabilityReport:
+    """StabilityReport of the axes ``J qddot + friction qdot = u`` for J over [j_min, j_max] (6,)."""
     inertia = np.geomspace(j_min, j_max, int(n_inertia), axis=1)  # (6, M)
-    z = closed_loop_poles(inertia, params.viscous_friction[:, None], kp[:, None], kd[:, None], t)
+    z = closed_loop_poles(inertia, np.asarray(friction, dtype=float)[:, None], kp[:, None], kd[:, None], t)
     radius = np.abs(z).max(axis=-1)
     return StabilityReport(kp=kp, kd=kd, period=t, inertia=inertia, spectral_radius=radius)
 
@@ -261,8 +275,11 @@ class PDGains:
     min_damping: np.ndarray
     max_frequency: np.ndarray
     stability: StabilityReport
+    law: str = "pd_gravity"
 
     def describe(self) -> str:
+        if self.law == "computed_torque":
+            return self._describe_computed_torque()
         head = (
             f"PD gains designed for T = {self.period * 1e3:g} ms, torque held (ZOH). For every axis inertia in\n"
             f"  [min/(1+m), max*(1+m)] of A_jj over the joint box (m = {self.inertia_margin:g}): discrete poles with"
@@ -273,6 +290,23 @@ class PDGains:
         )
         rows = [
             f"{j + 1:>5}  {self.kp[j]:>12.5g}  {self.kd[j]:>14.5g}  [{self.inertia_min[j]:.4g}, {self.inertia_max[j]:.4g}]"
+            f"  {self.kp_cap[j]:>9.5g}  {self.worst_radius[j]:>7.4f}  {self.min_damping[j]:>7.3f}"
+            for j in range(N_JOINTS)
+        ]
+        return "\n".join([head, *rows])
+
+    def _describe_computed_torque(self) -> str:
+        head = (
+            f"Computed-torque gains designed for T = {self.period * 1e3:g} ms, torque held (ZOH). With A, C, G and"
+            " friction fed\n  forward by the model, each axis is qddot = r v, r = true / modelled inertia; for every r"
+            f" in [1/(1+m), 1+m]\n  (m = {self.inertia_margin:g}): discrete poles with damping >= {self.zeta_min:g},"
+            f" stable with both gains x {self.gain_margin:g}; Kp maximised up to\n  min(r_lo w^2,"
+            f" tau_max / (A_jj,max (1+m) {self.saturation_error:g} rad)), w = {self.bandwidth:.4g} rad/s;"
+            " Kd minimises the worst spectral radius.\n"
+            "joint  Kp [1/s^2]    Kd [1/s]        ratio r              Kp cap   radius  damping"
+        )
+        rows = [
+            f"{j + 1:>5}  {self.kp[j]:>10.5g}  {self.kd[j]:>10.5g}  [{self.inertia_min[j]:.4g}, {self.inertia_max[j]:.4g}]"
             f"  {self.kp_cap[j]:>9.5g}  {self.worst_radius[j]:>7.4f}  {self.min_damping[j]:>7.3f}"
             for j in range(N_JOINTS)
         ]
@@ -335,6 +369,7 @@ def design_pd_gains(
     inertia_margin: float = 0.2,
     inertia_range=None,
     samples_per_joint: int = 5,
+    law: str = "pd_gravity",
 ) -> PDGains:
     """Sampled PD gains for ``period`` T [s] with the torque held between samples.
 
@@ -350,7 +385,15 @@ def design_pd_gains(
     angular frequency over 21), and an error of ``saturation_error`` [rad] alone does not
     saturate the drive. With that Kp, Kd minimises the worst spectral radius over the
     range. Raises ValueError if no gains meet the criteria.
+
+    ``law="computed_torque"``: the gains of ``control_law.computed_torque`` (Kp [1/s^2],
+    Kd [1/s]), by the same criteria on the axis the model's feedforward leaves, ``r qddot =
+    u`` with no friction and r in [1/(1+m), 1+m] (the inertia error the margin stands for);
+    the cap is ``min(r_lo (bandwidth_ratio / T)^2, torque_limit / (A_max saturation_error))``
+    with A_max the largest A_jj(q) of the widened range (the feedback torque on joint j is
+    about A_jj Kp e). ``inertia_min``, ``inertia_max`` then hold the ratio range.
     """
+    check_law(law)
     t = _check_period(period)
     for name, value, lo in (("zeta_min", zeta_min, 0.0), ("gain_margin", gain_margin, 1.0),
                             ("bandwidth_ratio", bandwidth_ratio, 0.0), ("saturation_error", saturation_error, 0.0),
@@ -367,20 +410,30 @@ def design_pd_gains(
     lo = j_min / (1.0 + inertia_margin)
     hi = j_max * (1.0 + inertia_margin)
     w_max = bandwidth_ratio / t
-    kp_cap = np.minimum(lo * w_max**2, params.torque_limit / saturation_error)
+    if law == "computed_torque":
+        # The axis the feedforward leaves: unit inertia up to the ratio r, friction cancelled.
+        torque_cap = params.torque_limit / (hi * saturation_error)
+        lo = np.full(N_JOINTS, 1.0 / (1.0 + inertia_margin))
+        hi = np.full(N_JOINTS, 1.0 + inertia_margin)
+        friction = np.zeros(N_JOINTS)
+    else:
+        torque_cap = params.torque_limit / saturation_error
+        friction = np.array(params.viscous_friction)
+    kp_cap = np.minimum(lo * w_max**2, torque_cap)
     kp = np.empty(N_JOINTS)
     kd = np.empty(N_JOINTS)
     for j in range(N_JOINTS):
-        kp[j], kd[j] = _design_axis(lo[j], hi[j], params.viscous_friction[j], t, zeta_min, gain_margin, kp_cap[j])
+        kp[j], kd[j] = _design_axis(lo[j], hi[j], friction[j], t, zeta_min, gain_margin, kp_cap[j])
 
-    stab = stability_report(params, kp, kd, t, inertia_range=np.stack([lo, hi]))
-    z = closed_loop_poles(stab.inertia, params.viscous_friction[:, None], kp[:, None], kd[:, None], t)
+    stab = _stability(friction, kp, kd, t, lo, hi)
+    z = closed_loop_poles(stab.inertia, friction[:, None], kp[:, None], kd[:, None], t)
     s = equivalent_s_poles(z, t)
     return PDGains(
         kp=kp, kd=kd, period=t, inertia_min=lo, inertia_max=hi, zeta_min=float(zeta_min),
         gain_margin=float(gain_margin), bandwidth=float(w_max), saturation_error=float(saturation_error),
         inertia_margin=float(inertia_margin), kp_cap=kp_cap, worst_radius=stab.worst_radius,
         min_damping=damping_ratio(z).min(axis=(1, 2)), max_frequency=np.abs(s).max(axis=(1, 2)), stability=stab,
+        law=law,
     )
 
 
@@ -390,14 +443,16 @@ def design_pd_gains(
 
 @dataclass(frozen=True, eq=False)
 class TrackingRun:
-    """A simulated sampled PD + gravity tracking run, sampled at every physics step.
+    """A simulated sampled tracking run (PD + gravity or computed torque), sampled at every physics step.
 
     t (K,) [s]; q, qdot, q_d, qdot_d (K, 6); error = q_d - q (K, 6) [rad];
     tau (K, 6) [N m]: torque applied from t_k (held between control updates);
     saturated (K, 6) bool: tau was clipped at the limit; updates_saturated (6,): number of
     control updates clipped per joint; n_updates: control updates made; control_period,
     physics_step [s]; torque_limit (6,); diverged: the state became non-finite or a joint
-    speed exceeded DIVERGED_SPEED, and the run stopped (arrays end at the last good sample).
+    speed exceeded DIVERGED_SPEED, and the run stopped (arrays end at the last good sample);
+    law: the control law ("pd_gravity" or "computed_torque"); contacts: hard-stop contacts
+    (joint index, time [s]) when the run applied the simulator's hard stops.
     """
 
     t: np.ndarray
@@ -416,6 +471,8 @@ class TrackingRun:
     physics_step: float
     torque_limit: np.ndarray
     diverged: bool = False
+    law: str = "pd_gravity"
+    contacts: tuple = ()
 
     @property
     def max_abs_error(self) -> np.ndarray:
@@ -453,20 +510,32 @@ class TrackingRun:
 
 
 def _reference_samples(q_ref, t: np.ndarray):
-    """q_d, qdot_d (K, 6) from q_ref, vectorised when it accepts an array of times."""
+    """q_d, qdot_d, qddot_d (K, 6) from q_ref, vectorised when it accepts an array of times."""
     try:
         out = q_ref(t)
-        q_d, qd_d = np.asarray(out[0], dtype=float), np.asarray(out[1], dtype=float)
-        if q_d.shape == (t.size, N_JOINTS) and qd_d.shape == (t.size, N_JOINTS):
-            return q_d, qd_d
+        q_d, qd_d, qdd_d = (np.asarray(out[k], dtype=float) for k in range(3))
+        if all(a.shape == (t.size, N_JOINTS) for a in (q_d, qd_d, qdd_d)):
+            return q_d, qd_d, qdd_d
     except (TypeError, ValueError, IndexError):
         pass
     q_d = np.empty((t.size, N_JOINTS))
     qd_d = np.empty((t.size, N_JOINTS))
+    qdd_d = np.empty((t.size, N_JOINTS))
     for k, tk in enumerate(t):
         out = q_ref(float(tk))
-        q_d[k], qd_d[k] = out[0], out[1]
-    return q_d, qd_d
+        q_d[k], qd_d[k], qdd_d[k] = out[0], out[1], out[2]
+    return q_d, qd_d, qdd_d
+
+
+def law_torque(params: ArmParams, law: str, q, qdot, q_des, qdot_des, qddot_des, kp, kd, torque_limit):
+    """(torque, saturated) of control law ``law`` (see ``control_law.LAWS``) at one state (6,),
+    with the controller's model ``params`` for G(q) (and A, C, friction for computed torque);
+    the reference laws of ``control_law``."""
+    if law == "computed_torque":
+        inertia, gravity = inertia_and_gravity(params, q)
+        bias = coriolis_torque(params, q, qdot) + gravity + params.viscous_friction * qdot
+        return computed_torque(q, qdot, q_des, qdot_des, qddot_des, inertia, bias, kp, kd, torque_limit)
+    return pd_gravity_torque(q, qdot, q_des, qdot_des, gravity_torque(params, q), kp, kd, torque_limit)
 
 
 def simulate_tracking(
@@ -482,8 +551,11 @@ def simulate_tracking(
     q0=None,
     qdot0=None,
     saturate: bool = True,
+    law: str = "pd_gravity",
+    plant: ArmParams | None = None,
+    hard_stops: bool = False,
 ) -> TrackingRun:
-    """Simulate the sampled PD + gravity law tracking ``q_ref`` with the model's RK4.
+    """Simulate a sampled control law tracking ``q_ref`` with the model's RK4.
 
     q_ref: callable t [s] -> (q_d, qdot_d, qddot_d) (each (6,); if it also accepts an
       array (M,) and returns (M, 6) arrays, e.g. ``functools.partial(quintic, q0, q1, tf)``,
@@ -496,7 +568,15 @@ def simulate_tracking(
       [t_k, t_k + T]; it must be a whole multiple of physics_step [s] (the RK4 step).
     q0, qdot0 (6,): initial state, default q_ref(0) and zero.
     saturate: clip Gamma to +-params.torque_limit (as the drives do) and count it.
+    law: "pd_gravity" (kp [N m/rad], kd [N m s/rad]) or "computed_torque" (kp [1/s^2],
+      kd [1/s], qddot_d fed forward), evaluated with the controller's model ``params``.
+    plant: the simulated arm's model (default ``params``), e.g. ``params.with_payload``'s
+      arm carrying a payload the controller does not know.
+    hard_stops: apply the simulator's hard stops (``hard_stops.apply_hard_stops``) after every
+      physics step, as the simulator node does (contacts recorded in the run).
     """
+    check_law(law)
+    plant = params if plant is None else plant
     t_ctrl = _check_period(control_period)
     h = _check_period(physics_step)
     n_sub = int(round(t_ctrl / h))
@@ -511,7 +591,7 @@ def simulate_tracking(
 
     n_steps = int(round(t_end / h))
     t = np.arange(n_steps + 1) * h
-    q_d, qd_d = _reference_samples(q_ref, t)
+    q_d, qd_d, qdd_d = _reference_samples(q_ref, t)
     q = joint_vector(q_d[0] if q0 is None else q0, "q0").copy()
     qd = np.zeros(N_JOINTS) if qdot0 is None else joint_vector(qdot0, "qdot0").copy()
     limit = np.array(params.torque_limit)
@@ -527,9 +607,12 @@ def simulate_tracking(
     sat = np.zeros(N_JOINTS, dtype=bool)
     last = n_steps
     diverged = False
+    in_contact = np.zeros(N_JOINTS, dtype=bool)
+    contacts = np.empty((N_JOINTS, 3), dtype=np.int64)
+    found = []
     for k in range(n_steps + 1):
         if k % n_sub == 0:
-            tau, sat = pd_gravity_torque(q, qd, q_d[k], qd_d[k], gravity_torque(params, q), kp, kd, law_limit)
+            tau, sat = law_torque(params, law, q, qd, q_d[k], qd_d[k], qdd_d[k], kp, kd, law_limit)
             n_updates += 1
             updates_saturated += sat
         qs[k] = q
@@ -539,15 +622,19 @@ def simulate_tracking(
         if k == n_steps:
             break
         try:
-            q, qd = rk4_step(params, q, qd, tau, h)
+            q, qd = rk4_step(plant, q, qd, tau, h)
         except ValueError:  # an RK4 stage overflowed (inputs were checked above)
             q = qd = np.full(N_JOINTS, np.nan)
         if not (np.all(np.isfinite(q)) and np.all(np.abs(qd) < DIVERGED_SPEED)):
             last, diverged = k, True
             break
+        if hard_stops:
+            n = apply_hard_stops(q, qd, plant.q_min, plant.q_max, in_contact, contacts, 0, k + 1)
+            found += [(int(j), float(step) * h) for j, _side, step in contacts[:n]]
     sl = slice(0, last + 1)
     return TrackingRun(
         t=t[sl], q=qs[sl], qdot=qds[sl], q_d=q_d[sl], qdot_d=qd_d[sl], error=q_d[sl] - qs[sl], tau=taus[sl],
         saturated=sats[sl], updates_saturated=updates_saturated, n_updates=n_updates, kp=kp, kd=kd,
-        control_period=t_ctrl, physics_step=h, torque_limit=limit, diverged=diverged,
+        control_period=t_ctrl, physics_step=h, torque_limit=limit, diverged=diverged, law=law,
+        contacts=tuple(found),
     )

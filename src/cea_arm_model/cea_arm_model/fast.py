@@ -389,3 +389,12 @@ def rnea_batch(pv, q, qd, qdd, gravity, tau_out):
     for n in range(q.shape[0]):
         _frames(pv, q[n], rot, pos)
         _rnea_from_frames(pv, rot, pos, qd[n], qdd[n], gravity, tau_out[n])
+
+
+@njit(cache=True)
+def rnea_one(pv, q, qd, qdd, gravity, tau_out):
+    """Inverse dynamics ``A(q) qdd + C(q, qd) [+ G(q)]`` (6,) into tau_out for one validated
+    state (6,) each, rotor inertia included (no friction): ``rnea_batch`` for one row."""
+    rot, pos = _frame_buffers()
+    _frames(pv, q, rot, pos)
+    _rnea_from_frames(pv, rot, pos, qd, qdd, gravity, tau_out)

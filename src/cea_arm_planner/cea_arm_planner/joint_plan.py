@@ -1,5 +1,5 @@
 """Quintic joint moves: the report's minimum time, stretched until inverse dynamics fits
-and (for minimum-time moves) until the PD + gravity controller can track it.
+and (for minimum-time moves under the PD + gravity law) until the controller can track it.
 
 A rest-to-rest quintic ``q(t) = q0 + r(t/T) D`` keeps its path when its duration T
 changes; only the speed along it scales. With u = 1/T the torque it needs is, at every
@@ -15,6 +15,12 @@ the smallest positive root of ``a u^2 + f u + g = +-limit``: exact, no search.
 The controller feeds forward gravity only: the dynamic part ``a u^2 + f u`` comes from its
 feedback, ``Kp e`` to first order. Keeping ``|a u^2 + f u| <= Kp tol`` per joint bounds
 the tracking error near ``tol`` [rad]; the same roots give the shortest such T.
+
+Under computed torque (``law="computed_torque"``) the controller feeds the whole
+``a u^2 + f u + g`` forward through its model, so its feedback does not have to produce the
+dynamic torque and that tracking bound does not apply: the torque bound replaces it, the
+feedforward (inverse dynamics with friction) within ``torque_fraction`` of each limit, which
+leaves ``(1 - torque_fraction)`` of the limit to the feedback that corrects the model's errors.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import numpy as np
 
 from cea_arm_model import ArmParams, TorqueCheck, gravity_torque, inverse_dynamics, minimum_time, quintic
 from cea_arm_model.checks import joint_vector
+from cea_arm_model.control_law import check_law
 
 #: Points of the path s in [0, 1] where the torque is checked (1 % of the duration apart).
 TORQUE_CHECK_SAMPLES = 101
@@ -163,6 +170,7 @@ def plan_joint_move(
     torque_fraction: float = 0.9,
     tracking_kp=None,
     tracking_tolerance: float = 0.0,
+    law: str = "pd_gravity",
 ) -> JointPlan:
     """Plan a rest-to-rest quintic from q_start to q_goal (6,) [rad].
 
@@ -174,8 +182,12 @@ def plan_joint_move(
     kept when the torques allow it and stretched to the torque bound otherwise
     (``stretched`` says so); the tracking bound does not apply to it. Samples every
     ``sample_period`` [s] or closer. Raises ValueError if no duration can respect the
-    torque limits.
+    torque limits. ``law``: the controller's law; under "computed_torque" the tracking bound is
+    not applied (0: the controller feeds the dynamics forward; the torque bound replaces it).
     """
+    check_law(law)
+    if law == "computed_torque":
+        tracking_kp = None
     if not (math.isfinite(duration) and duration >= 0.0):
         raise ValueError(f"duration: must be >= 0 s, got {duration!r}")
     if not (math.isfinite(sample_period) and sample_period > 0.0):
@@ -205,7 +217,8 @@ def plan_joint_move(
     stretched = bound in ("torque", "tracking") and total > candidates.get(base_name, 0.0)
     asked = f"the requested {duration:.4f} s" if duration > 0.0 else f"the report's bound {report_bound:.4f} s"
     tracks = (f"tracking within {tracking_tolerance:g} rad needs {tracking_bound:.4f} s"
-              if tracking_bound > 0.0 else "")
+              if tracking_bound > 0.0 else
+              "computed torque feeds the dynamics forward: no PD tracking bound" if law == "computed_torque" else "")
     if bound == "torque" and stretched:
         note = (f"stretched from {asked} to {total:.4f} s to keep torques within "
                 f"{torque_fraction:g} x the limits" + (f" ({tracks})" if tracks else ""))
@@ -215,7 +228,7 @@ def plan_joint_move(
                 f"(torque limits allow {torque_bound:.4f} s)")
     else:
         note = f"duration {total:.4f} s ({asked}; torque limits allow {torque_bound:.4f} s"
-        if tracks and duration > 0.0:
+        if tracks and duration > 0.0 and tracking_bound > 0.0:
             note += f"; at minimum time {tracks}"
         elif tracks:
             note += f"; {tracks}"

@@ -55,8 +55,8 @@ def _check_frame(value, name: str) -> None:
 
 def parameter_spec() -> ParameterSpec:
     """The planner's parameters; ``kp`` is the controller's parameter (same name, same default)."""
-    kp, _kd = gain_parameters(" The planner's tracking bound uses kp (not kd): it must equal the controller's "
-                              "kp (set it for both in the /** section of the stack's parameter file).")
+    gains = gain_parameters(" The planner's tracking bound uses kp and law (not kd): each must equal the "
+                            "controller's (set them for both in the /** section of the stack's parameter file).")
     return ParameterSpec(
         Param("base_frame", str, "base", "Name of frame 0 (the arm's base); cartesian_goal must use it or an "
               "empty frame_id.", validator=_check_frame),
@@ -79,8 +79,10 @@ def parameter_spec() -> ParameterSpec:
         Param("tracking_tolerance", float, TRACKING_TOLERANCE, "Minimum-time joint moves last long enough that the controller's "
               "PD feedback (kp x error; it feeds forward gravity only) produces their dynamic torque with a "
               "tracking error within this [rad], >= 0 (0 turns the constraint off; requested durations are not "
-              "subject to it).", validator=non_negative),
-        kp,
+              "subject to it; under law computed_torque it does not apply: the torque bound replaces it).",
+              validator=non_negative),
+        gains.kp,
+        gains.law,
         Param("wait_for_subscribers", int, 1, "A plan is sent once joint_trajectory has this many matched "
               f"subscriptions (the controller, and e.g. a recorder), waited for up to {CONTROLLER_WAIT:g} s; "
               "fewer: the goal is refused, saying so.", range=(1, 100)),
@@ -117,9 +119,11 @@ class PlannerNode(Node):
         started = time.perf_counter()
         self._mu2, source = inertia_bound(self._params, samples)
         self._warm_up()
+        tracking = ("law computed_torque: no PD tracking constraint, the torque bound replaces it"
+                    if self._value("law") == "computed_torque" else
+                    f"tracking constraint with kp = ({', '.join(f'{v:.0f}' for v in self._value('kp'))}) N m/rad")
         self.get_logger().info(f"inertia bound mu2 = {self._mu2:.4f} kg m^2 ({samples} samples per joint, {source}); "
-                               f"tracking constraint with kp = ({', '.join(f'{v:.0f}' for v in self._value('kp'))}) "
-                               f"N m/rad; ready in {time.perf_counter() - started:.2f} s")
+                               f"{tracking}; ready in {time.perf_counter() - started:.2f} s")
 
         self._q_measured = None
         self._start_speed = 0.0  # max |qdot| of the newest state [rad/s]
@@ -219,7 +223,8 @@ class PlannerNode(Node):
                                sample_period=self._value("joint_sample_period"),
                                torque_fraction=self._value("torque_fraction"),
                                tracking_kp=self._value("kp"),
-                               tracking_tolerance=self._value("tracking_tolerance"))
+                               tracking_tolerance=self._value("tracking_tolerance"),
+                               law=self._value("law"))
         arrays = trajectory_arrays(plan.t, plan.q, plan.qdot, plan.qddot)
         values = {
             "kind": "joint", "duration": plan.duration, "samples": len(arrays),

@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from cea_arm_model import ArmParams, load_params
+from cea_arm_model.params import with_payload
 from cea_arm_model.scenario import load_report_scenario
 
 from cea_arm_ros import node_main, qos
@@ -46,6 +47,12 @@ def report_q_di() -> list:
 
 def _doubles(values: np.ndarray) -> array.array:
     return array.array("d", np.ascontiguousarray(values, dtype=float).tobytes())
+
+
+def _check_payload_position(value, name: str) -> None:
+    """Validator: 3 finite coordinates [m]."""
+    if len(value) != 3 or not all(np.isfinite(value)):
+        raise ValueError(f"{name}: expected 3 finite values (x, y, z) [m] in the tool frame, got {list(value)!r}")
 
 
 def parameter_spec(params: ArmParams) -> ParameterSpec:
@@ -71,6 +78,11 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
+        Param("payload_mass", float, 0.0, "mass [kg] of a point payload at the tool, >= 0 (0: none); part of the "
+              "simulated arm only (the controller's model stays nominal), added to body 6 by "
+              "cea_arm_model.params.with_payload", read_only=True, validator=non_negative),
+        Param("payload_position", list[float], [0.0, 0.0, 0.0], "position [m] of the payload in the tool frame E "
+              "(x, y, z)", read_only=True, validator=_check_payload_position),
     )
 
 
@@ -98,6 +110,7 @@ class SimNode(Node):
         self.params = load_params()
         self.joint_names = list(self.params.joint_names)
         values = parameter_spec(self.params).declare(self, self._on_set_parameters)
+        self.params = with_payload(self.params, values["payload_mass"], values["payload_position"])
         self.mode = values["mode"]
         self.sim = ArmSimulation(self.params, values["physics_step"], values["publish_rate"],
                                  values["initial_positions"], values["initial_velocities"], values["torque_limits"])
@@ -153,7 +166,8 @@ class SimNode(Node):
         self.get_logger().info(
             f"mode={self.mode}, physics_step={self.sim.physics_step} s x {self.sim.substeps} per period, "
             f"publish_rate={1e9 / self.sim.period_ns:g} Hz, integrator RK4 (cea_arm_model.rk4_step), "
-            f"initial_positions={self.sim.q_init.tolist()}")
+            f"initial_positions={self.sim.q_init.tolist()}, payload {values['payload_mass']:g} kg at "
+            f"{values['payload_position']} m (tool frame)")
 
     # ---- parameters ----------------------------------------------------------------
     def _on_set_parameters(self, values: dict) -> str:
