@@ -4,7 +4,14 @@ per-update call, parameter checks, timing stats."""
 import numpy as np
 import pytest
 
-from cea_arm_control.pd_gravity_law import PdGravityLaw, check_gains, check_limits, gravity_function
+from cea_arm_control.pd_gravity_law import (
+    ComputedTorqueLaw,
+    PdGravityLaw,
+    check_gains,
+    check_limits,
+    gravity_function,
+    make_law,
+)
 from cea_arm_control.update_timing import UpdateTimer
 from cea_arm_model import gravity_torque, load_params
 from cea_arm_model.testing import check_update_against_reference
@@ -87,3 +94,28 @@ def test_update_equals_the_reference_law(compiled, monkeypatch):
         monkeypatch.setattr(law, "_kernel", None)
     check_update_against_reference(lambda state, coeffs, t, g, out: law.update(state, coeffs, t, out),
                                    ARM, rng, law.kp, law.kd, law.torque_limits)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_computed_torque_update_equals_the_reference_law(compiled, monkeypatch):
+    """ComputedTorqueLaw.update (the compiled kernel, or the numpy path without numba) against
+    cea_arm_model.control_law.computed_torque with A, C, G from the model, qddot_d fed forward."""
+    rng = np.random.default_rng(1)
+    law = ComputedTorqueLaw(ARM, rng.uniform(100, 1e5, 6), rng.uniform(10, 500, 6), ARM.torque_limit)
+    if compiled and law._kernel is None:
+        pytest.skip("numba not installed")
+    if not compiled:
+        monkeypatch.setattr(law, "_kernel", None)
+    check_update_against_reference(lambda state, coeffs, t, g, out: law.update(state, coeffs, t, out),
+                                   ARM, rng, law.kp, law.kd, law.torque_limits, law="computed_torque")
+
+
+def test_make_law_builds_the_named_law_from_its_parameters():
+    values = {"kp": [1.0] * 6, "kd": [2.0] * 6, "computed_torque_kp": [3.0] * 6, "computed_torque_kd": [4.0] * 6,
+              "torque_limits": ARM.torque_limit.tolist()}
+    pd = make_law("pd_gravity", ARM, values)
+    ct = make_law("computed_torque", ARM, values)
+    assert isinstance(pd, PdGravityLaw) and pd.name == "pd_gravity" and pd.kp[0] == 1.0
+    assert isinstance(ct, ComputedTorqueLaw) and ct.name == "computed_torque" and ct.kp[0] == 3.0 and ct.kd[0] == 4.0
+    with pytest.raises(ValueError, match="law: must be one of"):
+        make_law("pid", ARM, values)

@@ -18,7 +18,7 @@ def warm_up() -> float:
     """Call every dispatched kernel once on small inputs; returns the wall time [s]."""
     from . import backend
     from .cartesian import plan_cartesian_line
-    from .control_law import update_kernel
+    from .control_law import computed_torque_kernel, update_kernel
     from .dynamics import coriolis_torque, forward_dynamics, gravity_torque, inertia_and_gravity, inverse_dynamics
     from .dynamics import inertia_matrix
     from .integrate import rk4_step
@@ -39,7 +39,8 @@ def warm_up() -> float:
     kernels = backend.kernels()  # the simulator's period kernel
     kernels.rk4_period(kernels.pack(p), q, z, z, 1e-4, 1, p.q_min, p.q_max, np.zeros(6, dtype=bool),
                        np.empty(6), np.empty(6), np.empty((6, 3), dtype=np.int64))
-    update_kernel()  # the controller's per-update kernel
+    update_kernel()  # the controller's per-update kernels
+    computed_torque_kernel()
     inertia_matrix(p, q)
     gravity_torque(p, q)
     inertia_and_gravity(p, batch)
