@@ -28,8 +28,9 @@ def _demo(processes, tmp_path, *extra, timeout=240):
 
 @pytest.mark.slow
 @pytest.mark.timeout(300)
-def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
-    proc, code = _demo(processes, tmp_path)
+@pytest.mark.parametrize("law", ["pd_gravity", "computed_torque"])
+def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law):
+    proc, code = _demo(processes, tmp_path, *(() if law == "pd_gravity" else ("--law", law)))
     log = proc.log_text()
     assert code in (0, 1), f"the demo did not complete its run (exit {code}):\n{log[-6000:]}"
     bags = sorted((tmp_path / "bags").glob("demo_*.mcap"))
@@ -37,6 +38,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     out_dir = bags[0].with_suffix("")
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["passed"] is (code == 0)
+    assert summary["law"] == law and summary["payload_mass"] == 0.0 and f"law {law}; no payload" in log
     pngs = list((out_dir / "plots").glob("*.png"))
     assert pngs, f"no plots in {out_dir / 'plots'}"
     for name in ("max tracking error", "peak torque", "Cartesian path error", "simulated/wall"):
@@ -70,6 +72,10 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     t_recv = [ns * 1e-9 for ns, _ in trajs]
     durations = [sysh.duration_s(m.points[-1].time_from_start) for _, m in trajs]
     assert durations[0] == pytest.approx(rep.t_f, abs=1e-9)
+    planned = [ln for ln in log.splitlines() if "planned: joint move planned" in ln]
+    assert len(planned) == 2, planned
+    if law == "computed_torque":  # the minimum-time move: no PD tracking bound stretches it
+        assert "no PD tracking bound" in planned[1] and "stretched" not in planned[1], planned[1]
 
     # Motion 1 follows the report's quintic: starting on the first state after receipt,
     # within the tracking threshold plus one period's worth of its peak velocity.

@@ -8,6 +8,9 @@ one), plays the scenario through the planner's topics (``demo_scenario``), waits
 motion on the simulator's ``/clock``, records the run to ``bags/``, then prints the
 summary of ``demo_analysis`` computed from the bag, writes the run's plots and exits 0
 only if every check holds (1: a check failed; 2: the run itself failed; 130: Ctrl-C).
+``--law`` (the controller's and the planner's ``law``) and ``--payload`` (the simulator's
+``payload_mass``, ``payload_position``: a point mass the controller does not know) go into a
+copy of the stack's parameter file in the run's folder, which the launch file is given.
 Every process it started is ended when it exits, whatever the reason.
 """
 
@@ -40,6 +43,8 @@ class RunFailed(RuntimeError):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from cea_arm_model.control_law import LAWS
+
     parser = argparse.ArgumentParser(
         prog="ros2 run cea_arm_bringup demo",
         description="Run the report's scenario (quintic q_di->q_df in 0.5 s, minimum-time move to q_i, "
@@ -55,7 +60,47 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timeout", type=float, default=120.0,
                         help="wall time [s] allowed for start-up and for each motion (default 120)")
     parser.add_argument("--no-plots", action="store_true", help="skip writing the plots and the animation")
+    parser.add_argument("--law", choices=LAWS, default=LAWS[0],
+                        help="the controller's control law (default %(default)s); the planner's tracking bound "
+                             "follows it")
+    parser.add_argument("--payload", type=_payload_mass, default=0.0, metavar="KG",
+                        help="mass [kg] of a point payload at the tool, in the simulator only (the controller's "
+                             "model stays nominal); default 0")
+    parser.add_argument("--payload-position", type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
+                        help="payload position [m] in the tool frame (default 0 0 0)")
     return parser
+
+
+def _payload_mass(text: str) -> float:
+    """argparse type: a finite mass >= 0 [kg]."""
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of kg: {text!r}") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite mass >= 0 kg, got {text}")
+    return value
+
+
+def write_stack_parameters(path: Path, law: str, payload_mass: float, payload_position) -> Path:
+    """The installed stack parameter file with ``law`` in its /** section and the payload in the
+    simulator's, written to ``path`` (for the launch file's ``params_file``)."""
+    import yaml
+    from ament_index_python.packages import get_package_share_directory
+
+    source = Path(get_package_share_directory("cea_arm_bringup")) / "config" / "stack.yaml"
+    doc = yaml.safe_load(source.read_text())
+    for section in ("/**", SIM_NODE):
+        if not isinstance(doc.get(section, {}).get("ros__parameters"), dict):
+            doc.setdefault(section, {})["ros__parameters"] = {}
+    doc["/**"]["ros__parameters"]["law"] = law
+    sim = doc[SIM_NODE]["ros__parameters"]
+    sim["payload_mass"] = float(payload_mass)
+    sim["payload_position"] = [float(v) for v in payload_position]
+    path.write_text(f"# {source} with the demo's --law and --payload\n" + yaml.safe_dump(doc, sort_keys=False))
+    return path
 
 
 class Progress:
@@ -199,8 +244,10 @@ def run(args, ros_args) -> int:
 
     mode = "realtime" if args.realtime else "lockstep"
     scenario = report_scenario()
+    params_file = write_stack_parameters(out_dir / "stack.yaml", args.law, args.payload, args.payload_position)
     try:
         stack = _stack_nodes({
+            "params_file": str(params_file.resolve()),
             "namespace": _namespace(ros_args), "mode": mode, "record": "true", "bag": str(bag.resolve()),
             # The recorder's log times are simulated time; the controller and the planner
             # never read their node clock, so the launch file does not give it to them.
@@ -219,7 +266,7 @@ def run(args, ros_args) -> int:
     env = ros_environment(domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     progress(f"mode {mode}, ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; "
-             f"bag {bag}; output folder {out_dir}")
+             f"bag {bag}; output folder {out_dir}; {_law_and_payload(args)}; parameters {params_file}")
     group = ProcessGroup(env=env, log_dir=out_dir / "logs")
     client = None
     sim_span = wall_span = float("nan")
@@ -285,6 +332,7 @@ def run(args, ros_args) -> int:
         print(f"demo FAILED: cannot evaluate the run from {bag}: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
     wall_total = time.monotonic() - wall0
+    print(f"\n{_law_and_payload(args)}", flush=True)
     print(format_summary(summary, sim_span, wall_span), flush=True)
     print(f"whole demo: {wall_total:.2f} s wall (start-up, scenario, analysis)", flush=True)
     plots = []
@@ -301,6 +349,7 @@ def run(args, ros_args) -> int:
             print(f"demo: could not write the animation: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
     record = {
         "bag": str(bag), "mode": mode, "domain_id": domain_id, "passed": summary.passed,
+        "law": args.law, "payload_mass": args.payload, "payload_position": list(args.payload_position),
         "max_tracking_error": summary.max_tracking_error.tolist(), "peak_torque": summary.peak_torque.tolist(),
         "torque_limit": summary.torque_limit.tolist(), "path_error": summary.path_error,
         "path_error_bound": summary.path_error_bound,
@@ -331,6 +380,13 @@ def _stack_nodes(arguments: dict, log) -> list:
         raise RunFailed(f"{path} with {arguments} starts no node named {', '.join(missing)}; "
                         f"the demo needs {', '.join(STACK_NODES)}")
     return [node for node in nodes if node.name != SIM_NODE] + [node for node in nodes if node.name == SIM_NODE]
+
+
+def _law_and_payload(args) -> str:
+    """One line: the law and the payload of the run."""
+    payload = (f"payload {args.payload:g} kg at {list(args.payload_position)} m in the tool frame (simulator only; "
+               "the controller's model is nominal)" if args.payload > 0 else "no payload")
+    return f"law {args.law}; {payload}"
 
 
 def _recorder_follows(client, topics) -> bool:

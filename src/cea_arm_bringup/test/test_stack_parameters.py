@@ -84,6 +84,9 @@ def test_the_planner_bound_takes_the_controller_gains(specs):
     assert controller.type == planner.type and controller.default == planner.default
     assert "must equal the controller's kp" in planner.description
     np.testing.assert_allclose(planner.default, design_pd_gains(load_params(), 1e-3).kp, rtol=1e-12)
+    controller_law, planner_law = specs["cea_arm_controller"]["law"], specs["cea_arm_planner"]["law"]
+    assert (controller_law.type, controller_law.default, controller_law.read_only) == \
+        (planner_law.type, planner_law.default, planner_law.read_only) == (str, "pd_gravity", True)
 
 
 def test_rcl_reads_the_stack_file_as_written(stack, ros_domain_id):

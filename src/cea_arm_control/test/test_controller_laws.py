@@ -11,9 +11,9 @@ state must give the same tracking error and torques at every 1 ms stamp:
 * ERROR_TOLERANCE = 1e-9 rad on q_d - q and TORQUE_TOLERANCE = 1e-6 N m on the command.
   The two sides do the same arithmetic (RK4 of the same model, the law's reference vs its
   compiled kernel: one Newton-Euler pass instead of A v + C + G, which differ by rounding,
-  ~1e-12 relative); a stable closed loop keeps that at rounding level (measured: a few
-  1e-15 rad and 1e-9 N m), while a missed or late command (1 ms of a wrong torque) or a
-  payload missing on one side (mm of sag) is far outside them.
+  ~1e-12 relative); a stable closed loop keeps that at rounding level, while a missed or
+  late command (1 ms of a wrong torque) or a payload missing on one side (mm of sag) is far
+  outside them.
 
 The measured state where the move starts is also the sweep's starting point, the rest where
 the law holds the payload (``hold_equilibrium``), to SAG_TOLERANCE = 1e-6 rad.

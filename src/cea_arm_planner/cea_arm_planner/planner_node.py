@@ -55,8 +55,9 @@ def _check_frame(value, name: str) -> None:
 
 def parameter_spec() -> ParameterSpec:
     """The planner's parameters; ``kp`` is the controller's parameter (same name, same default)."""
-    gains = gain_parameters(" The planner's tracking bound uses kp and law (not kd): each must equal the "
-                            "controller's (set them for both in the /** section of the stack's parameter file).")
+    gains = gain_parameters(" The planner's tracking bound uses kp and law (not kd): they must equal the "
+                            "controller's kp and law (set them for both in the /** section of the stack's "
+                            "parameter file).")
     return ParameterSpec(
         Param("base_frame", str, "base", "Name of frame 0 (the arm's base); cartesian_goal must use it or an "
               "empty frame_id.", validator=_check_frame),

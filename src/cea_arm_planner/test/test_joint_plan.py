@@ -201,3 +201,34 @@ def test_the_controller_tracks_the_minimum_time_move_within_the_tolerance():
     assert worst_error(plan.duration) < TOLERANCE
     # Without the constraint the same move at the report's / torque bound is not tracked within it.
     assert worst_error(max(plan.report_bound, plan.torque_bound)) > TOLERANCE
+
+
+def test_under_computed_torque_the_tracking_bound_gives_way_to_the_torque_bound():
+    """The demo's minimum-time move q_df -> q_i: stretched by the PD tracking bound under pd_gravity;
+    under computed_torque the longest of the report's and the torque bound, shorter."""
+    kp = _gains().kp
+    pd = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                         tracking_kp=kp, tracking_tolerance=TOLERANCE)
+    ct = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                         tracking_kp=kp, tracking_tolerance=TOLERANCE, law="computed_torque")
+    assert pd.bound == "tracking" and pd.stretched
+    assert ct.tracking_bound == 0.0 and ct.bound in ("report", "torque")
+    assert ct.duration == max(ct.report_bound, ct.torque_bound) == max(pd.report_bound, pd.torque_bound)
+    assert ct.duration < pd.duration
+    assert "computed torque feeds the dynamics forward: no PD tracking bound" in ct.note
+    with pytest.raises(ValueError, match="law: must be one of"):
+        plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01, law="pid")
+
+
+@pytest.mark.slow
+def test_computed_torque_tracks_its_shorter_minimum_time_move():
+    """Closed loop with the model: computed torque at its designed gains tracks the move the planner
+    gives it (no tracking bound) within the tolerance and without reaching the torque limits."""
+    gains = design_pd_gains(PARAMS, CONTROL_PERIOD, law="computed_torque")
+    plan = plan_joint_move(PARAMS, Q_DF, Q_I, duration=0.0, mu2=MU2, sample_period=0.01,
+                           tracking_kp=_gains().kp, tracking_tolerance=TOLERANCE, law="computed_torque")
+    run = simulate_tracking(PARAMS, functools.partial(quintic, Q_DF, Q_I, plan.duration), gains.kp, gains.kd,
+                            t_final=plan.duration, control_period=CONTROL_PERIOD, q0=Q_DF, t_end=plan.duration + 0.3,
+                            law="computed_torque", hard_stops=True)
+    assert run.within_error(TOLERANCE), run.summary()
+    assert run.within_torque_limits(), run.summary()

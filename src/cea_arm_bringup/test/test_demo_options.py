@@ -1,0 +1,42 @@
+"""The demo's --law and --payload options: parsing, refusals, and the parameter file they become."""
+
+import pytest
+import yaml
+
+from cea_arm_bringup.demo import SIM_NODE, build_parser, write_stack_parameters
+from cea_arm_control.controller_node import parameter_spec as controller_spec
+from cea_arm_model import load_params
+from cea_arm_planner.planner_node import parameter_spec as planner_spec
+from cea_arm_sim.sim_node import parameter_spec as sim_spec
+
+
+def test_defaults_are_the_reports_law_and_no_payload():
+    args = build_parser().parse_args([])
+    assert args.law == "pd_gravity" and args.payload == 0.0 and args.payload_position == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--law", "pid"], "invalid choice: 'pid'"),
+    (["--payload", "-1"], "must be a finite mass >= 0 kg, got -1"),
+    (["--payload", "nan"], "must be a finite mass >= 0 kg, got nan"),
+    (["--payload", "heavy"], "not a number of kg"),
+])
+def test_bad_options_are_refused(capsys, argv, words):
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(argv)
+    assert exc.value.code == 2 and words in capsys.readouterr().err
+
+
+def test_the_options_become_a_stack_parameter_file_the_nodes_accept(tmp_path):
+    args = build_parser().parse_args(["--law", "computed_torque", "--payload", "2.5",
+                                      "--payload-position", "0", "0.1", "0"])
+    path = write_stack_parameters(tmp_path / "stack.yaml", args.law, args.payload, args.payload_position)
+    doc = yaml.safe_load(path.read_text())
+    shared, sim = doc["/**"]["ros__parameters"], doc[SIM_NODE]["ros__parameters"]
+    assert shared["law"] == "computed_torque"
+    assert sim["payload_mass"] == 2.5 and sim["payload_position"] == [0.0, 0.1, 0.0]
+    arm = load_params()
+    controller_spec(arm).check("law", shared["law"])
+    planner_spec().check("law", shared["law"])
+    for name, value in sim.items():
+        sim_spec(arm).check(name, value)
