@@ -1,5 +1,7 @@
 """Per-update compute time of the controller node, as a fraction of its 1 ms period (goal p99 <= 0.2).
 
+Both control laws by default (``--law``): PD + gravity and computed torque, one node run each.
+
 The node times each joint_states callback itself and logs, at shutdown, p50 / p99 / max
 of (1) the update's compute time, from the callback's entry to both messages being
 ready (parsing and reordering the state, trajectory sampling, G(q), the law, saturation,
@@ -15,11 +17,12 @@ it, stops it and prints both. Sources of states:
   for each answer (no simulator; isolates the controller).
 
 It also times, in this process, the same per-update arithmetic without ROS in a hot
-loop (``TrajectorySampler.segment_at`` + ``PdGravityLaw.update``) for comparison: the
+loop (``TrajectorySampler.segment_at`` + the law's ``update``) for comparison: the
 node's number is higher because each update runs with cold caches between messages,
 on a machine shared with the simulator and the test processes.
 
 Usage: source scripts/env.sh && python bench/bench_controller.py [--source sim|feeder] [--seconds S]
+       [--law pd_gravity|computed_torque|both]
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
 """
 
@@ -38,7 +41,7 @@ from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cea_arm_control.pd_gravity_law import PdGravityLaw, gravity_function
+from cea_arm_control.pd_gravity_law import make_law
 from cea_arm_control.trajectory_sampler import DesiredState, TrajectorySampler, validate_trajectory
 from cea_arm_model import load_params, quintic
 from cea_arm_model.scenario import load_report_scenario
@@ -63,15 +66,17 @@ def quintic_trajectory(sc, names) -> JointTrajectory:
     return msg
 
 
-def in_process_reference(params, sc, n=20000):
+def in_process_reference(params, sc, law_name="pd_gravity", n=20000):
     """(p50, p99) [s] of the node's per-update arithmetic in this process, no ROS: state
-    lists to an array, TrajectorySampler.segment_at, PdGravityLaw.update, three tolist()."""
+    lists to an array, TrajectorySampler.segment_at, the law's update, three tolist()."""
     names = params.joint_names
     zeros = np.zeros((2, 6))
     pts = [dict(positions=p, velocities=v, accelerations=a) for p, v, a in zip([sc.q_di, sc.q_df], zeros, zeros)]
     traj = validate_trajectory(names, pts, [0.0, sc.t_f], names, params.q_min, params.q_max)
     sampler = TrajectorySampler(traj, 0, 0, DesiredState.hold(sc.q_di))
-    law = PdGravityLaw(np.full(6, 1e3), np.full(6, 10.0), params.torque_limit, gravity_function(params))
+    gains = {"kp": np.full(6, 1e3), "kd": np.full(6, 10.0), "computed_torque_kp": np.full(6, 1e3),
+             "computed_torque_kd": np.full(6, 60.0), "torque_limits": params.torque_limit}
+    law = make_law(law_name, params, gains)
     position, velocity = list(sc.q_di), [0.0] * 6
     out = np.zeros((4, 6))
     d = np.empty(n)
@@ -85,12 +90,12 @@ def in_process_reference(params, sc, n=20000):
     return np.percentile(d * 1e-9, [50, 99])
 
 
-def run_sim(group, probe, sc, names, seconds):
+def run_sim(group, probe, sc, names, seconds, law):
     errors = []
     probe.node.create_subscription(JointState, "tracking_error", lambda m: errors.append(m.header.stamp), 1000)
     pub = probe.node.create_publisher(JointTrajectory, "joint_trajectory", 10)
     group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
-    ctl = group.start("cea_arm_control", "controller", ["--ros-args", "-p", "use_sim_time:=true"])
+    ctl = group.start("cea_arm_control", "controller", ["--ros-args", "-p", "use_sim_time:=true", "-p", f"law:={law}"])
     if not probe.spin_until(lambda: pub.get_subscription_count() > 0 and len(errors) > 100, 60.0):
         raise RuntimeError("the loop did not start within 60 s")
     pub.publish(quintic_trajectory(sc, names))
@@ -103,12 +108,12 @@ def run_sim(group, probe, sc, names, seconds):
     return ctl
 
 
-def run_feeder(group, probe, sc, names, seconds):
+def run_feeder(group, probe, sc, names, seconds, law):
     answers = set()
     probe.node.create_subscription(
         JointState, "effort_commands", lambda m: answers.add(m.header.stamp.sec * NS + m.header.stamp.nanosec), 1000)
     pub = probe.node.create_publisher(JointState, "joint_states", 10)
-    ctl = group.start("cea_arm_control", "controller", [])
+    ctl = group.start("cea_arm_control", "controller", ["--ros-args", "-p", f"law:={law}"])
     msg = JointState(name=list(names), position=list(sc.q_di), velocity=[0.0] * 6)
     if not probe.spin_until(lambda: pub.get_subscription_count() > 0, 60.0):
         raise RuntimeError("controller did not subscribe within 60 s")
@@ -128,35 +133,47 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--source", choices=("sim", "feeder"), default="sim")
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds to run (default 5)")
+    ap.add_argument("--law", choices=("pd_gravity", "computed_torque", "both"), default="both",
+                    help="the controller's law (default: both, one run each)")
     args = ap.parse_args(argv)
     params, sc = load_params(), load_report_scenario()
-    domain, lock = domain_id_from_environment()
-    probe = TestNode(domain, "bench_controller_probe")
-    log_dir = Path(tempfile.mkdtemp(prefix="bench_controller_"))
-    try:
-        with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
-            run = run_sim if args.source == "sim" else run_feeder
-            ctl = run(group, probe, sc, params.joint_names, args.seconds)
-            group.stop(ctl, timeout=10.0)
-            text = ctl.log_text()
-    finally:
-        probe.close()
-        if lock is not None:
-            lock.close()
-    found = LINE.findall(text)
-    if len(found) != 3:
-        print("no timing lines in the controller's log:\n" + text[-3000:])
-        return 1
-    for what, count, p50, f50, p99, f99, mx, fmax in found:
-        print(f"controller node, {what}, over {count} updates ({args.source}):")
-        print(f"  p50 = {float(p50) * 1e3:.1f} us = {float(f50):.3f} of the 1 ms period")
-        goal = f"   (goal <= 0.2: {'met' if float(f99) <= 0.2 else 'NOT met'})" if what.startswith("update compute") else ""
-        print(f"  p99 = {float(p99) * 1e3:.1f} us = {float(f99):.3f} of the 1 ms period{goal}")
-        print(f"  max = {float(mx) * 1e3:.1f} us = {float(fmax):.3f} of the 1 ms period")
-    r50, r99 = in_process_reference(params, sc)
-    print(f"same arithmetic in this process without ROS, hot loop: p50 = {r50 * 1e6:.1f} us "
-          f"({r50 / PERIOD:.3f}), p99 = {r99 * 1e6:.1f} us ({r99 / PERIOD:.3f})")
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    laws = ("pd_gravity", "computed_torque") if args.law == "both" else (args.law,)
+    p99_of = {}
+    for law in laws:
+        print(f"--- law {law}")
+        print(f"machine load average (1 min) before the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+        domain, lock = domain_id_from_environment()
+        probe = TestNode(domain, "bench_controller_probe")
+        log_dir = Path(tempfile.mkdtemp(prefix="bench_controller_"))
+        try:
+            with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
+                run = run_sim if args.source == "sim" else run_feeder
+                ctl = run(group, probe, sc, params.joint_names, args.seconds, law)
+                group.stop(ctl, timeout=10.0)
+                text = ctl.log_text()
+        finally:
+            probe.close()
+            if lock is not None:
+                lock.close()
+        found = LINE.findall(text)
+        if len(found) != 3:
+            print("no timing lines in the controller's log:\n" + text[-3000:])
+            return 1
+        for what, count, p50, f50, p99, f99, mx, fmax in found:
+            print(f"controller node ({law}), {what}, over {count} updates ({args.source}):")
+            print(f"  p50 = {float(p50) * 1e3:.1f} us = {float(f50):.3f} of the 1 ms period")
+            goal = f"   (goal <= 0.2: {'met' if float(f99) <= 0.2 else 'NOT met'})" if what.startswith("update compute") else ""
+            print(f"  p99 = {float(p99) * 1e3:.1f} us = {float(f99):.3f} of the 1 ms period{goal}")
+            print(f"  max = {float(mx) * 1e3:.1f} us = {float(fmax):.3f} of the 1 ms period")
+            p99_of[(law, what)] = float(f99)
+        r50, r99 = in_process_reference(params, sc, law)
+        print(f"same arithmetic ({law}) in this process without ROS, hot loop: p50 = {r50 * 1e6:.1f} us "
+              f"({r50 / PERIOD:.3f}), p99 = {r99 * 1e6:.1f} us ({r99 / PERIOD:.3f})")
+        print(f"machine load average (1 min) after the run: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    if len(laws) == 2:
+        for what in ("update compute time", "update compute CPU time"):
+            a, b = p99_of[("pd_gravity", what)], p99_of[("computed_torque", what)]
+            print(f"{what}, p99 computed_torque / pd_gravity = {b / a:.2f} (same machine, consecutive runs)")
     return 0
 
 
