@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cea_arm_model import ArmParams, TorqueCheck, gravity_torque, inverse_dynamics, minimum_time, quintic
+from cea_arm_model import ArmParams, TorqueCheck, inverse_dynamics, minimum_time, quintic
 from cea_arm_model.checks import joint_vector
 from cea_arm_model.control_law import check_law
 
