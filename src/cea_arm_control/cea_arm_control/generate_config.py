@@ -33,7 +33,9 @@ def _comment(text: str) -> str:
 
 
 def _fmt(v) -> str:
-    return "[" + ", ".join(repr(float(x)) for x in v) + "]"  # full precision
+    """Values to 12 significant digits: the design's last bits differ between machines (its
+    optimiser's floating-point path), and the committed file must not."""
+    return "[" + ", ".join(repr(float(f"{float(x):.12g}")) for x in v) + "]"
 
 
 def _params_block(kp: np.ndarray, kd: np.ndarray, computed_torque=None) -> str:

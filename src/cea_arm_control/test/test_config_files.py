@@ -21,8 +21,9 @@ def design():
 
 def test_committed_default_gains_equal_the_design(design):
     kp, kd = read_gains(CONFIG / DESIGNED_GAINS_FILE)
-    np.testing.assert_allclose(kp, design.kp, rtol=1e-12)
-    np.testing.assert_allclose(kd, design.kd, rtol=1e-12)
+    # The file holds 12 significant digits: at most half a unit of the 12th digit off.
+    np.testing.assert_allclose(kp, design.kp, rtol=5e-12, atol=0)
+    np.testing.assert_allclose(kd, design.kd, rtol=5e-12, atol=0)
 
 
 def test_committed_report_gains_equal_the_report_scenario():
