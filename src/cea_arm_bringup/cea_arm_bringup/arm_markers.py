@@ -41,6 +41,8 @@ from cea_arm_ros import node_main, qos
 from cea_arm_ros.parameters import Param, ParameterSpec, at_least, positive
 from cea_arm_ros.polled import passive_subscription, take_newest
 
+from .wire_template import WireTemplate
+
 PARAMETERS = ParameterSpec(
     Param("rate", float, 30.0, "marker frames per second [Hz] at most (steady clock); one per new joint_states",
           read_only=True, validator=positive),
@@ -50,6 +52,8 @@ PARAMETERS = ParameterSpec(
           read_only=True, validator=at_least(2)),
     Param("urdf", str, "", "URDF file published on robot_description; empty: the installed "
           "share/cea_arm_bringup/urdf/cea_arm.urdf", read_only=True),
+    Param("publish_robot_description", bool, True, "publish the URDF on robot_description; false where "
+          "robot_state_publisher publishes it (the stack's launch file decides: one publisher)", read_only=True),
 )
 
 FRAME = "base"
@@ -89,8 +93,13 @@ class MarkerBuilder:
     """Builds the MarkerArray of successive poses (``cea_arm_model.arm_geometry.ArmPose``), keeping
     the tool trail (the last ``trail_length`` tool positions); sizes from ``scale`` [m].
 
-    The markers are made once and updated in place (rclpy message objects are costly to
-    create): an array returned by ``build`` changes with the next call.
+    ``build`` returns the message (the markers are made once and updated in place: an array
+    returned by ``build`` changes with the next call); ``serialized`` returns the same
+    message's serialized bytes, ready to publish, by rewriting the numbers of a
+    ``WireTemplate`` (remade only when the plan or the goal changes), without converting
+    the message from Python. Each call adds the pose's tool point to the trail; the trail
+    always has ``trail_length`` points (until that many poses came, the first tool point
+    stands for the older ones: a line of zero length there), so its structure never changes.
     """
 
     def __init__(self, scale: float, trail_length: int):
@@ -105,14 +114,19 @@ class MarkerBuilder:
             arrow = _marker("joint_axes", i, Marker.ARROW, 0.0, LINK_RGBA)
             arrow.scale.x, arrow.scale.y = 0.25 * JOINT_SIZE * scale, 0.5 * JOINT_SIZE * scale
             arrow.scale.z = 0.3 * AXIS_LENGTH * scale
+            arrow.points = [Point(), Point()]
             self.axes.append(arrow)
         self.tool = _marker("tool", 0, Marker.SPHERE, TOOL_SIZE * scale, TOOL_RGBA)
         self.trail = _marker("trail", 0, Marker.LINE_STRIP, TRAIL_WIDTH * scale, TOOL_RGBA)
-        self._trail_points = collections.deque(maxlen=int(trail_length))
-        self._trail_colours: dict[int, list] = {}      # trail length -> its fading colours
+        self._trail_points = collections.deque(maxlen=int(trail_length))   # tool positions (3,) [m]
+        self.trail.colors = [_rgba((*TOOL_RGBA[:3], a)) for a in trail_alpha(int(trail_length))]
+        self._version = 0                              # changes with the plan and the goal
+        self._template: WireTemplate | None = None
+        self._template_version = None
 
     def set_plan(self, path: np.ndarray) -> None:
         """The planned tool path (K, 3) [m]; K < 2 removes it."""
+        self._version += 1
         if len(path) < 2:
             self.plan = None
             return
@@ -121,35 +135,80 @@ class MarkerBuilder:
 
     def set_goal(self, position: np.ndarray) -> None:
         """The goal tool position (3,) [m]."""
+        self._version += 1
         self.goal = _marker("goal", 0, Marker.SPHERE, 2 * TOOL_SIZE * self.scale, GOAL_RGBA)
         self.goal.pose.position = _points(np.reshape(position, (1, 3)))[0]
 
-    def _fading(self, n: int) -> list:
-        if n not in self._trail_colours:
-            self._trail_colours[n] = [_rgba((*TOOL_RGBA[:3], a)) for a in trail_alpha(n)]
-        return self._trail_colours[n]
+    def _values(self, pose) -> dict:
+        """The numbers of one frame: {"links", "joints", "axes", "tool", "trail"} points (.., 3) [m]
+        and "colours" (12, 4) (joints, then axes); adds the tool point to the trail."""
+        tool = np.array(pose.tool, dtype=float)
+        while len(self._trail_points) < self._trail_points.maxlen - 1:
+            self._trail_points.append(tool)
+        self._trail_points.append(tool)
+        origins = pose.origins[1:7]
+        colours = np.asarray(pose.colours, dtype=float)
+        return {"links": pose.path, "joints": origins, "colours": np.concatenate([colours, colours]),
+                "axes": np.stack([origins, origins + AXIS_LENGTH * self.scale * pose.axes], axis=1),
+                "tool": np.reshape(pose.tool, (1, 3)), "trail": np.array(self._trail_points)}
+
+    def _markers(self) -> list:
+        markers = [self.links, self.joints, *self.axes, self.tool, self.trail]
+        return markers + [m for m in (self.plan, self.goal) if m is not None]
+
+    def _message(self, values: dict, stamp) -> MarkerArray:
+        """The MarkerArray holding ``values`` at ``stamp``."""
+        self.links.points = _points(values["links"])
+        self.joints.points = _points(values["joints"])
+        for i, (arrow, colour) in enumerate(zip(self.axes, values["colours"][:6].tolist())):
+            arrow.points = _points(values["axes"][i])
+            arrow.color = _rgba(colour)
+            self.joints.colors[i] = _rgba(colour)
+        self.tool.pose.position = _points(values["tool"])[0]
+        self.trail.points = _points(values["trail"])
+        markers = self._markers()
+        for m in markers:                              # each its own stamp object (template slots)
+            m.header.stamp.sec, m.header.stamp.nanosec = stamp.sec, stamp.nanosec
+        return MarkerArray(markers=markers)
+
+    def _slots(self) -> dict:
+        """{slot: (kind, [(object, attribute), ...])} of the fields that change from frame to frame:
+        the stamps, the colours (joints, then axes) and every point coordinate, in ``_points_of``'s order."""
+        xyz = (lambda points: [(p, a) for p in points for a in "xyz"])
+        rgba = (lambda colours: [(c, a) for c in colours for a in "rgba"])
+        markers = self._markers()
+        points = self.links.points + self.joints.points + [p for a in self.axes for p in a.points]
+        points += [self.tool.pose.position] + self.trail.points
+        return {
+            "sec": ("int32", [(m.header.stamp, "sec") for m in markers]),
+            "nanosec": ("uint32", [(m.header.stamp, "nanosec") for m in markers]),
+            "colours": ("float32", rgba(self.joints.colors) + rgba([a.color for a in self.axes])),
+            "points": ("float64", xyz(points)),
+        }
+
+    def _points_of(self, values: dict) -> np.ndarray:
+        """The point coordinates of ``values`` in the order of the "points" slot, (K, 3) [m]."""
+        parts = [values[k] for k in ("links", "joints", "axes", "tool", "trail")]
+        return np.concatenate([np.reshape(p, (-1, 3)) for p in parts])
 
     def build(self, pose, stamp) -> MarkerArray:
-        """Markers of ``pose`` (one configuration) at ``stamp``; its tool point joins the trail."""
-        self.links.points = _points(pose.path)
-        self.joints.points = _points(pose.origins[1:7])
-        ends = pose.origins[1:7] + AXIS_LENGTH * self.scale * pose.axes
-        for i, (arrow, colour) in enumerate(zip(self.axes, pose.colours.tolist())):
-            arrow.points = _points((pose.origins[i + 1], ends[i]))
-            arrow.color = _rgba(colour)
-            self.joints.colors[i] = arrow.color
-        tool = _points(np.reshape(pose.tool, (1, 3)))[0]
-        self.tool.pose.position = tool
-        self._trail_points.append(tool)
-        markers = [self.links, self.joints, *self.axes, self.tool]
-        if len(self._trail_points) >= 2:
-            self.trail.points = list(self._trail_points)
-            self.trail.colors = self._fading(len(self._trail_points))
-            markers.append(self.trail)
-        markers += [m for m in (self.plan, self.goal) if m is not None]
-        for m in markers:
-            m.header.stamp = stamp
-        return MarkerArray(markers=markers)
+        """Markers of ``pose`` (one configuration) at ``stamp`` (builtin_interfaces/Time)."""
+        return self._message(self._values(pose), stamp)
+
+    def serialized(self, pose, stamp) -> bytes:
+        """``serialize_message(build(pose, stamp))``, from the template when its structure holds."""
+        values = self._values(pose)
+        if self._template is None or self._version != self._template_version:
+            msg = self._message(values, stamp)
+            self._template, self._template_version = WireTemplate(msg, self._slots()), self._version
+            return self._template.tobytes()
+        template = self._template
+        n = len(self._markers())
+        template.fill("sec", np.full(n, stamp.sec))
+        template.fill("nanosec", np.full(n, stamp.nanosec))
+        template.fill("colours", values["colours"])
+        template.fill("points", self._points_of(values))
+        return template.tobytes()
 
 
 class ArmMarkers(Node):
@@ -159,7 +218,7 @@ class ArmMarkers(Node):
         super().__init__("cea_arm_markers", **kwargs)
         values = PARAMETERS.declare(self)
         urdf = Path(values["urdf"]) if values["urdf"] else installed_urdf()
-        if not urdf.is_file():
+        if values["publish_robot_description"] and not urdf.is_file():
             raise ValueError(f"urdf: no URDF file at {urdf} (build and install cea_arm_bringup, or regenerate it: "
                              f"python3 -m cea_arm_model.urdf -o {urdf})")
         self.params = load_params()
@@ -168,8 +227,10 @@ class ArmMarkers(Node):
         self.plan_points = int(values["plan_points"])
         self.frames_published = 0
         self._last_stamp = None
-        self._description_pub = self.create_publisher(String, "robot_description", qos.ROBOT_DESCRIPTION)
-        self._description_pub.publish(String(data=urdf.read_text()))
+        self._description_pub = None
+        if values["publish_robot_description"]:
+            self._description_pub = self.create_publisher(String, "robot_description", qos.ROBOT_DESCRIPTION)
+            self._description_pub.publish(String(data=urdf.read_text()))
         self._markers_pub = self.create_publisher(MarkerArray, "arm_markers", qos.ARM_MARKERS)
         self._states = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
@@ -177,8 +238,9 @@ class ArmMarkers(Node):
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.CARTESIAN_GOAL)
         self.create_timer(1.0 / float(values["rate"]), self.publish_frame,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"robot_description from {urdf}; arm_markers at up to {values['rate']} Hz "
-                               f"in frame '{FRAME}'")
+        description = (f"robot_description from {urdf}" if values["publish_robot_description"]
+                       else "robot_description not published here (publish_robot_description false)")
+        self.get_logger().info(f"{description}; arm_markers at up to {values['rate']} Hz in frame '{FRAME}'")
 
     def _joint_order(self, names, what: str):
         """Indices of joint1..joint6 in ``names``, or None (logged) when one is missing."""
@@ -209,7 +271,7 @@ class ArmMarkers(Node):
         if q is None:
             return False
         self._last_stamp = msg.header.stamp
-        self._markers_pub.publish(self.builder.build(arm_pose(self.params, q), msg.header.stamp))
+        self._markers_pub.publish(self.builder.serialized(arm_pose(self.params, q), msg.header.stamp))
         self.frames_published += 1
         return True
 

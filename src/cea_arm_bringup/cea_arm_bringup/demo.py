@@ -1,7 +1,8 @@
 """``ros2 run cea_arm_bringup demo``: the report's scenario on the whole stack, recorded and checked.
 
-Starts the simulator, controller, planner and recorder as separate processes, as the
-stack's launch file ``stack.launch.xml`` describes them (read by ``launch_xml``), through
+Starts the simulator, controller, planner, recorder and the 3D view (``arm_markers``, which
+also publishes ``robot_description``: the demo runs no robot_state_publisher) as separate
+processes, as the stack's launch file ``stack.launch.xml`` describes them (read by ``launch_xml``), through
 the executables users run (ament index, ``lib/<pkg>/<exe>``), all with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` on one ROS_DOMAIN_ID (the caller's, or a free
 one), plays the scenario through the planner's topics (``demo_scenario``), waits for each
@@ -28,6 +29,10 @@ EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: Node names the demo needs from the launch file; the simulator starts last (see ``run``).
 SIM_NODE = "cea_arm_sim"
 STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
+#: The 3D view (unless --no-markers): it reads joint_states, joint_trajectory and the goals.
+MARKERS_NODE = "cea_arm_markers"
+#: What the view adds to the bag.
+MARKER_TOPICS = ("arm_markers", "robot_description")
 #: Topics the verdicts need in the bag: the recorder must be subscribed before motion starts.
 RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
                    "joint_goal", "planner_status")
@@ -55,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timeout", type=float, default=120.0,
                         help="wall time [s] allowed for start-up and for each motion (default 120)")
     parser.add_argument("--no-plots", action="store_true", help="skip writing the plots and the animation")
+    parser.add_argument("--no-markers", action="store_true",
+                        help="do not start arm_markers (no arm_markers / robot_description in the bag)")
     return parser
 
 
@@ -199,19 +206,24 @@ def run(args, ros_args) -> int:
 
     mode = "realtime" if args.realtime else "lockstep"
     scenario = report_scenario()
+    markers = not args.no_markers
     try:
         stack = _stack_nodes({
             "namespace": _namespace(ros_args), "mode": mode, "record": "true", "bag": str(bag.resolve()),
+            # The 3D view, and arm_markers publishing robot_description: the demo needs no TF,
+            # and starts the same processes on every install.
+            "markers": str(markers).lower(), "robot_state_publisher": "false",
             # The recorder's log times are simulated time; the controller and the planner
             # never read their node clock, so the launch file does not give it to them.
             "use_sim_time": "true",
-            # Time 0 waits until the controller, planner and recorder listen to joint_states
-            # (the recorder reads /clock from its start), so the bag holds the run from time 0.
-            "start_subscribers": "3",
-            # A plan waits until the three readers of joint_trajectory match: the controller,
-            # the recorder and the demo's own node (it reads each plan's duration).
-            "wait_for_subscribers": "3",
-        }, progress)
+            # Time 0 waits until the controller, planner, recorder (and arm_markers) listen to
+            # joint_states (the recorder reads /clock from its start), so the bag holds the run
+            # from time 0.
+            "start_subscribers": str(3 + markers),
+            # A plan waits until the readers of joint_trajectory match: the controller, the
+            # recorder, the demo's own node (it reads each plan's duration) and arm_markers.
+            "wait_for_subscribers": str(3 + markers),
+        }, progress, markers)
     except (LaunchFileError, RunFailed) as err:
         print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
@@ -247,16 +259,20 @@ def run(args, ros_args) -> int:
                     "the simulator's /clock to advance (simulator and controller in the loop)")
         progress(f"simulator running, t = {client.sim_time:.3f} s")
         names = {node.name or node.executable for node in stack}
+        recorded = RECORDED_TOPICS + (MARKER_TOPICS if markers else ())
         _spin_until(client, group,
                     lambda: "cea_arm_planner" in client.subscribers_of("cartesian_goal")
                     and "cea_arm_planner" in client.subscribers_of("joint_states")
-                    and _recorder_follows(client, RECORDED_TOPICS),
-                    args.timeout, "the planner, the controller and the recorder to subscribe to their topics")
+                    and _recorder_follows(client, recorded)
+                    and (not markers or all(MARKERS_NODE in client.subscribers_of(t)
+                                            for t in ("joint_goal", "cartesian_goal", "joint_trajectory"))),
+                    args.timeout, "the planner, the controller, the recorder (and arm_markers) to subscribe "
+                                  "to their topics")
         # The graph shows the endpoints; give the nodes' own matching a moment too (the
         # planner also waits for its readers: wait_for_subscribers).
         t_ready = time.monotonic()
         _spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, args.timeout, "the nodes to match")
-        progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(RECORDED_TOPICS)}")
+        progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(recorded)}")
         wall_start, sim_start = time.monotonic(), client.sim_time
         for k, motion in enumerate(scenario.motions, 1):
             progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
@@ -318,18 +334,20 @@ def run(args, ros_args) -> int:
     return EXIT_CHECKS_FAILED
 
 
-def _stack_nodes(arguments: dict, log) -> list:
+def _stack_nodes(arguments: dict, log, markers: bool = False) -> list:
     """The nodes of ``stack.launch.xml`` with ``arguments``, in the demo's start order: the
-    file's order, the simulator moved last. Raises RunFailed if one of STACK_NODES is missing
-    (for example its package is not installed: ``log`` says which)."""
+    file's order, the simulator moved last. Raises RunFailed if one of STACK_NODES (and
+    MARKERS_NODE if ``markers``) is missing (for example its package is not installed: ``log``
+    says which)."""
     from .launch_xml import load_launch, stack_launch_file
 
     path = stack_launch_file()
     nodes = load_launch(path, arguments, log=log)
-    missing = [name for name in STACK_NODES if name not in {node.name for node in nodes}]
+    needed = STACK_NODES + ((MARKERS_NODE,) if markers else ())
+    missing = [name for name in needed if name not in {node.name for node in nodes}]
     if missing:
         raise RunFailed(f"{path} with {arguments} starts no node named {', '.join(missing)}; "
-                        f"the demo needs {', '.join(STACK_NODES)}")
+                        f"the demo needs {', '.join(needed)}")
     return [node for node in nodes if node.name != SIM_NODE] + [node for node in nodes if node.name == SIM_NODE]
 
 

@@ -16,11 +16,16 @@ The subset, with the meaning ``launch``/``launch_ros`` give it (doc/launch.md):
 * ``<node pkg= exec= name= namespace= output=>`` with ``<param from=/>`` (a parameter
   file), ``<param name= value=/>`` and ``<remap from= to=/>``;
 * ``if=``/``unless=`` on every action (``true``/``false``/``1``/``0``, any case);
-* substitutions ``$(var NAME)`` and ``$(find-pkg-share PKG)``, not nested.
+* substitutions ``$(var NAME)``, ``$(find-pkg-share PKG)`` and ``$(file-content PATH)``
+  (the file's text, as Jazzy's ``FileContent``), whose arguments may hold substitutions
+  (``$(file-content $(find-pkg-share P)/urdf/a.urdf)``); no quoting inside them.
 
 Anything else (a tag, an attribute, a substitution, text, an escape) is an error naming
-it and its line, never ignored. A node whose package is not in the ament index is
-skipped with a log line. No rclpy here; ``ament_index_python`` resolves packages.
+it and its line, never ignored. One thing only is skipped, never silently: a node whose
+package is not in the ament index (``robot_state_publisher`` on the PyPI set-up) is left
+out with a warning naming the node, its package and its line; the caller decides whether
+it can run without it (the demo fails when one of the nodes it needs is missing). No
+rclpy here; ``ament_index_python`` resolves packages.
 """
 
 from __future__ import annotations
@@ -53,7 +58,6 @@ _CHILDREN = {"arg": {"choice": {"value"}}, "node": {"param": {"name", "value", "
 _REQUIRED = {"arg": ("name",), "choice": ("value",), "let": ("name", "value"), "push-ros-namespace": ("namespace",),
              "push_ros_namespace": ("namespace",), "node": ("pkg", "exec"), "remap": ("from", "to")}
 _OUTPUTS = {"screen", "log", "both"}
-_SUBSTITUTION = re.compile(r"\$\(([^()]*)\)")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+\Z")
 
@@ -322,7 +326,8 @@ class _Reader:
                           self.lines[el])
 
     def substitute(self, el, attr: str, scope: _Scope, required: bool = False) -> str:
-        """The attribute's text with its ``$(var NAME)`` and ``$(find-pkg-share PKG)`` replaced.
+        """The attribute's text with its substitutions (``$(var NAME)``, ``$(find-pkg-share PKG)``,
+        ``$(file-content PATH)``, their arguments themselves substituted) replaced.
 
         ``required``: the attribute must be present and give a non-empty text (launch_ros
         refuses an empty parameter value, names and paths are never empty).
@@ -330,24 +335,49 @@ class _Reader:
         text = self.required(el, attr) if required else el.get(attr, "")
         if "\\" in text:
             raise self.error(el, f"{attr}={text!r}: escapes (backslashes) are outside this subset")
-        out, end = [], 0
-        for match in _SUBSTITUTION.finditer(text):
-            out.append(self.plain(el, attr, text, text[end:match.start()]))
-            out.append(self.substitution(el, attr, match.group(1), scope))
-            end = match.end()
-        out.append(self.plain(el, attr, text, text[end:]))
-        value = "".join(out)
+        value, end = self.parse_text(el, attr, text, 0, scope, inside=False)
         if required and not value:
             raise self.error(el, f"{attr}={text!r} is empty")
         return value
 
-    def plain(self, el, attr: str, text: str, part: str) -> str:
-        if "$(" in part:
-            raise self.error(el, f"{attr}={text!r}: unterminated or nested substitution (outside this subset)")
-        return part
+    def parse_text(self, el, attr: str, text: str, pos: int, scope: _Scope, inside: bool):
+        """(value, end) of the text from ``pos``: plain characters and ``$(...)``; inside a
+        substitution (an argument) it ends at whitespace or ')', outside at the end of the text."""
+        out = []
+        while pos < len(text):
+            if text.startswith("$(", pos):
+                value, pos = self.parse_substitution(el, attr, text, pos, scope)
+                out.append(value)
+                continue
+            char = text[pos]
+            if inside and (char.isspace() or char == ")"):
+                break
+            if inside and char in "'\"(":
+                raise self.error(el, f"{attr}={text!r}: {char!r} in a substitution's argument is outside "
+                                     "this subset (no quoting)")
+            out.append(char)
+            pos += 1
+        return "".join(out), pos
 
-    def substitution(self, el, attr: str, body: str, scope: _Scope) -> str:
-        kind, *args = body.split() or [""]
+    def parse_substitution(self, el, attr: str, text: str, pos: int, scope: _Scope):
+        """(value, end) of the ``$(KIND ARG...)`` at ``pos``; each ARG may hold substitutions."""
+        start, pos = pos, pos + 2
+        args = []
+        while True:
+            while pos < len(text) and text[pos].isspace():
+                pos += 1
+            if pos >= len(text):
+                raise self.error(el, f"{attr}={text!r}: unterminated substitution {text[start:]!r}")
+            if text[pos] == ")":
+                break
+            arg, pos = self.parse_text(el, attr, text, pos, scope, inside=True)
+            args.append(arg)
+        body = text[start + 2:pos]
+        return self.substitution(el, attr, body, args, scope), pos + 1
+
+    def substitution(self, el, attr: str, body: str, args: list, scope: _Scope) -> str:
+        """The value of ``$(body)``, whose words (kind first) evaluate to ``args``."""
+        kind, *args = args or [""]
         if kind == "var" and len(args) == 1:
             if args[0] not in scope.variables:
                 raise self.error(el, f"{attr}: $(var {args[0]}): no launch argument or let named "
@@ -361,5 +391,11 @@ class _Reader:
             except PackageNotFoundError as err:
                 raise self.error(el, f"{attr}: $(find-pkg-share {args[0]}): package not in the ament "
                                      "index") from err
+        if kind == "file-content" and len(args) == 1:
+            try:
+                return Path(args[0]).read_text()
+            except OSError as err:
+                raise self.error(el, f"{attr}: $(file-content {args[0]}): cannot read the file "
+                                     f"({err.strerror or err})") from err
         raise self.error(el, f"{attr}: substitution $({body}) is outside this subset "
-                             "(supported: $(var NAME), $(find-pkg-share PKG))")
+                             "(supported: $(var NAME), $(find-pkg-share PKG), $(file-content PATH))")

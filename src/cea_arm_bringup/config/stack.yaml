@@ -1,4 +1,4 @@
-# Parameters of the stack: simulator, controller, planner, recorder. The stack's launch file
+# Parameters of the stack: simulator, controller, planner, recorder, 3D view (arm_markers). The stack's launch file
 # loads this file; one node alone takes it with `--ros-args --params-file <this file>`.
 #
 # Each value is written once. Every parameter not set here takes its node's declared default
@@ -32,4 +32,7 @@ cea_arm_planner:
   ros__parameters: {}
 
 cea_arm_recorder:
+  ros__parameters: {}
+
+cea_arm_markers:
   ros__parameters: {}

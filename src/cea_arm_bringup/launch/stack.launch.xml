@@ -1,6 +1,7 @@
 <?xml version="1.0"?>
 <!--
-  The cea-arm stack: recorder (record:=true), controller, planner and simulator.
+  The cea-arm stack: recorder (record:=true), controller, planner, the 3D view (markers:=true:
+  arm_markers, and robot_state_publisher with the URDF for TF), and the simulator.
 
     ros2 launch cea_arm_bringup stack.launch.xml
     ros2 launch cea_arm_bringup stack.launch.xml mode:=realtime namespace:=/arm1
@@ -8,7 +9,7 @@
   `ros2 run cea_arm_bringup demo` starts its processes from this same file, read by
   cea_arm_bringup.launch_xml: keep to the subset it reads (doc/launch.md) - arg (with
   choice), let, group, push-ros-namespace, node with param (name/value or from) and remap,
-  if/unless, $(var NAME) and $(find-pkg-share PKG).
+  if/unless, $(var NAME), $(find-pkg-share PKG) and $(file-content PATH), nested.
   Nodes are listed in the order the demo starts them; it holds the simulator back until
   the others have found each other.
 -->
@@ -38,6 +39,18 @@
        description="The simulator holds time 0 until joint_states has this many subscribers (3: controller, planner and recorder, so the bag starts at time 0)"/>
   <arg name="wait_for_subscribers" default="1"
        description="A plan is sent once joint_trajectory has this many matched readers (1: the controller; 2 with the recorder)"/>
+  <arg name="markers" default="true" description="Start the 3D view: arm_markers (MarkerArray on arm_markers, frame base)">
+    <choice value="true"/>
+    <choice value="false"/>
+  </arg>
+  <arg name="robot_state_publisher" default="true"
+       description="With markers: start robot_state_publisher on the URDF (TF for RViz; it then publishes robot_description). false: arm_markers publishes robot_description instead. Skipped by the demo's reader where the package is not installed: pass false there">
+    <choice value="true"/>
+    <choice value="false"/>
+  </arg>
+  <!-- One publisher of robot_description: robot_state_publisher when it runs, else arm_markers. -->
+  <let name="markers_publish_description" value="true"/>
+  <let name="markers_publish_description" value="false" if="$(var robot_state_publisher)"/>
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
@@ -56,6 +69,17 @@
       <param from="$(var params_file)"/>
       <param name="wait_for_subscribers" value="$(var wait_for_subscribers)"/>
     </node>
+
+    <group if="$(var markers)">
+      <node pkg="cea_arm_bringup" exec="arm_markers" name="cea_arm_markers" output="screen">
+        <param from="$(var params_file)"/>
+        <param name="publish_robot_description" value="$(var markers_publish_description)"/>
+      </node>
+      <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher" output="screen"
+            if="$(var robot_state_publisher)">
+        <param name="robot_description" value="$(file-content $(find-pkg-share cea_arm_bringup)/urdf/cea_arm.urdf)"/>
+      </node>
+    </group>
 
     <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim" output="screen">
       <param from="$(var params_file)"/>

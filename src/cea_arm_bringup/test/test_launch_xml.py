@@ -36,8 +36,9 @@ def test_installed_file_is_the_source_file():
 
 
 def test_stack_defaults_exact_command_lines():
-    nodes = load_launch(STACK)
-    assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+    nodes = load_launch(STACK, is_installed=lambda pkg: pkg != "robot_state_publisher")
+    assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_markers",
+                                       "cea_arm_sim"]
     assert _commands(nodes) == {
         "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder",
                              "--params-file", PARAMS, "-p", "use_sim_time:=true", "-p", "output:=''"],
@@ -45,6 +46,9 @@ def test_stack_defaults_exact_command_lines():
                                "--params-file", PARAMS],
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner",
                             "--params-file", PARAMS, "-p", "wait_for_subscribers:=1"],
+        # robot_state_publisher (skipped: not installed) would publish robot_description.
+        "cea_arm_markers": ["cea_arm_bringup", "arm_markers", "--ros-args", "-r", "__node:=cea_arm_markers",
+                            "--params-file", PARAMS, "-p", "publish_robot_description:=false"],
         "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim",
                         "--params-file", PARAMS, "-p", "mode:=lockstep", "-p", "start_subscribers:=0"],
     }
@@ -54,8 +58,8 @@ def test_stack_with_the_demos_arguments(tmp_path):
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters: {}\n")
     nodes = load_launch(STACK, {"namespace": "/arm1", "mode": "realtime", "use_sim_time": "false",
-                                "params_file": str(params), "bag": "runs/b.mcap", "start_subscribers": "3",
-                                "wait_for_subscribers": "3"})
+                                "params_file": str(params), "bag": "runs/b.mcap", "start_subscribers": "4",
+                                "wait_for_subscribers": "4", "robot_state_publisher": "false"})
     ns = ["-r", "__ns:=/arm1", "--params-file", str(params)]
     assert _commands(nodes) == {
         "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder", *ns,
@@ -63,9 +67,11 @@ def test_stack_with_the_demos_arguments(tmp_path):
         "cea_arm_controller": ["cea_arm_control", "controller", "--ros-args", "-r", "__node:=cea_arm_controller",
                                *ns],
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner", *ns,
-                            "-p", "wait_for_subscribers:=3"],
+                            "-p", "wait_for_subscribers:=4"],
+        "cea_arm_markers": ["cea_arm_bringup", "arm_markers", "--ros-args", "-r", "__node:=cea_arm_markers", *ns,
+                            "-p", "publish_robot_description:=true"],
         "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim", *ns,
-                        "-p", "mode:=realtime", "-p", "start_subscribers:=3"],
+                        "-p", "mode:=realtime", "-p", "start_subscribers:=4"],
     }
 
 
@@ -75,8 +81,56 @@ def test_stack_namespace_forms(given, namespace):
 
 
 def test_record_false_skips_the_recorder():
-    nodes = load_launch(STACK, {"record": "false"})
-    assert [n.name for n in nodes] == ["cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+    nodes = load_launch(STACK, {"record": "false", "robot_state_publisher": "false"})
+    assert [n.name for n in nodes] == ["cea_arm_controller", "cea_arm_planner", "cea_arm_markers", "cea_arm_sim"]
+
+
+URDF = Path(get_package_share_directory("cea_arm_bringup")) / "urdf" / "cea_arm.urdf"
+
+
+def _markers_publish(nodes) -> str:
+    (markers,) = [n for n in nodes if n.name == "cea_arm_markers"]
+    return dict(markers.params)["publish_robot_description"]
+
+
+def test_one_publisher_of_robot_description():
+    """robot_state_publisher (where installed) publishes robot_description and arm_markers does
+    not; with robot_state_publisher:=false arm_markers does; markers:=false starts neither."""
+    installed = (lambda pkg: True)
+    nodes = load_launch(STACK, is_installed=installed)
+    assert [n.name for n in nodes][-3:] == ["cea_arm_markers", "robot_state_publisher", "cea_arm_sim"]
+    assert _markers_publish(nodes) == "false"
+    (rsp,) = [n for n in nodes if n.name == "robot_state_publisher"]
+    assert (rsp.package, rsp.executable, rsp.param_files) == ("robot_state_publisher", "robot_state_publisher", ())
+    assert rsp.params == (("robot_description", URDF.read_text()),)
+    nodes = load_launch(STACK, {"robot_state_publisher": "false"}, is_installed=installed)
+    assert "robot_state_publisher" not in [n.name for n in nodes] and _markers_publish(nodes) == "true"
+    names = [n.name for n in load_launch(STACK, {"markers": "false"}, is_installed=installed)]
+    assert names == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+
+
+def test_robot_description_reads_as_launch_ros_reads_a_parameter():
+    """launch_ros reads a substituted ``<param value=>`` as YAML: the URDF must come out of it as
+    one string, the same XML (whitespace apart: YAML folds the lines)."""
+    import yaml
+
+    (rsp,) = [n for n in load_launch(STACK, is_installed=lambda pkg: True) if n.name == "robot_state_publisher"]
+    text = dict(rsp.params)["robot_description"]
+    value = yaml.safe_load(text)
+    assert isinstance(value, str)
+    assert ET.canonicalize(value, strip_text=True) == ET.canonicalize(URDF.read_text(), strip_text=True)
+
+
+def test_robot_state_publisher_skipped_here_with_a_log_line_where_not_installed():
+    lines = []
+    names = [n.name for n in load_launch(STACK, log=lines.append)]
+    if package_installed("robot_state_publisher"):       # a Jazzy install: it starts
+        assert "robot_state_publisher" in names and lines == []
+    else:
+        assert "robot_state_publisher" not in names
+        assert len(lines) == 1 and re.search(r"stack.launch.xml:\d+: skipping node robot_state_publisher "
+                                             r"\(robot_state_publisher robot_state_publisher\): package "
+                                             r"'robot_state_publisher' is not installed", lines[0]), lines
 
 
 def test_stack_argument_errors():
@@ -95,7 +149,7 @@ def test_stack_argument_errors():
 def test_declared_arguments_and_their_documentation():
     args = declared_arguments(STACK)
     assert list(args) == ["namespace", "mode", "use_sim_time", "params_file", "record", "bag",
-                          "start_subscribers", "wait_for_subscribers"]
+                          "start_subscribers", "wait_for_subscribers", "markers", "robot_state_publisher"]
     assert all(args.values()), "every argument has a description"
     doc = DOC.read_text()
     for name in args:
@@ -132,6 +186,8 @@ def test_the_command_lines_parse_as_launch_would_type_them(ros_domain_id):
     assert (values["mode"], values["start_subscribers"]) == ("lockstep", 0)
     _, _, values = _as_rclpy_reads_it(by_name["cea_arm_planner"], ros_domain_id)
     assert values["wait_for_subscribers"] == 1
+    _, _, values = _as_rclpy_reads_it(by_name["cea_arm_markers"], ros_domain_id)
+    assert values["publish_robot_description"] is False
     recorder = next(n for n in load_launch(STACK, {"bag": "runs/x.mcap", "namespace": "/arm1"})
                     if n.name == "cea_arm_recorder")
     _, ns, values = _as_rclpy_reads_it(recorder, ros_domain_id)
@@ -181,6 +237,22 @@ def test_conditions(tmp_path, condition, started):
     assert len(load_launch(path)) == int(started)
 
 
+def test_nested_substitutions_and_file_content(tmp_path):
+    text = tmp_path / "desc.txt"
+    text.write_text("<robot name='a'/>\n")
+    path = _write(tmp_path, f"""
+  <arg name="dir" default="{tmp_path}"/>
+  <let name="pkg" value="cea_arm_sim"/>
+  <let name="file" value="$(var dir)/desc.txt"/>
+  <node pkg="cea_arm_sim" exec="sim" name="a">
+    <param name="d" value="$(file-content $(var file))"/>
+    <param name="p" value="$(find-pkg-share $(var pkg))/x"/>
+  </node>""")
+    (node,) = load_launch(path)
+    assert node.params == (("d", "<robot name='a'/>\n"),
+                           ("p", get_package_share_directory("cea_arm_sim") + "/x"))
+
+
 def test_conditions_on_groups_and_lets(tmp_path):
     path = _write(tmp_path, """
   <arg name="two" default="false"/>
@@ -223,8 +295,12 @@ def test_package_installed_reads_the_ament_index(tmp_path, caplog):
      r":5: <param>: unsupported tag in <param> \(it takes none\)"),
     ('<node pkg="cea_arm_sim" exec="sim" name="$(eval 1+1)"/>',
      r":3: <node>: name: substitution \$\(eval 1\+1\) is outside this subset \(supported: \$\(var NAME\), "),
-    ('<let name="a" value="x"/><let name="b" value="$(find-pkg-share $(var a))"/>',
-     r":3: <let>: value=.*unterminated or nested substitution"),
+    ('<let name="a" value="x"/><let name="b" value="$(find-pkg-share $(var a)"/>',
+     r":3: <let>: value=.*unterminated substitution"),
+    ('<let name="a" value="$(file-content /nonexistent/a.urdf)"/>',
+     r":3: <let>: value: \$\(file-content /nonexistent/a.urdf\): cannot read the file"),
+    ("<let name=\"a\" value=\"$(file-content '/tmp/a b')\"/>", r"in a substitution's argument is outside this subset"),
+    ('<let name="a" value="$(var)"/>', r"substitution \$\(var\) is outside this subset"),
     ('<let name="a" value="\\$(var b)"/>', r"<let>: value=.*escapes \(backslashes\) are outside this subset"),
     ('<node pkg="cea_arm_sim" exec="sim" name="$(var nothing)"/>',
      r"name: \$\(var nothing\): no launch argument or let named 'nothing' is set here"),
@@ -275,8 +351,11 @@ JAZZY_ACTION_ATTRIBUTES = {
 JAZZY_CHILD_ATTRIBUTES = {"arg": {"choice": {"value"}}, "group": {"keep": {"name", "value"}},
                           "node": {"param": {"name", "value", "from", "sep"}, "remap": {"from", "to"},
                                    "env": {"name", "value"}}}
+# file-content: launch's FileContent, in Jazzy (its release's launch changelog: "Add file-content
+# launch substitution (#708)").
 JAZZY_SUBSTITUTIONS = {"var", "find-pkg-share", "find-pkg-prefix", "find-exec", "env", "optenv", "eval",
-                       "command", "dirname", "filename", "anon", "not", "and", "or", "equals", "not-equals"}
+                       "command", "dirname", "filename", "anon", "not", "and", "or", "equals", "not-equals",
+                       "file-content"}
 
 
 def test_stack_file_is_jazzy_launch_xml():
@@ -299,21 +378,23 @@ def test_stack_file_is_jazzy_launch_xml():
     walk(root)
     # Every substitution is one launch knows, every $(var) names an argument declared before
     # it, and every default is among its argument's choices.
-    declared = []
+    declared, lets = [], []
     for el in root.iter():
         for value in el.attrib.values():
-            for body in re.findall(r"\$\(([^()]*)\)", value):
-                kind, *args = body.split()
-                assert kind in JAZZY_SUBSTITUTIONS, body
-                if kind == "var":
-                    assert args[0] in declared, f"$(var {args[0]}) before its <arg>"
+            for kind in re.findall(r"\$\((\S+)", value):
+                assert kind in JAZZY_SUBSTITUTIONS, value
+            for name in re.findall(r"\$\(var (\w+)\)", value):
+                assert name in declared or name in lets, f"$(var {name}) before its <arg> or <let>"
         if el.tag == "arg":
             declared.append(el.get("name"))
+        if el.tag == "let":
+            lets.append(el.get("name"))
             choices = [c.get("value") for c in el.iter("choice")]
             assert not choices or el.get("default") in choices, el.attrib
-    # Each node parameter file: the same params_file argument for every node.
+    # Each node of this repository: the same params_file argument (robot_state_publisher none).
     for node in root.iter("node"):
-        assert [p.get("from") for p in node.iter("param") if "from" in p.attrib] == ["$(var params_file)"]
+        files = [p.get("from") for p in node.iter("param") if "from" in p.attrib]
+        assert files == (["$(var params_file)"] if node.get("pkg").startswith("cea_arm_") else []), node.attrib
 
 
 def test_required_attributes_are_checked_before_anything_runs(tmp_path):
@@ -327,8 +408,13 @@ def test_required_attributes_are_checked_before_anything_runs(tmp_path):
 def test_the_demo_starts_the_file_with_the_simulator_last():
     from cea_arm_bringup.demo import RunFailed, _stack_nodes
 
-    nodes = _stack_nodes({"mode": "realtime", "start_subscribers": "3"}, print)
-    assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
-    assert nodes[-1].params == (("mode", "realtime"), ("start_subscribers", "3"))
+    nodes = _stack_nodes({"mode": "realtime", "start_subscribers": "4", "robot_state_publisher": "false"}, print, True)
+    assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_markers",
+                                       "cea_arm_sim"]
+    assert nodes[-1].params == (("mode", "realtime"), ("start_subscribers", "4"))
     with pytest.raises(RunFailed, match=r"starts no node named cea_arm_recorder; the demo needs cea_arm_recorder, "):
         _stack_nodes({"record": "false"}, print)
+    with pytest.raises(RunFailed, match=r"starts no node named cea_arm_markers; the demo needs .*cea_arm_markers"):
+        _stack_nodes({"markers": "false"}, print, True)
+    assert [n.name for n in _stack_nodes({"markers": "false"}, print)] == [
+        "cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]

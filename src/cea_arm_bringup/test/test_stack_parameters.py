@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from cea_arm_bag.recorder import PARAMETERS as RECORDER
+from cea_arm_bringup.arm_markers import PARAMETERS as MARKERS
 from cea_arm_control.controller_node import parameter_spec as controller_spec
 from cea_arm_model import load_params
 from cea_arm_model.control_design import design_pd_gains
@@ -27,14 +28,14 @@ RCLPY_PARAMETERS = {"use_sim_time": bool, "start_type_description_service": bool
 def specs():
     arm = load_params()
     return {"cea_arm_sim": sim_spec(arm), "cea_arm_controller": controller_spec(arm),
-            "cea_arm_planner": planner_spec(), "cea_arm_recorder": RECORDER}
+            "cea_arm_planner": planner_spec(), "cea_arm_recorder": RECORDER, "cea_arm_markers": MARKERS}
 
 
 @pytest.fixture(scope="module")
 def stack():
     doc = yaml.safe_load(STACK_FILE.read_text())
     assert isinstance(doc, dict) and set(doc) == {"/**", "cea_arm_sim", "cea_arm_controller", "cea_arm_planner",
-                                                  "cea_arm_recorder"}, f"sections: {list(doc)}"
+                                                  "cea_arm_recorder", "cea_arm_markers"}, f"sections: {list(doc)}"
     sections = {}
     for node, section in doc.items():
         assert set(section) == {"ros__parameters"}, f"{node}: {list(section)}"
@@ -94,7 +95,7 @@ def test_rcl_reads_the_stack_file_as_written(stack, ros_domain_id):
     context = Context()
     rclpy.init(args=["stack", "--ros-args", "--params-file", str(STACK_FILE)], context=context, domain_id=ros_domain_id)
     try:
-        for node_name in ("cea_arm_sim", "cea_arm_controller", "cea_arm_planner", "cea_arm_recorder"):
+        for node_name in ("cea_arm_sim", "cea_arm_controller", "cea_arm_planner", "cea_arm_recorder", "cea_arm_markers"):
             node = rclpy.create_node(node_name, context=context, start_parameter_services=False)
             try:
                 overrides = {name: p.value for name, p in node._parameter_overrides.items()}
