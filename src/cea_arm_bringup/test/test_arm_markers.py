@@ -82,8 +82,15 @@ def test_trail_plan_and_goal():
     plan = random_q(500, seed=2)
     builder.set_plan(tool_path(PARAMS, plan, 100))
     builder.set_goal(tool_position(PARAMS, plan[-1]))
-    assert ("trail", 0) not in by_ns(builder.build(arm_pose(PARAMS, q[0]), Time()))   # one point: no line yet
-    for row in q[1:]:
+    # One pose so far: all 25 trail points at its tool point (a line of zero length).
+    first = by_ns(builder.build(arm_pose(PARAMS, q[0]), Time()))
+    np.testing.assert_allclose(xyz(first["trail", 0].points), np.tile(tool_position(PARAMS, q[0]), (25, 1)),
+                               atol=1e-12)
+    for row in q[1:10]:
+        m = by_ns(builder.build(arm_pose(PARAMS, row), Time()))
+    expected = np.vstack([np.tile(tool_position(PARAMS, q[0]), (16, 1)), tool_position(PARAMS, q[1:10])])
+    np.testing.assert_allclose(xyz(m["trail", 0].points), expected, atol=1e-12)
+    for row in q[10:]:
         m = by_ns(builder.build(arm_pose(PARAMS, row), Time()))
     np.testing.assert_allclose(xyz(m["trail", 0].points), tool_position(PARAMS, q[-25:]), atol=1e-12)
     np.testing.assert_allclose([c.a for c in m["trail", 0].colors], trail_alpha(25), atol=1e-7)
@@ -94,6 +101,49 @@ def test_trail_plan_and_goal():
     np.testing.assert_allclose([goal.x, goal.y, goal.z], tool_position(PARAMS, plan[-1]), atol=1e-12)
     builder.set_plan(np.zeros((0, 3)))                    # an empty trajectory removes the plan
     assert ("plan", 0) not in by_ns(builder.build(arm_pose(PARAMS, q[-1]), Time()))
+
+
+def test_serialized_frames_are_the_built_messages():
+    """The template path (what the node publishes) against rclpy's own serialization of the
+    message ``build`` makes, frame by frame, through the plan and goal changes and a removed
+    plan: the same message once deserialized (the padding bytes of CDR are not defined)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    q = random_q(60, seed=5)
+    plan = random_q(200, seed=6)
+    built, wired = MarkerBuilder(reach(PARAMS), 12), MarkerBuilder(reach(PARAMS), 12)
+    for k, row in enumerate(q):
+        for b in (built, wired):
+            if k == 5:
+                b.set_plan(tool_path(PARAMS, plan, 50))
+            if k == 20:
+                b.set_goal(tool_position(PARAMS, plan[-1]))
+            if k == 40:
+                b.set_plan(np.zeros((0, 3)))
+        stamp = Time(sec=k + 1, nanosec=1000 * k + 7)
+        expected = deserialize_message(serialize_message(built.build(arm_pose(PARAMS, row), stamp)), MarkerArray)
+        got = deserialize_message(wired.serialized(arm_pose(PARAMS, row), stamp), MarkerArray)
+        assert got == expected, f"frame {k}"
+        if k in (0, 30, 59):
+            check_against_kinematics(got, row)
+    assert [m.ns for m in got.markers][-2:] == ["trail", "goal"]
+
+
+def test_wire_template_refuses_what_it_cannot_find_and_wrong_sizes():
+    from std_msgs.msg import ColorRGBA
+
+    from cea_arm_bringup.wire_template import WireTemplate
+
+    colour = ColorRGBA(r=0.5)
+    template = WireTemplate(colour, {"rgba": ("float32", [(colour, "r"), (colour, "g")])})
+    template.fill("rgba", [0.25, 0.75])
+    with pytest.raises(ValueError, match=r"slot rgba: expected 2 values, got 3"):
+        template.fill("rgba", [0.25, 0.75, 1.0])
+    assert colour.r == 0.5 and colour.g == 0.0                 # the message is left as it was
+    # The same field twice: its sentinel is overwritten, so one of them is never found.
+    with pytest.raises(ValueError, match=r"ColorRGBA: some slot fields are not found once"):
+        WireTemplate(colour, {"a": ("float32", [(colour, "r")]), "b": ("float32", [(colour, "r")])})
 
 
 # ---------------------------------------------------------------- the node as a process
@@ -252,3 +302,13 @@ def test_bad_start_up_parameter_is_one_line_and_exit_1(processes, arg, reason):
     lines = [x for x in proc.log_text().splitlines() if x.strip()]
     assert len(lines) == 1 and reason in lines[0], proc.log_text()
     assert "Traceback" not in proc.log_text()
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_no_robot_description_where_robot_state_publisher_publishes_it(processes, ros_node):
+    node = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", "publish_robot_description:=false"])
+    assert ros_node.spin_until(lambda: ros_node.node.count_publishers("/arm_markers") > 0, 60.0), node.log_text()
+    ros_node.spin(1.0)
+    assert ros_node.node.count_publishers("/robot_description") == 0
+    assert "robot_description not published here" in node.log_text() and node.running
