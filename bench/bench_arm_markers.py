@@ -6,6 +6,11 @@ arm moves), then ``arm_markers`` (``rate`` 30 Hz, or ``BENCH_RATE``); waits unti
 runs and markers come, then measures for ``window`` s of wall time the CPU (user +
 system, psutil) of each process and prints the markers node's CPU as a ratio to the
 simulator's in the same window, and its CPU per published frame. Goal: small beside the 1 kHz loop (ratio well below 1).
+First, in this process, the cost of one frame's message on 300 seeded random poses (trail of 90,
+a plan of 100 points and a goal, as in a run): the node's path (``MarkerBuilder.serialized``, a
+serialized template rewritten with numpy) against building the rclpy message and converting it
+(``serialize_message(MarkerBuilder.build(...))``, what publishing the message object costs), as
+a ratio measured in the same run.
 Usage: .venv/bin/python bench/bench_arm_markers.py [window_wall_seconds]   (default 20)
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
 """
@@ -32,8 +37,45 @@ def cpu_seconds(proc: psutil.Process) -> float:
     return times.user + times.system
 
 
+def frame_costs(n: int = 300) -> None:
+    """Print the CPU per frame of the template path and of rclpy's conversion of the message."""
+    import numpy as np
+    from builtin_interfaces.msg import Time
+    from rclpy.serialization import serialize_message
+
+    from cea_arm_bringup.arm_markers import MarkerBuilder
+    from cea_arm_model import load_params, tool_position
+    from cea_arm_model.arm_geometry import arm_pose, reach, tool_path
+
+    params = load_params()
+    q = np.random.default_rng(0).uniform(params.q_min, params.q_max, size=(n, 6))
+    poses = [arm_pose(params, row) for row in q]
+    costs = {}
+    for name in ("template", "rclpy"):
+        builder = MarkerBuilder(reach(params), 90)
+        builder.set_plan(tool_path(params, q, 100))
+        builder.set_goal(tool_position(params, q[-1]))
+        builder.serialized(poses[0], Time())                 # the template, made once
+        t0 = time.process_time()
+        for k, pose in enumerate(poses):
+            stamp = Time(sec=k)
+            if name == "template":
+                builder.serialized(pose, stamp)
+            else:
+                serialize_message(builder.build(pose, stamp))
+        costs[name] = (time.process_time() - t0) / n
+    t0 = time.process_time()
+    for row in q:
+        arm_pose(params, row)
+    geometry = (time.process_time() - t0) / n
+    print(f"one frame's message: template {1e3 * costs['template']:.3f} ms, rclpy message + conversion "
+          f"{1e3 * costs['rclpy']:.3f} ms (ratio {costs['template'] / costs['rclpy']:.2f}); the geometry "
+          f"(arm_pose) {1e3 * geometry:.3f} ms more for both")
+
+
 def main():
     window = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
+    frame_costs()
     domain, lock = domain_id_from_environment()
     log_dir = Path(tempfile.mkdtemp(prefix="bench_arm_markers_"))
     probe = TestNode(domain, "bench_probe")

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cea_arm_model import load_params, quintic, tool_position
+from cea_arm_model import link_frames, load_params, quintic, tool_position
 from cea_arm_model.scenario import load_report_scenario
 
 PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (doc/demo.md)
@@ -45,7 +45,8 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     params = load_params()
     rep = load_report_scenario()
     bag = sysh.read_bag(bags[0])
-    assert {"/joint_states", "/tracking_error", "/joint_trajectory", "/cartesian_goal", "/clock"} <= set(bag)
+    assert {"/joint_states", "/tracking_error", "/joint_trajectory", "/cartesian_goal", "/clock",
+            "/arm_markers", "/robot_description"} <= set(bag)
     t, q = sysh.joint_rows(bag["/joint_states"])
     _, tau = sysh.joint_rows(bag["/joint_states"], "effort")
     _, err = sysh.joint_rows(bag["/tracking_error"])
@@ -102,11 +103,49 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     assert length / rep.line_speed - 2e-3 <= durations[2] <= 2 * length / rep.line_speed
     assert np.linalg.norm(tool_position(params, q[-1]) - b) < 1e-3
 
+    # The 3D view in the bag: the URDF once, and every marker frame where forward kinematics of
+    # the recorded state of its stamp puts the links, the joints' axes and the tool.
+    from cea_arm_bringup.arm_markers import installed_urdf
+
+    (_, description), = bag["/robot_description"]
+    assert description.data == installed_urdf().read_text()
+    check_markers_against_states(params, bag["/arm_markers"], t, q)
+
     # The verdicts: the report's tracking criterion on every joint, then the demo's exit status.
     max_err = np.abs(err).max(axis=0)
     assert np.all(max_err < 0.05), f"max tracking error per joint {max_err.round(4).tolist()} rad (report: < 0.05)"
     assert code == 0 and all(c["passed"] for c in summary["checks"]), \
         [c["name"] for c in summary["checks"] if not c["passed"]]
+
+
+def check_markers_against_states(params, frames, t, q, atol=1e-9) -> None:
+    """Every MarkerArray of ``frames`` ((log ns, message) from rosbags) against forward
+    kinematics of the joint_states row (``t`` [s], ``q`` (N, 6)) of its stamp: the link
+    strip's origins, the joint spheres, each axis arrow's start and direction, the tool."""
+    assert len(frames) >= 30, f"only {len(frames)} arm_markers frames in the bag"
+    row_of = {round(stamp * 1e9): k for k, stamp in enumerate(t)}
+    stamps = set()
+    for _, array in frames:
+        by = {(m.ns, m.id): m for m in array.markers}
+        ns = {round((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)) for m in array.markers}
+        assert len(ns) == 1 and all(m.header.frame_id == "base" for m in array.markers)
+        stamp = ns.pop()
+        assert stamp in row_of, f"a frame stamped {stamp} ns: no recorded joint_states of that stamp"
+        stamps.add(stamp)
+        g = link_frames(params, q[row_of[stamp]])
+        origins = np.vstack([np.zeros(3), g[:, :3, 3]])
+        pts = lambda m: np.array([[p.x, p.y, p.z] for p in m.points])           # noqa: E731
+        np.testing.assert_allclose(pts(by["links", 0])[0::2], origins, atol=atol)
+        np.testing.assert_allclose(pts(by["joints", 0]), origins[1:7], atol=atol)
+        for i in range(6):
+            start, end = pts(by["joint_axes", i])
+            np.testing.assert_allclose(start, origins[i + 1], atol=atol)
+            np.testing.assert_allclose((end - start) / np.linalg.norm(end - start), g[i, :3, 2], atol=atol)
+        p = by["tool", 0].pose.position
+        np.testing.assert_allclose([p.x, p.y, p.z], origins[-1], atol=atol)
+    assert len(stamps) == len(frames), "two frames drew the same state"
+    moved = np.ptp(q[[row_of[s] for s in stamps]], axis=0).max()
+    assert moved > 0.5, f"the frames show the arm moving by {moved} rad only"
 
 
 def _alive(pid: int) -> bool:
@@ -128,7 +167,7 @@ def test_demo_interrupted_ends_every_process(processes, tmp_path, sig, code):
         assert proc.running and time.monotonic() < deadline, proc.log_text()[-3000:]
         time.sleep(0.1)
     pids = [int(p) for p in re.findall(r"started \S+ \S+ \(pid (\d+)", proc.log_text())]
-    assert len(pids) == 4, proc.log_text()
+    assert len(pids) == 5, proc.log_text()           # recorder, controller, planner, arm_markers, sim
     assert all(_alive(pid) for pid in pids)
     proc.popen.send_signal(sig)
     assert proc.popen.wait(timeout=60) == code, proc.log_text()[-3000:]
