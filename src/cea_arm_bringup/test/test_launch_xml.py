@@ -299,7 +299,7 @@ def test_package_installed_reads_the_ament_index(tmp_path, caplog):
      r":3: <let>: value=.*unterminated substitution"),
     ('<let name="a" value="$(file-content /nonexistent/a.urdf)"/>',
      r":3: <let>: value: \$\(file-content /nonexistent/a.urdf\): cannot read the file"),
-    ("<let name=\"a\" value=\"$(file-content '/tmp/a b')\"/>", r"in a substitution's argument is outside this subset"),
+    ("<let name=\"a\" value=\"$(file-content 'a b.urdf')\"/>", r"in a substitution's argument is outside this subset"),
     ('<let name="a" value="$(var)"/>', r"substitution \$\(var\) is outside this subset"),
     ('<let name="a" value="\\$(var b)"/>', r"<let>: value=.*escapes \(backslashes\) are outside this subset"),
     ('<node pkg="cea_arm_sim" exec="sim" name="$(var nothing)"/>',
