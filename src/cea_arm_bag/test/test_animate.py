@@ -48,12 +48,13 @@ def test_animate_sample_window_writes_the_frames(tmp_path):
     from PIL import Image
 
     out = tmp_path / "window.gif"
-    result = run_bag("animate", SAMPLE, "-o", out, "--start", "4.0", "--end", "4.6", "--fps", "10", timeout=180)
+    # 2.6-3.2 s: the sample run's straight line (planned at 2.30 s, 1.47 s long).
+    result = run_bag("animate", SAMPLE, "-o", out, "--start", "2.6", "--end", "3.2", "--fps", "10", timeout=180)
     assert result.returncode == 0, result.stderr
     assert f"wrote {out}" in result.stdout
     assert "100.0%" in result.stderr                              # the progress bar's last line
     with Image.open(out) as gif:
-        assert gif.n_frames == len(frame_times(4.0, 4.6, 10.0, 1.0)) == 7
+        assert gif.n_frames == len(frame_times(2.6, 3.2, 10.0, 1.0)) == 7
         assert gif.size == (int(FIGSIZE[0] * DPI), int(FIGSIZE[1] * DPI))
         frames = []
         for k in (0, gif.n_frames - 1):
@@ -64,7 +65,7 @@ def test_animate_sample_window_writes_the_frames(tmp_path):
 
 def test_mp4_needs_ffmpeg(tmp_path):
     out = tmp_path / "clip.gif"
-    result = run_bag("animate", SAMPLE, "-o", out, "--start", "5.0", "--end", "5.2", "--mp4", timeout=180)
+    result = run_bag("animate", SAMPLE, "-o", out, "--start", "3.0", "--end", "3.2", "--mp4", timeout=180)
     assert result.returncode == 0, result.stderr
     assert out.exists()
     if shutil.which("ffmpeg") is None:

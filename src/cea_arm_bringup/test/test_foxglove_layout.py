@@ -14,18 +14,19 @@ from cea_arm_model import load_params
 
 LAYOUT = Path(__file__).resolve().parents[1] / "foxglove" / "cea_arm_layout.json"
 SAMPLE_BAG = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
-#: Recorded by default once the markers node runs (the sample bag predates it).
+#: The view's topics (arm_markers): the sample run has them, as every demo bag.
 VIEW_TOPICS = {"/arm_markers": "visualization_msgs/msg/MarkerArray", "/robot_description": "std_msgs/msg/String"}
 PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+)\.(?P<field>[a-z_]+)\[(?P<index>\d+)\]$")
 
 
 def demo_topics() -> dict:
-    """topic -> type of the demo's bag (the sample run) plus the view's topics."""
+    """topic -> type of the demo's bag (the sample run), which holds the view's topics too."""
     from cea_arm_bag import BagReader
 
     with BagReader(SAMPLE_BAG) as bag:
         topics = {t: s.type_name for t, s in bag.topics.items()}
-    return {**topics, **VIEW_TOPICS}
+    assert VIEW_TOPICS.items() <= topics.items(), f"the sample bag lacks the view's topics: {sorted(topics)}"
+    return topics
 
 
 def leaves(node) -> list:
