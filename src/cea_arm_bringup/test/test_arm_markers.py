@@ -218,7 +218,10 @@ def test_node_markers_equal_forward_kinematics_of_the_states(processes, ros_node
     # 1 kHz states: the simulator's writer keeps 10): the markers where forward kinematics of
     # the state of its stamp puts them.
     frames = list(frames)
-    ros_node.spin(1.0)                    # the states the probe has queued behind the last frames
+    # The states the probe has queued behind the last frames (a starved probe lags the node).
+    newest = max(_stamp_ns(a.markers[0].header.stamp) for a in frames)
+    assert ros_node.spin_until(lambda: max(states) >= newest, 60.0), \
+        f"the probe's joint_states stop at {max(states)} ns, before the newest frame's {newest} ns"
     stamps = []
     for array in frames:
         t = _stamp_ns(array.markers[0].header.stamp)
