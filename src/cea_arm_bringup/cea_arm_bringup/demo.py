@@ -9,6 +9,13 @@ motion on the simulator's ``/clock``, records the run to ``bags/``, then prints 
 summary of ``demo_analysis`` computed from the bag, writes the run's plots and exits 0
 only if every check holds (1: a check failed; 2: the run itself failed; 130: Ctrl-C).
 Every process it started is ended when it exits, whatever the reason.
+
+``--part robot|workstation`` splits the stack over two hosts (the launch file's ``part``,
+doc/two_hosts.md): the robot part starts the simulator and the controller, starts the
+simulator once the workstation's recorder and planner have found the controller, and ends
+(exit 0) when the workstation's demo node has come and gone; the workstation part starts the
+recorder and the planner and plays, records and judges the scenario as above.
+``--discovery-range SUBNET`` lets discovery reach the other host (default LOCALHOST).
 """
 
 from __future__ import annotations
@@ -28,6 +35,9 @@ EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: Node names the demo needs from the launch file; the simulator starts last (see ``run``).
 SIM_NODE = "cea_arm_sim"
 STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
+#: The nodes each ``--part`` needs from the launch file (its ``part`` argument).
+PART_NODES = {"all": STACK_NODES, "robot": ("cea_arm_controller", SIM_NODE),
+              "workstation": ("cea_arm_recorder", "cea_arm_planner")}
 #: Topics the verdicts need in the bag: the recorder must be subscribed before motion starts.
 RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
                    "joint_goal", "planner_status")
@@ -40,6 +50,8 @@ class RunFailed(RuntimeError):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from cea_arm_ros.processes import DISCOVERY_RANGES
+
     parser = argparse.ArgumentParser(
         prog="ros2 run cea_arm_bringup demo",
         description="Run the report's scenario (quintic q_di->q_df in 0.5 s, minimum-time move to q_i, "
@@ -55,6 +67,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timeout", type=float, default=120.0,
                         help="wall time [s] allowed for start-up and for each motion (default 120)")
     parser.add_argument("--no-plots", action="store_true", help="skip writing the plots and the animation")
+    parser.add_argument("--part", choices=tuple(PART_NODES), default="all",
+                        help="which part of the stack to run here: all (default), robot (simulator and "
+                             "controller; ends when the workstation's demo has come and gone) or workstation "
+                             "(recorder, planner and the scenario); see doc/two_hosts.md")
+    parser.add_argument("--discovery-range", choices=DISCOVERY_RANGES, default="LOCALHOST",
+                        help="ROS_AUTOMATIC_DISCOVERY_RANGE of every process: LOCALHOST (default: this machine "
+                             "only) or SUBNET (the other host of a split stack)")
     return parser
 
 
@@ -189,10 +208,11 @@ def run(args, ros_args) -> int:
     wall0 = time.monotonic()
     stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
     args.bag_dir.mkdir(parents=True, exist_ok=True)
-    bag = args.bag_dir / f"demo_{stamp}.mcap"
+    prefix = "robot" if args.part == "robot" else "demo"  # the robot part records nothing
+    bag = args.bag_dir / f"{prefix}_{stamp}.mcap"
     k = 1
     while bag.exists() or bag.with_suffix("").exists():
-        bag = args.bag_dir / f"demo_{stamp}_{k}.mcap"
+        bag = args.bag_dir / f"{prefix}_{stamp}_{k}.mcap"
         k += 1
     out_dir = bag.with_suffix("")
     out_dir.mkdir(parents=True)
@@ -201,7 +221,8 @@ def run(args, ros_args) -> int:
     scenario = report_scenario()
     try:
         stack = _stack_nodes({
-            "namespace": _namespace(ros_args), "mode": mode, "record": "true", "bag": str(bag.resolve()),
+            "namespace": _namespace(ros_args), "part": args.part, "mode": mode, "record": "true",
+            "bag": str(bag.resolve()),
             # The recorder's log times are simulated time; the controller and the planner
             # never read their node clock, so the launch file does not give it to them.
             "use_sim_time": "true",
@@ -216,11 +237,18 @@ def run(args, ros_args) -> int:
         print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
     domain_id, lock = domain_id_from_environment()
-    env = ros_environment(domain_id)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    progress(f"mode {mode}, ROS_DOMAIN_ID={domain_id}, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; "
-             f"bag {bag}; output folder {out_dir}")
+    env = ros_environment(domain_id, discovery_range=args.discovery_range)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = args.discovery_range
+    progress(f"part {args.part}, mode {mode}, ROS_DOMAIN_ID={domain_id}, "
+             f"ROS_AUTOMATIC_DISCOVERY_RANGE={args.discovery_range}; "
+             + (f"logs in {out_dir}" if args.part == "robot" else f"bag {bag}; output folder {out_dir}"))
     group = ProcessGroup(env=env, log_dir=out_dir / "logs")
+    if args.part == "robot":
+        try:
+            return _serve_robot(args, ros_args, stack, group, domain_id, progress)
+        finally:
+            if lock is not None:
+                lock.close()
     client = None
     sim_span = wall_span = float("nan")
     try:
@@ -235,10 +263,7 @@ def run(args, ros_args) -> int:
         client = ScenarioClient()
         for node in stack:
             if node.name == SIM_NODE:
-                _spin_until(client, group, lambda: _recorder_follows(client, ("effort_commands", "tracking_error",
-                                                                              "joint_trajectory", "planner_status"))
-                            and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
-                            and "cea_arm_planner" in client.subscribers_of("joint_goal"),
+                _spin_until(client, group, lambda: _loop_may_start(client),
                             args.timeout, "the recorder, the controller and the planner to find each other")
                 progress("recorder, controller and planner up and connected; starting the simulator")
             proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
@@ -300,7 +325,7 @@ def run(args, ros_args) -> int:
         except Exception as err:  # an animation failure must not hide the verdicts either
             print(f"demo: could not write the animation: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
     record = {
-        "bag": str(bag), "mode": mode, "domain_id": domain_id, "passed": summary.passed,
+        "bag": str(bag), "part": args.part, "mode": mode, "domain_id": domain_id, "passed": summary.passed,
         "max_tracking_error": summary.max_tracking_error.tolist(), "peak_torque": summary.peak_torque.tolist(),
         "torque_limit": summary.torque_limit.tolist(), "path_error": summary.path_error,
         "path_error_bound": summary.path_error_bound,
@@ -318,18 +343,84 @@ def run(args, ros_args) -> int:
     return EXIT_CHECKS_FAILED
 
 
+def _serve_robot(args, ros_args, stack, group, domain_id: int, progress) -> int:
+    """The robot part: start the controller, then the simulator once the workstation's recorder
+    and planner have found it; run until the workstation's demo node has come and gone."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from .demo_client import GraphObserver, ScenarioClient
+
+    watcher = None
+    try:
+        rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        watcher = GraphObserver("cea_arm_demo_robot")
+        for node in stack:
+            if node.name == SIM_NODE:
+                _wait_graph(group, lambda: _loop_may_start(watcher), args.timeout,
+                            "the workstation's recorder and planner to find the controller")
+                progress("recorder, planner and controller connected across the hosts; starting the simulator")
+            proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
+            progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
+        progress(f"robot part running; it ends when the workstation's demo node ({ScenarioClient.NAME}) "
+                 "has come and gone, or on Ctrl-C")
+        seen = False
+        while True:
+            time.sleep(0.1)
+            _check_alive(group)
+            present = ScenarioClient.NAME in watcher.node_names()
+            if present and not seen:
+                progress("the workstation's demo node is up")
+                seen = True
+            elif seen and not present:
+                progress("the workstation's demo node has left (its run is over): ending the robot part")
+                break
+    except RunFailed as err:
+        print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
+        return EXIT_RUN_FAILED
+    finally:
+        if watcher is not None:
+            watcher.destroy_node()
+        rclpy.try_shutdown()
+        group.close()
+    progress("robot part done: every process it started has been ended")
+    return EXIT_PASS
+
+
+def _wait_graph(group, predicate, timeout: float, what: str) -> None:
+    """Poll ``predicate()`` (it reads the ROS graph: no spinning needed) until true; RunFailed
+    after ``timeout`` [s] or when a process of ``group`` exits."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise RunFailed(f"timed out after {timeout:.0f} s waiting for {what}")
+        time.sleep(0.05)
+        _check_alive(group)
+
+
+def _loop_may_start(client) -> bool:
+    """The simulator may start: the recorder follows the controller's and the planner's
+    outputs, the controller takes the plans and the planner takes goals."""
+    return (_recorder_follows(client, ("effort_commands", "tracking_error", "joint_trajectory", "planner_status"))
+            and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
+            and "cea_arm_planner" in client.subscribers_of("joint_goal"))
+
+
 def _stack_nodes(arguments: dict, log) -> list:
     """The nodes of ``stack.launch.xml`` with ``arguments``, in the demo's start order: the
-    file's order, the simulator moved last. Raises RunFailed if one of STACK_NODES is missing
-    (for example its package is not installed: ``log`` says which)."""
+    file's order, the simulator moved last. Raises RunFailed if one of the nodes the part
+    (``arguments["part"]``, default all) needs (PART_NODES) is missing (for example its
+    package is not installed: ``log`` says which)."""
     from .launch_xml import load_launch, stack_launch_file
 
     path = stack_launch_file()
     nodes = load_launch(path, arguments, log=log)
-    missing = [name for name in STACK_NODES if name not in {node.name for node in nodes}]
+    needed = PART_NODES[arguments.get("part", "all")]
+    missing = [name for name in needed if name not in {node.name for node in nodes}]
     if missing:
         raise RunFailed(f"{path} with {arguments} starts no node named {', '.join(missing)}; "
-                        f"the demo needs {', '.join(STACK_NODES)}")
+                        f"the demo needs {', '.join(needed)}")
     return [node for node in nodes if node.name != SIM_NODE] + [node for node in nodes if node.name == SIM_NODE]
 
 

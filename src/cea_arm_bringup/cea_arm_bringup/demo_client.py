@@ -6,7 +6,8 @@ publishes ``joint_goal`` (trajectory_msgs/JointTrajectoryPoint) and ``cartesian_
 (diagnostic_msgs/DiagnosticStatus), ``joint_trajectory`` (to know each plan's
 duration when the status does not carry it) and ``/clock`` (the simulator's time,
 polled: the executor never wakes for it). Callbacks only store what came; the demo's main
-loop reads it.
+loop reads it. ``GraphObserver``, its base, is all the demo's robot part needs (``--part robot``:
+it sends nothing, it watches the graph).
 """
 
 from __future__ import annotations
@@ -38,11 +39,27 @@ def status_duration(status: DiagnosticStatus) -> float | None:
     return None
 
 
-class ScenarioClient(Node):
+class GraphObserver(Node):
+    """A node that reads the ROS graph only: who subscribes to a topic, which nodes are up."""
+
+    def subscribers_of(self, topic: str) -> set:
+        """Node names subscribed to ``topic`` (relative names resolved in this node's namespace)."""
+        name = self.resolve_topic_name(topic)
+        return {info.node_name for info in self.get_subscriptions_info_by_topic(name)}
+
+    def node_names(self) -> set:
+        """Names of the nodes in this node's namespace (this one included)."""
+        here = self.get_namespace()
+        return {name for name, namespace in self.get_node_names_and_namespaces() if namespace == here}
+
+
+class ScenarioClient(GraphObserver):
     """Goals out, planner status and simulated time in (see the module docstring)."""
 
+    NAME = "cea_arm_demo"
+
     def __init__(self):
-        super().__init__("cea_arm_demo")
+        super().__init__(self.NAME)
         self.joint_goal_pub = self.create_publisher(JointTrajectoryPoint, "joint_goal", qos.JOINT_GOAL)
         self.cartesian_goal_pub = self.create_publisher(PointStamped, "cartesian_goal", qos.CARTESIAN_GOAL)
         self.statuses: list = []  # every planner_status received, in order
@@ -80,8 +97,3 @@ class ScenarioClient(Node):
         msg.header.frame_id = frame_id
         msg.point.x, msg.point.y, msg.point.z = (float(v) for v in target)
         self.cartesian_goal_pub.publish(msg)
-
-    def subscribers_of(self, topic: str) -> set:
-        """Node names subscribed to ``topic`` (relative names resolved in this node's namespace)."""
-        name = self.resolve_topic_name(topic)
-        return {info.node_name for info in self.get_subscriptions_info_by_topic(name)}

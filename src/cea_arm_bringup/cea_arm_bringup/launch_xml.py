@@ -16,7 +16,8 @@ The subset, with the meaning ``launch``/``launch_ros`` give it (doc/launch.md):
 * ``<node pkg= exec= name= namespace= output=>`` with ``<param from=/>`` (a parameter
   file), ``<param name= value=/>`` and ``<remap from= to=/>``;
 * ``if=``/``unless=`` on every action (``true``/``false``/``1``/``0``, any case);
-* substitutions ``$(var NAME)`` and ``$(find-pkg-share PKG)``, not nested.
+* substitutions ``$(var NAME)``, ``$(find-pkg-share PKG)``, ``$(equals A B)`` and
+  ``$(not-equals A B)`` (``true``/``false``), whose arguments may be substitutions too.
 
 Anything else (a tag, an attribute, a substitution, text, an escape) is an error naming
 it and its line, never ignored. A node whose package is not in the ament index is
@@ -26,6 +27,7 @@ skipped with a log line. No rclpy here; ``ament_index_python`` resolves packages
 from __future__ import annotations
 
 import logging
+import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -53,7 +55,6 @@ _CHILDREN = {"arg": {"choice": {"value"}}, "node": {"param": {"name", "value", "
 _REQUIRED = {"arg": ("name",), "choice": ("value",), "let": ("name", "value"), "push-ros-namespace": ("namespace",),
              "push_ros_namespace": ("namespace",), "node": ("pkg", "exec"), "remap": ("from", "to")}
 _OUTPUTS = {"screen", "log", "both"}
-_SUBSTITUTION = re.compile(r"\$\(([^()]*)\)")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _NAMESPACE = re.compile(r"(/[A-Za-z_][A-Za-z0-9_]*)+\Z")
 
@@ -322,7 +323,8 @@ class _Reader:
                           self.lines[el])
 
     def substitute(self, el, attr: str, scope: _Scope, required: bool = False) -> str:
-        """The attribute's text with its ``$(var NAME)`` and ``$(find-pkg-share PKG)`` replaced.
+        """The attribute's text with its substitutions (``$(var NAME)``, ``$(find-pkg-share PKG)``,
+        ``$(equals A B)``, ``$(not-equals A B)``, arguments possibly substitutions themselves) replaced.
 
         ``required``: the attribute must be present and give a non-empty text (launch_ros
         refuses an empty parameter value, names and paths are never empty).
@@ -330,24 +332,50 @@ class _Reader:
         text = self.required(el, attr) if required else el.get(attr, "")
         if "\\" in text:
             raise self.error(el, f"{attr}={text!r}: escapes (backslashes) are outside this subset")
-        out, end = [], 0
-        for match in _SUBSTITUTION.finditer(text):
-            out.append(self.plain(el, attr, text, text[end:match.start()]))
-            out.append(self.substitution(el, attr, match.group(1), scope))
-            end = match.end()
-        out.append(self.plain(el, attr, text, text[end:]))
+        out, pos = [], 0
+        while pos < len(text):
+            start = text.find("$(", pos)
+            if start < 0:
+                out.append(text[pos:])
+                break
+            out.append(text[pos:start])
+            value, pos = self.substitution(el, attr, text, start, scope)
+            out.append(value)
         value = "".join(out)
         if required and not value:
             raise self.error(el, f"{attr}={text!r} is empty")
         return value
 
-    def plain(self, el, attr: str, text: str, part: str) -> str:
-        if "$(" in part:
-            raise self.error(el, f"{attr}={text!r}: unterminated or nested substitution (outside this subset)")
-        return part
+    def substitution(self, el, attr: str, text: str, start: int, scope: _Scope):
+        """(value, end) of the substitution ``$(KIND ARG...)`` starting at ``text[start]``: its
+        words split at spaces, each word plain text and nested substitutions."""
+        pos, words = start + 2, []
+        while True:
+            while pos < len(text) and text[pos].isspace():
+                pos += 1
+            if pos >= len(text):
+                raise self.error(el, f"{attr}={text!r}: unterminated substitution (no ')' closes the "
+                                     f"one at character {start})")
+            if text[pos] == ")":
+                break
+            word = []
+            while pos < len(text) and not text[pos].isspace() and text[pos] != ")":
+                if text.startswith("$(", pos):
+                    value, pos = self.substitution(el, attr, text, pos, scope)
+                    word.append(value)
+                elif text[pos] in "'\"(":
+                    raise self.error(el, f"{attr}={text!r}: quotes and parentheses inside a substitution "
+                                         "are outside this subset")
+                else:
+                    word.append(text[pos])
+                    pos += 1
+            words.append("".join(word))
+        body = text[start:pos + 1]
+        return self.evaluate(el, attr, body, words, scope), pos + 1
 
-    def substitution(self, el, attr: str, body: str, scope: _Scope) -> str:
-        kind, *args = body.split() or [""]
+    def evaluate(self, el, attr: str, body: str, words: list, scope: _Scope) -> str:
+        """The value of one substitution: ``words`` = [kind, arguments...], already substituted."""
+        kind, args = (words[0], words[1:]) if words else ("", [])
         if kind == "var" and len(args) == 1:
             if args[0] not in scope.variables:
                 raise self.error(el, f"{attr}: $(var {args[0]}): no launch argument or let named "
@@ -361,5 +389,20 @@ class _Reader:
             except PackageNotFoundError as err:
                 raise self.error(el, f"{attr}: $(find-pkg-share {args[0]}): package not in the ament "
                                      "index") from err
-        raise self.error(el, f"{attr}: substitution $({body}) is outside this subset "
-                             "(supported: $(var NAME), $(find-pkg-share PKG))")
+        if kind in ("equals", "not-equals") and len(args) == 2:
+            same = _launch_equal(*args)
+            return "true" if same == (kind == "equals") else "false"
+        raise self.error(el, f"{attr}: substitution {body} is outside this subset "
+                             "(supported: $(var NAME), $(find-pkg-share PKG), $(equals A B), $(not-equals A B))")
+
+
+def _launch_equal(left: str, right: str) -> bool:
+    """``$(equals)``'s comparison in launch: as booleans if both are true/false/1/0 (any case),
+    as numbers (math.isclose) if both are numbers, else as text."""
+    booleans = {"true": True, "1": True, "false": False, "0": False}
+    if left.lower() in booleans and right.lower() in booleans:
+        return booleans[left.lower()] == booleans[right.lower()]
+    try:
+        return math.isclose(float(left), float(right))
+    except ValueError:
+        return left == right

@@ -8,13 +8,20 @@
   `ros2 run cea_arm_bringup demo` starts its processes from this same file, read by
   cea_arm_bringup.launch_xml: keep to the subset it reads (doc/launch.md) - arg (with
   choice), let, group, push-ros-namespace, node with param (name/value or from) and remap,
-  if/unless, $(var NAME) and $(find-pkg-share PKG).
+  if/unless, $(var NAME), $(find-pkg-share PKG), $(equals A B) and $(not-equals A B).
+  part:=robot|workstation splits the stack over two hosts (doc/two_hosts.md).
   Nodes are listed in the order the demo starts them; it holds the simulator back until
   the others have found each other.
 -->
 <launch>
   <arg name="namespace" default=""
        description="Namespace of every node and topic (e.g. /arm1); /clock stays global"/>
+  <arg name="part" default="all"
+       description="Which part of the stack this host starts: all (one host), robot (simulator and controller: the 1 kHz loop stays on the robot's host) or workstation (recorder and planner); see doc/two_hosts.md">
+    <choice value="all"/>
+    <choice value="robot"/>
+    <choice value="workstation"/>
+  </arg>
   <arg name="mode" default="lockstep"
        description="Simulator pacing: lockstep (each period waits for the controller's answer; deterministic) or realtime (paced by the wall clock)">
     <choice value="lockstep"/>
@@ -42,22 +49,27 @@
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
 
-    <node pkg="cea_arm_bag" exec="recorder" name="cea_arm_recorder" output="screen" if="$(var record)">
+    <group unless="$(equals $(var part) robot)">
+      <node pkg="cea_arm_bag" exec="recorder" name="cea_arm_recorder" output="screen" if="$(var record)">
+        <param from="$(var params_file)"/>
+        <param name="use_sim_time" value="$(var use_sim_time)"/>
+        <param name="output" value="$(var bag)"/>
+      </node>
+    </group>
+
+    <node pkg="cea_arm_control" exec="controller" name="cea_arm_controller" output="screen"
+          unless="$(equals $(var part) workstation)">
       <param from="$(var params_file)"/>
-      <param name="use_sim_time" value="$(var use_sim_time)"/>
-      <param name="output" value="$(var bag)"/>
     </node>
 
-    <node pkg="cea_arm_control" exec="controller" name="cea_arm_controller" output="screen">
-      <param from="$(var params_file)"/>
-    </node>
-
-    <node pkg="cea_arm_planner" exec="planner" name="cea_arm_planner" output="screen">
+    <node pkg="cea_arm_planner" exec="planner" name="cea_arm_planner" output="screen"
+          unless="$(equals $(var part) robot)">
       <param from="$(var params_file)"/>
       <param name="wait_for_subscribers" value="$(var wait_for_subscribers)"/>
     </node>
 
-    <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim" output="screen">
+    <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim" output="screen"
+          unless="$(equals $(var part) workstation)">
       <param from="$(var params_file)"/>
       <param name="mode" value="$(var mode)"/>
       <param name="start_subscribers" value="$(var start_subscribers)"/>

@@ -71,14 +71,23 @@ def resolve_executable(package: str, executable: str) -> Path:
     return path
 
 
-def ros_environment(domain_id: int | None = None, base: dict | None = None) -> dict:
+#: ``ROS_AUTOMATIC_DISCOVERY_RANGE`` values ``ros_environment`` sets: LOCALHOST (this machine
+#: only, the rule everywhere) or SUBNET (the attached networks: two hosts, doc/two_hosts.md).
+DISCOVERY_RANGES = ("LOCALHOST", "SUBNET")
+
+
+def ros_environment(domain_id: int | None = None, base: dict | None = None, *,
+                    discovery_range: str = "LOCALHOST") -> dict:
     """A copy of ``base`` (default os.environ) with discovery kept on this machine.
 
-    Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` always, ``ROS_DOMAIN_ID`` when given,
-    and unbuffered Python output so logs arrive in order.
+    Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``discovery_range``, LOCALHOST unless a split
+    stack needs SUBNET), ``ROS_DOMAIN_ID`` when given, and unbuffered Python output so logs
+    arrive in order.
     """
+    if discovery_range not in DISCOVERY_RANGES:
+        raise ValueError(f"discovery_range: one of {', '.join(DISCOVERY_RANGES)}, got {discovery_range!r}")
     env = dict(os.environ if base is None else base)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery_range
     if domain_id is not None:
         if not 0 <= int(domain_id) <= 232:
             raise ValueError(f"domain_id: must be in 0..232, got {domain_id}")
