@@ -389,6 +389,8 @@ class _Reader:
             except PackageNotFoundError as err:
                 raise self.error(el, f"{attr}: $(find-pkg-share {args[0]}): package not in the ament "
                                      "index") from err
+            except ValueError as err:  # ament_index_python: not a valid package name
+                raise self.error(el, f"{attr}: $(find-pkg-share {args[0]}): {err}") from err
         if kind in ("equals", "not-equals") and len(args) == 2:
             same = _launch_equal(*args)
             return "true" if same == (kind == "equals") else "false"

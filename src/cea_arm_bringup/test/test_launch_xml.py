@@ -74,6 +74,25 @@ def test_stack_namespace_forms(given, namespace):
     assert {n.namespace for n in load_launch(STACK, {"namespace": given})} == {namespace}
 
 
+@pytest.mark.parametrize("part, names", [
+    ("all", ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]),
+    ("robot", ["cea_arm_controller", "cea_arm_sim"]),
+    ("workstation", ["cea_arm_recorder", "cea_arm_planner"]),
+])
+def test_part_splits_the_stack_over_two_hosts(part, names):
+    nodes = load_launch(STACK, {"part": part, "mode": "realtime"})
+    assert [n.name for n in nodes] == names
+    # Each node's command line is the one it has in the whole stack.
+    whole = _commands(load_launch(STACK, {"mode": "realtime"}))
+    assert _commands(nodes) == {name: whole[name] for name in names}
+
+
+def test_part_workstation_without_recording_starts_the_planner_only():
+    assert [n.name for n in load_launch(STACK, {"part": "workstation", "record": "false"})] == ["cea_arm_planner"]
+    with pytest.raises(LaunchFileError, match=r"launch argument 'part' is 'sim', not one of all, robot, workstation"):
+        load_launch(STACK, {"part": "sim"})
+
+
 def test_record_false_skips_the_recorder():
     nodes = load_launch(STACK, {"record": "false"})
     assert [n.name for n in nodes] == ["cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
@@ -94,7 +113,7 @@ def test_stack_argument_errors():
 
 def test_declared_arguments_and_their_documentation():
     args = declared_arguments(STACK)
-    assert list(args) == ["namespace", "mode", "use_sim_time", "params_file", "record", "bag",
+    assert list(args) == ["namespace", "part", "mode", "use_sim_time", "params_file", "record", "bag",
                           "start_subscribers", "wait_for_subscribers"]
     assert all(args.values()), "every argument has a description"
     doc = DOC.read_text()
@@ -192,6 +211,23 @@ def test_conditions_on_groups_and_lets(tmp_path):
     assert [(n.package, n.name) for n in load_launch(path, {"two": "true"})] == [("cea_arm_control", "two")]
 
 
+@pytest.mark.parametrize("left, right, equal", [
+    ("robot", "robot", True), ("robot", "workstation", False), ("True", "1", True), ("false", "0", True),
+    ("true", "0", False), ("1.0", "1", True), ("2", "2.5", False), ("1", "one", False),
+])
+def test_equals_and_not_equals_compare_as_launch_does(tmp_path, left, right, equal):
+    # launch's EqualsSubstitution: booleans as booleans, numbers as numbers, else text.
+    path = _write(tmp_path, f"""
+  <arg name="left" default="{left}"/>
+  <node pkg="cea_arm_sim" exec="sim" name="eq" if="$(equals $(var left) {right})"/>
+  <node pkg="cea_arm_sim" exec="sim" name="ne" if="$(not-equals $(var left) {right})"/>
+  <let name="text" value="[$(equals $(var left) {right})]"/>
+  <node pkg="cea_arm_sim" exec="sim" name="t"><param name="v" value="$(var text)"/></node>""")
+    nodes = load_launch(path)
+    assert [n.name for n in nodes] == ["eq" if equal else "ne", "t"]
+    assert nodes[-1].params == (("v", f"[{'true' if equal else 'false'}]"),)
+
+
 def test_uninstalled_package_is_skipped_with_a_log_line(tmp_path):
     path = _write(tmp_path, """
   <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher"/>
@@ -223,8 +259,14 @@ def test_package_installed_reads_the_ament_index(tmp_path, caplog):
      r":5: <param>: unsupported tag in <param> \(it takes none\)"),
     ('<node pkg="cea_arm_sim" exec="sim" name="$(eval 1+1)"/>',
      r":3: <node>: name: substitution \$\(eval 1\+1\) is outside this subset \(supported: \$\(var NAME\), "),
-    ('<let name="a" value="x"/><let name="b" value="$(find-pkg-share $(var a))"/>',
-     r":3: <let>: value=.*unterminated or nested substitution"),
+    ('<let name="a" value="$(var b"/>', r":3: <let>: value=.*unterminated substitution"),
+    ('<let name="b" value="x"/><let name="a" value="$(equals $(var b) x"/>',
+     r":3: <let>: value=.*unterminated substitution \(no '\)' closes the one at character 0\)"),
+    ('<let name="a" value="cea_arm_no_such_package"/><let name="b" value="$(find-pkg-share $(var a))/x"/>',
+     r":3: <let>: value: \$\(find-pkg-share cea_arm_no_such_package\): package not in the ament index"),
+    ('<let name="b" value="$(find-pkg-share a.b)"/>', r":3: <let>: value: \$\(find-pkg-share a.b\): 'a.b' is not a valid"),
+    ('<let name="a" value="$(equals x)"/>', r"value: substitution \$\(equals x\) is outside this subset"),
+    ("<let name=\"a\" value=\"$(equals 'a b' c)\"/>", r"quotes and parentheses inside a substitution"),
     ('<let name="a" value="\\$(var b)"/>', r"<let>: value=.*escapes \(backslashes\) are outside this subset"),
     ('<node pkg="cea_arm_sim" exec="sim" name="$(var nothing)"/>',
      r"name: \$\(var nothing\): no launch argument or let named 'nothing' is set here"),
@@ -302,11 +344,10 @@ def test_stack_file_is_jazzy_launch_xml():
     declared = []
     for el in root.iter():
         for value in el.attrib.values():
-            for body in re.findall(r"\$\(([^()]*)\)", value):
-                kind, *args = body.split()
-                assert kind in JAZZY_SUBSTITUTIONS, body
-                if kind == "var":
-                    assert args[0] in declared, f"$(var {args[0]}) before its <arg>"
+            for kind in re.findall(r"\$\(([^\s()]*)", value):
+                assert kind in JAZZY_SUBSTITUTIONS, value
+            for name in re.findall(r"\$\(var ([^\s()]*)\)", value):
+                assert name in declared, f"$(var {name}) before its <arg>"
         if el.tag == "arg":
             declared.append(el.get("name"))
             choices = [c.get("value") for c in el.iter("choice")]
