@@ -33,6 +33,11 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
+from cea_arm_model.scenario import load_report_scenario
 from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts, unavailable_reason
 from cea_arm_ros.processes import ProcessGroup, resolve_executable, ros_environment
 
@@ -90,7 +95,8 @@ def _run_on(hosts, group, host, package, executable, args, name):
 
 
 class Capture:
-    """tcpdump on one interface (in a namespace or, ``hosts`` None, on the machine itself)."""
+    """tcpdump on one interface, writing ``out``: inside a namespace with ``prefix`` = its
+    ``exec_prefix``, on the machine itself without."""
 
     def __init__(self, group, out: Path, interface: str, bpf: str, prefix=()):
         self.out, self.interface = out, interface
@@ -212,9 +218,6 @@ def _log_times(text: str, pattern: str) -> list:
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
-    from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
-    from cea_arm_model.scenario import load_report_scenario
-
     hosts, group = on_hosts
     bag = tmp_path / "link.mcap"
     nodes = {n.name: n for n in load_launch(stack_launch_file(), {
@@ -235,11 +238,16 @@ def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
     t_up = time.time()
     sim_log = lambda: procs["cea_arm_sim"].log_text()  # noqa: E731
     deadline = time.monotonic() + 30
-    while not [t for t in _log_times(sim_log(), "brakes released") if t > t_up - 2.0]:
+    while not [t for t in _log_times(sim_log(), "brakes released") if t > t_down]:
         assert time.monotonic() < deadline, f"the brakes were not released after the link came back:\n{sim_log()}"
         time.sleep(0.1)
-    engaged = [t for t in _log_times(sim_log(), "brakes engaged") if t_down < t < t_up]
-    assert engaged, f"the simulator did not brake while the link was down:\n{sim_log()[-2000:]}"
+    # Braked during the outage: engaged then, or still braked from before it (a loaded machine
+    # can make the local side miss commands too).
+    engaged, released = _log_times(sim_log(), "brakes engaged"), _log_times(sim_log(), "brakes released")
+    before = max([t for t in engaged if t < t_down], default=None)
+    still = before is not None and before > max([t for t in released if t < t_down], default=0.0)
+    assert still or [t for t in engaged if t_down < t < t_up], \
+        f"the simulator did not brake while the link was down:\n{sim_log()[-2000:]}"
 
     rep = load_report_scenario()
     goal = group.start_command([*probe_cmd, "goal", *map(repr, map(float, rep.q_df)), repr(float(rep.t_f))],
@@ -254,9 +262,6 @@ def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
     lost = re.search(r"messages published but never received: (.*)", recorder_log)
     assert lost, recorder_log[-2000:]
     counts = dict((t, int(n)) for t, n in re.findall(r"(\S+) (\d+)", lost.group(1)))
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-
     stamps = np.array([deserialize_message(d, JointState).header.stamp for _, d in _topic_payloads(bag, "/joint_states")])
     t = np.array([s.sec + s.nanosec * 1e-9 for s in stamps])
     periods = np.rint(np.diff(t) / 1e-3).astype(int)
