@@ -13,7 +13,9 @@ command; wall per period = one round trip state -> controller -> command plus bo
 computations), then realtime for ``window`` s (its period p50/p99/max, missed deadlines,
 brake engagements). Prints the table, the ratios against ``one host, SHM`` measured in the
 same run, and what one-way link delays of 0.5 ms and 2 ms would do to the lockstep ratio
-(``tc netem`` is used when the kernel has it; otherwise computed from the measured budget).
+(``tc netem`` is used when the kernel has it; otherwise computed from the measured budget),
+and, from the model alone, the realtime tracking error of the report's quintic when each
+command lands 0-5 periods after its state (``late_command_tracking``).
 Usage: sudo .venv/bin/python bench/bench_two_hosts.py [window_s (default 8)] [rounds (default 1)]
 """
 
@@ -26,11 +28,19 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import deque
 from pathlib import Path
 
+import numpy as np
 from ament_index_python.packages import get_package_share_directory
 
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
+from cea_arm_control.gains_files import designed_gains
+from cea_arm_model import gravity_torque, load_params, quintic
+from cea_arm_model.constants import TRACKING_TOLERANCE
+from cea_arm_model.control_law import pd_gravity_torque
+from cea_arm_model.scenario import load_report_scenario
+from cea_arm_model.simulation import ArmSimulation
 from cea_arm_ros.netns import TwoHosts, unavailable_reason
 from cea_arm_ros.processes import ProcessGroup, acquire_domain_id, resolve_executable, ros_environment
 
@@ -93,6 +103,31 @@ def _parse(log: str) -> dict:
                    missed=int(m.group(5)))
     out["brakes"] = int(re.search(r"brake engagements (\d+)", line).group(1))
     return out
+
+
+def late_command_tracking(lag: int) -> np.ndarray:
+    """Max |q - q_ref| per joint (6,) [rad] over the report's quintic q_di -> q_df (and 0.2 s
+    after it) when each command is applied ``lag`` periods after the state it answers
+    (0: lockstep; realtime: the first 1 ms tick after it arrives, so ceil(round trip / 1 ms)).
+
+    The model alone (no ROS): the simulator's core (ArmSimulation, 0.1 ms RK4 steps, zero-order
+    hold over each 1 ms period), the controller's PD + gravity law with the stack's gains.
+    """
+    params, rep = load_params(), load_report_scenario()
+    kp, kd = designed_gains()
+    sim = ArmSimulation(params, 1e-4, 1000.0, rep.q_di)
+    sim.warm_up()
+    hold = gravity_torque(params, rep.q_di)
+    queue = deque([hold] * lag)
+    worst = np.zeros(6)
+    for i in range(int(round((rep.t_f + 0.2) / 1e-3))):
+        q_ref, qd_ref, _ = quintic(rep.q_di, rep.q_df, rep.t_f, min(i * 1e-3, rep.t_f))
+        worst = np.maximum(worst, np.abs(q_ref - sim.q))
+        tau, _ = pd_gravity_torque(sim.q, sim.qdot, q_ref, qd_ref, gravity_torque(params, sim.q), kp, kd,
+                                   params.torque_limit)
+        queue.append(tau)
+        sim.advance(queue.popleft())
+    return worst
 
 
 def _netem_available(hosts: TwoHosts) -> bool:
@@ -173,10 +208,20 @@ def main() -> int:
         print("tc netem is not available on this kernel (no sch_netem): the delays are computed, not measured.")
         for delay in DELAYS_MS:
             per_period = budget + 2e3 * delay          # lockstep: one round trip per period
-            late = (budget + 2e3 * delay) / 1e3        # realtime: periods between a state and its command
             print(f"  {delay} ms one way: lockstep {budget:.0f} + 2 x {delay * 1e3:.0f} = {per_period:.0f} us per "
-                  f"1 ms period -> sim/wall {1e3 / per_period:.3f}; realtime: each command lands about "
-                  f"{late:.1f} periods after its state (one host: {med(ref, 'lockstep', 'wall_per_period_us') / 1e3:.1f})")
+                  f"1 ms period -> sim/wall {1e3 / per_period:.3f} (x{budget / per_period:.3f} of the two-hosts "
+                  f"run); realtime: each command lands {2 * delay:.0f} period(s) later than without the delay")
+    # Realtime: a command is applied on the first 1 ms tick after it arrives, so ``lag`` =
+    # ceil(round trip / 1 ms) periods after its state: 1 on one host (round trip < 1 ms), and
+    # a one-way delay d adds 2d: lag 2 at 0.5 ms, 5 at 2 ms. What that does to the tracking:
+    print("realtime tracking error with late commands (the model, the report's quintic q_di -> q_df, the stack's gains):")
+    base = late_command_tracking(1)
+    for lag, what in ((0, "lockstep"), (1, "realtime, one host (round trip < 1 ms)"),
+                      (2, "realtime, + 0.5 ms one way"), (3, ""), (4, ""), (5, "realtime, + 2 ms one way")):
+        err = base if lag == 1 else late_command_tracking(lag)
+        verdict = "within" if err.max() < TRACKING_TOLERANCE else "OVER"
+        print(f"  lag {lag} period(s) {what:40s} max error {err.max():.4f} rad (x{err.max() / base.max():.2f} of lag 1; "
+              f"{verdict} {TRACKING_TOLERANCE} rad), per joint {np.round(err, 4).tolist()}")
     return 0
 
 
