@@ -38,7 +38,7 @@ def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
 def unavailable_reason() -> str | None:
     """Why two namespaces cannot be made here (no ``ip``, not root, creation refused), or None.
 
-    Tries for real: adds and removes a namespace of a unique name.
+    Tries for real: adds a namespace of a unique name, runs ``true`` in it, removes it.
     """
     if shutil.which("ip") is None:
         return "the 'ip' command (iproute2) is not installed"
@@ -49,7 +49,12 @@ def unavailable_reason() -> str | None:
         _ip("netns", "add", name)
     except (NamespaceError, OSError, subprocess.TimeoutExpired) as err:
         return f"cannot make a network namespace: {err}"
-    _ip("netns", "del", name, check=False)
+    try:
+        _ip("netns", "exec", name, "true")
+    except (NamespaceError, OSError, subprocess.TimeoutExpired) as err:
+        return f"cannot run a process in a network namespace: {err}"
+    finally:
+        _ip("netns", "del", name, check=False)
     return None
 
 
