@@ -164,7 +164,7 @@ def _topic_payloads(bag: Path, topic: str) -> list:
     from mcap.reader import make_reader
 
     with open(bag, "rb") as fh:
-        return [(m.log_time, m.data) for _, channel, m in make_reader(fh).iter_messages(topics=[topic])]
+        return [(m.log_time, m.data) for _, _, m in make_reader(fh).iter_messages(topics=[topic])]
 
 
 @pytest.mark.slow
