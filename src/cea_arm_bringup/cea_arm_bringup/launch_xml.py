@@ -16,8 +16,9 @@ The subset, with the meaning ``launch``/``launch_ros`` give it (doc/launch.md):
 * ``<node pkg= exec= name= namespace= output=>`` with ``<param from=/>`` (a parameter
   file), ``<param name= value=/>`` and ``<remap from= to=/>``;
 * ``if=``/``unless=`` on every action (``true``/``false``/``1``/``0``, any case);
-* substitutions ``$(var NAME)``, ``$(find-pkg-share PKG)`` and ``$(file-content PATH)``
-  (the file's text, as Jazzy's ``FileContent``), whose arguments may hold substitutions
+* substitutions ``$(var NAME)``, ``$(find-pkg-share PKG)``, ``$(file-content PATH)``
+  (the file's text, as Jazzy's ``FileContent``), ``$(equals A B)`` and ``$(not-equals A B)``
+  (``true``/``false``), whose arguments may hold substitutions
   (``$(file-content $(find-pkg-share P)/urdf/a.urdf)``); no quoting inside them.
 
 Anything else (a tag, an attribute, a substitution, text, an escape) is an error naming
@@ -31,6 +32,7 @@ rclpy here; ``ament_index_python`` resolves packages.
 from __future__ import annotations
 
 import logging
+import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -327,7 +329,8 @@ class _Reader:
 
     def substitute(self, el, attr: str, scope: _Scope, required: bool = False) -> str:
         """The attribute's text with its substitutions (``$(var NAME)``, ``$(find-pkg-share PKG)``,
-        ``$(file-content PATH)``, their arguments themselves substituted) replaced.
+        ``$(file-content PATH)``, ``$(equals A B)``, ``$(not-equals A B)``, their arguments
+        themselves substituted) replaced.
 
         ``required``: the attribute must be present and give a non-empty text (launch_ros
         refuses an empty parameter value, names and paths are never empty).
@@ -391,6 +394,11 @@ class _Reader:
             except PackageNotFoundError as err:
                 raise self.error(el, f"{attr}: $(find-pkg-share {args[0]}): package not in the ament "
                                      "index") from err
+            except ValueError as err:  # ament_index_python: not a valid package name
+                raise self.error(el, f"{attr}: $(find-pkg-share {args[0]}): {err}") from err
+        if kind in ("equals", "not-equals") and len(args) == 2:
+            same = _launch_equal(*args)
+            return "true" if same == (kind == "equals") else "false"
         if kind == "file-content" and len(args) == 1:
             try:
                 return Path(args[0]).read_text()
@@ -398,4 +406,17 @@ class _Reader:
                 raise self.error(el, f"{attr}: $(file-content {args[0]}): cannot read the file "
                                      f"({err.strerror or err})") from err
         raise self.error(el, f"{attr}: substitution $({body}) is outside this subset "
-                             "(supported: $(var NAME), $(find-pkg-share PKG), $(file-content PATH))")
+                             "(supported: $(var NAME), $(find-pkg-share PKG), $(file-content PATH), "
+                             "$(equals A B), $(not-equals A B))")
+
+
+def _launch_equal(left: str, right: str) -> bool:
+    """``$(equals)``'s comparison in launch: as booleans if both are true/false/1/0 (any case),
+    as numbers (math.isclose) if both are numbers, else as text."""
+    booleans = {"true": True, "1": True, "false": False, "0": False}
+    if left.lower() in booleans and right.lower() in booleans:
+        return booleans[left.lower()] == booleans[right.lower()]
+    try:
+        return math.isclose(float(left), float(right))
+    except ValueError:
+        return left == right

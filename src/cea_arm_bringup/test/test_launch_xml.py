@@ -80,6 +80,26 @@ def test_stack_namespace_forms(given, namespace):
     assert {n.namespace for n in load_launch(STACK, {"namespace": given})} == {namespace}
 
 
+@pytest.mark.parametrize("part, names", [
+    ("all", ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_markers", "cea_arm_sim"]),
+    ("robot", ["cea_arm_controller", "cea_arm_sim"]),
+    ("workstation", ["cea_arm_recorder", "cea_arm_planner", "cea_arm_markers"]),
+])
+def test_part_splits_the_stack_over_two_hosts(part, names):
+    nodes = load_launch(STACK, {"part": part, "mode": "realtime", "robot_state_publisher": "false"})
+    assert [n.name for n in nodes] == names
+    # Each node's command line is the one it has in the whole stack.
+    whole = _commands(load_launch(STACK, {"mode": "realtime", "robot_state_publisher": "false"}))
+    assert _commands(nodes) == {name: whole[name] for name in names}
+
+
+def test_part_workstation_without_recording_starts_the_planner_only():
+    nodes = load_launch(STACK, {"part": "workstation", "record": "false", "markers": "false"})
+    assert [n.name for n in nodes] == ["cea_arm_planner"]
+    with pytest.raises(LaunchFileError, match=r"launch argument 'part' is 'sim', not one of all, robot, workstation"):
+        load_launch(STACK, {"part": "sim"})
+
+
 def test_record_false_skips_the_recorder():
     nodes = load_launch(STACK, {"record": "false", "robot_state_publisher": "false"})
     assert [n.name for n in nodes] == ["cea_arm_controller", "cea_arm_planner", "cea_arm_markers", "cea_arm_sim"]
@@ -148,7 +168,7 @@ def test_stack_argument_errors():
 
 def test_declared_arguments_and_their_documentation():
     args = declared_arguments(STACK)
-    assert list(args) == ["namespace", "mode", "use_sim_time", "params_file", "record", "bag",
+    assert list(args) == ["namespace", "part", "mode", "use_sim_time", "params_file", "record", "bag",
                           "start_subscribers", "wait_for_subscribers", "markers", "robot_state_publisher"]
     assert all(args.values()), "every argument has a description"
     doc = DOC.read_text()
@@ -264,6 +284,23 @@ def test_conditions_on_groups_and_lets(tmp_path):
     assert [(n.package, n.name) for n in load_launch(path, {"two": "true"})] == [("cea_arm_control", "two")]
 
 
+@pytest.mark.parametrize("left, right, equal", [
+    ("robot", "robot", True), ("robot", "workstation", False), ("True", "1", True), ("false", "0", True),
+    ("true", "0", False), ("1.0", "1", True), ("2", "2.5", False), ("1", "one", False),
+])
+def test_equals_and_not_equals_compare_as_launch_does(tmp_path, left, right, equal):
+    # launch's EqualsSubstitution: booleans as booleans, numbers as numbers, else text.
+    path = _write(tmp_path, f"""
+  <arg name="left" default="{left}"/>
+  <node pkg="cea_arm_sim" exec="sim" name="eq" if="$(equals $(var left) {right})"/>
+  <node pkg="cea_arm_sim" exec="sim" name="ne" if="$(not-equals $(var left) {right})"/>
+  <let name="text" value="[$(equals $(var left) {right})]"/>
+  <node pkg="cea_arm_sim" exec="sim" name="t"><param name="v" value="$(var text)"/></node>""")
+    nodes = load_launch(path)
+    assert [n.name for n in nodes] == ["eq" if equal else "ne", "t"]
+    assert nodes[-1].params == (("v", f"[{'true' if equal else 'false'}]"),)
+
+
 def test_uninstalled_package_is_skipped_with_a_log_line(tmp_path):
     path = _write(tmp_path, """
   <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher"/>
@@ -301,6 +338,14 @@ def test_package_installed_reads_the_ament_index(tmp_path, caplog):
      r":3: <let>: value: \$\(file-content /nonexistent/a.urdf\): cannot read the file"),
     ("<let name=\"a\" value=\"$(file-content 'a b.urdf')\"/>", r"in a substitution's argument is outside this subset"),
     ('<let name="a" value="$(var)"/>', r"substitution \$\(var\) is outside this subset"),
+    ('<let name="a" value="$(var b"/>', r":3: <let>: value=.*unterminated substitution"),
+    ('<let name="b" value="x"/><let name="a" value="$(equals $(var b) x"/>',
+     r":3: <let>: value=.*unterminated substitution '\$\(equals \$\(var b\) x'"),
+    ('<let name="a" value="cea_arm_no_such_package"/><let name="b" value="$(find-pkg-share $(var a))/x"/>',
+     r":3: <let>: value: \$\(find-pkg-share cea_arm_no_such_package\): package not in the ament index"),
+    ('<let name="b" value="$(find-pkg-share a.b)"/>', r":3: <let>: value: \$\(find-pkg-share a.b\): 'a.b' is not a valid"),
+    ('<let name="a" value="$(equals x)"/>', r"value: substitution \$\(equals x\) is outside this subset"),
+    ("<let name=\"a\" value=\"$(equals 'a b' c)\"/>", r"in a substitution's argument is outside this subset"),
     ('<let name="a" value="\\$(var b)"/>', r"<let>: value=.*escapes \(backslashes\) are outside this subset"),
     ('<node pkg="cea_arm_sim" exec="sim" name="$(var nothing)"/>',
      r"name: \$\(var nothing\): no launch argument or let named 'nothing' is set here"),
@@ -381,14 +426,14 @@ def test_stack_file_is_jazzy_launch_xml():
     declared, lets = [], []
     for el in root.iter():
         for value in el.attrib.values():
-            for kind in re.findall(r"\$\((\S+)", value):
+            for kind in re.findall(r"\$\(([^\s()]*)", value):
                 assert kind in JAZZY_SUBSTITUTIONS, value
-            for name in re.findall(r"\$\(var (\w+)\)", value):
+            for name in re.findall(r"\$\(var ([^\s()]*)\)", value):
                 assert name in declared or name in lets, f"$(var {name}) before its <arg> or <let>"
-        if el.tag == "arg":
-            declared.append(el.get("name"))
         if el.tag == "let":
             lets.append(el.get("name"))
+        if el.tag == "arg":
+            declared.append(el.get("name"))
             choices = [c.get("value") for c in el.iter("choice")]
             assert not choices or el.get("default") in choices, el.attrib
     # Each node of this repository: the same params_file argument (robot_state_publisher none).
