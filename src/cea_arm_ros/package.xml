@@ -3,7 +3,7 @@
 <package format="3">
   <name>cea_arm_ros</name>
   <version>0.1.0</version>
-  <description>What every cea-arm node shares: node main and clean exit, polled subscriptions, message and time helpers, QoS profiles, parameter specs.</description>
+  <description>What every cea-arm node shares: node main and clean exit, polled subscriptions, message and time helpers, QoS profiles, parameter specs, /diagnostics.</description>
   <maintainer email="cea-arm-dev@example.com">cea-arm developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -14,6 +14,7 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <!-- cea_arm_ros.testing is the pytest plugin of the workspace's tests -->
   <exec_depend>python3-pytest</exec_depend>
 

@@ -10,7 +10,14 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   ``JOINT_STATES_POLLED`` (depth 1, best effort: it takes the newest state when a goal
   comes, and a reliable reader would cost the simulator acknowledgements at 1 kHz).
 * ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
-  ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends.
+  ``CARTESIAN_GOAL``: depth 10, both ends. The planner reads both goal topics with
+  ``GOAL_INTAKE`` (depth 1000): goals wait there while its executor thread is held (the
+  planning thread holds the interpreter), so a flood is answered, never dropped unsaid.
+* ``PLANNER_STATUS``: depth 10, reliable, transient local: a subscriber that joins late
+  receives the last 10 statuses, the newest last (with ``with_depth(PLANNER_STATUS, 1)``
+  only the newest, as a latched topic).
+* ``DIAGNOSTICS``: ``/diagnostics`` (cea_arm_ros.diagnostics), depth 10, reliable, volatile,
+  what diagnostic_updater and the monitors use.
 * ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
   TimeSource subscribes with).
 
@@ -32,7 +39,10 @@ TRACKING_ERROR = QoSProfile(depth=10)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)
-PLANNER_STATUS = QoSProfile(depth=10)
+GOAL_INTAKE = QoSProfile(depth=1000)
+PLANNER_STATUS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DIAGNOSTICS = QoSProfile(depth=10)
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: robot_description as robot_state_publisher offers it: a late subscriber still gets the URDF.
 ROBOT_DESCRIPTION = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,

@@ -6,7 +6,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from cea_arm_ros import qos
 
 RELIABLE_10 = ("JOINT_STATES", "EFFORT_COMMANDS", "TRACKING_ERROR", "JOINT_TRAJECTORY", "JOINT_GOAL",
-               "CARTESIAN_GOAL", "PLANNER_STATUS")
+               "CARTESIAN_GOAL", "DIAGNOSTICS")
 
 
 @pytest.mark.parametrize("name", RELIABLE_10)
@@ -32,3 +32,13 @@ def test_with_depth_copies():
     for bad in (0, -1, 2.0, True):
         with pytest.raises(ValueError, match="depth: expected an integer >= 1"):
             qos.with_depth(qos.CLOCK, bad)
+
+
+def test_planner_status_is_latched_and_goal_readers_are_deep():
+    assert qos.PLANNER_STATUS.durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert qos.PLANNER_STATUS.reliability == ReliabilityPolicy.RELIABLE
+    assert qos.PLANNER_STATUS.depth == 10
+    # A reader of the goal topics is compatible with their publishers' profile and deeper.
+    for goal in (qos.JOINT_GOAL, qos.CARTESIAN_GOAL):
+        assert qos.GOAL_INTAKE.reliability == goal.reliability and qos.GOAL_INTAKE.durability == goal.durability
+        assert qos.GOAL_INTAKE.depth > goal.depth
