@@ -17,7 +17,12 @@ from cea_arm_model.checks import joint_vector
 
 
 class GoalError(ValueError):
-    """A goal (or the state it would start from) the planner refuses; str() is the reason."""
+    """A goal (or the state it would start from) the planner refuses; str() is the reason,
+    ``kind`` its class (the planner counts refusals by kind on /diagnostics)."""
+
+    def __init__(self, message: str, kind: str = "invalid_goal"):
+        super().__init__(message)
+        self.kind = kind
 
 
 def _joint_vector(values, name: str) -> np.ndarray:
@@ -68,7 +73,7 @@ def validate_joint_goal(params: ArmParams, positions, duration: float, velocitie
         raise GoalError(f"joint_goal time_from_start: must be >= 0 s (0 = minimum time), got {duration!r}")
     outside = _outside_limits(params, q_goal)
     if outside:
-        raise GoalError("joint_goal outside the joint limits: " + "; ".join(outside))
+        raise GoalError("joint_goal outside the joint limits: " + "; ".join(outside), "outside_limits")
     return q_goal, float(duration)
 
 
@@ -79,11 +84,12 @@ def validate_start(params: ArmParams, q_measured, tolerance: float) -> np.ndarra
     its limit) is clipped onto it; further out the planner refuses to plan from it.
     """
     if q_measured is None:
-        raise GoalError("no joint_states received yet: cannot plan without the current state")
+        raise GoalError("no joint_states received yet: cannot plan without the current state", "no_state")
     q = _joint_vector(q_measured, "measured joint state")
     outside = _outside_limits(params, q, tolerance)
     if outside:
-        raise GoalError(f"current state outside the joint limits (by more than {tolerance} rad): " + "; ".join(outside))
+        raise GoalError(f"current state outside the joint limits (by more than {tolerance} rad): " + "; ".join(outside),
+                        "start_outside_limits")
     return np.clip(q, params.q_min, params.q_max)
 
 
@@ -103,6 +109,6 @@ def validate_cartesian_goal(params: ArmParams, point, frame_id: str, base_frame:
     if not inner <= distance <= outer:
         raise GoalError(
             f"cartesian_goal ({x_goal[0]:.4f}, {x_goal[1]:.4f}, {x_goal[2]:.4f}) m is outside the reachable "
-            f"workspace: {distance:.4f} m from the shoulder O_2, reachable is {inner:.4f} to {outer:.4f} m"
-        )
+            f"workspace: {distance:.4f} m from the shoulder O_2, reachable is {inner:.4f} to {outer:.4f} m",
+            "unreachable")
     return x_goal

@@ -52,17 +52,18 @@ def plan_line(
         plan = plan_cartesian_line(params, x_goal, q_start, speed=speed, sample_period=sample_period,
                                    alpha=alpha, ramp_time=ramp_time)
     except ValueError as err:
-        raise GoalError(f"cartesian_goal cannot be planned: {err}") from err
+        raise GoalError(f"cartesian_goal cannot be planned: {err}", "unreachable") from err
     if not plan.ok:  # outside the workspace, a singularity on the way, a joint leaving its range, ...
         raise GoalError(f"cartesian_goal cannot be reached along a straight line inside the joint limits: "
-                        f"{plan.reason}")
+                        f"{plan.reason}", "unreachable")
     if plan.max_path_error > path_tolerance:
         raise GoalError(f"cartesian_goal: the path leaves the line by {plan.max_path_error * 1e3:.4f} mm "
-                        f"(tolerance {path_tolerance * 1e3:.4f} mm)")
+                        f"(tolerance {path_tolerance * 1e3:.4f} mm)", "unreachable")
     torque = check_torques(params, plan.q, plan.qdot, plan.qddot)
     if not torque.ok:
         j = int(np.argmax(torque.ratio))
         raise GoalError(f"cartesian_goal: the line needs {torque.peak[j]:.1f} N m on {params.joint_names[j]} "
-                        f"(limit {torque.limit[j]:.0f} N m); lower cartesian_speed or raise ramp_time")
+                        f"(limit {torque.limit[j]:.0f} N m); lower cartesian_speed or raise ramp_time",
+                        "torque_limit")
     return LinePlan(plan=plan, duration=plan.duration, length=float(np.linalg.norm(plan.x_des[-1] - plan.x_des[0])),
                     torque=torque)

@@ -4,11 +4,18 @@ Subscribes ``joint_states`` (the measured start), ``joint_goal``
 (trajectory_msgs/JointTrajectoryPoint) and ``cartesian_goal`` (geometry_msgs/PointStamped);
 publishes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, zero stamp = start on
 receipt) and ``planner_status`` (diagnostic_msgs/DiagnosticStatus: OK with the plan's
-numbers, ERROR with the reason a goal was refused). See the package README.
+numbers, ERROR with the reason a goal was refused; transient local, so a late subscriber
+gets the last ones) and its health on ``/diagnostics`` (cea_arm_ros.diagnostics).
+
+Every goal received is answered by one status. The executor thread only takes goals and
+queues them (up to ``goal_queue_size``; a goal beyond is refused at once as ``busy``); a
+planning thread plans them in order of arrival. See the package README.
 """
 
 from __future__ import annotations
 
+import collections
+import threading
 import time
 
 import numpy as np
@@ -23,6 +30,7 @@ from cea_arm_control.gains_files import gain_parameters
 from cea_arm_model import TRACKING_TOLERANCE, JointOrderError, load_params, tool_position
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
 from cea_arm_ros import node_main
+from cea_arm_ros.diagnostics import Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, positive
 from cea_arm_ros.polled import passive_subscription, take_newest
 
@@ -41,6 +49,14 @@ NODE_NAME = "cea_arm_planner"
 CONTROLLER_WAIT = 5.0
 #: Above this measured joint speed [rad/s] a plan (which starts at rest) is flagged in its status.
 MOVING_SPEED = 0.05
+#: Wall time [s] between two log lines of one kind of refusal (the others are counted).
+REFUSAL_LOG_PERIOD = 2.0
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error).
+THRESHOLDS = (
+    Threshold("refusals", 1, 0, "the number of goals refused in the last period"),
+    Threshold("planning_time", 1.0, 5.0, "the planning time of the last plan [s]"),
+    Threshold("queued_goals", 0, 0, "the number of goals waiting to be planned"),
+)
 
 
 def _check_fraction(value, name: str) -> None:
@@ -86,6 +102,10 @@ def parameter_spec() -> ParameterSpec:
               "fewer: the goal is refused, saying so.", range=(1, 100)),
         Param("inertia_bound_samples", int, 4, "Grid samples per joint for the inertia bound mu2 that seeds the "
               "minimum time (read at start-up).", range=(2, 12), read_only=True),
+        Param("goal_queue_size", int, 10, "Goals waiting to be planned at most; a goal arriving while this many "
+              "wait is refused at once (reason 'busy'), so every goal is answered and none waits long.",
+              range=(1, 100000)),
+        *threshold_parameters(THRESHOLDS),
     )
 
 
@@ -127,14 +147,25 @@ class PlannerNode(Node):
         self._states = JointStateDecoder(self._joint_names)
         self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
         self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", qos.PLANNER_STATUS)
+        self._status_lock = threading.Lock()  # statuses come from the executor (busy) and the planning thread
+        self._queue: collections.deque = collections.deque()  # (goal topic, goal number, plan_goal)
+        self._queue_ready = threading.Condition()
+        self._running = True
+        self.goals_received = 0
+        self.plans = 0
+        self.last_planning_time = float("nan")  # [s]
+        self.refusals = ThrottledLog(lambda text: self.get_logger().error(text), REFUSAL_LOG_PERIOD)
         # joint_states comes at 1 kHz but only the newest matters, and only when a goal comes:
         # the executor never wakes for it (383 us of CPU per message otherwise, see
         # bench/bench_executors.py); the DDS reader keeps the newest (depth 1), taken
         # serialised and decoded on a goal (_refresh_measured_state). Best effort: the newest
         # state is all it needs, and a reliable reader costs the simulator acknowledgements.
         self._state_sub = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED, raw=True)
-        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.JOINT_GOAL)
-        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.CARTESIAN_GOAL)
+        self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.GOAL_INTAKE)
+        self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.GOAL_INTAKE)
+        self.diagnostics = Diagnostics(self, "planning", self._fill_diagnostics, THRESHOLDS)
+        self._planning_thread = threading.Thread(target=self._plan_queued_goals, name="planner", daemon=True)
+        self._planning_thread.start()
 
     def _warm_up(self) -> None:
         """Plan one small move of each kind, so the model's compiled kernels are loaded
@@ -173,12 +204,41 @@ class PlannerNode(Node):
 
     # ----- goals ------------------------------------------------------------------------
     def _on_joint_goal(self, msg: JointTrajectoryPoint) -> None:
-        self._serve_goal("joint_goal", lambda: self._plan_joint_goal(msg))
+        self._enqueue("joint_goal", lambda: self._plan_joint_goal(msg))
 
     def _on_cartesian_goal(self, msg: PointStamped) -> None:
-        self._serve_goal("cartesian_goal", lambda: self._plan_cartesian_goal(msg))
+        self._enqueue("cartesian_goal", lambda: self._plan_cartesian_goal(msg))
 
-    def _serve_goal(self, goal: str, plan_goal) -> None:
+    def _enqueue(self, goal: str, plan_goal) -> None:
+        """Executor thread: number the goal and queue it for the planning thread, or refuse it (busy)."""
+        limit = self._value("goal_queue_size")
+        with self._queue_ready:
+            self.goals_received += 1
+            number, waiting = self.goals_received, len(self._queue)
+            if waiting < limit:
+                self._queue.append((goal, number, plan_goal))
+                self._queue_ready.notify()
+                return
+        self._refuse(goal, number, GoalError(
+            f"busy: {waiting} goals already wait to be planned (goal_queue_size {limit}); goal not planned", "busy"))
+
+    def _plan_queued_goals(self) -> None:
+        """Planning thread: serve the queued goals in order of arrival until the node stops."""
+        while True:
+            with self._queue_ready:
+                while self._running and not self._queue:
+                    self._queue_ready.wait(0.5)
+                if not self._running:
+                    return
+                goal, number, plan_goal = self._queue.popleft()
+            try:
+                self._serve_goal(goal, number, plan_goal)
+            except Exception as err:  # noqa: BLE001 - e.g. publishing while the context shuts down
+                if not self.context.ok():
+                    return
+                self.get_logger().error(f"goal {number} ({goal}) not answered: {type(err).__name__}: {err}")
+
+    def _serve_goal(self, goal: str, number: int, plan_goal) -> None:
         """Plan one goal and publish its trajectory and status, or refuse it with the reason.
 
         ``plan_goal()`` validates and plans against the freshly refreshed measured state and
@@ -191,17 +251,20 @@ class PlannerNode(Node):
         try:
             arrays, message, values, warn = plan_goal()
         except (GoalError, ValueError) as err:
-            self._refuse(goal, err)
+            self._refuse(goal, number, err)
             return
         except Exception as err:  # noqa: BLE001 - a goal must never take the node down
-            self._refuse(goal, f"planning failed unexpectedly ({type(err).__name__}: {err})")
+            self._refuse(goal, number, GoalError(
+                f"planning failed unexpectedly ({type(err).__name__}: {err})", "planning_failed"))
             return
         planning_time = time.perf_counter() - started
+        self.last_planning_time = planning_time
         unsent = self._publish_trajectory(arrays)
         if unsent:
-            self._refuse(goal, unsent)
+            self._refuse(goal, number, GoalError(unsent, "not_sent"))
             return
-        values.update(planning_time=planning_time, start_speed=self._start_speed)
+        self.plans += 1
+        values.update(goal=number, planning_time=planning_time, start_speed=self._start_speed)
         message += self._moving_note()
         if warn or self._moving_note():
             self.get_logger().warn(message)
@@ -257,12 +320,15 @@ class PlannerNode(Node):
                 f"from its measured position")
 
     # ----- output -----------------------------------------------------------------------
-    def _refuse(self, goal: str, err) -> None:
+    def _refuse(self, goal: str, number: int, err: ValueError) -> None:
+        """ERROR status for goal ``number``; logged at most every REFUSAL_LOG_PERIOD s per kind, all counted."""
         reason = str(err)
         if not reason.startswith(goal):
             reason = f"{goal}: {reason}"
-        self.get_logger().error(f"goal refused: {reason}")
-        self._publish_status(DiagnosticStatus.ERROR, reason, {"kind": goal.split("_")[0], "reason": reason})
+        kind = getattr(err, "kind", "invalid_goal")
+        self.refusals(kind, f"goal {number} refused: {reason}")
+        self._publish_status(DiagnosticStatus.ERROR, reason,
+                             {"kind": goal.split("_")[0], "goal": number, "refusal": kind, "reason": reason})
 
     def _publish_trajectory(self, arrays: TrajectoryArrays) -> str:
         """Send the plan once ``wait_for_subscribers`` subscriptions are matched (waited for up to
@@ -288,7 +354,26 @@ class PlannerNode(Node):
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message)
         status.values = [KeyValue(key=k, value=(f"{v:.6g}" if isinstance(v, float) else str(v)))
                          for k, v in values.items()]
-        self._status_pub.publish(status)
+        with self._status_lock:
+            self._status_pub.publish(status)
+
+    def _fill_diagnostics(self, status) -> None:
+        """/diagnostics: goals received, plans sent, refusals by kind, last planning time, queue."""
+        status.add("goals_received", self.goals_received)
+        status.add("plans", self.plans)
+        status.counters("refusals", dict(self.refusals.counts), "refusals")
+        status.add("last_planning_time", self.last_planning_time, "planning_time")
+        status.add("queued_goals", len(self._queue), "queued_goals")
+        status.add("goal_queue_size", self._value("goal_queue_size"))
+
+    def destroy_node(self):
+        with self._queue_ready:
+            self._running = False
+            self._queue_ready.notify_all()
+        self._planning_thread.join(timeout=CONTROLLER_WAIT + 1.0)
+        self.get_logger().info(f"goals received {self.goals_received}, plans sent {self.plans}, "
+                               f"refused {self.refusals.counts}")
+        return super().destroy_node()
 
 
 def main(args=None):

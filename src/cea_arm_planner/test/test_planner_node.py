@@ -366,3 +366,114 @@ def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_no
     status = probe.joint_goal(Q_F, duration=1.0)
     assert status.level == DiagnosticStatus.OK, status.message
     assert ros_node.spin_until(lambda: probe.trajectories and second, REPLY_TIMEOUT), proc.log_text()[-2000:]
+
+
+def _diagnostics_of(ros_node, name):
+    """A list that fills with the DiagnosticStatus named ``name`` of every /diagnostics array received."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    got = []
+    ros_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda msg: got.extend(s for s in msg.status if s.name == name),
+        qos.DIAGNOSTICS)
+    return got
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_flood_of_goals_gets_one_status_per_goal(processes, ros_node):
+    """1,000 goals at about 200/s (joint goals, every tenth a Cartesian line): 1,000 statuses, one per goal
+    number, each a plan or a refusal saying why ('busy' when goal_queue_size goals wait); /diagnostics
+    counts the same."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from geometry_msgs.msg import PointStamped
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    n_goals, rate = 1000, 200.0
+    planner = _start_planner(processes, "-p", "diagnostics.period:=0.2")
+    probe = ArmProbe(ros_node, Q_I)
+    flood = []
+    ros_node.node.create_subscription(DiagnosticStatus, "planner_status", flood.append,
+                                      qos.with_depth(qos.PLANNER_STATUS, 2 * n_goals))
+    diagnostics = _diagnostics_of(ros_node, "/cea_arm_planner: planning")
+    probe.wait_for_planner()
+    joint = JointTrajectoryPoint(positions=[float(v) for v in Q_F], time_from_start=duration_from_seconds(2.0))
+    line = PointStamped()
+    line.point.x, line.point.y, line.point.z = (float(v) for v in X_GOAL)
+    started = time.monotonic()
+    for k in range(n_goals):
+        if k % 10 == 9:
+            probe.cartesian_goal_pub.publish(line)
+        else:
+            probe.joint_goal_pub.publish(joint)
+        ros_node.spin(max(0.0, started + (k + 1) / rate - time.monotonic()))
+    sent_rate = n_goals / (time.monotonic() - started)
+    answered = ros_node.spin_until(lambda: len(flood) >= n_goals, 120.0)
+    ros_node.spin(0.5)
+    numbers = sorted(int(status_values(s)["goal"]) for s in flood)
+    assert answered, (f"{len(flood)} statuses for {n_goals} goals, missing goal numbers "
+                      f"{sorted(set(range(1, n_goals + 1)) - set(numbers))[:20]}; {planner.log_text()[-1500:]}")
+    assert numbers == list(range(1, n_goals + 1)), "a goal answered twice or never"
+    refused = [s for s in flood if s.level == DiagnosticStatus.ERROR]
+    kinds = {status_values(s)["refusal"] for s in refused}
+    assert kinds <= {"busy"}, [s.message for s in refused if status_values(s)["refusal"] != "busy"][:3]
+    assert all("goal_queue_size" in s.message for s in refused)
+    plans = [s for s in flood if s.level != DiagnosticStatus.ERROR]
+    assert plans and int(status_values(plans[0])["goal"]) == 1
+    print(f"flood: {n_goals} goals at {sent_rate:.0f}/s: {len(plans)} planned, {len(refused)} refused busy")
+
+    def final():
+        done = [s for s in diagnostics if status_values(s)["goals_received"] == str(n_goals)
+                and status_values(s)["queued_goals"] == "0"]
+        return done[-1] if done else None
+
+    assert ros_node.spin_until(lambda: final() is not None, 10.0), "no /diagnostics after the flood"
+    values = status_values(final())
+    assert int(values["plans"]) == len(plans) and int(values["refusals"]) == len(refused)
+    assert int(values.get("refusals.busy", 0)) == len(refused)
+
+
+@pytest.mark.slow
+def test_a_late_subscriber_gets_the_last_status(processes, ros_node):
+    """planner_status is transient local: a reader created after three goals were answered gets the
+    statuses kept (the newest last); one keeping a single message gets exactly the newest."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    _start_planner(processes)
+    probe = ArmProbe(ros_node, Q_I)
+    probe.wait_for_planner()
+    answered = [probe.joint_goal(Q_F, duration) for duration in (1.0, 2.0, 3.0)]
+    assert all(s.level == DiagnosticStatus.OK for s in answered)
+    late, newest = [], []
+    ros_node.node.create_subscription(DiagnosticStatus, "planner_status", late.append, qos.PLANNER_STATUS)
+    ros_node.node.create_subscription(DiagnosticStatus, "planner_status", newest.append,
+                                      qos.with_depth(qos.PLANNER_STATUS, 1))
+    assert ros_node.spin_until(lambda: len(late) >= 3 and newest, REPLY_TIMEOUT), (len(late), len(newest))
+    ros_node.spin(0.3)
+    assert [s.message for s in late] == [s.message for s in answered]
+    assert len(newest) == 1 and newest[0].message == answered[-1].message
+    assert float(status_values(newest[0])["duration"]) == pytest.approx(3.0)
+
+
+@pytest.mark.slow
+def test_planner_diagnostics_warn_for_a_period_after_a_refusal(processes, ros_node):
+    """/diagnostics: values present; a refused goal makes the next status WARN (refusals per period >= 1),
+    a period without one is OK again."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    _start_planner(processes, "-p", "diagnostics.period:=0.2")
+    diagnostics = _diagnostics_of(ros_node, "/cea_arm_planner: planning")
+    probe = ArmProbe(ros_node, None)  # no joint_states: goals are refused
+    probe.wait_for_planner()
+    assert ros_node.spin_until(lambda: diagnostics, 10.0), "no /diagnostics from the planner"
+    values = status_values(diagnostics[-1])
+    assert {"goals_received", "plans", "refusals", "last_planning_time", "queued_goals"} <= set(values)
+    assert diagnostics[-1].level == DiagnosticStatus.OK and diagnostics[-1].hardware_id == "cea_arm"
+    n = len(diagnostics)
+    assert probe.joint_goal(Q_F).level == DiagnosticStatus.ERROR
+    assert ros_node.spin_until(lambda: any(s.level == DiagnosticStatus.WARN for s in diagnostics[n:]), 10.0)
+    warned = next(s for s in diagnostics[n:] if s.level == DiagnosticStatus.WARN)
+    assert "refusals +1" in warned.message and status_values(warned)["refusals.no_state"] == "1"
+    n = len(diagnostics)
+    assert ros_node.spin_until(lambda: len(diagnostics) > n + 1, 10.0)
+    assert diagnostics[-1].level == DiagnosticStatus.OK and status_values(diagnostics[-1])["refusals"] == "1"

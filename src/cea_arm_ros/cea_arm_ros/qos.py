@@ -13,9 +13,11 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   ``CARTESIAN_GOAL``: depth 10, both ends. The planner reads both goal topics with
   ``GOAL_INTAKE`` (depth 1000): goals wait there while its executor thread is held (the
   planning thread holds the interpreter), so a flood is answered, never dropped unsaid.
-* ``PLANNER_STATUS``: depth 10, reliable, transient local: a subscriber that joins late
-  receives the last 10 statuses, the newest last (with ``with_depth(PLANNER_STATUS, 1)``
-  only the newest, as a latched topic).
+* ``PLANNER_STATUS``: depth 100, reliable, transient local: a subscriber that joins late
+  receives the last 100 statuses, the newest last (with ``with_depth(PLANNER_STATUS, 1)``
+  only the newest, as a latched topic). 100, not 10: under a flood of goals the refusals
+  come at the goals' rate, and a reader that stalls for longer than the writer's history
+  lasts loses statuses (the planner README).
 * ``DIAGNOSTICS``: ``/diagnostics`` (cea_arm_ros.diagnostics), depth 10, reliable, volatile,
   what diagnostic_updater and the monitors use.
 * ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
@@ -40,7 +42,7 @@ JOINT_TRAJECTORY = QoSProfile(depth=10)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)
 GOAL_INTAKE = QoSProfile(depth=1000)
-PLANNER_STATUS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+PLANNER_STATUS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 DIAGNOSTICS = QoSProfile(depth=10)
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)

@@ -37,7 +37,7 @@ def test_with_depth_copies():
 def test_planner_status_is_latched_and_goal_readers_are_deep():
     assert qos.PLANNER_STATUS.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert qos.PLANNER_STATUS.reliability == ReliabilityPolicy.RELIABLE
-    assert qos.PLANNER_STATUS.depth == 10
+    assert qos.PLANNER_STATUS.depth == 100
     # A reader of the goal topics is compatible with their publishers' profile and deeper.
     for goal in (qos.JOINT_GOAL, qos.CARTESIAN_GOAL):
         assert qos.GOAL_INTAKE.reliability == goal.reliability and qos.GOAL_INTAKE.durability == goal.durability
