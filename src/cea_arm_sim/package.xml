@@ -18,6 +18,7 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <!-- test_depend without a rosdep key: pytest_rerunfailures (PyPI pytest-rerunfailures; see README.md) -->
 

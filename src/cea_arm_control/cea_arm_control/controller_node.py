@@ -12,6 +12,8 @@ Time: the controller's time is the stamp of the state it answers (ROS time; the
 simulator's time under ``use_sim_time``). A trajectory with a zero ``header.stamp``
 starts at the stamp of the first state received after it; a non-zero stamp starts it
 at that time (the current motion continues until then).
+
+Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from cea_arm_ros import qos
 from cea_arm_ros.messages import JointStateDecoder, to_ns, to_seconds
 
 from cea_arm_ros import node_main
+from cea_arm_ros.diagnostics import ERROR, Diagnostics, Threshold, threshold_parameters
 from cea_arm_ros.parameters import Param, ParameterSpec
 
 from .gains_files import gain_parameters
@@ -44,6 +47,14 @@ from .update_timing import UpdateTimer
 
 #: How often the state watchdog looks at the newest state's age [s] (wall time).
 WATCHDOG_PERIOD = 0.01
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), over the last period.
+THRESHOLDS = (
+    Threshold("update_time_p99", 0.5, 1.0, "the 99th percentile of the update time (state in, both messages "
+              "published) over the last period [ms]"),
+    Threshold("update_time_max", 1.0, 0, "the longest update time over the last period [ms]"),
+    Threshold("saturations", 1, 0, "the number of updates with a saturated joint in the last period"),
+    Threshold("tracking_error", 0.05, 0.5, "the largest |q_d - q| of any joint over the last period [rad]"),
+)
 
 
 def parameter_spec(arm) -> ParameterSpec:
@@ -55,6 +66,7 @@ def parameter_spec(arm) -> ParameterSpec:
               validator=check_limits),
         Param("state_timeout", float, 0.2, "Wall time [s] after the newest joint_states message beyond which the "
               "controller logs an error and stops commanding until states resume.", range=(1e-3, 60.0)),
+        *threshold_parameters(THRESHOLDS),
     )
 
 
@@ -79,7 +91,10 @@ class ControllerNode(Node):
         self._last_state_wall: float | None = None
         self._stale = False
         self.saturation_counts = np.zeros(6, dtype=np.int64)
+        self.saturated_updates = 0
         self.updates = 0
+        self.max_error = 0.0  # largest |q_d - q| since the last /diagnostics [rad]
+        self._reported_updates = 0  # callback_times count at the last /diagnostics
         self.compute_times = UpdateTimer(CONTROL_PERIOD)  # state in -> both messages ready (wall)
         self.compute_cpu_times = UpdateTimer(CONTROL_PERIOD)  # the same in this thread's CPU time
         self.callback_times = UpdateTimer(CONTROL_PERIOD)  # the same plus publishing both
@@ -96,6 +111,7 @@ class ControllerNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.health = Diagnostics(self, "control", self._fill_diagnostics, THRESHOLDS)
         self.get_logger().info(
             f"ready: kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
             f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, "
@@ -191,6 +207,9 @@ class ControllerNode(Node):
         err = self._error
         err.header.stamp = msg.header.stamp
         err.position = out[1].tolist()
+        worst = max(map(abs, err.position))
+        if worst > self.max_error:
+            self.max_error = worst
         err.velocity = out[2].tolist()
         t_computed = time.perf_counter_ns()
         cpu_computed = time.thread_time_ns()
@@ -203,6 +222,7 @@ class ControllerNode(Node):
 
         self.updates += 1
         if n_saturated:
+            self.saturated_updates += 1
             saturated = out[3] > 0
             self.saturation_counts += saturated
             joints = [self.joint_names[j] for j in np.nonzero(saturated)[0]]
@@ -220,6 +240,27 @@ class ControllerNode(Node):
             self.get_logger().error(
                 f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s): "
                 "stopped commanding until states resume")
+
+    def _fill_diagnostics(self, status) -> None:
+        """/diagnostics: update times over the last period [ms], saturations, state, trajectory, error."""
+        timing = self.callback_times.summary(since=self._reported_updates)
+        self._reported_updates = self.callback_times.count
+        status.counter("updates", self.updates)
+        status.add("update_time_p50", timing.p50 * 1e3)
+        status.add("update_time_p99", timing.p99 * 1e3, "update_time_p99")
+        status.add("update_time_max", timing.max * 1e3, "update_time_max")
+        status.counter("saturations", self.saturated_updates, "saturations")
+        for name, count in zip(self.joint_names, self.saturation_counts.tolist()):
+            status.add(f"saturations.{name}", count)
+        age = time.monotonic() - self._last_state_wall if self._last_state_wall is not None else float("nan")
+        status.add("state_age", age)
+        status.add("stale_state", self._stale)
+        if self._stale:
+            status.flag(ERROR, f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
+        status.add("active_trajectory", self._sampler is not None)
+        status.add("pending_trajectory", self._pending is not None)
+        status.add("max_tracking_error", self.max_error, "tracking_error")
+        self.max_error = 0.0
 
     def summary_lines(self) -> list:
         """What the node logs at shutdown: timing and saturation counts."""

@@ -46,10 +46,14 @@ class UpdateTimer:
     def count(self) -> int:
         return self._count
 
-    def summary(self) -> TimingSummary:
-        n = min(self._count, self._ring.size)
+    def summary(self, since: int = 0) -> TimingSummary:
+        """Percentiles of the durations added after the first ``since`` (default all kept; at most
+        ``capacity``); ``count`` is the number of those durations."""
+        n = min(self._count - min(since, self._count), self._ring.size)
         if n == 0:
             return TimingSummary(0, float("nan"), float("nan"), float("nan"), self.period)
-        d = self._ring[:n] * 1e-9
+        end = self._count % self._ring.size
+        d = (self._ring[:n] if self._count <= self._ring.size and since == 0
+             else np.take(self._ring, np.arange(end - n, end), mode="wrap")) * 1e-9
         p50, p99 = np.percentile(d, [50, 99])
-        return TimingSummary(self._count, float(p50), float(p99), float(d.max()), self.period)
+        return TimingSummary(self._count if since == 0 else n, float(p50), float(p99), float(d.max()), self.period)

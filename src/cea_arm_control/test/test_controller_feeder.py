@@ -150,3 +150,55 @@ def test_bad_start_up_parameter_stops_the_node_with_a_reason(processes):
     assert ctl.popen.wait(timeout=30) == 1
     lines = ctl.log_text().strip().splitlines()
     assert len(lines) == 1 and "invalid parameter kp: expected shape (6,), got (2,) (2 values for 6 joints)" in lines[0], lines
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_diagnostics_values_and_levels(processes, feeder, ros_node):
+    """/diagnostics: update times, saturations, state, trajectory and the largest tracking error of each
+    period; a tracking error past diagnostics.tracking_error.warn (0.05 rad, the report's criterion) makes
+    it WARN, a stale state ERROR."""
+    import time
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    statuses = []
+    ros_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda msg: statuses.extend(s for s in msg.status if s.name == "/cea_arm_controller: control"), 100)
+    _start(processes, ["-p", "diagnostics.period:=0.2", "-p", "state_timeout:=0.5",
+                       "-p", "diagnostics.update_time_p99.warn:=0.0", "-p", "diagnostics.update_time_p99.error:=0.0",
+                       "-p", "diagnostics.update_time_max.warn:=0.0"])  # timing levels off: a shared machine
+    feeder.wait_connected()
+    _first_answer(feeder, Q0)
+    clock = {"t": 1}
+
+    def values(s):
+        return {kv.key: kv.value for kv in s.values}
+
+    def feed_until(predicate, what, timeout=30.0):
+        n, deadline = len(statuses), time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            assert feeder.feed(clock["t"] * MS, Q0) is not None
+            clock["t"] += 1
+            found = [s for s in statuses[n:] if predicate(s)]
+            if found:
+                return found[0]
+        raise AssertionError(f"{what}; last: {statuses[-1].message if statuses else None}")
+
+    held = feed_until(lambda s: s.level == DiagnosticStatus.OK and int(values(s)["updates"]) > 1, "no OK status")
+    v = values(held)
+    for key in ("updates", "update_time_p50", "update_time_p99", "update_time_max", "saturations",
+                "saturations.joint1", "state_age", "stale_state", "active_trajectory", "max_tracking_error"):
+        assert key in v, f"{key} missing from {sorted(v)}"
+    assert float(v["update_time_p50"]) <= float(v["update_time_p99"]) <= float(v["update_time_max"])
+    assert v["active_trajectory"] == "false" and v["stale_state"] == "false" and float(v["max_tracking_error"]) == 0
+    d = np.array([0.0, 0.1, 0.0, 0.0, 0.0, 0.0])  # a step of 0.1 rad on joint 2: error 0.1 rad
+    feeder.send(feeder.trajectory(NAMES, [0.0], [Q0 + d]))
+    warned = feed_until(lambda s: s.level == DiagnosticStatus.WARN, "a 0.1 rad error did not make it WARN")
+    assert warned.message.startswith("max_tracking_error 0.1") and values(warned)["active_trajectory"] == "true"
+    assert float(values(warned)["max_tracking_error"]) == pytest.approx(0.1, abs=1e-9)
+    n = len(statuses)  # states stop: stale after state_timeout
+    assert ros_node.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses[n:]), 10.0)
+    stale = next(s for s in statuses[n:] if s.level == DiagnosticStatus.ERROR)
+    assert "no joint_states for" in stale.message and values(stale)["stale_state"] == "true"

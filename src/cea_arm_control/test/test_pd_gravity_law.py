@@ -72,6 +72,12 @@ def test_update_timer_percentiles_match_numpy():
     assert s.p99 == pytest.approx(np.percentile(kept, 99) * 1e-9)
     assert s.max == pytest.approx(kept.max() * 1e-9)
     assert "of the 1 ms period" in s.line()
+    recent = timer.summary(since=900)  # the last 100 (what /diagnostics reports per period)
+    assert recent.count == 100
+    assert recent.p99 == pytest.approx(np.percentile(d[900:], 99) * 1e-9)
+    assert recent.max == pytest.approx(d[900:].max() * 1e-9)
+    assert timer.summary(since=1000).count == 0
+    assert timer.summary(since=100).count == 600  # at most what the ring keeps
 
 
 @pytest.mark.parametrize("compiled", [True, False])

@@ -163,7 +163,7 @@ class PlannerNode(Node):
         self._state_sub = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED, raw=True)
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.GOAL_INTAKE)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.GOAL_INTAKE)
-        self.diagnostics = Diagnostics(self, "planning", self._fill_diagnostics, THRESHOLDS)
+        self.health = Diagnostics(self, "planning", self._fill_diagnostics, THRESHOLDS)
         self._planning_thread = threading.Thread(target=self._plan_queued_goals, name="planner", daemon=True)
         self._planning_thread.start()
 

@@ -10,7 +10,8 @@ effort = torque applied over the last period [N m], stamp = simulated time) and
 * ``realtime``: a loop thread paced by the wall clock applies the newest command
   (zero-order hold); no command for ``command_timeout`` -> brakes until commands resume.
 
-The physics lives in ``arm_simulation.ArmSimulation`` (no ROS there).
+The physics lives in ``arm_simulation.ArmSimulation`` (no ROS there). Health goes to
+``/diagnostics`` every second (``cea_arm_ros.diagnostics``; values in ``_fill_diagnostics``).
 """
 
 from __future__ import annotations
@@ -31,12 +32,22 @@ from cea_arm_model import ArmParams, load_params
 from cea_arm_model.scenario import load_report_scenario
 
 from cea_arm_ros import node_main, qos
+from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.messages import time_from_ns, to_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
 STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), counts per period.
+THRESHOLDS = (
+    Threshold("refused_commands", 1, 0, "the number of effort_commands refused in the last period"),
+    Threshold("saturations", 1, 0, "the number of saturated commands in the last period"),
+    Threshold("hard_stop_contacts", 1, 0, "the number of new hard-stop contacts in the last period"),
+    Threshold("lockstep_timeouts", 1, 5, "the number of lockstep timeouts in the last period"),
+    Threshold("missed_deadlines", 1, 50, "the number of realtime periods that missed their deadline in the last "
+              "period"),
+)
 
 
 def report_q_di() -> list:
@@ -71,23 +82,8 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
+        *threshold_parameters(THRESHOLDS),
     )
-
-
-class Throttled:
-    """Log one line per ``kind`` at most every ``period`` s (wall), counting the others."""
-
-    def __init__(self, log, period: float):
-        self.log, self.period = log, period
-        self.last: dict = {}
-        self.counts: dict = {}
-
-    def __call__(self, kind: str, text: str) -> None:
-        self.counts[kind] = self.counts.get(kind, 0) + 1
-        now = time.monotonic()
-        if now - self.last.get(kind, -1e9) >= self.period:
-            self.last[kind] = now
-            self.log(f"{text} [{self.counts[kind]} so far]")
 
 
 class SimNode(Node):
@@ -115,8 +111,9 @@ class SimNode(Node):
         self.lockstep_timeouts = 0
         self.brake_engagements = 0
         self.braked = False
-        self.refused = Throttled(self.get_logger().warning, REFUSAL_THROTTLE)
-        self.throttled_warning = Throttled(self.get_logger().warning, REFUSAL_THROTTLE)
+        self.refused = ThrottledLog(self.get_logger().warning, REFUSAL_THROTTLE)
+        self.throttled_warning = ThrottledLog(self.get_logger().warning, REFUSAL_THROTTLE)
+        self.hard_stop_contacts = np.zeros(6, dtype=np.int64)  # contacts per joint
 
         self.state_msg = JointState()
         self.state_msg.name = self.joint_names
@@ -150,6 +147,7 @@ class SimNode(Node):
         else:
             self.loop_thread = threading.Thread(target=self._realtime_loop, name="sim_realtime", daemon=True)
             self.loop_thread.start()
+        self.health = Diagnostics(self, "simulation", self._fill_diagnostics, THRESHOLDS)
         self.get_logger().info(
             f"mode={self.mode}, physics_step={self.sim.physics_step} s x {self.sim.substeps} per period, "
             f"publish_rate={1e9 / self.sim.period_ns:g} Hz, integrator RK4 (cea_arm_model.rk4_step), "
@@ -226,10 +224,12 @@ class SimNode(Node):
             over = [self.joint_names[j] for j in np.nonzero(np.abs(self.command) > self.sim.torque_limit)[0]]
             self.throttled_warning("saturation", f"effort command saturated at the torque limits on {over}")
         for j, side, when in report.contacts:
+            self.hard_stop_contacts[j] += 1
             limit = self.params.q_min[j] if side == "lower" else self.params.q_max[j]
             t = (self.sim.time_ns - self.sim.period_ns) * 1e-9 + when
-            self.get_logger().warning(f"{self.joint_names[j]} hit its {side} hard stop at q={limit:.6f} rad "
-                                      f"(t={t:.4f} s)")
+            self.throttled_warning(f"{self.joint_names[j]} {side} hard stop",
+                                   f"{self.joint_names[j]} hit its {side} hard stop at q={limit:.6f} rad "
+                                   f"(t={t:.4f} s)")
 
     def _listeners_ready(self) -> bool:
         """True once joint_states has ``start_subscribers`` subscriptions (logged once)."""
@@ -326,12 +326,32 @@ class SimNode(Node):
             self._advance(braked=self.braked)
             self._publish()
 
+    # ---- health --------------------------------------------------------------------
+    def _fill_diagnostics(self, status) -> None:
+        """/diagnostics values (counters since start; thresholds judge their increase per period)."""
+        status.add("mode", self.mode)
+        status.add("simulated_time", self.sim.time_ns * 1e-9)
+        status.counter("commands_accepted", self.commands_accepted)
+        status.counters("refused_commands", dict(self.refused.counts), "refused_commands")
+        status.counter("saturations", self.sim.saturated_commands, "saturations")
+        for name, count in zip(self.joint_names, self.sim.saturations.tolist()):
+            status.add(f"saturations.{name}", count)
+        status.counters("hard_stop_contacts", dict(zip(self.joint_names, self.hard_stop_contacts.tolist())),
+                        "hard_stop_contacts")
+        status.counter("lockstep_timeouts", self.lockstep_timeouts, "lockstep_timeouts")
+        status.counter("missed_deadlines", self.missed_deadlines, "missed_deadlines")
+        status.add("brakes_engaged", self.braked)
+        status.counter("brake_engagements", self.brake_engagements)
+        if self.braked:
+            status.flag(WARN, "brakes engaged: no effort_commands in time")
+
     # ---- shutdown ------------------------------------------------------------------
     def diagnostics(self) -> str:
         """One line of counters (saturations, refusals, timeouts, realtime timing)."""
         text = (f"diagnostics: t={self.sim.time_ns * 1e-9:.4f} s simulated, commands accepted "
                 f"{self.commands_accepted}, saturated commands {self.sim.saturated_commands} "
                 f"(per joint {self.sim.saturations.tolist()}), refused {self.refused.counts}, "
+                f"hard-stop contacts per joint {self.hard_stop_contacts.tolist()}, "
                 f"lockstep timeouts {self.lockstep_timeouts}, brake engagements {self.brake_engagements}")
         if self.first_command is not None:
             wall = time.monotonic() - self.first_command[0]

@@ -282,3 +282,84 @@ def test_start_subscribers_holds_time_zero_until_enough_listeners(processes, ros
     ros_node.node.create_subscription(JointState, "joint_states", second.append, qos.with_depth(qos.JOINT_STATES, 100))
     assert ros_node.spin_until(lambda: len(second) > 10, 30.0), sim.log_text()[-2000:]
     assert stamp_ns(first[0]) == 0 and stamp_ns(second[0]) == 0, "the first state is not the one at time 0"
+
+
+def test_diagnostics_report_counters_with_levels_from_the_threshold_parameters(processes, ros_node):
+    """/diagnostics (1 array per diagnostics.period): the counters of the run, by reason and per joint;
+    refusals make the status WARN, saturations ERROR (their thresholds set by parameters), and a period
+    with neither is OK again."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    statuses = []
+    ros_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda msg: statuses.extend(s for s in msg.status if s.name == "/cea_arm_sim: simulation"), 100)
+    phase = {"push": False, "bad": False}
+    push = np.zeros(6)
+    push[1] = 3 * PARAMS.torque_limit[1]
+
+    def answer(msg):
+        t = stamp_ns(msg)
+        tau = gravity_torque(PARAMS, np.array(msg.position))
+        out = [(NAMES[:5] + ["elbow"], tau, t)] if phase["bad"] else []
+        return out + [(NAMES, tau + (push if phase["push"] else 0.0), t)]
+
+    ctl = Controller(ros_node, answer)
+    start_sim(processes, "mode:=lockstep", "diagnostics.period:=0.2",
+              "diagnostics.saturations.warn:=0.0", "diagnostics.saturations.error:=1.0")
+    ctl.wait_until(10 * MS)
+    assert ros_node.spin_until(lambda: statuses, 20.0), "no /diagnostics from the simulator"
+
+    def values(s):
+        return {kv.key: kv.value for kv in s.values}
+
+    def wait_for(predicate, what):
+        n = len(statuses)
+        assert ros_node.spin_until(lambda: any(predicate(s) for s in statuses[n:]), 30.0), \
+            f"{what}; last: {statuses[-1].message if statuses else None}"
+        return next(s for s in statuses[n:] if predicate(s))
+
+    first = wait_for(lambda s: s.level == DiagnosticStatus.OK, "no OK status with a gravity controller")
+    v = values(first)
+    for key in ("simulated_time", "commands_accepted", "refused_commands", "saturations", "saturations.joint2",
+                "hard_stop_contacts", "hard_stop_contacts.joint2", "lockstep_timeouts", "missed_deadlines",
+                "brakes_engaged", "brake_engagements"):
+        assert key in v, f"{key} missing from {sorted(v)}"
+    assert v["mode"] == "lockstep" and v["brakes_engaged"] == "false" and float(v["simulated_time"]) > 0
+    phase["bad"] = True
+    warned = wait_for(lambda s: s.level == DiagnosticStatus.WARN, "refusals did not make it WARN")
+    assert "refused_commands +" in warned.message
+    assert int(values(warned)["refused_commands.unknown joint names"]) > 0
+    phase["bad"], phase["push"] = False, True
+    failed = wait_for(lambda s: s.level == DiagnosticStatus.ERROR, "saturations did not make it ERROR")
+    assert "saturations +" in failed.message and int(values(failed)["saturations.joint2"]) > 0
+    phase["push"] = False
+    ok = wait_for(lambda s: s.level == DiagnosticStatus.OK and int(values(s)["saturations"]) > 0,
+                  "not OK again once the causes stopped")
+    assert int(values(ok)["commands_accepted"]) > int(v["commands_accepted"])
+
+
+def test_hard_stop_warnings_are_throttled_and_counted(processes, ros_node):
+    """Joint 2 driven onto its lower hard stop again and again: at most one log line per joint and side every
+    2 s, each saying how many contacts so far; all of them counted in the shutdown line."""
+    lower, drive = PARAMS.q_min[1], {"up": False}
+
+    def answer(msg):  # joint 2 down onto its lower stop, lifted 5 mrad off it, down again, ...
+        t = stamp_ns(msg)
+        q = np.array(msg.position)
+        if q[1] <= lower + 1e-6:
+            drive["up"] = True
+        elif q[1] >= lower + 5e-3:
+            drive["up"] = False
+        tau = gravity_torque(PARAMS, q)
+        tau[1] += (1 if drive["up"] else -1) * PARAMS.torque_limit[1]
+        return [(NAMES, tau, t)]
+
+    ctl = Controller(ros_node, answer)
+    sim = start_sim(processes, "mode:=lockstep")
+    ctl.wait_until(3000 * MS, timeout=120.0)
+    line = diagnostics(sim, processes)
+    contacts = int(re.search(r"hard-stop contacts per joint \[\d+, (\d+),", line).group(1))
+    logged = [x for x in sim.log_text().splitlines() if "hit its" in x]
+    assert contacts > 2 * len(logged), (contacts, logged)
+    assert logged and all(re.search(r"\[\d+ so far\]$", x) for x in logged)
