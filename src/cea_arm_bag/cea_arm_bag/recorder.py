@@ -14,13 +14,17 @@ under use_sim_time while the simulator stalls. SIGINT/SIGTERM close the file wit
 
 Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
 topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
-``drain_period`` [s], ``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes].
+``drain_period`` [s], ``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes],
+and the ``/diagnostics`` thresholds (``cea_arm_ros.diagnostics``: messages, bytes and losses per
+topic, free disk).
 """
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
+from pathlib import Path
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -29,6 +33,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from cea_arm_ros import node_main, qos
+from cea_arm_ros.diagnostics import Diagnostics, Threshold, threshold_parameters
 from cea_arm_ros.messages import to_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, at_least, one_of
 from cea_arm_ros.polled import passive_subscription, take_all
@@ -44,6 +49,11 @@ DRAIN_IDLE = 0.05
 
 CLOCK_TOPIC = "/clock"
 EXCLUDED_BY_DEFAULT = ("/rosout", "/parameter_events")
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error).
+THRESHOLDS = (
+    Threshold("lost", 1, 0, "the number of messages published but never received in the last period (all topics)"),
+    Threshold("free_disk", 1.0, 0.1, "the free space on the bag's file system [GB]", below=True),
+)
 PARAMETERS = ParameterSpec(
     Param("output", str, "", "bag file to create (never overwritten); empty: bags/<UTC time>.mcap", read_only=True),
     Param("topics", list[str], [""], "topics to record (relative names resolve in the namespace); empty: the "
@@ -57,6 +67,7 @@ PARAMETERS = ParameterSpec(
     Param("compression", str, "zstd", "chunk compression: zstd | lz4 | none", read_only=True,
           validator=one_of(sorted(COMPRESSIONS))),
     Param("chunk_size", int, 1 << 20, "chunk size [bytes]", read_only=True, validator=at_least(1024)),
+    *threshold_parameters(THRESHOLDS),
 )
 
 
@@ -90,6 +101,7 @@ class Recorder(Node):
         self._recorded: dict[str, object] = {}
         self._channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
+        self.bytes: dict[str, int] = {}  # serialized bytes written per topic
         self._warned: set[str] = set()
         self.gaps = SequenceGaps()  # messages published but never received, per topic
         self._single_writer: dict[str, bool] = {}  # topic -> exactly one publisher (graph scan)
@@ -105,6 +117,7 @@ class Recorder(Node):
         self._flush_timer = self.create_timer(values["flush_period"], self.writer.flush, clock=wall)
         self.get_logger().info(f"recording to {self.writer.path} "
                                f"({'topics ' + ', '.join(sorted(self._wanted)) if self._wanted else 'all topics of ' + self.get_namespace() + ' and /clock'})")
+        self.health = Diagnostics(self, "recording", self._fill_diagnostics, THRESHOLDS)
         self.discover()
 
     def _on_set_parameters(self, values: dict) -> str:
@@ -171,6 +184,7 @@ class Recorder(Node):
             [e.qos_profile for e in endpoints]), type_hash=type_hash)
         self._channels[topic] = channel
         self.counts[topic] = 0
+        self.bytes[topic] = 0
         self._single_writer[topic] = len(endpoints) == 1
         if topic == CLOCK_TOPIC and self._clock_sub is not None:
             self._recorded[topic] = self._clock_sub  # the one read for the log times (best effort)
@@ -194,7 +208,7 @@ class Recorder(Node):
             for data, info in take_all(sub):
                 batch.append((info.get("received_timestamp") or 0, len(batch), topic, data, info))
         batch.sort()
-        write, channels, counts = self.writer.write, self._channels, self.counts
+        write, channels, counts, sizes = self.writer.write, self._channels, self.counts, self.bytes
         written = 0
         for received, _, topic, data, info in batch:
             if topic == CLOCK_TOPIC and self._clock_sub is not None:
@@ -207,6 +221,7 @@ class Recorder(Node):
             sequence = info.get("publication_sequence_number") or 0
             write(channel, data, log_time, info.get("source_timestamp") or log_time, sequence)
             counts[topic] += 1
+            sizes[topic] += len(data)
             written += 1
             missed = self.gaps.observe(topic, sequence, self._single_writer.get(topic, False))
             if missed:
@@ -221,6 +236,15 @@ class Recorder(Node):
             self.get_logger().warning(
                 f"{topic}: {missed} message(s) published but never received (publication sequence numbers "
                 f"jumped); {self.gaps.missed[topic]} lost so far: the recorder or its machine fell behind")
+
+    def _fill_diagnostics(self, status) -> None:
+        """/diagnostics: the bag, messages / bytes / lost per topic (and totals), free disk [GB]."""
+        status.add("output", str(self.writer.path))
+        status.counters("messages", dict(self.counts))
+        status.counters("bytes", dict(self.bytes))
+        status.counters("lost", {topic: self.gaps.missed.get(topic, 0) for topic in self.counts}, "lost")
+        free = shutil.disk_usage(Path(self.writer.path).resolve().parent).free / 1e9
+        status.add("free_disk", free, "free_disk")
 
     def drain(self, budget: float = DRAIN_BUDGET) -> None:
         """At shutdown: write what was received before now but is still queued.

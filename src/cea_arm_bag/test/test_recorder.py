@@ -191,6 +191,7 @@ def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ro
     import re
 
     out = tmp_path / "stopped.mcap"
+    diagnostics = _diagnostics_of(ros_node)
     proc, pub = _start_recorder(processes, ros_node, out)
     time.sleep(1.0)
     n = 4000
@@ -205,7 +206,13 @@ def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ro
             os.kill(proc.popen.pid, signal.SIGCONT)
         while time.monotonic() < start + (i + 1) * 1e-3:
             pass
-    time.sleep(1.0)
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    # /diagnostics: the period that saw the loss is WARN, saying how many (the total per topic).
+    assert ros_node.spin_until(lambda: any(s.level == DiagnosticStatus.WARN for s in diagnostics), 10.0), \
+        [s.message for s in diagnostics]
+    warned = next(s for s in diagnostics if s.level == DiagnosticStatus.WARN)
+    assert warned.message.startswith("lost +") and int(_values(warned)["lost./joint_states"]) > 0
     os.killpg(proc.popen.pid, signal.SIGINT)
     assert proc.popen.wait(timeout=30) == 0, proc.log_text()
     recorded = len(_read_times(out, "/joint_states"))
@@ -214,3 +221,51 @@ def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ro
     assert lost > 0, "a 2 s stop at 1 kHz lost nothing: the test no longer exercises the loss report"
     assert recorded + lost == n, f"recorded {recorded} + reported lost {lost} != published {n}\n{proc.log_text()}"
     assert "published but never received (publication sequence numbers jumped)" in proc.log_text()
+
+
+def _diagnostics_of(ros_node, name="/cea_arm_recorder: recording"):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    got = []
+    ros_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda msg: got.extend(s for s in msg.status if s.name == name), 100)
+    return got
+
+
+def _values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def test_diagnostics_count_messages_and_bytes_per_topic_and_watch_the_disk(processes, ros_node, tmp_path):
+    """/diagnostics: messages, bytes and losses per topic equal what was sent; free disk in GB; a free-disk
+    threshold above the free space makes it WARN (thresholds are parameters)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    diagnostics = _diagnostics_of(ros_node)
+    out = tmp_path / "diag.mcap"
+    proc, pub = _start_recorder(processes, ros_node, out, ["-p", "diagnostics.period:=0.2"])
+    n = 500
+    _publish(ros_node, pub, n)
+    size = len(serialize_message(JointState(name=JOINTS, position=[0.0] * 6, velocity=[0.5] * 6, effort=[1.0] * 6)))
+
+    def done():
+        return [s for s in diagnostics if _values(s).get("messages./joint_states") == str(n)]
+
+    assert ros_node.spin_until(done, 20.0), [_values(s) for s in diagnostics[-1:]]
+    status = done()[-1]
+    v = _values(status)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert int(v["bytes./joint_states"]) == n * size  # every message has the same serialized size
+    assert v["lost./joint_states"] == "0" and v["output"] == str(out)
+    assert float(v["free_disk"]) > 0
+    os.killpg(proc.popen.pid, signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0, proc.log_text()
+
+    above = float(v["free_disk"]) * 10 + 1.0
+    diagnostics.clear()
+    proc, _pub = _start_recorder(processes, ros_node, tmp_path / "diag2.mcap",
+                                 ["-p", "diagnostics.period:=0.2", "-p", f"diagnostics.free_disk.warn:={above}"])
+    assert ros_node.spin_until(lambda: diagnostics, 20.0)
+    assert diagnostics[-1].level == DiagnosticStatus.WARN and diagnostics[-1].message.startswith("free_disk")
