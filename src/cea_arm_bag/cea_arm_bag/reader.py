@@ -29,8 +29,8 @@ class TopicSummary:
 class BagReader:
     """An indexed MCAP bag (``with BagReader(path) as bag: ...``).
 
-    Needs the summary section; a truncated file (no summary) gets a BagError that points
-    to ``bag recover``.
+    Needs the summary section; a truncated file (no footer: killed while recording) gets a
+    BagError that says "truncated: run `bag recover`".
     """
 
     def __init__(self, path, *, validate_crcs: bool = False):
@@ -56,8 +56,13 @@ class BagReader:
         head = self._file.read(len(MAGIC))
         if head != MAGIC:
             raise BagError(f"{self.path}: not an MCAP file (bad magic bytes)")
-        self._file.seek(0)
         self.size = self.path.stat().st_size
+        if self.size < 2 * len(MAGIC) or self._tail() != MAGIC:
+            # A closed MCAP file ends with its footer and the magic again; without them it was cut
+            # (the recorder killed) or is still being written: its summary is missing.
+            raise BagError(f"{self.path}: truncated ({self.size} bytes, no summary or footer: the recorder was "
+                           "killed or is still writing): run `bag recover`")
+        self._file.seek(0)
         self._reader = make_reader(self._file, validate_crcs=validate_crcs)
         self.header = self._reader.get_header()
         summary = self._reader.get_summary()
@@ -78,6 +83,10 @@ class BagReader:
                 channel.topic, schema.name, stats.channel_message_counts.get(cid, 0),
                 channel.message_encoding, dict(channel.metadata))
         self.rosbag2_metadata = self._read_rosbag2_metadata()
+
+    def _tail(self) -> bytes:
+        self._file.seek(self.size - len(MAGIC))
+        return self._file.read(len(MAGIC))
 
     def _read_rosbag2_metadata(self) -> dict:
         for record in self._reader.iter_metadata():

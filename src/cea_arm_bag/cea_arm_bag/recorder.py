@@ -281,6 +281,8 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
+    node_main.command_line(args, "recorder [--ros-args -p output:=FILE.mcap -p topics:=[/a,/b] ...]", __doc__,
+                           PARAMETERS)
     node_main.init(args)
     return node_main.run(Recorder, "cea_arm_recorder", errors=(BagError, ValueError))
 

@@ -19,7 +19,6 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
-from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from cea_arm_ros import node_main, qos
@@ -149,10 +148,8 @@ class Replay(Node):
 
 
 def main(args=None) -> int:
-    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
-    if len(argv) != 1:
-        print(f"usage: replay <bag.mcap> [--ros-args ...] (got arguments {argv})", file=sys.stderr)
-        return 2
+    argv = node_main.command_line(args, "replay BAG.mcap [--ros-args -p rate:=2.0 -p topics:=[/joint_states] ...]",
+                                  __doc__, PARAMETERS, positional=1)
     node_main.init(args)
     return node_main.run(lambda: Replay(argv[0]), "cea_arm_replay", errors=(BagError, ValueError),
                          until=lambda node: node.done)

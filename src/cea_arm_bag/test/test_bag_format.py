@@ -177,7 +177,10 @@ def test_recover_truncated_and_corrupt(tmp_path):
     truncated.write_bytes(path.read_bytes()[:cut])
     expected = _messages_in_first_chunks(path, 2)
     res = run_bag("info", truncated)
-    assert res.returncode == 2 and "recover" in res.stderr and "Traceback" not in res.stderr
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "truncated" in lines[0] and lines[0].endswith("run `bag recover`"), res.stderr
+    assert "RecordLength" not in res.stderr and "EndOfFile" not in res.stderr
     res = run_bag("recover", truncated, "-o", tmp_path / "fixed.mcap")
     assert res.returncode == 0, res.stderr
     assert f"recovered {expected} messages from 2 complete chunks" in res.stdout

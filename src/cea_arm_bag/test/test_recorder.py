@@ -78,7 +78,8 @@ def test_sigkill_then_recover_keeps_flushed_chunks(processes, ros_node, tmp_path
     time.sleep(1.5)  # more than the flush period: every chunk is on disk
     os.killpg(proc.popen.pid, signal.SIGKILL)
     proc.popen.wait(timeout=10)
-    assert run_bag("info", out).returncode == 2  # no summary: the file was cut
+    res = run_bag("info", out)  # no summary: the file was cut
+    assert res.returncode == 2 and "truncated" in res.stderr and "run `bag recover`" in res.stderr, res.stderr
     res = run_bag("recover", out, "-o", tmp_path / "fixed.mcap")
     assert res.returncode == 0, res.stderr
     res = run_bag("info", tmp_path / "fixed.mcap")

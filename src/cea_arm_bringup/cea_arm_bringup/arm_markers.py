@@ -239,6 +239,7 @@ class ArmMarkers(Node):
 
 
 def main(args=None) -> int:
+    node_main.command_line(args, "arm_markers [--ros-args -p rate:=30.0 ...]", __doc__, PARAMETERS)
     node_main.init(args)
     return node_main.run(ArmMarkers, "cea_arm_markers")
 

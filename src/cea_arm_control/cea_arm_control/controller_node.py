@@ -278,6 +278,8 @@ class ControllerNode(Node):
 def main(args=None):
     # EventsExecutor: C++ dispatch of the 1 kHz joint_states, 0.28x the CPU per message of
     # SingleThreadedExecutor (bench/bench_executors.py).
+    node_main.command_line(args, "controller [--ros-args -p kp:=[...] -p kd:=[...] ...]", __doc__,
+                           parameter_spec(load_params()))
     node_main.init(args)
     return node_main.run(ControllerNode, "cea_arm_controller", events=True)
 

@@ -377,6 +377,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
+    node_main.command_line(args, "planner [--ros-args -p cartesian_speed:=0.5 ...]", __doc__, parameter_spec())
     node_main.init(args)
     return node_main.run(PlannerNode, NODE_NAME)
 

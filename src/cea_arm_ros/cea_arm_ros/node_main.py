@@ -9,8 +9,10 @@ write). So a signal here only records itself; ``spin`` looks between two callbac
 and the caller's ``finally`` destroys the node (the recorder closes its bag there). A second
 signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
 
-Usage, every node's ``main``: ``node_main.init(args)`` instead of ``rclpy.init(args=args)``,
-then ``return node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
+Usage, every node's ``main``: ``node_main.command_line(args, usage, description, spec)``
+(``-h`` / ``--help``: the usage and the parameters, exit 0; unexpected arguments: one line,
+exit 2), ``node_main.init(args)`` instead of ``rclpy.init(args=args)``, then ``return
+node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
 ``parameters.ParameterError``) is refused in one log line, exit status 1, no traceback.
 
 ``events=True`` spins with rclpy's ``EventsExecutor`` (C++ dispatch, measured 107 us of CPU
@@ -25,12 +27,14 @@ one-shot message to such a node must wait for its reader (the planner's ``wait_f
 from __future__ import annotations
 
 import signal
+import sys
 
 import rclpy
 import rclpy.logging
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
 from .parameters import ParameterError
 
@@ -45,6 +49,44 @@ def _on_signal(signum, frame) -> None:
     if received:
         raise KeyboardInterrupt
     received.append(signum)
+
+
+#: Exit status of a command line that is not understood (argparse's).
+EXIT_USAGE = 2
+
+
+def help_text(usage: str, description: str, spec=None) -> str:
+    """``usage``, the first paragraph of ``description`` (a module docstring) and, if ``spec`` (a
+    ParameterSpec), each parameter with its type, default, range and description."""
+    lines = [f"usage: {usage}", "", (description or "").strip().split("\n\n")[0]]
+    if spec is not None:
+        lines += ["", "parameters (--ros-args -p name:=value, or --params-file FILE):"]
+        for p in spec:
+            kind = getattr(p.type, "__name__", str(p.type)) if not hasattr(p.type, "__args__") else str(p.type)
+            extra = " (read-only)" if p.read_only else ""
+            bounds = f", in [{p.range[0]:g}, {p.range[1]:g}]" if p.range is not None else ""
+            lines.append(f"  {p.name} ({kind}, default {p.default!r}{bounds}){extra}")
+            lines.append(f"      {p.description}")
+    lines += ["", "ROS arguments after --ros-args: -p, --params-file, -r (remapping, -r __ns:=/arm1), --log-level."]
+    return "\n".join(lines)
+
+
+def command_line(args, usage: str, description: str, spec=None, positional: int = 0) -> list:
+    """The arguments of ``args`` (default ``sys.argv``) outside ``--ros-args``, program name left out.
+
+    ``-h`` / ``--help`` among them: ``help_text`` on stdout and SystemExit(0). Not exactly
+    ``positional`` of them, or one starting with ``-``: one line on stderr and SystemExit(2).
+    """
+    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    if "-h" in argv or "--help" in argv:
+        print(help_text(usage, description, spec))
+        raise SystemExit(0)
+    options = [a for a in argv if a.startswith("-")]
+    if options or len(argv) != positional:
+        what = f"unknown option {options[0]}" if options else f"expected {positional} argument(s), got {argv}"
+        print(f"usage: {usage} ({what}; --help for help)", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+    return argv
 
 
 def init(args=None, **kwargs) -> None:

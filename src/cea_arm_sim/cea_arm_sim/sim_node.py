@@ -379,6 +379,8 @@ class SimNode(Node):
 
 
 def main(args=None):
+    node_main.command_line(args, "sim [--ros-args -p mode:=lockstep|realtime ...]", __doc__,
+                           parameter_spec(load_params()))
     node_main.init(args)
     return node_main.run(SimNode, "cea_arm_sim", events=True)
 
