@@ -186,7 +186,7 @@ def test_demo_across_two_hosts(on_hosts, tmp_path, ros_domain_id):
     # The robot part started the loop, the workstation part the rest (the launch file's part).
     started = lambda proc: set(re.findall(r"started \S+ (\S+) \(pid", proc.log_text()))  # noqa: E731
     assert started(robot) == {"controller", "sim"}, robot.log_text()
-    assert started(ws) == {"recorder", "planner"}, ws.log_text()
+    assert started(ws) == {"recorder", "planner", "arm_markers"}, ws.log_text()
 
     bags = sorted((tmp_path / "bags").glob("demo_*.mcap"))
     assert len(bags) == 1, bags
