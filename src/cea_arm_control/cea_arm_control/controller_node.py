@@ -11,11 +11,24 @@ trajectory_sampler.py); before any trajectory it holds the first measured positi
 Time: the controller's time is the stamp of the state it answers (ROS time; the
 simulator's time under ``use_sim_time``). A trajectory with a zero ``header.stamp``
 starts at the stamp of the first state received after it; a non-zero stamp starts it
-at that time (the current motion continues until then).
+at that time (the current motion continues until then). One that has entirely ended
+before it arrives (stamp + last time_from_start before the newest state's stamp) is
+refused, as ros2_control's joint_trajectory_controller does.
+
+Trajectory intake is off the control path: ``joint_trajectory`` is a passive subscription
+(``cea_arm_ros.polled.detached_subscription``: the executor never takes it) taken by the
+``trajectory_intake`` thread as CDR bytes with the GIL released
+(``cea_arm_ros.polled.SerializedTaker``), read into arrays without building per-point
+Python objects (``cea_arm_ros.trajectory_cdr``), validated and turned into all its
+segments at once (``trajectory_sampler.validate_arrays``); the result is swapped in
+between two updates. So however long a trajectory (up to ``max_trajectory_points`` /
+``max_trajectory_bytes``, beyond which it is refused), the executor's thread keeps
+answering ``joint_states``.
 """
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -27,7 +40,9 @@ from trajectory_msgs.msg import JointTrajectory
 from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
 from cea_arm_ros import qos
-from cea_arm_ros.messages import JointStateDecoder, to_ns, to_seconds
+from cea_arm_ros.messages import JointStateDecoder, to_ns
+from cea_arm_ros.polled import SerializedTaker, detached_subscription
+from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
 from cea_arm_ros import node_main
 from cea_arm_ros.parameters import Param, ParameterSpec
@@ -38,12 +53,15 @@ from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,
     TrajectorySampler,
+    validate_arrays,
     validate_trajectory,
 )
 from .update_timing import UpdateTimer
 
 #: How often the state watchdog looks at the newest state's age [s] (wall time).
 WATCHDOG_PERIOD = 0.01
+#: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
+INTAKE_POLL = 0.002
 
 
 def parameter_spec(arm) -> ParameterSpec:
@@ -55,6 +73,11 @@ def parameter_spec(arm) -> ParameterSpec:
               validator=check_limits),
         Param("state_timeout", float, 0.2, "Wall time [s] after the newest joint_states message beyond which the "
               "controller logs an error and stops commanding until states resume.", range=(1e-3, 60.0)),
+        Param("max_trajectory_points", int, 200_000, "A joint_trajectory with more points is refused (its segments "
+              "take 288 bytes of memory per point) [points]", range=(1, 10_000_000)),
+        Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
+              "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
+              "is 184 bytes)", range=(64, 2_000_000_000)),
     )
 
 
@@ -69,12 +92,15 @@ class ControllerNode(Node):
         gravity = gravity_function(self.arm)
         self.law = PdGravityLaw(values["kp"], values["kd"], values["torque_limits"], gravity)
         self.state_timeout = values["state_timeout"]
+        self.max_trajectory_points = values["max_trajectory_points"]
+        self.max_trajectory_bytes = values["max_trajectory_bytes"]
 
         self._states = JointStateDecoder(self.joint_names)
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
         self._out = np.zeros((4, 6))  # torque, q_d - q, qdot_d - qdot, saturated
         self._sampler: TrajectorySampler | None = None
-        self._pending = None  # (JointTrajectory, start_ns or 0)
+        self._pending = None  # (ValidatedTrajectory, start_ns or 0), set by the intake thread
+        self._pending_lock = threading.Lock()  # held only to swap _pending
         self._last_state_ns: int | None = None
         self._last_state_wall: float | None = None
         self._stale = False
@@ -94,8 +120,14 @@ class ControllerNode(Node):
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
+        # Detached: taken by the intake thread only, never by the executor (a raw take of 18 MB
+        # holds the GIL for tens of ms; rclpy's deserialisation of 100,000 points for seconds).
+        self._trajectory_sub = detached_subscription(self, JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY,
+                                                     raw=True)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._intake_running = True
+        self._intake = threading.Thread(target=self._intake_loop, name="trajectory_intake", daemon=True)
+        self._intake.start()
         self.get_logger().info(
             f"ready: kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
             f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, "
@@ -109,26 +141,72 @@ class ControllerNode(Node):
             if name in values:
                 setattr(self.law, name, np.asarray(values[name], dtype=float))
         self.state_timeout = values.get("state_timeout", self.state_timeout)
+        self.max_trajectory_points = values.get("max_trajectory_points", self.max_trajectory_points)
+        self.max_trajectory_bytes = values.get("max_trajectory_bytes", self.max_trajectory_bytes)
         return ""
 
     # --- trajectories -------------------------------------------------------------------------
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
-        """Validate and queue; it takes over on the next state (or at its stamp)."""
+    def _intake_loop(self) -> None:
+        """Thread ``trajectory_intake``: take each joint_trajectory (GIL released), read, check, queue."""
+        taker = SerializedTaker(self._trajectory_sub)
         try:
-            traj = validate_trajectory(
-                msg.joint_names, msg.points,
-                [to_seconds(p.time_from_start) for p in msg.points],
-                self.joint_names, self.arm.q_min, self.arm.q_max)
+            while self._intake_running and self.context.ok():
+                item = taker.take()
+                if item is None:
+                    time.sleep(INTAKE_POLL)
+                    continue
+                try:
+                    self._on_trajectory(item[0])
+                except Exception as err:  # a bug must not end the intake: log it, keep taking
+                    self.get_logger().error(f"trajectory intake failed: {type(err).__name__}: {err}")
+        finally:
+            taker.close()
+
+    def _on_trajectory(self, data) -> None:
+        """Read, validate and queue one serialized JointTrajectory ``data`` (uint8 array);
+        it takes over on the next state (or at its stamp). Refusals are logged with the reason."""
+        t0 = time.perf_counter()
+        try:
+            traj, start_ns = self._read_trajectory(data)
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             return
-        start_ns = to_ns(msg.header.stamp)
-        self._pending = (traj, start_ns)
+        with self._pending_lock:
+            self._pending = (traj, start_ns)
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
         self.get_logger().info(
             f"accepted trajectory: {len(traj.times)} point{'s' if len(traj.times) != 1 else ''} over {traj.duration:.4f} s, "
-            f"{traj.interpolation} interpolation, starting {when}")
+            f"{traj.interpolation} interpolation, starting {when} (read, checked and built in "
+            f"{(time.perf_counter() - t0) * 1e3:.1f} ms off the control thread)")
+
+    def _read_trajectory(self, data):
+        """(ValidatedTrajectory, start stamp [ns], 0 = on receipt) from the CDR bytes, or TrajectoryError."""
+        if data.size > self.max_trajectory_bytes:
+            raise TrajectoryError(f"{data.size} bytes serialized, more than max_trajectory_bytes "
+                                  f"({self.max_trajectory_bytes})")
+        try:
+            msg = decode_joint_trajectory(data, max_points=self.max_trajectory_points)
+        except TooManyPoints as err:
+            raise TrajectoryError(f"{err.n_points} points, more than max_trajectory_points ({err.limit})") from err
+        except TrajectoryCdrError as err:
+            raise TrajectoryError(f"unreadable message: {err}") from err
+        times = msg.times_ns / 1e9
+        if msg.uniform:
+            f = msg.fields
+            traj = validate_arrays(msg.joint_names, times, f["positions"], f["velocities"], f["accelerations"],
+                                   self.joint_names, self.arm.q_min, self.arm.q_max)
+        else:
+            traj = validate_trajectory(msg.joint_names, msg.points, times, self.joint_names,
+                                       self.arm.q_min, self.arm.q_max)
+        start_ns = msg.stamp_ns
+        now_ns = self._last_state_ns
+        if start_ns != 0 and now_ns is not None and start_ns + int(msg.times_ns[-1]) < now_ns:
+            raise TrajectoryError(
+                f"it ended before it arrived: start {start_ns * 1e-9:.6f} s + last time_from_start "
+                f"{msg.times_ns[-1] * 1e-9:.6f} s = {(start_ns + int(msg.times_ns[-1])) * 1e-9:.6f} s is before "
+                f"the controller's time {now_ns * 1e-9:.6f} s (the newest joint_states stamp)")
+        return traj, start_ns
 
     def _desired(self, t_ns: int) -> DesiredState:
         if self._sampler is not None:
@@ -136,13 +214,16 @@ class ControllerNode(Node):
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
     def _activate_pending(self, t_ns: int) -> None:
-        traj, start_ns = self._pending
+        pending = self._pending
+        traj, start_ns = pending
         if start_ns == 0:
             start_ns = t_ns
         if t_ns < start_ns:
             return
         self._sampler = TrajectorySampler(traj, start_ns, t_ns, self._desired(t_ns))
-        self._pending = None
+        with self._pending_lock:
+            if self._pending is pending:  # else a newer one came meanwhile: it goes next
+                self._pending = None
 
     # --- states ---------------------------------------------------------------------------------
 
@@ -173,7 +254,8 @@ class ControllerNode(Node):
             self.get_logger().warn(
                 f"state time went back from {self._last_state_ns * 1e-9:.6f} s to {t_ns * 1e-9:.6f} s; "
                 "dropping the trajectory and holding the measured position")
-            self._sampler, self._pending, self._hold_coeffs = None, None, None
+            with self._pending_lock:
+                self._sampler, self._pending, self._hold_coeffs = None, None, None
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
@@ -229,6 +311,10 @@ class ControllerNode(Node):
                 f"updates: {self.updates}; saturated updates per joint: {self.saturation_counts.tolist()}"]
 
     def destroy_node(self):
+        self._intake_running = False
+        self._intake.join(timeout=2.0)
+        if not self._intake.is_alive():
+            self._trajectory_sub.destroy()
         for line in self.summary_lines():
             self.get_logger().info(line)
         return super().destroy_node()

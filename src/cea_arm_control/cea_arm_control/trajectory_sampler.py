@@ -2,8 +2,12 @@
 
 ``validate_trajectory`` turns the fields of a ``trajectory_msgs/JointTrajectory`` (names,
 per-point lists, times) into a checked ``ValidatedTrajectory`` in the arm's joint order, or
-raises ``TrajectoryError`` (a ``ValueError``) saying what is wrong. ``TrajectorySampler``
-samples it in time: the segment between two points is
+raises ``TrajectoryError`` (a ``ValueError``) saying what is wrong; ``validate_arrays`` does
+the same from per-field (M, k) arrays (``cea_arm_ros.trajectory_cdr`` reads them from the
+serialized message). A ``ValidatedTrajectory`` holds the coefficients of all its segments,
+computed at once over all points (``segment_table``), so a ``TrajectorySampler`` costs
+nothing to build however long the trajectory. The sampler samples it in time: the
+segment between two points is
 
 * quintic when both points give positions, velocities and accelerations,
 * cubic (Hermite) when both give positions and velocities,
@@ -46,12 +50,22 @@ class ValidatedTrajectory:
 
     times: (M,) time_from_start [s], strictly increasing, >= 0.
     positions: (M, 6) [rad]; velocities, accelerations: (M, 6) or None when not given.
+    segments: (M - 1, 6, 6) coefficients of the segment ending at each point after the
+    first (``segment_table``), computed here when not given.
     """
 
     times: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray | None
     accelerations: np.ndarray | None
+    segments: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.segments is None:
+            segments = segment_table(self)
+            segments.setflags(write=False)
+            object.__setattr__(self, "segments", segments)
+        object.__setattr__(self, "times_list", [float(x) for x in self.times])  # for bisect
 
     @property
     def duration(self) -> float:
@@ -82,7 +96,8 @@ class DesiredState:
 
 
 def _point_field(points, field_name: str, k_joints: int, required: bool):
-    """Stack one per-point field into (M, k) or None; all points must agree on giving it."""
+    """Stack one per-point field into (M, k) or None; all points must agree on giving it.
+    Refusals as ``_check_field``."""
     rows = [np.asarray(getattr(p, field_name) if not isinstance(p, dict) else p.get(field_name, ()), dtype=float)
             for p in points]
     given = [r.size > 0 for r in rows]
@@ -97,11 +112,50 @@ def _point_field(points, field_name: str, k_joints: int, required: bool):
         if r.shape != (k_joints,):
             raise TrajectoryError(
                 f"inconsistent lengths: point {i} has {r.size} {field_name} for {k_joints} joint names")
-    arr = np.stack(rows)
-    if not np.all(np.isfinite(arr)):
-        i, j = (int(v) for v in np.argwhere(~np.isfinite(arr))[0])
+    return _check_field(np.stack(rows), field_name, k_joints, required)
+
+
+def _check_field(arr, field_name: str, k_joints: int, required: bool):
+    """A per-point field given as an (M, k) array (None: no point gives it): k must be the
+    number of joint names, every value finite."""
+    if arr is None:
+        if required:
+            raise TrajectoryError(f"points have no {field_name}")
+        return None
+    arr = np.asarray(arr, dtype=float)
+    if arr.shape[1] != k_joints:
+        raise TrajectoryError(
+            f"inconsistent lengths: point 0 has {arr.shape[1]} {field_name} for {k_joints} joint names")
+    finite = np.isfinite(arr)
+    if not finite.all():
+        i, j = (int(v) for v in np.argwhere(~finite)[0])
         raise TrajectoryError(f"{field_name} of point {i} holds NaN or infinite values (joint index {j})")
     return arr
+
+
+def _joint_order(joint_names, arm_joint_names):
+    names = [str(n) for n in joint_names]
+    try:
+        return names, joint_order(names, list(arm_joint_names))
+    except JointOrderError as err:
+        raise TrajectoryError(str(err)) from err
+
+
+def _check_times(times, n_points: int) -> np.ndarray:
+    t = np.asarray(times, dtype=float)
+    if t.shape != (n_points,):
+        raise TrajectoryError(f"inconsistent lengths: {t.size} times for {n_points} points")
+    if not np.all(np.isfinite(t)):
+        raise TrajectoryError("time_from_start holds NaN or infinite values")
+    if t[0] < 0:
+        raise TrajectoryError(f"time_from_start of point 0 is negative ({t[0]:g} s)")
+    steps = np.diff(t)
+    bad = steps <= 0
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise TrajectoryError(
+            f"time_from_start not strictly increasing: point {i + 1} at {t[i + 1]:g} s after point {i} at {t[i]:g} s")
+    return t
 
 
 def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_max) -> ValidatedTrajectory:
@@ -117,35 +171,40 @@ def validate_trajectory(joint_names, points, times, arm_joint_names, q_min, q_ma
     only); accelerations without velocities; NaN or infinite values; negative or
     non-increasing times; positions outside [q_min, q_max].
     """
-    names = [str(n) for n in joint_names]
-    arm = list(arm_joint_names)
-    try:
-        order = joint_order(names, arm)
-    except JointOrderError as err:
-        raise TrajectoryError(str(err)) from err
+    names, order = _joint_order(joint_names, arm_joint_names)
     points = list(points)
     if not points:
         raise TrajectoryError("no points")
-    t = np.asarray(times, dtype=float)
-    if t.shape != (len(points),):
-        raise TrajectoryError(f"inconsistent lengths: {t.size} times for {len(points)} points")
-    if not np.all(np.isfinite(t)):
-        raise TrajectoryError("time_from_start holds NaN or infinite values")
-    if t[0] < 0:
-        raise TrajectoryError(f"time_from_start of point 0 is negative ({t[0]:g} s)")
-    steps = np.diff(t)
-    if np.any(steps <= 0):
-        i = int(np.argmax(steps <= 0))
-        raise TrajectoryError(
-            f"time_from_start not strictly increasing: point {i + 1} at {t[i + 1]:g} s after point {i} at {t[i]:g} s")
-
+    t = _check_times(times, len(points))
     k = len(names)
     pos = _point_field(points, "positions", k, required=True)
     vel = _point_field(points, "velocities", k, required=False)
     acc = _point_field(points, "accelerations", k, required=False)
+    return _finish(arm_joint_names, order, t, pos, vel, acc, q_min, q_max)
+
+
+def validate_arrays(joint_names, times, positions, velocities, accelerations, arm_joint_names, q_min,
+                    q_max) -> ValidatedTrajectory:
+    """``validate_trajectory`` for fields given as arrays: times (M,) [s]; positions (M, k)
+    [rad]; velocities, accelerations (M, k) or None when no point gives them; k values per
+    point in ``joint_names`` order. The same checks and refusals."""
+    names, order = _joint_order(joint_names, arm_joint_names)
+    t = np.asarray(times, dtype=float)
+    if t.size == 0:
+        raise TrajectoryError("no points")
+    t = _check_times(t, t.size)
+    k = len(names)
+    pos = _check_field(positions, "positions", k, required=True)
+    vel = _check_field(velocities, "velocities", k, required=False)
+    acc = _check_field(accelerations, "accelerations", k, required=False)
+    return _finish(arm_joint_names, order, t, pos, vel, acc, q_min, q_max)
+
+
+def _finish(arm_joint_names, order, t, pos, vel, acc, q_min, q_max) -> ValidatedTrajectory:
+    """The checks after the fields' own: accelerations need velocities, positions within limits."""
+    arm = list(arm_joint_names)
     if acc is not None and vel is None:
         raise TrajectoryError("inconsistent fields: accelerations given without velocities")
-
     if order is not None:
         pos = pos[:, order]
         vel = None if vel is None else vel[:, order]
@@ -189,6 +248,25 @@ def segment_coefficients(start: DesiredState | None, traj: ValidatedTrajectory, 
     return quintic_coefficients(q0, v0, a0, q1, v1, traj.accelerations[i], duration)
 
 
+def segment_table(traj: ValidatedTrajectory) -> np.ndarray:
+    """Coefficients (M - 1, 6, n) of every segment between two points, computed over all
+    points at once (``cea_arm_model.polynomial`` broadcasts over the leading axis); row
+    ``i - 1`` equals ``segment_coefficients(None, traj, i, times[i] - times[i - 1])``."""
+    n = traj.positions.shape[1]
+    if len(traj.times) < 2:
+        return np.zeros((0, 6, n))
+    duration = np.diff(traj.times)[:, None]  # (M - 1, 1)
+    q0, q1 = traj.positions[:-1], traj.positions[1:]
+    if traj.velocities is None:
+        coeffs = linear_coefficients(q0, q1, duration)
+    elif traj.accelerations is None:
+        coeffs = cubic_coefficients(q0, traj.velocities[:-1], q1, traj.velocities[1:], duration)
+    else:
+        coeffs = quintic_coefficients(q0, traj.velocities[:-1], traj.accelerations[:-1],
+                                      q1, traj.velocities[1:], traj.accelerations[1:], duration)
+    return np.ascontiguousarray(np.moveaxis(coeffs, 0, 1))  # (6, M - 1, n) -> (M - 1, 6, n)
+
+
 # --- the whole trajectory in time ---------------------------------------------------------
 
 class TrajectorySampler:
@@ -211,9 +289,8 @@ class TrajectorySampler:
         self._lead_in = None
         if lead > 0:
             self._lead_in = (activation, segment_coefficients(activation_state, traj, 0, lead))
-        self._segments = [segment_coefficients(None, traj, i, float(traj.times[i] - traj.times[i - 1]))
-                          for i in range(1, len(traj.times))]
-        self._times_list = [float(x) for x in traj.times]
+        self._segments = traj.segments
+        self._times_list = traj.times_list
         self._last_coeffs = hold_coefficients(traj.positions[-1])
         z = np.zeros(traj.positions.shape[1])
         self._first_coeffs = point_coefficients(

@@ -6,11 +6,17 @@ for every message: 383 us of CPU each with ``SingleThreadedExecutor`` against 99
 taken in batches every 10 ms (1 kHz, receiver process CPU, ``bench/bench_executors.py``).
 A subscription in a ``PassiveGroup`` is left out of every wait set (the executor asks
 ``can_execute`` first), so its messages wait in the DDS reader's queue (``depth`` of its
-QoS) until ``take_all`` or ``take_newest``.
+QoS) until ``take_all`` or ``take_newest``; under ``EventsExecutor``, which runs every
+subscription of a node, a ``detached_subscription``. ``SerializedTaker`` takes them as CDR bytes
+with the GIL released (large messages on a worker thread; see its docstring).
 """
 
 from __future__ import annotations
 
+import ctypes
+import os
+
+import numpy as np
 from rclpy.callback_groups import CallbackGroup
 
 
@@ -30,6 +36,21 @@ class PassiveGroup(CallbackGroup):
 def passive_subscription(node, msg_type, topic: str, qos, *, raw: bool = False):
     """A subscription of ``node`` the executor never wakes for (messages kept up to ``qos`` depth)."""
     return node.create_subscription(msg_type, topic, _never_called, qos, raw=raw, callback_group=PassiveGroup())
+
+
+def detached_subscription(node, msg_type, topic: str, qos, *, raw: bool = False):
+    """A subscription of ``node`` that no executor sees, ``EventsExecutor`` included.
+
+    rclpy's ``EventsExecutor`` (rclpy 7.1) does not ask callback groups, so it would run a
+    ``passive_subscription``'s callback; this one is also taken out of the node's list of
+    subscriptions (rclpy's private ``_subscriptions``, what every executor reads). It stays
+    a subscription of the node in the ROS graph. Its owner takes its messages (``take_all``,
+    ``SerializedTaker``) and destroys it (``subscription.destroy()``) before the node, which
+    no longer knows it.
+    """
+    subscription = passive_subscription(node, msg_type, topic, qos, raw=raw)
+    node._subscriptions.remove(subscription)
+    return subscription
 
 
 def take_all(subscription, limit: int | None = None) -> list:
@@ -54,3 +75,103 @@ def take_newest(subscription):
 
 def _never_called(msg) -> None:
     raise RuntimeError("a passive subscription's callback ran: its group must keep it out of the executor")
+
+
+# --- taking a large serialized message without holding the GIL ----------------------------------
+
+class _Allocator(ctypes.Structure):
+    """rcutils_allocator_t: allocate, deallocate, reallocate, zero_allocate, state."""
+
+    _fields_ = [(name, ctypes.c_void_p) for name in ("allocate", "deallocate", "reallocate", "zero_allocate",
+                                                     "state")]
+
+
+class _Uint8Array(ctypes.Structure):
+    """rcutils_uint8_array_t (= rcl_serialized_message_t): buffer, length, capacity, allocator."""
+
+    _fields_ = [("buffer", ctypes.c_void_p), ("buffer_length", ctypes.c_size_t),
+                ("buffer_capacity", ctypes.c_size_t), ("allocator", _Allocator)]
+
+
+class _MessageInfo(ctypes.Structure):
+    """rmw_message_info_t: the timestamps the take fills in [ns], then room for the rest."""
+
+    _fields_ = [("source_timestamp", ctypes.c_int64), ("received_timestamp", ctypes.c_int64),
+                ("publication_sequence_number", ctypes.c_uint64), ("reception_sequence_number", ctypes.c_uint64),
+                ("rest", ctypes.c_uint8 * 64)]
+
+
+_RCL_RET_OK, _RCL_RET_SUBSCRIPTION_TAKE_FAILED = 0, 401
+
+
+def _loaded_library(name: str):
+    """The shared library ``name`` (e.g. 'librcl.so') that rclpy has loaded into this process."""
+    try:
+        return ctypes.CDLL(name, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+    except OSError:
+        with open("/proc/self/maps") as maps:
+            for line in maps:
+                path = line.split()[-1]
+                if os.path.basename(path) == name:
+                    return ctypes.CDLL(path)
+        raise
+
+
+class SerializedTaker:
+    """Takes the serialized (CDR) messages of one passive subscription with the GIL released.
+
+    rclpy's ``take_message`` holds the GIL while rmw copies the message out, and then
+    while building the bytes object: for a 18 MB JointTrajectory (100,000 points) that is
+    tens of milliseconds in which no other thread of the process runs (the controller's
+    1 kHz loop). Here ``rcl_take_serialized_message`` and the copy into a numpy buffer are
+    ctypes calls, which release the GIL, so a worker thread can take large messages while
+    the executor's thread keeps answering. One taker per subscription, used from one thread.
+    """
+
+    def __init__(self, subscription):
+        self.subscription = subscription
+        rcl, rcutils = _loaded_library("librcl.so"), _loaded_library("librcutils.so")
+        self._take = rcl.rcl_take_serialized_message
+        self._take.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Uint8Array), ctypes.POINTER(_MessageInfo),
+                               ctypes.c_void_p]
+        self._take.restype = ctypes.c_int
+        get_allocator = rcutils.rcutils_get_default_allocator
+        get_allocator.restype = _Allocator
+        init = rcutils.rcutils_uint8_array_init
+        init.argtypes = [ctypes.POINTER(_Uint8Array), ctypes.c_size_t, ctypes.POINTER(_Allocator)]
+        init.restype = ctypes.c_int
+        self._fini = rcutils.rcutils_uint8_array_fini
+        self._fini.argtypes = [ctypes.POINTER(_Uint8Array)]
+        self._fini.restype = ctypes.c_int
+        reset = rcutils.rcutils_reset_error
+        reset.restype = None
+        self._reset_error = reset
+        self._allocator = get_allocator()
+        self._array = _Uint8Array()
+        if init(ctypes.byref(self._array), 0, ctypes.byref(self._allocator)) != 0:
+            raise RuntimeError("rcutils_uint8_array_init failed")
+        self._info = _MessageInfo()
+
+    def take(self):
+        """The next queued message as (numpy uint8 array of its CDR bytes, info dict with
+        ``source_timestamp`` and ``received_timestamp`` [ns]), or None when none is queued."""
+        with self.subscription.handle:
+            ret = self._take(self.subscription.handle.pointer, ctypes.byref(self._array), ctypes.byref(self._info),
+                             None)
+        if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+            self._reset_error()
+            return None
+        if ret != _RCL_RET_OK:
+            self._reset_error()
+            raise RuntimeError(f"rcl_take_serialized_message failed (rcl_ret_t {ret})")
+        n = self._array.buffer_length
+        data = np.empty(n, dtype=np.uint8)
+        ctypes.memmove(data.ctypes.data, self._array.buffer, n)
+        info = {"source_timestamp": self._info.source_timestamp, "received_timestamp": self._info.received_timestamp}
+        return data, info
+
+    def close(self) -> None:
+        """Free the take buffer (the subscription itself belongs to its node)."""
+        if self._array is not None:
+            self._fini(ctypes.byref(self._array))
+            self._array = None

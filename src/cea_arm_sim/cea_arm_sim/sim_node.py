@@ -6,7 +6,10 @@ effort = torque applied over the last period [N m], stamp = simulated time) and
 
 * ``lockstep``: after publishing the state at t it waits for the command stamped t, then
   advances one period and publishes the next state from inside that command's callback.
-  No command within ``lockstep_timeout`` (wall) -> logged, previous command held, advance.
+  No command within ``lockstep_timeout`` (wall) -> logged, that period braked (as realtime
+  does after ``command_timeout``), advance; the next command in time releases the brakes.
+  The state at time 0 goes out once, when its readers and a command writer have matched
+  (see ``_lockstep_watchdog``), so a recording holds each stamp once.
 * ``realtime``: a loop thread paced by the wall clock applies the newest command
   (zero-order hold); no command for ``command_timeout`` -> brakes until commands resume.
 
@@ -35,7 +38,7 @@ from cea_arm_ros.messages import time_from_ns, to_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
-STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
+STARTUP_RESEND = 2.0                          # lockstep: re-send the first state after 2 s (wall) unanswered
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
 
 
@@ -129,7 +132,9 @@ class SimNode(Node):
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
-        self.create_subscription(JointState, "effort_commands", self._on_command, qos.EFFORT_COMMANDS)
+        # EFFORT_COMMANDS_SIM (depth 1000): other traffic on the topic cannot push out the answer lockstep waits for.
+        self.command_sub = self.create_subscription(JointState, "effort_commands", self._on_command,
+                                                    qos.EFFORT_COMMANDS_SIM)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -137,6 +142,7 @@ class SimNode(Node):
         self.published_wall = None            # lockstep: wall time of the last publication
         self._told_waiting = False            # logged that time 0 waits for start_subscribers
         self.resent_wall = 0.0                # lockstep: last re-send of the first state
+        self.sent_to = 0                      # lockstep: joint_states readers matched when it last went out
         self.startup_resends = 0              # lockstep: times the first state was re-sent
         self.startup_duplicates = 0           # lockstep: answers to those re-sends (ignored)
         self.first_command = None             # lockstep: (wall [s], sim [ns]) of the first answer
@@ -202,6 +208,9 @@ class SimNode(Node):
             self.first_command = (time.monotonic(), self.sim.time_ns)
         self.command = tau
         self.commands_accepted += 1
+        if self.braked:
+            self.braked = False
+            self.get_logger().info("lockstep: effort_commands answer again: brakes released")
         self._step_and_publish()
 
     def _on_reset(self, request, response):
@@ -256,36 +265,52 @@ class SimNode(Node):
         self.clock_msg.clock = stamp
         self.clock_pub.publish(self.clock_msg)
 
-    def _step_and_publish(self) -> None:
-        self._advance()
+    def _step_and_publish(self, braked: bool = False) -> None:
+        self._advance(braked=braked)
         self._publish()
         self.published_wall = time.monotonic()
 
     def _lockstep_watchdog(self) -> None:
-        """Start-up re-sends of the first state, then the lockstep timeout (wall clock)."""
+        """The first state's start-up, then the lockstep timeout (wall clock).
+
+        The state at time 0 goes out once ``start_subscribers`` (at least one) joint_states
+        readers and one effort_commands writer have matched: reliable delivery then brings it
+        to each of those readers even if their own side matches later, so it needs no
+        repeating. It is sent again (same stamp) only for a reader that matched after it went
+        out, or after ``STARTUP_RESEND`` s without an answer (the answer lost), each time
+        logged: a recording made meanwhile holds that stamp twice.
+        """
         now = time.monotonic()
+        readers = self.state_pub.get_subscription_count()
         if self.published_wall is None:
-            if not self._listeners_ready():
+            if not self._listeners_ready() or readers < 1 or self.command_sub.get_publisher_count() < 1:
                 return
             self._publish()
             self.published_wall = self.resent_wall = now
-            self.get_logger().info("lockstep: waiting for the first effort_commands (stamped 0 ns)")
+            self.sent_to = readers
+            self.get_logger().info(f"lockstep: state 0 sent to {readers} joint_states readers; waiting for the "
+                                   "first effort_commands (stamped 0 ns)")
             return
         if self.commands_accepted == 0:
-            # No controller has answered yet: its subscription may have matched after the
-            # first state went out, so send the same state (same stamp) again.
-            if now - self.resent_wall >= STARTUP_RESEND:
+            late = readers > self.sent_to
+            if late or now - self.resent_wall >= STARTUP_RESEND:
+                self.get_logger().warning(
+                    f"lockstep: re-sending state 0 ({'a joint_states reader matched after it went out' if late else f'no answer within {STARTUP_RESEND} s'})")
                 self.resent_wall = now
+                self.sent_to = max(self.sent_to, readers)
                 self.startup_resends += 1
                 self._publish()
             return
         if now - self.published_wall > self.lockstep_timeout:
             self.lockstep_timeouts += 1
+            if not self.braked:
+                self.braked = True
+                self.brake_engagements += 1
             self.throttled_warning(
                 "lockstep timeout",
                 f"lockstep: no effort_commands stamped {self.sim.time_ns} ns within {self.lockstep_timeout} s; "
-                f"holding the previous command and advancing")
-            self._step_and_publish()
+                f"brakes engaged for the period (joints held), advancing")
+            self._step_and_publish(braked=True)
 
     def _realtime_loop(self) -> None:
         """Loop thread of the realtime mode: one period per wall-clock tick."""
