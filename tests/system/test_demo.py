@@ -50,14 +50,15 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh):
     _, tau = sysh.joint_rows(bag["/joint_states"], "effort")
     _, err = sysh.joint_rows(bag["/tracking_error"])
 
-    # The stream is complete: one state per 1 ms period, no gap, no duplicate. The one
-    # exception is documented (doc/sim.md): until the controller answers its first state,
-    # the lockstep sim re-sends state 0 every 0.1 s, so copies of the first stamp may lead.
+    # The stream is complete: one state per 1 ms period, no gap, no duplicate (the lockstep
+    # start-up publishes state 0 once: doc/sim.md), and so is /clock.
     assert t[0] == 0.0, f"the bag's joint_states start at {t[0]} s, not at simulated time 0"
-    repeats = int(np.argmax(t != t[0])) - 1
-    assert repeats >= 0 and np.all(t[: repeats + 1] == t[0])
-    dt = np.diff(t[repeats:])
+    dt = np.diff(t)
     assert np.allclose(dt, 1e-3, atol=1e-7), f"joint_states gaps: largest {dt.max()} s, smallest {dt.min()} s"
+    clock = np.array([sysh.duration_s(m.clock) for _, m in bag["/clock"]])
+    assert np.all(np.diff(clock) > 0), f"{int(np.sum(np.diff(clock) <= 0))} repeated or decreasing /clock stamps"
+    # One of the demo's verdicts is `bag check` on its own bag.
+    assert any(c["name"].startswith("bag check: no gaps in joint_states") for c in summary["checks"])
 
     # The same maxima as the demo's reader (two readers, one bag).
     np.testing.assert_allclose(np.abs(err).max(axis=0), summary["max_tracking_error"], rtol=0, atol=1e-12)

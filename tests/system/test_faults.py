@@ -118,7 +118,7 @@ def test_controller_killed_mid_motion_realtime_brakes(processes, ros_node, tmp_p
 
 @pytest.mark.slow
 @pytest.mark.timeout(180)
-def test_controller_killed_lockstep_holds_and_advances(processes, ros_node, tmp_path, sysh):
+def test_controller_killed_lockstep_brakes_and_advances(processes, ros_node, tmp_path, sysh):
     bag_path = tmp_path / "killed_lockstep.mcap"
     recorder = _start_recorder(processes, bag_path)
     procs = sysh.start_stack(processes, mode="lockstep", sim_args=["-p", "lockstep_timeout:=0.05"],
@@ -130,14 +130,23 @@ def test_controller_killed_lockstep_holds_and_advances(processes, ros_node, tmp_
     procs["controller"].popen.wait(timeout=10)
     t_kill = obs.clock
     ros_node.spin(2.0)
-    # Without a controller each period waits lockstep_timeout (0.05 s) and then advances.
+    # Without a controller each period waits lockstep_timeout (0.05 s) and then advances,
+    # braked (as realtime mode after command_timeout), not with the last torque again.
     assert obs.clock > t_kill + 0.005, f"simulated time stuck at {obs.clock} s after the kill at {t_kill} s"
     assert "lockstep: no effort_commands" in procs["sim"].log_text()
+    assert "brakes engaged for the period" in procs["sim"].log_text()
     assert procs["sim"].running
     assert processes.stop(recorder, timeout=15.0) == 0
     bag = sysh.read_bag(bag_path)
-    t_bag, _ = sysh.joint_rows(bag["/joint_states"])
+    t_bag, q_bag = sysh.joint_rows(bag["/joint_states"])
     assert t_bag[-1] > t_kill, "the recorder missed the states after the kill"
+    t_cmd, _ = sysh.joint_rows(bag["/effort_commands"], "effort")
+    after = t_bag > t_cmd[-1] + 0.0015  # states of periods that had no answer
+    assert after.sum() > 5, f"only {after.sum()} states recorded after the last command"
+    _, qdot_bag = sysh.joint_rows(bag["/joint_states"], "velocity")
+    _, tau_bag = sysh.joint_rows(bag["/joint_states"], "effort")
+    assert not qdot_bag[after].any() and not tau_bag[after].any(), "unanswered periods were not braked"
+    np.testing.assert_array_equal(q_bag[after], np.broadcast_to(q_bag[after][0], q_bag[after].shape))
     assert processes.stop(procs["sim"], timeout=15.0) == 0
 
 

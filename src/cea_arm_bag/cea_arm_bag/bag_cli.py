@@ -98,7 +98,7 @@ def cmd_export(args) -> int:
 def cmd_check(args) -> int:
     from cea_arm_model import CONTROL_PERIOD, TRACKING_TOLERANCE
 
-    from .run_check import check_applied_torques, check_gaps, check_tracking
+    from .run_check import bag_checks
 
     if args.max_tracking_error is None:
         args.max_tracking_error = TRACKING_TOLERANCE
@@ -110,12 +110,8 @@ def cmd_check(args) -> int:
         raise BagError(f"--period must be > 0, got {args.period}")
     with BagReader(args.bag) as bag:
         params, run = _load_run(bag, args.namespace)
-    names = params.joint_names
-    error, states = run.get("tracking_error"), run.get("joint_states")
-    verdicts = check_tracking(None if error is None else error.position, names, args.max_tracking_error)
-    verdicts += check_applied_torques(None if states is None else states.effort, names, params.torque_limit)
-    for stream in args.streams:
-        verdicts.append(check_gaps(run[stream].t if stream in run else None, args.period, f"no gaps in {stream}"))
+    verdicts = bag_checks(run, params.joint_names, params.torque_limit, args.max_tracking_error, args.period,
+                          args.streams)
     for v in verdicts:
         print(v.line())
     passed = all(v.passed for v in verdicts)
@@ -152,6 +148,8 @@ def cmd_animate(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .run_check import CHECKED_STREAMS
+
     parser = argparse.ArgumentParser(prog="bag", description="Inspect cea_arm MCAP bags (rosbag2 format).")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("info", help="file, size, duration, start/end, per-topic type, count, rate")
@@ -173,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "criterion, cea_arm_model.TRACKING_TOLERANCE)")
     p.add_argument("--period", type=float, help="nominal period of the streams [s] (default: the control "
                    "period, cea_arm_model.CONTROL_PERIOD)")
-    p.add_argument("--streams", nargs="*", default=["joint_states", "effort_commands", "tracking_error"],
+    p.add_argument("--streams", nargs="*", default=list(CHECKED_STREAMS),
                    help="1 kHz streams checked for gaps")
     p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
     p.set_defaults(func=cmd_check)

@@ -80,3 +80,22 @@ def check_gaps(t: np.ndarray | None, period: float, name: str, tolerance: float 
     return Check(name, worst, threshold, not bool(np.any(bad)), "s",
                  f"{len(t)} messages, {int(np.sum(bad))} gaps (~{missing} missing), "
                  f"largest step {worst * 1e3:.3f} ms (period {period * 1e3:g} ms)")
+
+
+#: The 1 kHz streams ``bag check`` looks at for gaps and stamps, by default.
+CHECKED_STREAMS = ("joint_states", "effort_commands", "tracking_error")
+
+
+def bag_checks(streams: dict, joint_names, torque_limit, max_tracking_error: float, period: float,
+               stream_names=CHECKED_STREAMS) -> list[Check]:
+    """The verdicts of ``bag check`` on a run's streams (``run_data.load_run``: name ->
+    JointStream): tracking error of ``tracking_error`` within ``max_tracking_error`` [rad],
+    applied torques (``joint_states.effort``) within ``torque_limit`` (6,) [N m], and for
+    each of ``stream_names`` strictly increasing stamps with no step longer than 1.5
+    ``period`` [s]."""
+    error, states = streams.get("tracking_error"), streams.get("joint_states")
+    verdicts = check_tracking(None if error is None else error.position, joint_names, max_tracking_error)
+    verdicts += check_applied_torques(None if states is None else states.effort, joint_names, torque_limit)
+    for stream in stream_names:
+        verdicts.append(check_gaps(streams[stream].t if stream in streams else None, period, f"no gaps in {stream}"))
+    return verdicts

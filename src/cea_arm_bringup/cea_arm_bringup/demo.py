@@ -6,7 +6,8 @@ the executables users run (ament index, ``lib/<pkg>/<exe>``), all with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` on one ROS_DOMAIN_ID (the caller's, or a free
 one), plays the scenario through the planner's topics (``demo_scenario``), waits for each
 motion on the simulator's ``/clock``, records the run to ``bags/``, then prints the
-summary of ``demo_analysis`` computed from the bag, writes the run's plots and exits 0
+summary of ``demo_analysis`` computed from the bag and the verdicts ``bag check`` gives
+the same bag (``cea_arm_bag.run_check.bag_checks``), writes the run's plots and exits 0
 only if every check holds (1: a check failed; 2: the run itself failed; 130: Ctrl-C).
 Every process it started is ended when it exits, whatever the reason.
 """
@@ -281,6 +282,7 @@ def run(args, ros_args) -> int:
     try:
         run_data = read_run(bag, params.joint_names, _namespace(ros_args))
         summary = evaluate(run_data, params)
+        summary.checks.extend(_bag_check(run_data, params))
     except (RuntimeError, ValueError) as err:
         print(f"demo FAILED: cannot evaluate the run from {bag}: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
@@ -316,6 +318,19 @@ def run(args, ros_args) -> int:
     failed = ", ".join(c.name for c in summary.checks if not c.passed)
     print(f"demo FAILED: checks not met: {failed}; bag {bag}, details in {out_dir}", file=sys.stderr, flush=True)
     return EXIT_CHECKS_FAILED
+
+
+def _bag_check(run_data, params) -> list:
+    """The verdicts ``bag check`` gives the run's bag (``cea_arm_bag.run_check.bag_checks`` with its
+    defaults: the report's tracking tolerance, the control period), named ``bag check: ...``."""
+    import dataclasses
+
+    from cea_arm_bag.run_check import bag_checks
+    from cea_arm_model import CONTROL_PERIOD, TRACKING_TOLERANCE
+
+    return [dataclasses.replace(c, name=f"bag check: {c.name}")
+            for c in bag_checks(run_data.streams, params.joint_names, params.torque_limit, TRACKING_TOLERANCE,
+                                CONTROL_PERIOD)]
 
 
 def _stack_nodes(arguments: dict, log) -> list:

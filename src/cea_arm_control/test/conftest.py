@@ -31,6 +31,45 @@ def make_trajectory(names, times, positions, velocities=None, accelerations=None
     return msg
 
 
+def trajectory_cdr(names, times_ns, positions, velocities, accelerations, stamp_ns_=0) -> bytes:
+    """A JointTrajectory serialized as CDR (little endian, XCDR1) by a plain struct writer,
+    for trajectories too long to build as rclpy messages in a test; arrays (M, k).
+    ``test_trajectory_cdr_matches_rclpy`` checks it against rclpy's deserialisation."""
+    import struct
+
+    out = bytearray(b"\x00\x01\x00\x00")
+
+    def align(n):
+        out.extend(b"\x00" * ((-(len(out) - 4)) % n))
+
+    def u32(v, fmt="<I"):
+        align(4)
+        out.extend(struct.pack(fmt, v))
+
+    def string(text):
+        raw = text.encode() + b"\x00"
+        u32(len(raw))
+        out.extend(raw)
+
+    u32(int(stamp_ns_ // 1_000_000_000), "<i")
+    u32(int(stamp_ns_ % 1_000_000_000))
+    string("")
+    u32(len(names))
+    for name in names:
+        string(name)
+    u32(len(times_ns))
+    for i, t in enumerate(times_ns):
+        for field in (positions, velocities, accelerations, None):
+            values = () if field is None else field[i]
+            u32(len(values))
+            if len(values):
+                align(8)
+                out.extend(struct.pack(f"<{len(values)}d", *values))
+        u32(int(t) // 1_000_000_000, "<i")
+        u32(int(t) % 1_000_000_000)
+    return bytes(out)
+
+
 class ControllerProbe:
     """Records joint_states, effort_commands and tracking_error (stamp ns -> arrays)."""
 
@@ -124,6 +163,12 @@ def log_has(proc, text: str, test_node=None, timeout: float = 5.0, count: int = 
 @pytest.fixture
 def probe(ros_node):
     return ControllerProbe(ros_node)
+
+
+@pytest.fixture
+def cdr_writer():
+    """``trajectory_cdr`` (the test modules cannot import this conftest: importlib mode)."""
+    return trajectory_cdr
 
 
 @pytest.fixture

@@ -150,3 +150,88 @@ def test_bad_start_up_parameter_stops_the_node_with_a_reason(processes):
     assert ctl.popen.wait(timeout=30) == 1
     lines = ctl.log_text().strip().splitlines()
     assert len(lines) == 1 and "invalid parameter kp: expected shape (6,), got (2,) (2 values for 6 joints)" in lines[0], lines
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, feeder):
+    """Refused with the reason, the motion kept: a trajectory that ended before it arrived
+    (stamp + last time_from_start before the newest state's stamp, as JTC refuses it), one
+    with more points than max_trajectory_points, one larger than max_trajectory_bytes."""
+    ctl = _start(processes, ["-p", "max_trajectory_points:=5", "-p", "max_trajectory_bytes:=1200"])
+    feeder.wait_connected()
+    _first_answer(feeder, Q0)
+    d = np.full(6, 0.05)
+    feeder.send(feeder.trajectory(NAMES, [0.0], [Q0 + d]))
+    assert feeder.log_has(ctl, "accepted trajectory")
+    _, (e_pos, _) = feeder.feed(1000 * MS, Q0)
+    np.testing.assert_allclose(e_pos, d, atol=1e-9)
+
+    # Stamped 100 ms, last point at 0.5 s: ended at 600 ms, before the controller's 1000 ms.
+    feeder.send(feeder.trajectory(NAMES, [0.2, 0.5], [Q0, Q0], stamp_ns_=100 * MS))
+    assert feeder.log_has(ctl, "refused trajectory: it ended before it arrived: start 0.100000 s + last "
+                               "time_from_start 0.500000 s = 0.600000 s is before the controller's time 1.000000 s")
+    feeder.send(feeder.trajectory(NAMES, [0.1 * k for k in range(1, 7)], [Q0] * 6))
+    assert feeder.log_has(ctl, "refused trajectory: 6 points, more than max_trajectory_points (5)")
+    rich = feeder.trajectory(NAMES, [0.1 * k for k in range(1, 6)], [Q0] * 5, [np.zeros(6)] * 5, [np.zeros(6)] * 5)
+    feeder.send(rich)
+    assert feeder.log_has(ctl, "more than max_trajectory_bytes (1200)")
+    _, (e_pos, _) = feeder.feed(1001 * MS, Q0)
+    np.testing.assert_allclose(e_pos, d, atol=1e-9)
+
+    # Stamped 800 ms, ending at 1.1 s: partly in the past, so accepted and sampled where it is now.
+    feeder.send(feeder.trajectory(NAMES, [0.0, 0.3], [Q0 - d, Q0 + d], stamp_ns_=800 * MS))
+    assert feeder.log_has(ctl, "accepted trajectory", count=2)
+    _, (e_pos, _) = feeder.feed(1002 * MS, Q0)
+    np.testing.assert_allclose(e_pos, -d + 2 * d * (202 / 300), atol=1e-9)
+    assert ctl.running
+
+
+# Timing on 2 shared cores: a loaded machine can stall any answer; a failed run is tried again
+# (a controller that reads the trajectory on its control thread fails every run by far).
+@pytest.mark.slow
+@pytest.mark.flaky(reruns=2)
+@pytest.mark.timeout(240)
+def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder, cdr_writer):
+    """Lockstep with the test as the simulator: while a 100,000-point trajectory is taken,
+    read, checked and built, every state is still answered, and the slowest answer is within
+    K times the slowest of as many states fed before (same test, same machine)."""
+    import time
+
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+
+    K = 5.0
+    n = 100_000
+    t_ns = np.arange(n, dtype=np.int64) * 20_000          # 2 s
+    q = Q0 + np.outer(np.linspace(0.0, 1.0, n), np.full(6, 0.1))
+    data = cdr_writer(NAMES, t_ns, q, np.zeros((n, 6)), np.zeros((n, 6)))
+    small = deserialize_message(cdr_writer(NAMES, t_ns[:3], q[:3], np.zeros((3, 6)), np.zeros((3, 6))),
+                                JointTrajectory)  # the writer against rclpy's reader
+    assert [p.time_from_start.nanosec for p in small.points] == [0, 20_000, 40_000]
+    np.testing.assert_array_equal([p.positions for p in small.points], q[:3])
+
+    ctl = _start(processes)
+    feeder.wait_connected()
+    _first_answer(feeder, Q0)
+
+    def answer_times(first_ms, count, until=None):
+        out = []
+        for k in range(count):
+            t0 = time.monotonic()
+            assert feeder.feed((first_ms + k) * MS, Q0, timeout=30.0) is not None, f"state {first_ms + k} ms unanswered"
+            out.append(time.monotonic() - t0)
+            if until is not None and until() and k > 50:
+                break
+        return np.array(out)
+
+    baseline = answer_times(1, 400)
+    feeder.trajectory_pub.publish(data)
+    during = answer_times(1000, 5000, until=lambda: "accepted trajectory: 100000 points" in ctl.log_text())
+    assert "accepted trajectory: 100000 points" in ctl.log_text(), ctl.log_text()[-2000:]
+    assert during.max() <= K * baseline.max(), \
+        f"slowest answer {during.max() * 1e3:.1f} ms while the trajectory came, {baseline.max() * 1e3:.1f} ms before"
+    # and the trajectory is the one followed: at 1 s after its start, halfway
+    accepted_at = 1000 + len(during)
+    _, (e_pos, _) = feeder.feed((accepted_at + 1000) * MS, Q0)
+    assert np.all(e_pos > 0.0) and np.all(e_pos <= 0.1 + 1e-9)

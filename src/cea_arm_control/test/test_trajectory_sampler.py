@@ -154,3 +154,61 @@ def test_good_trajectory_passes():
     points, times = _good()
     traj = _validate(points, times)
     assert traj.interpolation == "cubic" and traj.duration == pytest.approx(1.0)
+
+
+def test_segment_table_equals_each_segment_built_alone():
+    """The vectorised table (all points at once) is the per-segment construction, exactly."""
+    from cea_arm_control.trajectory_sampler import segment_coefficients, segment_table
+
+    rng = np.random.default_rng(3)
+    mid = (ARM.q_min + ARM.q_max) / 2
+    m = 40
+    pos = mid + rng.uniform(-0.3, 0.3, (m, 6))
+    vel, acc = rng.uniform(-0.5, 0.5, (m, 6)), rng.uniform(-1, 1, (m, 6))
+    times = np.cumsum(rng.uniform(0.001, 0.1, m))
+    for v, a in ((vel, acc), (vel, None), (None, None)):
+        traj = _validate(_points(pos, v, a), times)
+        table = segment_table(traj)
+        assert table.shape == (m - 1, 6, 6)
+        for i in range(1, m):
+            np.testing.assert_array_equal(table[i - 1], segment_coefficients(None, traj, i, times[i] - times[i - 1]))
+        np.testing.assert_array_equal(traj.segments, table)
+
+
+@pytest.mark.parametrize("mutate, match", [
+    (lambda n, t, p, v, a: (n[:5] + ["wrist"], t, p, v, a), r"unknown joint names \['wrist'\]"),
+    (lambda n, t, p, v, a: (n, t, p[:, :5], v, a), "inconsistent lengths: point 0 has 5 positions for 6"),
+    (lambda n, t, p, v, a: (n, [1.0, 1.0], p, v, a), "not strictly increasing"),
+    (lambda n, t, p, v, a: (n, [-0.5, 1.0], p, v, a), "negative"),
+    (lambda n, t, p, v, a: (n, t, np.where(np.arange(6) == 2, np.nan, p), v, a), "positions of point 0 holds NaN"),
+    (lambda n, t, p, v, a: (n, t, p, v, np.zeros((2, 6))), "accelerations given without velocities"),
+    (lambda n, t, p, v, a: (n, t, p + np.array([[0, 0, 0, 0, 0, 0], [10.0, 0, 0, 0, 0, 0]]), v, a),
+     "joint1 at point 1 .* outside its limits"),
+    (lambda n, t, p, v, a: (n, [], p[:0], v, a), "no points"),
+    (lambda n, t, p, v, a: (n, t, None, v, a), "points have no positions"),
+])
+def test_arrays_are_refused_as_points_are(mutate, match):
+    from cea_arm_control.trajectory_sampler import validate_arrays
+
+    mid = (ARM.q_min + ARM.q_max) / 2
+    names, times, pos = list(NAMES), [0.5, 1.0], np.array([mid, mid + 0.1])
+    names, times, pos, vel, acc = mutate(names, times, pos, None, None)
+    with pytest.raises(TrajectoryError, match=match):
+        validate_arrays(names, times, pos, vel, acc, NAMES, ARM.q_min, ARM.q_max)
+
+
+def test_arrays_and_points_give_the_same_trajectory():
+    from cea_arm_control.trajectory_sampler import validate_arrays
+
+    rng = np.random.default_rng(4)
+    mid = (ARM.q_min + ARM.q_max) / 2
+    perm = rng.permutation(6)
+    pos, vel, acc = mid + rng.uniform(-0.2, 0.2, (5, 6)), rng.normal(size=(5, 6)), rng.normal(size=(5, 6))
+    times = [0.1, 0.2, 0.4, 0.5, 0.9]
+    names = [NAMES[j] for j in perm]
+    given = [x[:, perm] for x in (pos, vel, acc)]  # in the message's name order
+    a = validate_arrays(names, times, *given, NAMES, ARM.q_min, ARM.q_max)
+    b = _validate(_points(*given), times, names=names)
+    np.testing.assert_array_equal(a.positions, pos)
+    for field in ("times", "positions", "velocities", "accelerations", "segments"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))

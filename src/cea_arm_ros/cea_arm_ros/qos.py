@@ -11,8 +11,8 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   comes, and a reliable reader would cost the simulator acknowledgements at 1 kHz).
 * ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
   ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends.
-* ``EFFORT_COMMANDS_SIM``: the simulator's reader of ``effort_commands``, depth 1000: in
-  lockstep it waits for the one command answering its state, and a keep-last queue of 10
+* ``EFFORT_COMMANDS_SIM``: the lockstep simulator's reader of ``effort_commands``, depth
+  1000: it waits for the one command answering its state, and a keep-last queue of 10
   let a flood of other messages on the topic (5 kHz of bad commands) push that answer out
   before the simulator's callback took it (then a lockstep timeout); 1000 holds 0.2 s of
   such a flood.

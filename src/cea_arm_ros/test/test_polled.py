@@ -51,3 +51,45 @@ def test_the_callback_raises_if_an_executor_ever_runs_it(ros_node):
     sub = passive_subscription(ros_node.node, String, "passive_guard", QOS)
     with pytest.raises(RuntimeError, match="passive subscription"):
         sub.callback(String())
+
+
+def test_detached_subscription_under_the_events_executor_and_serialized_taker(ros_node):
+    """The EventsExecutor runs every subscription of a node (no callback groups): a detached one
+    is never run; SerializedTaker takes its messages as the same CDR bytes rclpy takes, in order,
+    with the publisher's source timestamp, then None."""
+    import numpy as np
+    from rclpy.experimental import EventsExecutor
+    from rclpy.serialization import deserialize_message
+
+    from cea_arm_ros.polled import SerializedTaker, detached_subscription
+
+    node = ros_node.node
+    sub = detached_subscription(node, String, "detached_test", QOS, raw=True)
+    reference = detached_subscription(node, String, "detached_test", QOS, raw=True)  # (a passive one would run)
+    pub = node.create_publisher(String, "detached_test", QOS)
+    texts = ["x" * n for n in (0, 1, 100, 200_000)]
+    _publish_matched(ros_node, pub, texts)
+    ros_node.executor.remove_node(node)
+    events = EventsExecutor(context=ros_node.context)
+    events.add_node(node)
+    try:
+        for _ in range(20):
+            events.spin_once(timeout_sec=0.02)  # a callback of the detached subscription would raise
+    finally:
+        events.remove_node(node)
+        events.shutdown()
+        ros_node.executor.add_node(node)
+    taker = SerializedTaker(sub)
+    try:
+        taken = [taker.take() for _ in texts]
+        assert taker.take() is None
+    finally:
+        taker.close()
+        sub.destroy()
+    expected = take_all(reference)
+    reference.destroy()
+    assert [deserialize_message(bytes(data), String).data for data, _ in taken] == texts
+    for (data, info), (raw, ref_info) in zip(taken, expected):
+        assert isinstance(data, np.ndarray) and data.dtype == np.uint8
+        assert bytes(data) == raw
+        assert info["source_timestamp"] == ref_info["source_timestamp"] > 0

@@ -67,7 +67,7 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("torque_limits", list[float], params.torque_limit.tolist(),
               "joint torque limits [N m] at which commands saturate (default tau_max * r_red)"),
         Param("lockstep_timeout", float, 1.0, "lockstep: wall time [s] to wait (once a first command has come) for "
-              "the command answering a state before advancing with the previous command", range=(0.0, 1e9),
+              "the command answering a state before advancing that period with the brakes engaged", range=(0.0, 1e9),
               validator=positive),
         Param("command_timeout", float, 0.1, "realtime: wall time [s] without a command after which the brakes "
               "engage", range=(0.0, 1e9), validator=positive),
@@ -132,9 +132,11 @@ class SimNode(Node):
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
-        # EFFORT_COMMANDS_SIM (depth 1000): other traffic on the topic cannot push out the answer lockstep waits for.
-        self.command_sub = self.create_subscription(JointState, "effort_commands", self._on_command,
-                                                    qos.EFFORT_COMMANDS_SIM)
+        # Lockstep: EFFORT_COMMANDS_SIM (depth 1000), so other traffic on the topic cannot push out the
+        # answer it waits for. Realtime applies the newest command only: a backlog would be stale.
+        self.command_sub = self.create_subscription(
+            JointState, "effort_commands", self._on_command,
+            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)

@@ -282,3 +282,93 @@ def test_start_subscribers_holds_time_zero_until_enough_listeners(processes, ros
     ros_node.node.create_subscription(JointState, "joint_states", second.append, qos.with_depth(qos.JOINT_STATES, 100))
     assert ros_node.spin_until(lambda: len(second) > 10, 30.0), sim.log_text()[-2000:]
     assert stamp_ns(first[0]) == 0 and stamp_ns(second[0]) == 0, "the first state is not the one at time 0"
+
+
+FLOOD = """
+import sys, time
+import rclpy
+from sensor_msgs.msg import JointState
+from cea_arm_ros import qos
+rate, seconds = float(sys.argv[1]), float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node("flood")
+pub = node.create_publisher(JointState, "effort_commands", qos.with_depth(qos.EFFORT_COMMANDS, 100))
+msg = JointState(name=["a", "b", "c", "d", "e", "f"], effort=[0.0] * 6)
+while pub.get_subscription_count() < 1:
+    time.sleep(0.01)
+print("flooding", flush=True)
+start = time.monotonic()
+k = 0
+while time.monotonic() - start < seconds:
+    k += 1
+    pub.publish(msg)
+    delay = start + k / rate - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+print(f"sent {k} in {time.monotonic() - start:.2f} s", flush=True)
+"""
+
+
+def test_lockstep_flood_of_bad_commands_causes_no_timeout(processes, ros_node):
+    """5 kHz of refused effort_commands beside the responder: no answer pushed out of the
+    simulator's queue, so no lockstep timeout, and the flood is refused and counted."""
+    watcher = Controller(ros_node)
+    sim = start_sim(processes, "mode:=lockstep")
+    watcher.wait_until(0)
+    processes.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
+    watcher.wait_until(100 * MS, timeout=120.0)
+    flood = processes.start_command([sys.executable, "-c", FLOOD, "5000", "5"], name="flood")
+    assert ros_node.spin_until(lambda: "sent" in flood.log_text(), 60.0), flood.log_text()
+    sent = int(re.search(r"sent (\d+)", flood.log_text()).group(1))
+    ros_node.spin(0.5)
+    line = diagnostics(sim, processes)
+    refused = int(re.search(r"'unknown joint names': (\d+)", line).group(1))
+    assert refused > 0.9 * sent, f"{refused} of {sent} flood messages refused: {line}"
+    assert "lockstep timeouts 0" in line, line
+
+
+def test_lockstep_start_up_publishes_each_state_once(processes, ros_node):
+    """Time 0 waits for the readers (start_subscribers) and a command writer, then goes out
+    once: every joint_states and /clock stamp reaches a reader exactly once."""
+    from rosgraph_msgs.msg import Clock
+
+    states, clocks = [], []
+    ros_node.node.create_subscription(JointState, "joint_states", lambda m: states.append(stamp_ns(m)),
+                                      qos.with_depth(qos.JOINT_STATES, 10000))
+    ros_node.node.create_subscription(Clock, "/clock", lambda m: clocks.append(to_ns(m.clock)),
+                                      qos.with_depth(qos.CLOCK, 10000))
+    sim = start_sim(processes, "mode:=lockstep", "start_subscribers:=2")
+    assert ros_node.spin_until(lambda: "holding time 0" in sim.log_text(), 60.0), sim.log_text()[-2000:]
+    processes.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder"], name="responder")
+    assert ros_node.spin_until(lambda: states and max(states) >= 300 * MS, 120.0), sim.log_text()[-2000:]
+    assert states[0] == 0
+    assert len(states) == len(set(states)), f"{len(states) - len(set(states))} repeated joint_states stamps"
+    assert len(clocks) == len(set(clocks)), f"{len(clocks) - len(set(clocks))} repeated /clock stamps"
+    assert "re-sending state 0" not in sim.log_text()
+
+
+def test_lockstep_timeout_brakes_then_releases(processes, ros_node):
+    """No answer within lockstep_timeout: that period is braked (q held, qdot 0, effort 0)
+    instead of applying the last torque again; answers again release the brakes."""
+    push = np.zeros(6)
+    push[1] = 30.0                                   # the last torque would keep accelerating joint2
+    talking = {"on": True}
+    ctl = Controller(ros_node, lambda m: gravity_answer(push)(m) if talking["on"] else None)
+    sim = start_sim(processes, "mode:=lockstep", "lockstep_timeout:=0.05")
+    ctl.wait_until(100 * MS)
+    assert ctl.states[ctl.latest()][1][1] != 0.0       # moving under the push
+    talking["on"] = False
+    t_stop = ctl.latest()
+    assert ros_node.spin_until(lambda: ctl.latest() >= t_stop + 10 * MS, 30.0), "no advance without answers"
+    braked = [ctl.states[t] for t in sorted(ctl.states) if t >= t_stop + 2 * MS]
+    for q, qdot, effort in braked:
+        np.testing.assert_array_equal(q, braked[0][0])
+        assert not qdot.any() and not effort.any()
+    assert "brakes engaged for the period" in sim.log_text()
+    talking["on"] = True
+    t_resume = ctl.latest()
+    ctl.wait_until(t_resume + 50 * MS)
+    assert ctl.states[ctl.latest()][1].any(), "still braked after the answers resumed"
+    assert "brakes released" in sim.log_text()
+    line = diagnostics(sim, processes)
+    assert re.search(r"brake engagements [1-9]", line), line
