@@ -22,6 +22,7 @@
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>cea_arm_sim</test_depend>
   <test_depend>builtin_interfaces</test_depend>
+  <!-- test_depend without a rosdep key: pytest_rerunfailures (PyPI pytest-rerunfailures; see README.md) -->
 
   <export>
     <build_type>ament_python</build_type>

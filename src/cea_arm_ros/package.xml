@@ -18,6 +18,7 @@
   <exec_depend>python3-pytest</exec_depend>
 
   <test_depend>std_msgs</test_depend>
+  <test_depend>trajectory_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

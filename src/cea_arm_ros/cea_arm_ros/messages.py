@@ -77,6 +77,17 @@ def duration_from_seconds(seconds: float) -> Duration:
     return duration_from_ns(seconds_to_ns(seconds))
 
 
+def serialized_stamp_ns(data) -> int | None:
+    """``header.stamp`` [ns] of a serialized (CDR) message whose first field is a std_msgs/Header
+    (JointState, JointTrajectory, ...), read from its first 12 bytes without deserialising it;
+    None when ``data`` is too short or not plain CDR (then deserialise it to find out why)."""
+    if len(data) < 12 or data[0] != 0 or data[1] not in (0, 1):
+        return None
+    order = "little" if data[1] == 1 else "big"
+    sec = int.from_bytes(data[4:8], order, signed=True)
+    return sec * NS_PER_S + int.from_bytes(data[8:12], order)
+
+
 def _joints():
     """The module ``cea_arm_model.joints`` (imported on first use, see the module docstring)."""
     from cea_arm_model import joints

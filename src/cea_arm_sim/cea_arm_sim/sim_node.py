@@ -26,6 +26,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -34,7 +35,7 @@ from cea_arm_model import ArmParams, load_params
 from cea_arm_model.scenario import load_report_scenario
 
 from cea_arm_ros import node_main, qos
-from cea_arm_ros.messages import time_from_ns, to_ns
+from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
@@ -132,11 +133,13 @@ class SimNode(Node):
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
-        # Lockstep: EFFORT_COMMANDS_SIM (depth 1000), so other traffic on the topic cannot push out the
-        # answer it waits for. Realtime applies the newest command only: a backlog would be stale.
+        # Lockstep: EFFORT_COMMANDS_SIM (depth 1000), and raw, so that the answer it waits for is picked
+        # by its stamp, read from the bytes, before any other message on the topic costs a
+        # deserialisation: a flood (5 kHz of bad commands) can neither push it out nor delay it
+        # behind its own processing. Realtime applies the newest command only: depth 10.
         self.command_sub = self.create_subscription(
             JointState, "effort_commands", self._on_command,
-            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS)
+            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS, raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -182,7 +185,22 @@ class SimNode(Node):
         return ""
 
     # ---- commands ------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """One serialized effort_commands message. Lockstep: its stamp first (from the bytes),
+        then, for the one answering the waiting state, its content."""
+        stamp = None
+        if self.mode == "lockstep":
+            if self.published_wall is None:
+                self.refused("not started", "effort_commands refused: not started: no state published yet")
+                return
+            stamp = serialized_stamp_ns(data)
+            if stamp is not None and not self._answers_the_state(stamp):
+                return
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception as err:              # rclpy raises several kinds on malformed CDR
+            self.refused("unreadable", f"effort_commands refused: unreadable: {type(err).__name__}: {err}")
+            return
         try:
             tau = check_command(msg.name, msg.effort, self.joint_names)
         except CommandError as err:
@@ -194,17 +212,8 @@ class SimNode(Node):
                 self.command_wall = time.monotonic()
                 self.commands_accepted += 1
             return
-        if self.published_wall is None:
-            self.refused("not started", "effort_commands refused: not started: no state published yet")
-            return
-        stamp, now = to_ns(msg.header.stamp), self.sim.time_ns
-        if stamp == 0 and self.sim.time_ns > 0 and self.startup_duplicates < self.startup_resends:
-            self.startup_duplicates += 1      # an answer to a re-sent first state: expected, ignored
-            return
-        if stamp != now:
-            kind = "stale stamp" if stamp < now else "future stamp"
-            self.refused(kind, f"effort_commands refused: {kind}: stamp {stamp} ns but the state "
-                               f"waiting for an answer is stamped {now} ns")
+        if stamp is None and not self._answers_the_state(int(msg.header.stamp.sec) * 1_000_000_000
+                                                         + int(msg.header.stamp.nanosec)):
             return
         if self.commands_accepted == 0:
             self.first_command = (time.monotonic(), self.sim.time_ns)
@@ -214,6 +223,21 @@ class SimNode(Node):
             self.braked = False
             self.get_logger().info("lockstep: effort_commands answer again: brakes released")
         self._step_and_publish()
+
+    def _answers_the_state(self, stamp: int) -> bool:
+        """Lockstep: whether a command stamped ``stamp`` [ns] answers the state waiting for one;
+        if not it is refused (stale or future stamp, logged) or, an answer to a re-sent first
+        state, ignored."""
+        now = self.sim.time_ns
+        if stamp == now:
+            return True
+        if stamp == 0 and now > 0 and self.startup_duplicates < self.startup_resends:
+            self.startup_duplicates += 1      # an answer to a re-sent first state: expected, ignored
+            return False
+        kind = "stale stamp" if stamp < now else "future stamp"
+        self.refused(kind, f"effort_commands refused: {kind}: stamp {stamp} ns but the state "
+                           f"waiting for an answer is stamped {now} ns")
+        return False
 
     def _on_reset(self, request, response):
         with self.lock:

@@ -311,7 +311,8 @@ print(f"sent {k} in {time.monotonic() - start:.2f} s", flush=True)
 
 def test_lockstep_flood_of_bad_commands_causes_no_timeout(processes, ros_node):
     """5 kHz of refused effort_commands beside the responder: no answer pushed out of the
-    simulator's queue, so no lockstep timeout, and the flood is refused and counted."""
+    simulator's queue or delayed behind the flood, so no lockstep timeout; the flood is
+    refused and counted."""
     watcher = Controller(ros_node)
     sim = start_sim(processes, "mode:=lockstep")
     watcher.wait_until(0)
@@ -322,7 +323,8 @@ def test_lockstep_flood_of_bad_commands_causes_no_timeout(processes, ros_node):
     sent = int(re.search(r"sent (\d+)", flood.log_text()).group(1))
     ros_node.spin(0.5)
     line = diagnostics(sim, processes)
-    refused = int(re.search(r"'unknown joint names': (\d+)", line).group(1))
+    # Stamped 0, the flood is refused on its stamp, read from the bytes before the rest.
+    refused = int(re.search(r"'stale stamp': (\d+)", line).group(1))
     assert refused > 0.9 * sent, f"{refused} of {sent} flood messages refused: {line}"
     assert "lockstep timeouts 0" in line, line
 
