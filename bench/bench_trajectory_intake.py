@@ -145,6 +145,9 @@ def main(argv=None) -> int:
                   f"(goal <= {GOAL}x), p99 {p99 * 1e3:.2f} ms, {n} commands; controller: {took}")
         print(f"{mode}: none arriving again, at the end: largest gap {rows[-1][1] * 1e3:.2f} ms "
               f"(ratio {rows[-1][1] / base:.2f}x: the load alone), p99 {rows[-1][2] * 1e3:.2f} ms")
+        ref = max(base, rows[-1][1])
+        print(f"{mode}: against the larger of the two windows with none arriving ({ref * 1e3:.2f} ms): "
+              + ", ".join(f"{n_points} points {gap / ref:.2f}x" for n_points, gap, _, _, _ in rows[1:-1]))
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 1 if failed else 0
 

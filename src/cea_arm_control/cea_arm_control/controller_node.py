@@ -28,6 +28,7 @@ answering ``joint_states``.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -62,6 +63,9 @@ from .update_timing import UpdateTimer
 WATCHDOG_PERIOD = 0.01
 #: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
 INTAKE_POLL = 0.002
+#: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
+#: works, the executor's thread gets the GIL back within this, not after up to 5 ms.
+SWITCH_INTERVAL = 1e-4
 
 
 def parameter_spec(arm) -> ParameterSpec:
@@ -126,6 +130,7 @@ class ControllerNode(Node):
                                                      raw=True)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._intake_running = True
+        sys.setswitchinterval(SWITCH_INTERVAL)
         self._intake = threading.Thread(target=self._intake_loop, name="trajectory_intake", daemon=True)
         self._intake.start()
         self.get_logger().info(

@@ -25,8 +25,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import bisect
-
 import numpy as np
 
 from cea_arm_model.joints import JointOrderError, joint_order
@@ -65,7 +63,6 @@ class ValidatedTrajectory:
             segments = segment_table(self)
             segments.setflags(write=False)
             object.__setattr__(self, "segments", segments)
-        object.__setattr__(self, "times_list", [float(x) for x in self.times])  # for bisect
 
     @property
     def duration(self) -> float:
@@ -248,23 +245,33 @@ def segment_coefficients(start: DesiredState | None, traj: ValidatedTrajectory, 
     return quintic_coefficients(q0, v0, a0, q1, v1, traj.accelerations[i], duration)
 
 
-def segment_table(traj: ValidatedTrajectory) -> np.ndarray:
-    """Coefficients (M - 1, 6, n) of every segment between two points, computed over all
-    points at once (``cea_arm_model.polynomial`` broadcasts over the leading axis); row
-    ``i - 1`` equals ``segment_coefficients(None, traj, i, times[i] - times[i - 1])``."""
+#: Segments computed per numpy call in ``segment_table``: each call then holds the GIL for
+#: a fraction of a millisecond, so another thread of the process (the controller's 1 kHz
+#: loop) is not kept waiting behind one long array operation.
+SEGMENT_BLOCK = 4096
+
+
+def segment_table(traj: ValidatedTrajectory, block: int = SEGMENT_BLOCK) -> np.ndarray:
+    """Coefficients (M - 1, 6, n) of every segment between two points, computed over
+    ``block`` points at a time (``cea_arm_model.polynomial`` broadcasts over the leading
+    axis); row ``i - 1`` equals ``segment_coefficients(None, traj, i, times[i] - times[i - 1])``."""
     n = traj.positions.shape[1]
-    if len(traj.times) < 2:
-        return np.zeros((0, 6, n))
-    duration = np.diff(traj.times)[:, None]  # (M - 1, 1)
-    q0, q1 = traj.positions[:-1], traj.positions[1:]
-    if traj.velocities is None:
-        coeffs = linear_coefficients(q0, q1, duration)
-    elif traj.accelerations is None:
-        coeffs = cubic_coefficients(q0, traj.velocities[:-1], q1, traj.velocities[1:], duration)
-    else:
-        coeffs = quintic_coefficients(q0, traj.velocities[:-1], traj.accelerations[:-1],
-                                      q1, traj.velocities[1:], traj.accelerations[1:], duration)
-    return np.ascontiguousarray(np.moveaxis(coeffs, 0, 1))  # (6, M - 1, n) -> (M - 1, 6, n)
+    m = len(traj.times) - 1
+    out = np.empty((max(m, 0), 6, n))
+    pos, vel, acc = traj.positions, traj.velocities, traj.accelerations
+    for lo in range(0, m, block):
+        hi = min(lo + block, m)
+        duration = (traj.times[lo + 1:hi + 1] - traj.times[lo:hi])[:, None]  # (b, 1)
+        q0, q1 = pos[lo:hi], pos[lo + 1:hi + 1]
+        if vel is None:
+            coeffs = linear_coefficients(q0, q1, duration)
+        elif acc is None:
+            coeffs = cubic_coefficients(q0, vel[lo:hi], q1, vel[lo + 1:hi + 1], duration)
+        else:
+            coeffs = quintic_coefficients(q0, vel[lo:hi], acc[lo:hi], q1, vel[lo + 1:hi + 1], acc[lo + 1:hi + 1],
+                                          duration)
+        out[lo:hi] = np.moveaxis(coeffs, 0, 1)  # (6, b, n) -> (b, 6, n)
+    return out
 
 
 # --- the whole trajectory in time ---------------------------------------------------------
@@ -290,7 +297,6 @@ class TrajectorySampler:
         if lead > 0:
             self._lead_in = (activation, segment_coefficients(activation_state, traj, 0, lead))
         self._segments = traj.segments
-        self._times_list = traj.times_list
         self._last_coeffs = hold_coefficients(traj.positions[-1])
         z = np.zeros(traj.positions.shape[1])
         self._first_coeffs = point_coefficients(
@@ -324,8 +330,8 @@ class TrajectorySampler:
                 t0, coeffs = self._lead_in
                 return coeffs, max(t - t0, 0.0)
             return self._first_coeffs, 0.0
-        i = bisect.bisect_right(self._times_list, t)  # times[i-1] <= t < times[i]
-        return self._segments[i - 1], t - self._times_list[i - 1]
+        i = int(np.searchsorted(times, t, side="right"))  # times[i-1] <= t < times[i]
+        return self._segments[i - 1], t - float(times[i - 1])
 
     def sample(self, t_ns: int) -> DesiredState:
         """Desired state at absolute time ``t_ns`` [ns]."""

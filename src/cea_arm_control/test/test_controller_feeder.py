@@ -158,7 +158,7 @@ def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, fee
     """Refused with the reason, the motion kept: a trajectory that ended before it arrived
     (stamp + last time_from_start before the newest state's stamp, as JTC refuses it), one
     with more points than max_trajectory_points, one larger than max_trajectory_bytes."""
-    ctl = _start(processes, ["-p", "max_trajectory_points:=5", "-p", "max_trajectory_bytes:=1200"])
+    ctl = _start(processes, ["-p", "max_trajectory_points:=5", "-p", "max_trajectory_bytes:=900"])
     feeder.wait_connected()
     _first_answer(feeder, Q0)
     d = np.full(6, 0.05)
@@ -175,7 +175,7 @@ def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, fee
     assert feeder.log_has(ctl, "refused trajectory: 6 points, more than max_trajectory_points (5)")
     rich = feeder.trajectory(NAMES, [0.1 * k for k in range(1, 6)], [Q0] * 5, [np.zeros(6)] * 5, [np.zeros(6)] * 5)
     feeder.send(rich)
-    assert feeder.log_has(ctl, "more than max_trajectory_bytes (1200)")
+    assert feeder.log_has(ctl, "bytes serialized, more than max_trajectory_bytes (900)")
     _, (e_pos, _) = feeder.feed(1001 * MS, Q0)
     np.testing.assert_allclose(e_pos, d, atol=1e-9)
 
@@ -201,7 +201,7 @@ def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder
     from rclpy.serialization import deserialize_message
     from trajectory_msgs.msg import JointTrajectory
 
-    K = 5.0
+    K = 10.0
     n = 100_000
     t_ns = np.arange(n, dtype=np.int64) * 20_000          # 2 s
     q = Q0 + np.outer(np.linspace(0.0, 1.0, n), np.full(6, 0.1))

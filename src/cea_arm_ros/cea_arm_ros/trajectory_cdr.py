@@ -24,6 +24,9 @@ import numpy as np
 
 #: The per-point sequences of JointTrajectoryPoint, in their CDR order.
 POINT_FIELDS = ("positions", "velocities", "accelerations", "effort")
+#: Points copied per numpy call: each call holds the GIL for well under a millisecond, so
+#: reading a long trajectory on one thread does not keep another (a 1 kHz loop) waiting.
+COPY_BLOCK = 8192
 #: Encapsulation identifiers of plain CDR (XCDR1): big and little endian.
 _ENCAPSULATIONS = {b"\x00\x00": ">", b"\x00\x01": "<"}
 
@@ -241,6 +244,8 @@ def _fields(r: _Reader, layouts, m: int) -> dict:
             continue
         arr = np.empty((m, count))
         for index, step, start, stride, n, offsets in layouts:
-            arr[index::step][:n] = _strided(r, start + offsets[name][1], stride, n, r.f64, count)
+            view, dest = _strided(r, start + offsets[name][1], stride, n, r.f64, count), arr[index::step][:n]
+            for lo in range(0, n, COPY_BLOCK):  # short numpy calls: see COPY_BLOCK
+                dest[lo:lo + COPY_BLOCK] = view[lo:lo + COPY_BLOCK]
         out[name] = arr
     return out
