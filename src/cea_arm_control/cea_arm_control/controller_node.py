@@ -81,7 +81,7 @@ def parameter_spec(arm) -> ParameterSpec:
               "take 288 bytes of memory per point) [points]", range=(1, 10_000_000)),
         Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
               "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
-              "is 184 bytes)", range=(64, 2_000_000_000)),
+              "is 176 to 184 bytes)", range=(64, 2_000_000_000)),
     )
 
 
@@ -157,7 +157,14 @@ class ControllerNode(Node):
         taker = SerializedTaker(self._trajectory_sub)
         try:
             while self._intake_running and self.context.ok():
-                item = taker.take()
+                try:
+                    item = taker.take()
+                except RuntimeError as err:
+                    if not self.context.ok():  # shutting down under the take
+                        break
+                    self.get_logger().error(f"joint_trajectory take failed: {err}", throttle_duration_sec=1.0)
+                    time.sleep(INTAKE_POLL)
+                    continue
                 if item is None:
                     time.sleep(INTAKE_POLL)
                     continue
