@@ -8,14 +8,15 @@ report's Cartesian line), 10,000 and 100,000 points (a quintic q_di <-> q_df ove
 ``--duration`` s, positions, velocities and accelerations; serialized once before the
 runs). For each size it takes the largest gap between two consecutive commands in the
 ``--window`` s after publishing, and prints it as a ratio to the largest gap in a window
-of the same length with no trajectory arriving, measured first in the same run
-(goal: at most 1.5x); a second window with none arriving, measured last, shows how much
-the machine's load alone moves that number. It also prints the 99th percentile of the
-gaps and how long the controller took to read, check and build each trajectory (its
-``accepted trajectory`` log line).
+of the same length with no trajectory arriving (goal: at most 1.5x). The windows come in
+``--repeats`` rounds (none arriving, then each size), and each number is the median over
+the rounds: on a loaded machine one window's largest gap is mostly the load's (the
+spread of the rounds with none arriving is printed too). It also prints the 99th
+percentile of the gaps and how long the controller took to read, check and build each
+trajectory (its ``accepted trajectory`` log line).
 
 Usage: source scripts/env.sh && python bench/bench_trajectory_intake.py [--mode realtime|lockstep|both]
-[--window S] [--duration S]   (uses $ROS_DOMAIN_ID if set, else a free test domain)
+[--window S] [--repeats N] [--duration S]   (uses $ROS_DOMAIN_ID if set, else a free test domain)
 """
 
 from __future__ import annotations
@@ -90,8 +91,9 @@ def watch(probe, gaps: CommandGaps, seconds: float) -> tuple[float, float, int]:
     return gaps.largest_gap(t0, time.time_ns())
 
 
-def run_mode(mode: str, messages: dict, window: float) -> list:
-    rows = []
+def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
+    """{size (0 = none arriving): [(largest gap [s], p99 gap [s], commands, intake [ms] or None) per round]}."""
+    rows: dict = {0: [], **{n: [] for n in messages}}
     with bench_processes(f"bench_trajectory_intake_{mode}") as (domain, group):
         probe = TestNode(domain, "bench_trajectory_intake_probe")
         try:
@@ -105,13 +107,15 @@ def run_mode(mode: str, messages: dict, window: float) -> list:
                 gaps.drain()
             if len(gaps.stamps) < 2000:
                 raise RuntimeError(f"{mode}: the loop did not start within 90 s")
-            rows.append((0, *watch(probe, gaps, window), None))
-            for k, (n_points, data) in enumerate(messages.items()):
-                pub.publish(data[k % 2])
-                gap, p99, n = watch(probe, gaps, window)
-                built = [float(ms) for count, ms in ACCEPTED.findall(ctl.log_text()) if int(count) == n_points]
-                rows.append((n_points, gap, p99, n, built[-1] if built else None))
-            rows.append((0, *watch(probe, gaps, window), None))
+            k = 0
+            for _ in range(repeats):
+                rows[0].append((*watch(probe, gaps, window), None))
+                for n_points, data in messages.items():
+                    pub.publish(data[k % 2])  # alternate directions: each starts where the previous ended
+                    k += 1
+                    gap, p99, n = watch(probe, gaps, window)
+                    built = [float(ms) for count, ms in ACCEPTED.findall(ctl.log_text()) if int(count) == n_points]
+                    rows[n_points].append((gap, p99, n, built[-1] if built else None))
         finally:
             probe.close()
     return rows
@@ -120,8 +124,9 @@ def run_mode(mode: str, messages: dict, window: float) -> list:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mode", choices=("realtime", "lockstep", "both"), default="both")
-    ap.add_argument("--window", type=float, default=3.0, help="wall time [s] watched per trajectory (default 3)")
-    ap.add_argument("--duration", type=float, default=2.0, help="each trajectory's duration [s] (default 2)")
+    ap.add_argument("--window", type=float, default=1.5, help="wall time [s] watched per trajectory (default 1.5)")
+    ap.add_argument("--repeats", type=int, default=3, help="rounds of windows, medians taken (default 3)")
+    ap.add_argument("--duration", type=float, default=1.0, help="each trajectory's duration [s] (default 1)")
     args = ap.parse_args(argv)
     params, sc = load_params(), load_report_scenario()
     t0 = time.monotonic()
@@ -133,21 +138,23 @@ def main(argv=None) -> int:
     modes = ("realtime", "lockstep") if args.mode == "both" else (args.mode,)
     failed = False
     for mode in modes:
-        rows = run_mode(mode, messages, args.window)
-        base = rows[0][1]
-        print(f"{mode}: no trajectory arriving: largest effort_commands gap {base * 1e3:.2f} ms, "
-              f"p99 {rows[0][2] * 1e3:.2f} ms ({rows[0][3]} commands in {args.window:g} s)")
-        for n_points, gap, p99, n, built in rows[1:-1]:
+        rows = run_mode(mode, messages, args.window, args.repeats)
+        base_rounds = [r[0] for r in rows[0]]
+        base = float(np.median(base_rounds))
+        print(f"{mode}: no trajectory arriving: largest effort_commands gap, median of {args.repeats} windows of "
+              f"{args.window:g} s: {base * 1e3:.2f} ms (rounds: {', '.join(f'{g * 1e3:.1f}' for g in base_rounds)} ms; "
+              f"p99 {np.median([r[1] for r in rows[0]]) * 1e3:.2f} ms)")
+        for n_points in messages:
+            rounds = rows[n_points]
+            gap = float(np.median([r[0] for r in rounds]))
             ratio = gap / base
             failed |= not ratio <= GOAL
-            took = f"read, checked and built in {built:.1f} ms" if built is not None else "no 'accepted' line"
+            built = [r[3] for r in rounds if r[3] is not None]
+            took = (f"read, checked and built in {np.median(built):.1f} ms (median)" if built
+                    else "no 'accepted' line")
             print(f"{mode}: {n_points:6d} points arriving: largest gap {gap * 1e3:7.2f} ms, ratio {ratio:5.2f}x "
-                  f"(goal <= {GOAL}x), p99 {p99 * 1e3:.2f} ms, {n} commands; controller: {took}")
-        print(f"{mode}: none arriving again, at the end: largest gap {rows[-1][1] * 1e3:.2f} ms "
-              f"(ratio {rows[-1][1] / base:.2f}x: the load alone), p99 {rows[-1][2] * 1e3:.2f} ms")
-        ref = max(base, rows[-1][1])
-        print(f"{mode}: against the larger of the two windows with none arriving ({ref * 1e3:.2f} ms): "
-              + ", ".join(f"{n_points} points {gap / ref:.2f}x" for n_points, gap, _, _, _ in rows[1:-1]))
+                  f"(goal <= {GOAL}x) (rounds: {', '.join(f'{r[0] * 1e3:.1f}' for r in rounds)} ms), "
+                  f"p99 {np.median([r[1] for r in rounds]) * 1e3:.2f} ms; controller: {took}")
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 1 if failed else 0
 
