@@ -28,6 +28,7 @@ answering ``joint_states``.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -66,6 +67,9 @@ INTAKE_POLL = 0.002
 #: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
 #: works, the executor's thread gets the GIL back within this, not after up to 5 ms.
 SWITCH_INTERVAL = 1e-4
+#: Niceness added to the intake thread (Linux schedules threads): on a busy machine the CPU
+#: goes to the control thread and the simulator first, the intake takes what is left.
+INTAKE_NICE = 10
 
 
 def parameter_spec(arm) -> ParameterSpec:
@@ -105,6 +109,9 @@ class ControllerNode(Node):
         self._sampler: TrajectorySampler | None = None
         self._pending = None  # (ValidatedTrajectory, start_ns or 0), set by the intake thread
         self._pending_lock = threading.Lock()  # held only to swap _pending
+        # Samplers replaced on the control thread, freed by the intake thread: releasing a long
+        # trajectory's arrays (tens of MB) is not work for the 1 kHz loop.
+        self._retired: list = []
         self._last_state_ns: int | None = None
         self._last_state_wall: float | None = None
         self._stale = False
@@ -156,6 +163,11 @@ class ControllerNode(Node):
         """Thread ``trajectory_intake``: take each joint_trajectory (GIL released), read, check, queue."""
         taker = SerializedTaker(self._trajectory_sub)
         try:
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + INTAKE_NICE))
+        except (AttributeError, OSError) as err:  # not Linux, or not allowed: same priority as the loop
+            self.get_logger().info(f"trajectory intake thread keeps the process's priority ({err})")
+        try:
             while self._intake_running and self.context.ok():
                 try:
                     item = taker.take()
@@ -165,6 +177,7 @@ class ControllerNode(Node):
                     self.get_logger().error(f"joint_trajectory take failed: {err}", throttle_duration_sec=1.0)
                     time.sleep(INTAKE_POLL)
                     continue
+                self._retired.clear()
                 if item is None:
                     time.sleep(INTAKE_POLL)
                     continue
@@ -232,6 +245,7 @@ class ControllerNode(Node):
             start_ns = t_ns
         if t_ns < start_ns:
             return
+        self._retired.append(self._sampler)
         self._sampler = TrajectorySampler(traj, start_ns, t_ns, self._desired(t_ns))
         with self._pending_lock:
             if self._pending is pending:  # else a newer one came meanwhile: it goes next
@@ -267,6 +281,7 @@ class ControllerNode(Node):
                 f"state time went back from {self._last_state_ns * 1e-9:.6f} s to {t_ns * 1e-9:.6f} s; "
                 "dropping the trajectory and holding the measured position")
             with self._pending_lock:
+                self._retired.append((self._sampler, self._pending))
                 self._sampler, self._pending, self._hold_coeffs = None, None, None
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
