@@ -12,10 +12,10 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
 * ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
   ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends.
 * ``EFFORT_COMMANDS_SIM``: the lockstep simulator's reader of ``effort_commands``, depth
-  1000: it waits for the one command answering its state, and a keep-last queue of 10
+  10000: it waits for the one command answering its state, and a keep-last queue of 10
   let a flood of other messages on the topic (5 kHz of bad commands) push that answer out
-  before the simulator's callback took it (then a lockstep timeout); 1000 holds 0.2 s of
-  such a flood.
+  before the simulator's callback took it (then a lockstep timeout); 10000 holds 2 s of
+  such a flood, through a stall of the simulator on a loaded machine.
 * ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
   TimeSource subscribes with).
 
@@ -33,7 +33,7 @@ JOINT_STATES = QoSProfile(depth=10)
 JOINT_STATES_NEWEST = QoSProfile(depth=1)
 JOINT_STATES_POLLED = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 EFFORT_COMMANDS = QoSProfile(depth=10)
-EFFORT_COMMANDS_SIM = QoSProfile(depth=1000)
+EFFORT_COMMANDS_SIM = QoSProfile(depth=10000)
 TRACKING_ERROR = QoSProfile(depth=10)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
 JOINT_GOAL = QoSProfile(depth=10)

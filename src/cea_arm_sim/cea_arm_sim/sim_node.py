@@ -39,7 +39,7 @@ from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
-STARTUP_RESEND = 2.0                          # lockstep: re-send the first state after 2 s (wall) unanswered
+STARTUP_RESEND = 10.0                         # lockstep: re-send the first state after 10 s (wall) unanswered
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
 
 
@@ -133,7 +133,7 @@ class SimNode(Node):
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
-        # Lockstep: EFFORT_COMMANDS_SIM (depth 1000), and raw, so that the answer it waits for is picked
+        # Lockstep: EFFORT_COMMANDS_SIM (depth 10000), and raw, so that the answer it waits for is picked
         # by its stamp, read from the bytes, before any other message on the topic costs a
         # deserialisation: a flood (5 kHz of bad commands) can neither push it out nor delay it
         # behind its own processing. Realtime applies the newest command only: depth 10.
