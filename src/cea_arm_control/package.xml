@@ -24,6 +24,7 @@
   <test_depend>cea_arm_sim</test_depend>
   <test_depend>builtin_interfaces</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
+  <!-- test_depend without a rosdep key: pytest_rerunfailures (PyPI pytest-rerunfailures; see README.md) -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -16,10 +16,26 @@ starts at the stamp of the first state received after it; a non-zero stamp start
 at that time (the current motion continues until then).
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
+at that time (the current motion continues until then). One that has entirely ended
+before it arrives (stamp + last time_from_start before the newest state's stamp) is
+refused, as ros2_control's joint_trajectory_controller does.
+
+Trajectory intake is off the control path: ``joint_trajectory`` is a passive subscription
+(``cea_arm_ros.polled.detached_subscription``: the executor never takes it) taken by the
+``trajectory_intake`` thread as CDR bytes with the GIL released
+(``cea_arm_ros.polled.SerializedTaker``), read into arrays without building per-point
+Python objects (``cea_arm_ros.trajectory_cdr``), validated and turned into all its
+segments at once (``trajectory_sampler.validate_arrays``); the result is swapped in
+between two updates. So however long a trajectory (up to ``max_trajectory_points`` /
+``max_trajectory_bytes``, beyond which it is refused), the executor's thread keeps
+answering ``joint_states``.
 """
 
 from __future__ import annotations
 
+import os
+import sys
+import threading
 import time
 
 import numpy as np
@@ -31,7 +47,9 @@ from trajectory_msgs.msg import JointTrajectory
 from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
 from cea_arm_ros import qos
-from cea_arm_ros.messages import JointStateDecoder, to_ns, to_seconds
+from cea_arm_ros.messages import JointStateDecoder, to_ns
+from cea_arm_ros.polled import SerializedTaker, detached_subscription
+from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
 from cea_arm_ros import node_main
 from cea_arm_ros.diagnostics import ERROR, Diagnostics, Threshold, threshold_parameters
@@ -43,6 +61,7 @@ from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,
     TrajectorySampler,
+    validate_arrays,
     validate_trajectory,
 )
 from .update_timing import UpdateTimer
@@ -57,6 +76,14 @@ THRESHOLDS = (
     Threshold("saturations", 1, 0, "the number of updates with a saturated joint in the last period"),
     Threshold("tracking_error", 0.05, 0.5, "the largest |q_d - q| of any joint over the last period [rad]"),
 )
+#: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
+INTAKE_POLL = 0.002
+#: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
+#: works, the executor's thread gets the GIL back within this, not after up to 5 ms.
+SWITCH_INTERVAL = 1e-4
+#: Niceness added to the intake thread (Linux schedules threads): on a busy machine the CPU
+#: goes to the control thread and the simulator first, the intake takes what is left.
+INTAKE_NICE = 10
 
 
 def parameter_spec(arm) -> ParameterSpec:
@@ -69,6 +96,11 @@ def parameter_spec(arm) -> ParameterSpec:
         Param("state_timeout", float, 0.2, "Wall time [s] after the newest joint_states message beyond which the "
               "controller logs an error and stops commanding until states resume.", range=(1e-3, 60.0)),
         *threshold_parameters(THRESHOLDS),
+        Param("max_trajectory_points", int, 200_000, "A joint_trajectory with more points is refused (its segments "
+              "take 288 bytes of memory per point) [points]", range=(1, 10_000_000)),
+        Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
+              "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
+              "is 176 to 184 bytes)", range=(64, 2_000_000_000)),
     )
 
 
@@ -82,12 +114,18 @@ class ControllerNode(Node):
         values = parameter_spec(self.arm).declare(self, self._on_set_parameters)
         self.law = make_law(values["law"], self.arm, values)
         self.state_timeout = values["state_timeout"]
+        self.max_trajectory_points = values["max_trajectory_points"]
+        self.max_trajectory_bytes = values["max_trajectory_bytes"]
 
         self._states = JointStateDecoder(self.joint_names)
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
         self._out = np.zeros((4, 6))  # torque, q_d - q, qdot_d - qdot, saturated
         self._sampler: TrajectorySampler | None = None
-        self._pending = None  # (JointTrajectory, start_ns or 0)
+        self._pending = None  # (ValidatedTrajectory, start_ns or 0), set by the intake thread
+        self._pending_lock = threading.Lock()  # held only to swap _pending
+        # Samplers replaced on the control thread, freed by the intake thread: releasing a long
+        # trajectory's arrays (tens of MB) is not work for the 1 kHz loop.
+        self._retired: list = []
         self._last_state_ns: int | None = None
         self._last_state_wall: float | None = None
         self._stale = False
@@ -110,11 +148,18 @@ class ControllerNode(Node):
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
+        # Detached: taken by the intake thread only, never by the executor (a raw take of 18 MB
+        # holds the GIL for tens of ms; rclpy's deserialisation of 100,000 points for seconds).
+        self._trajectory_sub = detached_subscription(self, JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY,
+                                                     raw=True)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         model = ("A, C, G, friction from cea_arm_model (nominal), qddot_d fed forward"
                  if self.law.name == "computed_torque" else "G(q) from cea_arm_model.gravity_torque")
         self.health = Diagnostics(self, "control", self._fill_diagnostics, THRESHOLDS)
+        self._intake_running = True
+        sys.setswitchinterval(SWITCH_INTERVAL)
+        self._intake = threading.Thread(target=self._intake_loop, name="trajectory_intake", daemon=True)
+        self._intake.start()
         self.get_logger().info(
             f"ready: law={self.law.name} kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
             f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, {model}")
@@ -128,26 +173,85 @@ class ControllerNode(Node):
             if name in values:
                 setattr(self.law, attr, np.asarray(values[name], dtype=float))
         self.state_timeout = values.get("state_timeout", self.state_timeout)
+        self.max_trajectory_points = values.get("max_trajectory_points", self.max_trajectory_points)
+        self.max_trajectory_bytes = values.get("max_trajectory_bytes", self.max_trajectory_bytes)
         return ""
 
     # --- trajectories -------------------------------------------------------------------------
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
-        """Validate and queue; it takes over on the next state (or at its stamp)."""
+    def _intake_loop(self) -> None:
+        """Thread ``trajectory_intake``: take each joint_trajectory (GIL released), read, check, queue."""
+        taker = SerializedTaker(self._trajectory_sub)
         try:
-            traj = validate_trajectory(
-                msg.joint_names, msg.points,
-                [to_seconds(p.time_from_start) for p in msg.points],
-                self.joint_names, self.arm.q_min, self.arm.q_max)
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + INTAKE_NICE))
+        except (AttributeError, OSError) as err:  # not Linux, or not allowed: same priority as the loop
+            self.get_logger().info(f"trajectory intake thread keeps the process's priority ({err})")
+        try:
+            while self._intake_running and self.context.ok():
+                try:
+                    item = taker.take()
+                except RuntimeError as err:
+                    if not self.context.ok():  # shutting down under the take
+                        break
+                    self.get_logger().error(f"joint_trajectory take failed: {err}", throttle_duration_sec=1.0)
+                    time.sleep(INTAKE_POLL)
+                    continue
+                self._retired.clear()
+                if item is None:
+                    time.sleep(INTAKE_POLL)
+                    continue
+                try:
+                    self._on_trajectory(item[0])
+                except Exception as err:  # a bug must not end the intake: log it, keep taking
+                    self.get_logger().error(f"trajectory intake failed: {type(err).__name__}: {err}")
+        finally:
+            taker.close()
+
+    def _on_trajectory(self, data) -> None:
+        """Read, validate and queue one serialized JointTrajectory ``data`` (uint8 array);
+        it takes over on the next state (or at its stamp). Refusals are logged with the reason."""
+        t0 = time.perf_counter()
+        try:
+            traj, start_ns = self._read_trajectory(data)
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             return
-        start_ns = to_ns(msg.header.stamp)
-        self._pending = (traj, start_ns)
+        with self._pending_lock:
+            self._pending = (traj, start_ns)
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
         self.get_logger().info(
             f"accepted trajectory: {len(traj.times)} point{'s' if len(traj.times) != 1 else ''} over {traj.duration:.4f} s, "
-            f"{traj.interpolation} interpolation, starting {when}")
+            f"{traj.interpolation} interpolation, starting {when} (read, checked and built in "
+            f"{(time.perf_counter() - t0) * 1e3:.1f} ms off the control thread)")
+
+    def _read_trajectory(self, data):
+        """(ValidatedTrajectory, start stamp [ns], 0 = on receipt) from the CDR bytes, or TrajectoryError."""
+        if data.size > self.max_trajectory_bytes:
+            raise TrajectoryError(f"{data.size} bytes serialized, more than max_trajectory_bytes "
+                                  f"({self.max_trajectory_bytes})")
+        try:
+            msg = decode_joint_trajectory(data, max_points=self.max_trajectory_points)
+        except TooManyPoints as err:
+            raise TrajectoryError(f"{err.n_points} points, more than max_trajectory_points ({err.limit})") from err
+        except TrajectoryCdrError as err:
+            raise TrajectoryError(f"unreadable message: {err}") from err
+        times = msg.times_ns / 1e9
+        if msg.uniform:
+            f = msg.fields
+            traj = validate_arrays(msg.joint_names, times, f["positions"], f["velocities"], f["accelerations"],
+                                   self.joint_names, self.arm.q_min, self.arm.q_max)
+        else:
+            traj = validate_trajectory(msg.joint_names, msg.points, times, self.joint_names,
+                                       self.arm.q_min, self.arm.q_max)
+        start_ns = msg.stamp_ns
+        now_ns = self._last_state_ns
+        if start_ns != 0 and now_ns is not None and start_ns + int(msg.times_ns[-1]) < now_ns:
+            raise TrajectoryError(
+                f"it ended before it arrived: start {start_ns * 1e-9:.6f} s + last time_from_start "
+                f"{msg.times_ns[-1] * 1e-9:.6f} s = {(start_ns + int(msg.times_ns[-1])) * 1e-9:.6f} s is before "
+                f"the controller's time {now_ns * 1e-9:.6f} s (the newest joint_states stamp)")
+        return traj, start_ns
 
     def _desired(self, t_ns: int) -> DesiredState:
         if self._sampler is not None:
@@ -155,13 +259,17 @@ class ControllerNode(Node):
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
     def _activate_pending(self, t_ns: int) -> None:
-        traj, start_ns = self._pending
+        pending = self._pending
+        traj, start_ns = pending
         if start_ns == 0:
             start_ns = t_ns
         if t_ns < start_ns:
             return
+        self._retired.append(self._sampler)
         self._sampler = TrajectorySampler(traj, start_ns, t_ns, self._desired(t_ns))
-        self._pending = None
+        with self._pending_lock:
+            if self._pending is pending:  # else a newer one came meanwhile: it goes next
+                self._pending = None
 
     # --- states ---------------------------------------------------------------------------------
 
@@ -192,7 +300,9 @@ class ControllerNode(Node):
             self.get_logger().warn(
                 f"state time went back from {self._last_state_ns * 1e-9:.6f} s to {t_ns * 1e-9:.6f} s; "
                 "dropping the trajectory and holding the measured position")
-            self._sampler, self._pending, self._hold_coeffs = None, None, None
+            with self._pending_lock:
+                self._retired.append((self._sampler, self._pending))
+                self._sampler, self._pending, self._hold_coeffs = None, None, None
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
@@ -273,6 +383,10 @@ class ControllerNode(Node):
                 f"updates: {self.updates}; saturated updates per joint: {self.saturation_counts.tolist()}"]
 
     def destroy_node(self):
+        self._intake_running = False
+        self._intake.join(timeout=2.0)
+        if not self._intake.is_alive():
+            self._trajectory_sub.destroy()
         for line in self.summary_lines():
             self.get_logger().info(line)
         return super().destroy_node()

@@ -6,7 +6,10 @@ effort = torque applied over the last period [N m], stamp = simulated time) and
 
 * ``lockstep``: after publishing the state at t it waits for the command stamped t, then
   advances one period and publishes the next state from inside that command's callback.
-  No command within ``lockstep_timeout`` (wall) -> logged, previous command held, advance.
+  No command within ``lockstep_timeout`` (wall) -> logged, that period braked (as realtime
+  does after ``command_timeout``), advance; the next command in time releases the brakes.
+  The state at time 0 goes out once, when its readers and a command writer have matched
+  (see ``_lockstep_watchdog``), so a recording holds each stamp once.
 * ``realtime``: a loop thread paced by the wall clock applies the newest command
   (zero-order hold); no command for ``command_timeout`` -> brakes until commands resume.
 
@@ -24,6 +27,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -34,11 +38,11 @@ from cea_arm_model.scenario import load_report_scenario
 
 from cea_arm_ros import node_main, qos
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
-from cea_arm_ros.messages import time_from_ns, to_ns
+from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
-STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
+STARTUP_RESEND = 10.0                         # lockstep: re-send the first state after 10 s (wall) unanswered
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
 #: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), counts per period.
 THRESHOLDS = (
@@ -82,7 +86,7 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("torque_limits", list[float], params.torque_limit.tolist(),
               "joint torque limits [N m] at which commands saturate (default tau_max * r_red)"),
         Param("lockstep_timeout", float, 1.0, "lockstep: wall time [s] to wait (once a first command has come) for "
-              "the command answering a state before advancing with the previous command", range=(0.0, 1e9),
+              "the command answering a state before advancing that period with the brakes engaged", range=(0.0, 1e9),
               validator=positive),
         Param("command_timeout", float, 0.1, "realtime: wall time [s] without a command after which the brakes "
               "engage", range=(0.0, 1e9), validator=positive),
@@ -139,7 +143,13 @@ class SimNode(Node):
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
-        self.create_subscription(JointState, "effort_commands", self._on_command, qos.EFFORT_COMMANDS)
+        # Lockstep: EFFORT_COMMANDS_SIM (depth 10000), and raw, so that the answer it waits for is picked
+        # by its stamp, read from the bytes, before any other message on the topic costs a
+        # deserialisation: a flood (5 kHz of bad commands) can neither push it out nor delay it
+        # behind its own processing. Realtime applies the newest command only: depth 10.
+        self.command_sub = self.create_subscription(
+            JointState, "effort_commands", self._on_command,
+            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS, raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -147,6 +157,7 @@ class SimNode(Node):
         self.published_wall = None            # lockstep: wall time of the last publication
         self._told_waiting = False            # logged that time 0 waits for start_subscribers
         self.resent_wall = 0.0                # lockstep: last re-send of the first state
+        self.sent_to = 0                      # lockstep: joint_states readers matched when it last went out
         self.startup_resends = 0              # lockstep: times the first state was re-sent
         self.startup_duplicates = 0           # lockstep: answers to those re-sends (ignored)
         self.first_command = None             # lockstep: (wall [s], sim [ns]) of the first answer
@@ -186,7 +197,22 @@ class SimNode(Node):
         return ""
 
     # ---- commands ------------------------------------------------------------------
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
+        """One serialized effort_commands message. Lockstep: its stamp first (from the bytes),
+        then, for the one answering the waiting state, its content."""
+        stamp = None
+        if self.mode == "lockstep":
+            if self.published_wall is None:
+                self.refused("not started", "effort_commands refused: not started: no state published yet")
+                return
+            stamp = serialized_stamp_ns(data)
+            if stamp is not None and not self._answers_the_state(stamp):
+                return
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception as err:              # rclpy raises several kinds on malformed CDR
+            self.refused("unreadable", f"effort_commands refused: unreadable: {type(err).__name__}: {err}")
+            return
         try:
             tau = check_command(msg.name, msg.effort, self.joint_names)
         except CommandError as err:
@@ -198,23 +224,32 @@ class SimNode(Node):
                 self.command_wall = time.monotonic()
                 self.commands_accepted += 1
             return
-        if self.published_wall is None:
-            self.refused("not started", "effort_commands refused: not started: no state published yet")
-            return
-        stamp, now = to_ns(msg.header.stamp), self.sim.time_ns
-        if stamp == 0 and self.sim.time_ns > 0 and self.startup_duplicates < self.startup_resends:
-            self.startup_duplicates += 1      # an answer to a re-sent first state: expected, ignored
-            return
-        if stamp != now:
-            kind = "stale stamp" if stamp < now else "future stamp"
-            self.refused(kind, f"effort_commands refused: {kind}: stamp {stamp} ns but the state "
-                               f"waiting for an answer is stamped {now} ns")
+        if stamp is None and not self._answers_the_state(int(msg.header.stamp.sec) * 1_000_000_000
+                                                         + int(msg.header.stamp.nanosec)):
             return
         if self.commands_accepted == 0:
             self.first_command = (time.monotonic(), self.sim.time_ns)
         self.command = tau
         self.commands_accepted += 1
+        if self.braked:
+            self.braked = False
+            self.get_logger().info("lockstep: effort_commands answer again: brakes released")
         self._step_and_publish()
+
+    def _answers_the_state(self, stamp: int) -> bool:
+        """Lockstep: whether a command stamped ``stamp`` [ns] answers the state waiting for one;
+        if not it is refused (stale or future stamp, logged) or, an answer to a re-sent first
+        state, ignored."""
+        now = self.sim.time_ns
+        if stamp == now:
+            return True
+        if stamp == 0 and now > 0 and self.startup_duplicates < self.startup_resends:
+            self.startup_duplicates += 1      # an answer to a re-sent first state: expected, ignored
+            return False
+        kind = "stale stamp" if stamp < now else "future stamp"
+        self.refused(kind, f"effort_commands refused: {kind}: stamp {stamp} ns but the state "
+                           f"waiting for an answer is stamped {now} ns")
+        return False
 
     def _on_reset(self, request, response):
         with self.lock:
@@ -270,36 +305,52 @@ class SimNode(Node):
         self.clock_msg.clock = stamp
         self.clock_pub.publish(self.clock_msg)
 
-    def _step_and_publish(self) -> None:
-        self._advance()
+    def _step_and_publish(self, braked: bool = False) -> None:
+        self._advance(braked=braked)
         self._publish()
         self.published_wall = time.monotonic()
 
     def _lockstep_watchdog(self) -> None:
-        """Start-up re-sends of the first state, then the lockstep timeout (wall clock)."""
+        """The first state's start-up, then the lockstep timeout (wall clock).
+
+        The state at time 0 goes out once ``start_subscribers`` (at least one) joint_states
+        readers and one effort_commands writer have matched: reliable delivery then brings it
+        to each of those readers even if their own side matches later, so it needs no
+        repeating. It is sent again (same stamp) only for a reader that matched after it went
+        out, or after ``STARTUP_RESEND`` s without an answer (the answer lost), each time
+        logged: a recording made meanwhile holds that stamp twice.
+        """
         now = time.monotonic()
+        readers = self.state_pub.get_subscription_count()
         if self.published_wall is None:
-            if not self._listeners_ready():
+            if not self._listeners_ready() or readers < 1 or self.command_sub.get_publisher_count() < 1:
                 return
             self._publish()
             self.published_wall = self.resent_wall = now
-            self.get_logger().info("lockstep: waiting for the first effort_commands (stamped 0 ns)")
+            self.sent_to = readers
+            self.get_logger().info(f"lockstep: state 0 sent to {readers} joint_states readers; waiting for the "
+                                   "first effort_commands (stamped 0 ns)")
             return
         if self.commands_accepted == 0:
-            # No controller has answered yet: its subscription may have matched after the
-            # first state went out, so send the same state (same stamp) again.
-            if now - self.resent_wall >= STARTUP_RESEND:
+            late = readers > self.sent_to
+            if late or now - self.resent_wall >= STARTUP_RESEND:
+                self.get_logger().warning(
+                    f"lockstep: re-sending state 0 ({'a joint_states reader matched after it went out' if late else f'no answer within {STARTUP_RESEND} s'})")
                 self.resent_wall = now
+                self.sent_to = max(self.sent_to, readers)
                 self.startup_resends += 1
                 self._publish()
             return
         if now - self.published_wall > self.lockstep_timeout:
             self.lockstep_timeouts += 1
+            if not self.braked:
+                self.braked = True
+                self.brake_engagements += 1
             self.throttled_warning(
                 "lockstep timeout",
                 f"lockstep: no effort_commands stamped {self.sim.time_ns} ns within {self.lockstep_timeout} s; "
-                f"holding the previous command and advancing")
-            self._step_and_publish()
+                f"brakes engaged for the period (joints held), advancing")
+            self._step_and_publish(braked=True)
 
     def _realtime_loop(self) -> None:
         """Loop thread of the realtime mode: one period per wall-clock tick."""

@@ -1,0 +1,163 @@
+"""Does a long trajectory arriving delay the controller's answers? Largest gap in effort_commands.
+
+Runs ``sim`` (``--mode realtime``, ``lockstep`` or both, one after the other) and
+``controller`` as processes; this process records the DDS source timestamp (the
+controller's wall clock when it published) of every ``effort_commands`` message from a
+polled subscription, and publishes valid ``joint_trajectory`` messages of 10, 1,471 (the
+report's Cartesian line), 10,000 and 100,000 points (a quintic q_di <-> q_df over
+``--duration`` s, positions, velocities and accelerations; serialized once before the
+runs). For each size it takes the largest gap between two consecutive commands in the
+``--window`` s after publishing, and prints it as a ratio to the largest gap in a window
+of the same length with no trajectory arriving (goal: at most 1.5x). The windows come in
+``--repeats`` rounds (none arriving, then each size), and each number is the median over
+the rounds: on a loaded machine one window's largest gap is mostly the load's (the
+spread of the rounds with none arriving is printed too). It also prints the 99th
+percentile of the gaps and how long the controller took to read, check and build each
+trajectory (its ``accepted trajectory`` log line).
+
+Usage: source scripts/env.sh && python bench/bench_trajectory_intake.py [--mode realtime|lockstep|both]
+[--window S] [--repeats N] [--duration S]   (uses $ROS_DOMAIN_ID if set, else a free test domain)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import time
+
+import numpy as np
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from cea_arm_model import load_params, quintic
+from cea_arm_model.scenario import load_report_scenario
+from cea_arm_ros import qos
+from cea_arm_ros.messages import duration_from_ns
+from cea_arm_ros.polled import passive_subscription, take_all
+from cea_arm_ros.testing import TestNode
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from sim_processes import bench_processes  # noqa: E402
+
+SIZES = (10, 1471, 10_000, 100_000)
+GOAL = 1.5
+ACCEPTED = re.compile(r"accepted trajectory: (\d+) points? .* built in ([\d.]+) ms")
+
+
+def trajectory_bytes(names, q_start, q_goal, n_points: int, duration: float) -> bytes:
+    """A serialized JointTrajectory: the rest-to-rest quintic q_start -> q_goal in ``duration`` s, ``n_points``."""
+    t_ns = np.round(np.linspace(0.0, duration, n_points) * 1e9).astype(np.int64)
+    q, qd, qdd = quintic(q_start, q_goal, duration, t_ns / 1e9)
+    msg = JointTrajectory(joint_names=list(names))
+    msg.points = [JointTrajectoryPoint(positions=q[k].tolist(), velocities=qd[k].tolist(),
+                                       accelerations=qdd[k].tolist(), time_from_start=duration_from_ns(int(t_ns[k])))
+                  for k in range(n_points)]
+    return serialize_message(msg)
+
+
+class CommandGaps:
+    """Source timestamps [ns] of the controller's effort_commands, taken from a polled raw subscription."""
+
+    def __init__(self, probe: TestNode):
+        self.sub = passive_subscription(probe.node, JointState, "effort_commands",
+                                        qos.with_depth(qos.EFFORT_COMMANDS, 20000), raw=True)
+        self.stamps: list = []
+
+    def drain(self) -> None:
+        self.stamps.extend(info["source_timestamp"] for _, info in take_all(self.sub))
+
+    def largest_gap(self, t0_ns: int, t1_ns: int) -> tuple[float, float, int]:
+        """(largest gap, 99th percentile gap [s] between consecutive commands published in
+        [t0, t1] (wall, ns), their count)."""
+        s = np.asarray(self.stamps, dtype=np.int64)
+        s = np.sort(s[(s >= t0_ns) & (s <= t1_ns)])
+        if s.size < 2:
+            return float("inf"), float("inf"), int(s.size)
+        d = np.diff(s) * 1e-9
+        return float(d.max()), float(np.percentile(d, 99)), int(s.size)
+
+
+def watch(probe, gaps: CommandGaps, seconds: float) -> tuple[float, float, int]:
+    """Drain for ``seconds`` of wall time; the largest gap in that window."""
+    t0 = time.time_ns()
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        time.sleep(0.01)
+        gaps.drain()
+    gaps.drain()
+    return gaps.largest_gap(t0, time.time_ns())
+
+
+def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
+    """{size (0 = none arriving): [(largest gap [s], p99 gap [s], commands, intake [ms] or None) per round]}."""
+    rows: dict = {0: [], **{n: [] for n in messages}}
+    with bench_processes(f"bench_trajectory_intake_{mode}") as (domain, group):
+        probe = TestNode(domain, "bench_trajectory_intake_probe")
+        try:
+            gaps = CommandGaps(probe)
+            pub = probe.node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
+            ctl = group.start("cea_arm_control", "controller", [])
+            group.start("cea_arm_sim", "sim", ["--ros-args", "-p", f"mode:={mode}"])
+            deadline = time.monotonic() + 90.0
+            while time.monotonic() < deadline and (len(gaps.stamps) < 2000 or pub.get_subscription_count() < 1):
+                time.sleep(0.05)
+                gaps.drain()
+            if len(gaps.stamps) < 2000:
+                raise RuntimeError(f"{mode}: the loop did not start within 90 s")
+            k = 0
+            for _ in range(repeats):
+                rows[0].append((*watch(probe, gaps, window), None))
+                for n_points, data in messages.items():
+                    pub.publish(data[k % 2])  # alternate directions: each starts where the previous ended
+                    k += 1
+                    gap, p99, n = watch(probe, gaps, window)
+                    built = [float(ms) for count, ms in ACCEPTED.findall(ctl.log_text()) if int(count) == n_points]
+                    rows[n_points].append((gap, p99, n, built[-1] if built else None))
+        finally:
+            probe.close()
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mode", choices=("realtime", "lockstep", "both"), default="both")
+    ap.add_argument("--window", type=float, default=1.5, help="wall time [s] watched per trajectory (default 1.5)")
+    ap.add_argument("--repeats", type=int, default=3, help="rounds of windows, medians taken (default 3)")
+    ap.add_argument("--duration", type=float, default=1.0, help="each trajectory's duration [s] (default 1)")
+    args = ap.parse_args(argv)
+    params, sc = load_params(), load_report_scenario()
+    t0 = time.monotonic()
+    # Two of each size, alternating the direction: each starts where the previous one ended.
+    messages = {n: (trajectory_bytes(params.joint_names, sc.q_di, sc.q_df, n, args.duration),
+                    trajectory_bytes(params.joint_names, sc.q_df, sc.q_di, n, args.duration)) for n in SIZES}
+    print(f"trajectories serialized in {time.monotonic() - t0:.1f} s: "
+          + ", ".join(f"{n} points {len(m[0]) / 1e6:.2f} MB" for n, m in messages.items()))
+    modes = ("realtime", "lockstep") if args.mode == "both" else (args.mode,)
+    failed = False
+    for mode in modes:
+        rows = run_mode(mode, messages, args.window, args.repeats)
+        base_rounds = [r[0] for r in rows[0]]
+        base = float(np.median(base_rounds))
+        print(f"{mode}: no trajectory arriving: largest effort_commands gap, median of {args.repeats} windows of "
+              f"{args.window:g} s: {base * 1e3:.2f} ms (rounds: {', '.join(f'{g * 1e3:.1f}' for g in base_rounds)} ms; "
+              f"p99 {np.median([r[1] for r in rows[0]]) * 1e3:.2f} ms)")
+        for n_points in messages:
+            rounds = rows[n_points]
+            gap = float(np.median([r[0] for r in rounds]))
+            ratio = gap / base
+            failed |= not ratio <= GOAL
+            built = [r[3] for r in rounds if r[3] is not None]
+            took = (f"read, checked and built in {np.median(built):.1f} ms (median)" if built
+                    else "no 'accepted' line")
+            print(f"{mode}: {n_points:6d} points arriving: largest gap {gap * 1e3:7.2f} ms, ratio {ratio:5.2f}x "
+                  f"(goal <= {GOAL}x) (rounds: {', '.join(f'{r[0] * 1e3:.1f}' for r in rounds)} ms), "
+                  f"p99 {np.median([r[1] for r in rounds]) * 1e3:.2f} ms; controller: {took}")
+    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
