@@ -1,38 +1,120 @@
-"""Realtime mode at 1 kHz: period percentiles and missed deadlines over 30 s (wall).
+"""Realtime mode at 1 kHz: missed deadlines with each real-time measure on and off, in one run.
 
-Starts ``sim`` (mode realtime, 1 kHz) and the G(q) responder as separate processes,
-lets them run, stops the sim and prints its own timing statistics: the wall time between
-successive period starts of its loop thread (p50, p99, max) and the missed deadlines
-(a period that started more than one period late; the schedule is then re-anchored).
-Usage: .venv/bin/python bench/bench_sim_realtime.py [seconds]   (default 30)
+Starts the G(q) responder once, then for each configuration a fresh ``sim`` (mode realtime,
+1 kHz) with the real-time parameters of that configuration (``thread_priority``,
+``lock_memory``, ``gc_outside_deadlines``, ``absolute_deadlines``; cea_arm_ros.realtime),
+lets it run SECONDS of wall time, stops it and reads its own timing statistics: the wall
+time between successive period starts of its loop thread (p50, p99, max) and the missed
+deadlines (a period that started more than one period late; the schedule is then
+re-anchored). The configurations run one after the other, so they share the machine's
+load; the load average is printed with each.
+
+Usage: .venv/bin/python bench/bench_sim_realtime.py [SECONDS] [--load] [--configs a,b,...]
+  SECONDS   wall time per configuration (default 20)
+  --load    one CPU-bound process per core beside the stack for the whole run
+  --configs among: none, priority, mlock, gc, absolute, all (default: all of them, in that order)
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
 """
 
+import multiprocessing
+import os
 import re
 import sys
 import time
 
 from sim_processes import bench_processes, last_diagnostics, start_responder
 
+MEASURES = ("thread_priority", "lock_memory", "gc_outside_deadlines", "absolute_deadlines")
+OFF = {"thread_priority": "0", "lock_memory": "false", "gc_outside_deadlines": "false",
+       "absolute_deadlines": "false"}
+ON = {"thread_priority": "50", "lock_memory": "true", "gc_outside_deadlines": "true", "absolute_deadlines": "true"}
+CONFIGS = {
+    "none": {},
+    "priority": {"thread_priority"},
+    "mlock": {"lock_memory"},
+    "gc": {"gc_outside_deadlines"},
+    "absolute": {"absolute_deadlines"},
+    "all": set(MEASURES),
+}
 
-def main():
-    seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 30.0
-    with bench_processes("bench_sim_realtime") as (_domain, group):
-        start_responder(group)
-        time.sleep(2.0)                      # let the responder start before the clock runs
-        sim = group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=1000.0"])
-        time.sleep(seconds)
-        group.close()
-    line = last_diagnostics(sim, "realtime")
+
+def _spin() -> None:
+    while True:
+        pass
+
+
+def run_config(group, name: str, seconds: float) -> dict | None:
+    on = CONFIGS[name]
+    args = ["--ros-args", "-p", "mode:=realtime", "-p", "publish_rate:=1000.0"]
+    for measure in MEASURES:
+        args += ["-p", f"{measure}:={(ON if measure in on else OFF)[measure]}"]
+    sim = group.start("cea_arm_sim", "sim", args, name=f"sim_{name}")
+    started = time.monotonic()
+    while "realtime loop: deadlines" not in sim.log_text():  # the loop thread runs (start-up can take s)
+        if time.monotonic() - started > 120.0 or not sim.running:
+            print(f"realtime {name}: the sim's loop did not start; log:\n" + sim.log_text()[-2000:])
+            return None
+        time.sleep(0.2)
+    load0 = os.getloadavg()[0]
+    time.sleep(seconds)
+    group.stop(sim, timeout=10.0)
+    load1 = os.getloadavg()[0]
+    line = last_diagnostics(sim, f"realtime {name}")
     if line is None:
-        return 1
+        return None
     m = re.search(r"realtime periods (\d+): p50 ([0-9.]+) ms, p99 ([0-9.]+) ms, max ([0-9.]+) ms, "
                   r"missed deadlines (\d+)", line)
-    brakes = re.search(r"brake engagements (\d+)", line).group(1)
-    sim_t = float(re.search(r"t=([0-9.]+) s simulated", line).group(1))
-    print(f"realtime 1 kHz: {m.group(1)} periods; period p50 {m.group(2)} ms, p99 {m.group(3)} ms, "
-          f"max {m.group(4)} ms; missed deadlines {m.group(5)}; simulated {sim_t:.3f} s "
-          f"in about {seconds:.1f} s wall; brake engagements {brakes}")
+    refused = [x for x in sim.log_text().splitlines() if "refused" in x and "realtime loop" in x]
+    for x in refused:
+        print("  " + x.strip())
+    periods, missed = int(m.group(1)), int(m.group(5))
+    return {"name": name, "periods": periods, "p50": float(m.group(2)), "p99": float(m.group(3)),
+            "max": float(m.group(4)), "missed": missed, "share": 100.0 * missed / max(periods, 1),
+            "load": (load0 + load1) / 2}
+
+
+def main() -> int:
+    argv = sys.argv[1:]
+    load = "--load" in argv
+    names = list(CONFIGS)
+    if "--configs" in argv:
+        names = argv[argv.index("--configs") + 1].split(",")
+        unknown = [n for n in names if n not in CONFIGS]
+        if unknown:
+            print(f"unknown configurations {unknown}; choose among {list(CONFIGS)}")
+            return 2
+    numbers = [a for a in argv if re.fullmatch(r"[0-9.]+", a)]
+    seconds = float(numbers[0]) if numbers else 20.0
+    hogs = []
+    if load:
+        hogs = [multiprocessing.Process(target=_spin, daemon=True) for _ in range(os.cpu_count() or 1)]
+        for h in hogs:
+            h.start()
+    rows = []
+    try:
+        with bench_processes("bench_sim_realtime") as (_domain, group):
+            start_responder(group)
+            time.sleep(2.0)                      # let the responder start before the clock runs
+            for name in names:
+                row = run_config(group, name, seconds)
+                if row is None:
+                    return 1
+                rows.append(row)
+                print(f"{name:9s} {row['periods']:6d} periods  p50 {row['p50']:.4f} ms  p99 {row['p99']:.4f} ms  "
+                      f"max {row['max']:8.3f} ms  missed {row['missed']:5d} ({row['share']:.3f} %)  "
+                      f"load {row['load']:.2f}", flush=True)
+    finally:
+        for h in hogs:
+            h.terminate()
+    base = rows[0]
+    print(f"\nrealtime 1 kHz, {seconds:g} s per configuration, {'one CPU-bound process per core' if load else 'no added load'}"
+          f" ({os.cpu_count()} cores), missed deadlines as a ratio to '{base['name']}' of the same run:")
+    print("| configuration | periods | p99 [ms] | max [ms] | missed | missed [%] | ratio | load avg |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        ratio = r["share"] / base["share"] if base["share"] > 0 else float("nan")
+        print(f"| {r['name']} | {r['periods']} | {r['p99']:.3f} | {r['max']:.1f} | {r['missed']} | {r['share']:.3f} | "
+              f"{ratio:.2f} | {r['load']:.2f} |")
     return 0
 
 

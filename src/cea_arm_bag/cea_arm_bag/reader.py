@@ -101,6 +101,15 @@ class BagReader:
         except (McapError, ValueError, KeyError, EOFError, OSError) as err:
             raise BagError(f"{self.path}: damaged data ({type(err).__name__}: {err}); try `bag recover`") from err
 
+    def sequences(self, topic: str) -> list[int]:
+        """The publication sequence numbers recorded for ``topic`` (MCAP ``sequence``; 0 where the
+        recorder had none), in log-time order."""
+        try:
+            return [message.sequence for _s, _c, message in self._reader.iter_messages(topics=[topic],
+                                                                                       log_time_order=True)]
+        except (McapError, ValueError, KeyError, EOFError, OSError) as err:
+            raise BagError(f"{self.path}: damaged data ({type(err).__name__}: {err}); try `bag recover`") from err
+
     def deserialized(self, topic: str):
         """``(log_time, message object)`` of one topic, in log-time order."""
         if topic not in self.topics:

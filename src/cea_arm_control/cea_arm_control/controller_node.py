@@ -86,11 +86,9 @@ class ControllerNode(Node):
 
         self._command = JointState(name=list(self.joint_names))
         self._error = JointState(name=list(self.joint_names))
-        # Writer history 10. A deep one (1000 was tried) makes Fast DDS's shared-memory
-        # transport stall this publisher once a reader is killed with SIGKILL (measured:
-        # tests/system/test_faults.py, realtime kill); readers keep deep queues instead.
-        self.command_pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
-        self.error_pub = self.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR)
+        # Both keep RECORDED_HISTORY samples for reliable repair of a lagging recorder (cea_arm_ros.qos).
+        self.command_pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS_WRITER)
+        self.error_pub = self.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR_WRITER)
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)

@@ -3,14 +3,24 @@
 Unless said otherwise a profile is rclpy's default for a depth: keep last, reliable,
 volatile (what ``create_publisher(type, topic, 10)`` gives).
 
-* ``JOINT_STATES``: the simulator's ``joint_states`` publisher (depth 10), and the reader
-  of the G(q) responder (cea_arm_control.gravity_responder). The other readers want less:
+* ``JOINT_STATES``: the reader of the G(q) responder (cea_arm_control.gravity_responder)
+  and of tests (depth 10). The simulator's publisher is ``JOINT_STATES_WRITER`` (see
+  ``RECORDED_HISTORY``). The other readers want less:
   the controller ``JOINT_STATES_NEWEST`` (depth 1: it answers the newest
   state, an older one queued behind it only adds delay), the planner
   ``JOINT_STATES_POLLED`` (depth 1, best effort: it takes the newest state when a goal
   comes, and a reliable reader would cost the simulator acknowledgements at 1 kHz).
 * ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
-  ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends.
+  ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends, except the controller's
+  1 kHz publishers ``EFFORT_COMMANDS_WRITER`` and ``TRACKING_ERROR_WRITER``.
+* ``RECORDED_HISTORY`` (1000 samples, 1 s at 1 kHz): the writer history of the 1 kHz
+  reliable streams (``*_WRITER``). A reliable keep-last writer repairs a reader only from
+  its history: with 10 samples a recorder that fell 10 ms behind (a loaded machine) lost
+  the rest; with 1000 it may fall 1 s behind. The depth does not cost the writer when a
+  reader dies: after a reader is SIGKILLed, Fast DDS (2.14) keeps sending to it until its
+  participant's lease expires (20 s), and each of those sends re-creates and deletes the
+  dead reader's shared-memory port in the publishing thread, at depth 10 as at 1000
+  (src/cea_arm_bag/doc/recorder.md, "Losses").
 * ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
   TimeSource subscribes with).
 
@@ -24,11 +34,17 @@ import copy
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+#: Writer history of the 1 kHz reliable streams a recorder must get whole (see above).
+RECORDED_HISTORY = 1000
+
 JOINT_STATES = QoSProfile(depth=10)
+JOINT_STATES_WRITER = QoSProfile(depth=RECORDED_HISTORY)
 JOINT_STATES_NEWEST = QoSProfile(depth=1)
 JOINT_STATES_POLLED = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 EFFORT_COMMANDS = QoSProfile(depth=10)
+EFFORT_COMMANDS_WRITER = QoSProfile(depth=RECORDED_HISTORY)
 TRACKING_ERROR = QoSProfile(depth=10)
+TRACKING_ERROR_WRITER = QoSProfile(depth=RECORDED_HISTORY)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)

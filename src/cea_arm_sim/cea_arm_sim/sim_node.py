@@ -30,9 +30,10 @@ from std_srvs.srv import Trigger
 from cea_arm_model import ArmParams, load_params
 from cea_arm_model.scenario import load_report_scenario
 
-from cea_arm_ros import node_main, qos
+from cea_arm_ros import node_main, qos, realtime
 from cea_arm_ros.messages import time_from_ns, to_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
+from cea_arm_ros.realtime import PRIORITY_RANGE, RealtimeSettings
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
 STARTUP_RESEND = 0.1                          # lockstep: re-send the first state every 0.1 s (wall)
@@ -71,6 +72,17 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
+        # The realtime loop's real-time set-up (cea_arm_ros.realtime); lockstep has no loop.
+        Param("thread_priority", int, 50, f"realtime: SCHED_FIFO priority of the loop thread "
+              f"({PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]}; 0 = normal scheduler); refused with a log line "
+              f"where the process may not (CAP_SYS_NICE / RLIMIT_RTPRIO)", range=(0, PRIORITY_RANGE[1]),
+              read_only=True),
+        Param("lock_memory", bool, True, "realtime: mlockall the process's current and future pages (refused "
+              "with a log line without CAP_IPC_LOCK / RLIMIT_MEMLOCK)", read_only=True),
+        Param("gc_outside_deadlines", bool, True, "realtime: garbage collector frozen and disabled, its passes "
+              "run right after a period's work instead of inside one", read_only=True),
+        Param("absolute_deadlines", bool, True, "realtime: sleep to each absolute deadline (clock_nanosleep "
+              "TIMER_ABSTIME) instead of time.sleep of the remaining delay", read_only=True),
     )
 
 
@@ -105,6 +117,9 @@ class SimNode(Node):
         self.lockstep_timeout = values["lockstep_timeout"]
         self.command_timeout = values["command_timeout"]
         self.start_subscribers = values["start_subscribers"]
+        self.realtime_settings = RealtimeSettings(
+            thread_priority=values["thread_priority"], lock_memory=values["lock_memory"],
+            gc_outside_deadlines=values["gc_outside_deadlines"], absolute_deadlines=values["absolute_deadlines"])
         self.context.on_shutdown(self._stop_loop)
 
         self.lock = threading.Lock()          # guards command / sim between the loop thread and callbacks
@@ -121,14 +136,12 @@ class SimNode(Node):
         self.state_msg = JointState()
         self.state_msg.name = self.joint_names
         self.clock_msg = ClockMsg()
-        # Writer history 10. A deep one (1000 was tried) makes Fast DDS's shared-memory
-        # transport stall this publisher once a reader is killed with SIGKILL (measured:
-        # tests/system/test_faults.py, realtime kill); readers keep deep queues instead.
+        # joint_states keeps RECORDED_HISTORY samples for reliable repair (cea_arm_ros.qos).
         # /clock first: a recorder that sees joint_states (start_subscribers) has seen /clock too.
         # Best effort, depth 1: ROS's clock QoS, what rclpy's and rclcpp's time sources ask for;
         # a reliable writer costs about 40 us more CPU per message (acknowledgements).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
-        self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES)
+        self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES_WRITER)
         self.create_subscription(JointState, "effort_commands", self._on_command, qos.EFFORT_COMMANDS)
         self.create_service(Trigger, "~/reset", self._on_reset)
 
@@ -288,8 +301,12 @@ class SimNode(Node):
             self._step_and_publish()
 
     def _realtime_loop(self) -> None:
-        """Loop thread of the realtime mode: one period per wall-clock tick."""
+        """Loop thread of the realtime mode: one period per wall-clock tick (absolute deadlines)."""
         period = self.sim.period_ns * 1e-9
+        loop = realtime.apply_to_current_thread(self.realtime_settings)
+        for line in loop.report:
+            self.get_logger().info("realtime loop: " + line)
+        sleep_until = loop.clock.sleep_until
         try:
             while self.running and not self._listeners_ready():
                 time.sleep(0.01)
@@ -297,9 +314,7 @@ class SimNode(Node):
             previous = time.monotonic()
             deadline = previous + period
             while self.running:
-                delay = deadline - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
+                sleep_until(deadline)
                 now = time.monotonic()
                 self.intervals.append(now - previous)
                 previous = now
@@ -308,9 +323,12 @@ class SimNode(Node):
                     deadline = now             # re-anchor: simulated time then lags the wall clock
                 self._realtime_tick(now)
                 deadline += period
+                loop.after_deadline_work(time.monotonic())
         except Exception:                      # publishing after the context shut down ends the loop
             if self.context.ok():
                 raise
+        finally:
+            loop.close()
 
     def _realtime_tick(self, now: float) -> None:
         with self.lock:

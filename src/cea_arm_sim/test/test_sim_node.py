@@ -227,6 +227,35 @@ def test_realtime_brakes_engage_and_release(processes, ros_node):
     assert "no effort_commands for 0.2 s: brakes engaged" in sim.log_text()
 
 
+def test_realtime_loop_setup_is_applied_and_logged(processes, ros_node):
+    """thread_priority / lock_memory (cea_arm_ros.realtime): what the log says is what the kernel shows."""
+    import os
+
+    sim = start_sim(processes, "mode:=realtime", "thread_priority:=20", "lock_memory:=true")
+    assert ros_node.spin_until(lambda: "realtime loop: deadlines" in sim.log_text(), 60.0), sim.log_text()[-2000:]
+    log = [x for x in sim.log_text().splitlines() if "realtime loop:" in x]
+    assert len(log) == 4, log
+    pid = sim.popen.pid
+    policies = {int(t): os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
+    if "refused" in log[0]:
+        assert os.SCHED_FIFO not in policies.values(), log[0]
+    else:
+        assert "SCHED_FIFO 20" in log[0], log[0]
+        assert set(policies.values()) == {os.SCHED_FIFO}, policies
+        assert {os.sched_getparam(t).sched_priority for t in policies} == {20}
+    locked_kb = int(next(x for x in open(f"/proc/{pid}/status") if x.startswith("VmLck")).split()[1])
+    assert (locked_kb == 0) if "refused" in log[1] else (locked_kb > 0), (log[1], locked_kb)
+    assert "clock_nanosleep TIMER_ABSTIME" in log[3]
+    line = diagnostics(sim, processes)
+    assert "realtime periods" in line
+
+
+def test_a_priority_outside_sched_fifo_is_refused_at_start_up(processes):
+    sim = start_sim(processes, "mode:=realtime", "thread_priority:=150")
+    assert sim.popen.wait(timeout=60) == 1
+    assert "invalid parameter thread_priority: must be in [0, 99], got 150" in sim.log_text(), sim.log_text()
+
+
 def test_bad_parameters_stop_the_node_with_a_reason(processes):
     sim = start_sim(processes, "physics_step:=0.0003")
     sim.popen.wait(timeout=60)
