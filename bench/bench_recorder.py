@@ -127,6 +127,8 @@ def run(mode: str, sim_seconds: float, with_probe: bool, domain: int) -> dict:
                 row = f"{topic:20s} {n:10d} {'(best effort)':>17s}"
             print(row + (f" {seen[topic]:15d}" if with_probe else ""))
     for name, stream in run_arrays.items():
+        if mode == "realtime" and name != "joint_states":
+            continue  # in realtime the controller answers the newest state only: its stamps skip some
         print(check_gaps(stream.t, 1e-3, f"no gaps in {name}").line())
     reported = [x for x in rec_log.splitlines() if "never received" in x]
     print("recorder's loss report: " + (reported[-1].split("]: ")[-1] if reported else "none"))
