@@ -62,7 +62,10 @@ def test_no_recorded_message_lost_under_cpu_load(processes, ros_node, tmp_path, 
     for name in ("sim", "controller"):
         assert processes.stop(procs[name], timeout=15.0) == 0, f"{name} did not exit cleanly"
     assert processes.stop(recorder, timeout=15.0) == 0
-    assert "never received" not in recorder.log_text(), recorder.log_text()[-2000:]
+    # The recorder's own report names no reliable topic (/clock is best effort, never repaired:
+    # a loss there is reported, and allowed).
+    reports = [x for x in recorder.log_text().splitlines() if "never received" in x]
+    assert not [x for x in reports if any(t + ":" in x or t + " " in x for t in RELIABLE)], reports
     with BagReader(bag_path) as bag:
         for topic in RELIABLE:
             seqs = sorted(bag.sequences(topic))

@@ -53,7 +53,8 @@ PARAMETERS = ParameterSpec(
           range=(0.01, 1.0)),
     Param("drain_period", float, 0.01, "take and write the queued messages this often [s] (in [0.001, 0.5]; each "
           "topic's queue must hold what comes meanwhile)", range=(0.001, 0.5)),
-    Param("queue_depth", int, 2000, "subscription queue depth (messages)", read_only=True, validator=at_least(1)),
+    Param("queue_depth", int, 10000, "subscription queue depth (messages per topic): what may arrive while the "
+          "recorder gets no CPU (10 s at 1 kHz; memory only as it fills)", read_only=True, validator=at_least(1)),
     Param("compression", str, "zstd", "chunk compression: zstd | lz4 | none", read_only=True,
           validator=one_of(sorted(COMPRESSIONS))),
     Param("chunk_size", int, 1 << 20, "chunk size [bytes]", read_only=True, validator=at_least(1024)),

@@ -213,14 +213,17 @@ def test_realtime_brakes_engage_and_release(processes, ros_node):
     talking["on"] = False
     silent_from = ctl.latest()
     assert ros_node.spin_until(lambda: sim.log_text().count("brakes engaged") > engaged, 20.0)
-    ros_node.spin(0.4)
     # Held from the first braked state on (the sim, at its real-time priority, may be well
     # ahead of this test's reader: the braked states are found in the data, not by timing).
-    after = [t for t in sorted(ctl.states) if t > silent_from]
-    first = next((t for t in after if not ctl.states[t][1].any()), None)
-    assert first is not None, "no braked state (zero velocity) after the commands stopped"
-    held = [ctl.states[t] for t in after if t >= first]
-    assert len(held) > 10
+
+    def braked_states():
+        after = [t for t in sorted(ctl.states) if t > silent_from]
+        first = next((t for t in after if not ctl.states[t][1].any()), None)
+        return [] if first is None else [ctl.states[t] for t in after if t >= first]
+
+    assert ros_node.spin_until(lambda: len(braked_states()) > 300, 20.0), \
+        f"{len(braked_states())} braked states (zero velocity) after the commands stopped"
+    held = braked_states()
     for q, qdot, effort in held:
         np.testing.assert_array_equal(q, held[0][0])
         assert not qdot.any() and not effort.any()
