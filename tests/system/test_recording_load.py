@@ -69,7 +69,9 @@ def test_no_recorded_message_lost_under_cpu_load(processes, ros_node, tmp_path, 
     with BagReader(bag_path) as bag:
         for topic in RELIABLE:
             seqs = sorted(bag.sequences(topic))
-            assert len(seqs) > SIM_SECONDS * 900, f"{topic}: only {len(seqs)} messages"
+            # one state per period; in realtime the controller answers the newest state only
+            least = SIM_SECONDS * 900 if topic == "/joint_states" or mode == "lockstep" else 100
+            assert len(seqs) > least, f"{topic}: only {len(seqs)} messages"
             missing = sorted(set(range(1, seqs[-1] + 1)) - set(seqs))
             assert not missing, (f"{topic}: {len(missing)} of {seqs[-1]} published messages not recorded "
                                  f"(first {missing[:10]}), with {cpu_load} CPU-bound processes beside the stack")
