@@ -13,16 +13,17 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
 * ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
   ``CARTESIAN_GOAL``, ``PLANNER_STATUS``: depth 10, both ends, except the controller's
   1 kHz publishers ``EFFORT_COMMANDS_WRITER`` and ``TRACKING_ERROR_WRITER``.
-* ``RECORDED_HISTORY`` (1000 samples, 1 s at 1 kHz): the writer history of the 1 kHz
+* ``RECORDED_HISTORY`` (5000 samples, 5 s at 1 kHz): the writer history of the 1 kHz
   reliable streams (``*_WRITER``). A reliable keep-last writer repairs a reader only from
-  its history: with 10 samples a recorder that fell 10 ms behind (a loaded machine) lost
-  the rest; with 1000 it may fall 1 s behind. The depth does not cost the writer when a
-  reader dies: after a reader is SIGKILLed, Fast DDS (2.14) keeps sending to it until its
-  participant's lease expires (20 s), and each of those sends re-creates and deletes the
-  dead reader's shared-memory port in the publishing thread, at depth 10 as at 1000
-  (src/cea_arm_bag/doc/recorder.md, "Losses").
-* ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
-  TimeSource subscribes with).
+  its history, and a Fast DDS reader asks for a repair when a heartbeat comes (the writer's
+  default heartbeat period is 3 s): the history must outlast it. With 10 samples a recorder
+  that fell 10 ms behind lost the rest; with 1000 (1 s) a recorder starved of CPU in
+  realtime still lost 243 and 633 joint_states in two 10 s runs (tests/system/
+  test_recording_load.py, load average 9-13); with 5000, none. The depth does not cost the
+  writer when a reader dies: after a reader is SIGKILLed, Fast DDS (2.14) keeps sending to it
+  until its participant's lease expires (20 s), and each of those sends re-creates and
+  deletes the dead reader's shared-memory port in the publishing thread, at depth 10 as at
+  5000 (bench/bench_dead_reader.py; src/cea_arm_bag/doc/recorder.md, "Losses").
 
 ``with_depth(profile, depth)`` is the same profile with another history depth (a recorder
 or a test that keeps every message).
@@ -35,7 +36,7 @@ import copy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 #: Writer history of the 1 kHz reliable streams a recorder must get whole (see above).
-RECORDED_HISTORY = 1000
+RECORDED_HISTORY = 5000
 
 JOINT_STATES = QoSProfile(depth=10)
 JOINT_STATES_WRITER = QoSProfile(depth=RECORDED_HISTORY)

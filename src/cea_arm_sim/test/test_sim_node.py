@@ -30,13 +30,16 @@ class Controller:
     (None: do not answer).
     """
 
-    def __init__(self, probe, answer=None):
+    def __init__(self, probe, answer=None, depth=10000):
         self.probe, self.answer = probe, answer
         self.states = {}                 # stamp [ns] -> (q, qdot, effort)
         self.pub = probe.node.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
-        # Deep enough that a test process starved of CPU still gets every state of a run.
+        # Default: deep enough that a test process starved of CPU still gets every state of a
+        # run (the sim's writer keeps qos.RECORDED_HISTORY for repair). A realtime test that
+        # must answer the newest states passes a shallow depth: its reader then drops what it
+        # could not take in time instead of working through a backlog.
         probe.node.create_subscription(JointState, "joint_states", self._on_state,
-                                       qos.with_depth(qos.JOINT_STATES, 10000))
+                                       qos.with_depth(qos.JOINT_STATES, depth))
 
     def _on_state(self, msg):
         t = stamp_ns(msg)
@@ -204,7 +207,7 @@ def test_reset_and_saturation(processes, ros_node):
 def test_realtime_brakes_engage_and_release(processes, ros_node):
     offset = np.array([0.0, 20.0, 0.0, 0.0, 0.0, 0.0])
     talking = {"on": True}
-    ctl = Controller(ros_node, lambda m: gravity_answer(offset)(m) if talking["on"] else None)
+    ctl = Controller(ros_node, lambda m: gravity_answer(offset)(m) if talking["on"] else None, depth=10)
     sim = start_sim(processes, "mode:=realtime", "command_timeout:=0.2")
     ctl.wait_until(0)
     ros_node.spin(0.6)                              # commands flowing: the arm moves
@@ -213,16 +216,21 @@ def test_realtime_brakes_engage_and_release(processes, ros_node):
     talking["on"] = False
     silent_from = ctl.latest()
     assert ros_node.spin_until(lambda: sim.log_text().count("brakes engaged") > engaged, 20.0)
-    # Held from the first braked state on (the sim, at its real-time priority, may be well
-    # ahead of this test's reader: the braked states are found in the data, not by timing).
+    # The braked states are found in the data, not by timing: the sim, at its real-time
+    # priority, may run well ahead of this test's reader, and answers this test sent late
+    # may release the brakes once more before the silence lasts; the newest run of
+    # zero-velocity states after the silence must hold the joints.
 
     def braked_states():
-        after = [t for t in sorted(ctl.states) if t > silent_from]
-        first = next((t for t in after if not ctl.states[t][1].any()), None)
-        return [] if first is None else [ctl.states[t] for t in after if t >= first]
+        tail = []
+        for t in sorted(ctl.states, reverse=True):
+            if t <= silent_from or ctl.states[t][1].any():
+                break
+            tail.append(ctl.states[t])
+        return tail[::-1]
 
-    assert ros_node.spin_until(lambda: len(braked_states()) > 300, 20.0), \
-        f"{len(braked_states())} braked states (zero velocity) after the commands stopped"
+    assert ros_node.spin_until(lambda: len(braked_states()) > 300, 30.0), \
+        f"{len(braked_states())} braked states (zero velocity) at the end, after the commands stopped"
     held = braked_states()
     for q, qdot, effort in held:
         np.testing.assert_array_equal(q, held[0][0])
