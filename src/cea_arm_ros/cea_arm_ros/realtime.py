@@ -33,15 +33,12 @@ import ctypes
 import ctypes.util
 import gc
 import os
-import threading
 import time
 from dataclasses import dataclass
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
 CLOCK_MONOTONIC = getattr(time, "CLOCK_MONOTONIC", 1)
 TIMER_ABSTIME = 1
-#: Fast DDS names its threads dds.udp.*, dds.shm.*, dds.ev.*, dds.asyn.*, dds.shm.wdog.
-DDS_THREAD_PREFIX = "dds."
 #: SCHED_FIFO priorities Linux accepts.
 PRIORITY_RANGE = (1, 99)
 
@@ -60,11 +57,8 @@ def set_thread_priority(priority: int, whole_process: bool = True) -> str:
     what was done or why not.
 
     The whole process, because a Python loop thread shares the GIL (and the node's locks) with
-    the executor thread: a high-priority loop waiting for the GIL held by a thread of normal
-    priority, preempted by the rest of the machine, would wait as long as that thread. Except
-    Fast DDS's own threads (named ``dds.*``: reception, events, retransmissions), which never
-    hold the GIL: at a real-time priority, repairs for a slow reliable reader would take the
-    CPU from that very reader (and from every normal process).
+    the executor and DDS threads: a high-priority loop waiting for the GIL held by a thread of
+    normal priority, preempted by the rest of the machine, would wait as long as that thread.
     """
     if priority == 0:
         return "thread priority: normal scheduler (thread_priority 0)"
@@ -80,29 +74,14 @@ def set_thread_priority(priority: int, whole_process: bool = True) -> str:
                 f"allowance (e.g. /etc/security/limits.conf rtprio); running on the normal scheduler")
     if not whole_process:
         return f"thread priority: SCHED_FIFO {priority} (loop thread)"
-    others, left = 0, 0
-    me = threading.get_native_id()
+    others = 0
     for tid in _thread_ids():
-        if tid == me:
-            continue
-        if _thread_name(tid).startswith(DDS_THREAD_PREFIX):
-            left += 1
-            continue
         try:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
             others += 1
         except OSError:                       # a thread that ended meanwhile
             pass
-    return (f"thread priority: SCHED_FIFO {priority} (loop thread and {others} other threads of the process; "
-            f"{left} DDS threads left on the normal scheduler)")
-
-
-def _thread_name(tid: int) -> str:
-    try:
-        with open(f"/proc/self/task/{tid}/comm") as f:
-            return f.read().strip()
-    except OSError:
-        return ""
+    return f"thread priority: SCHED_FIFO {priority} (loop thread and {others - 1} other threads of the process)"
 
 
 def _thread_ids() -> list[int]:

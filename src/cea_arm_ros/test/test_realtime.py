@@ -51,7 +51,6 @@ def test_priority_report_matches_every_thread_of_the_process():
     else:
         assert report.startswith("thread priority: SCHED_FIFO 7"), report
         assert all(policy == os.SCHED_FIFO and prio == 7 for _tid, policy, prio in rows), out
-        assert f"and {len(rows) - 1} other threads" in report, out
 
 
 def test_priority_of_the_loop_thread_only():

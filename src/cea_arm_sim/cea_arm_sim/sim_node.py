@@ -73,8 +73,9 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
         # The realtime loop's real-time set-up (cea_arm_ros.realtime); lockstep has no loop.
-        Param("thread_priority", int, 50, f"realtime: SCHED_FIFO priority of the loop thread "
-              f"({PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]}; 0 = normal scheduler); refused with a log line "
+        Param("thread_priority", int, 50, f"realtime: SCHED_FIFO priority of the loop thread and the process's "
+              f"other threads ({PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]}; 0 = normal scheduler); "
+              f"refused with a log line "
               f"where the process may not (CAP_SYS_NICE / RLIMIT_RTPRIO)", range=(0, PRIORITY_RANGE[1]),
               read_only=True),
         Param("lock_memory", bool, True, "realtime: mlockall the process's current and future pages (refused "

@@ -252,18 +252,13 @@ def test_realtime_loop_setup_is_applied_and_logged(processes, ros_node):
     log = [x for x in sim.log_text().splitlines() if "realtime loop:" in x]
     assert len(log) == 4, log
     pid = sim.popen.pid
-    tasks = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
-    names = {t: open(f"/proc/{pid}/task/{t}/comm").read().strip() for t in tasks}
-    policies = {t: os.sched_getscheduler(t) for t in tasks}
+    policies = {int(t): os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
     if "refused" in log[0]:
         assert os.SCHED_FIFO not in policies.values(), log[0]
     else:
         assert "SCHED_FIFO 20" in log[0], log[0]
-        # every thread but Fast DDS's own (dds.*) at the loop's priority
-        fifo = {t for t in tasks if not names[t].startswith("dds.")}
-        assert all(policies[t] == os.SCHED_FIFO and os.sched_getparam(t).sched_priority == 20 for t in fifo), \
-            (names, policies)
-        assert all(policies[t] != os.SCHED_FIFO for t in tasks if t not in fifo), (names, policies)
+        assert set(policies.values()) == {os.SCHED_FIFO}, policies
+        assert {os.sched_getparam(t).sched_priority for t in policies} == {20}
     locked_kb = int(next(x for x in open(f"/proc/{pid}/status") if x.startswith("VmLck")).split()[1])
     assert (locked_kb == 0) if "refused" in log[1] else (locked_kb > 0), (log[1], locked_kb)
     assert "clock_nanosleep TIMER_ABSTIME" in log[3]
