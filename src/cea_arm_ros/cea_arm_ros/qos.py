@@ -3,8 +3,9 @@
 Unless said otherwise a profile is rclpy's default for a depth: keep last, reliable,
 volatile (what ``create_publisher(type, topic, 10)`` gives).
 
-* ``JOINT_STATES``: the simulator's ``joint_states`` publisher (depth 10), and the reader
-  of the G(q) responder (cea_arm_control.gravity_responder). The other readers want less:
+* ``JOINT_STATES``: the reader of the G(q) responder (cea_arm_control.gravity_responder)
+  and of tests (depth 10). The simulator's publisher is ``JOINT_STATES_WRITER`` (see
+  ``RECORDED_HISTORY``). The other readers want less:
   the controller ``JOINT_STATES_NEWEST`` (depth 1: it answers the newest
   state, an older one queued behind it only adds delay), the planner
   ``JOINT_STATES_POLLED`` (depth 1, best effort: it takes the newest state when a goal
@@ -25,6 +26,14 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   let a flood of other messages on the topic (5 kHz of bad commands) push that answer out
   before the simulator's callback took it (then a lockstep timeout); 10000 holds 2 s of
   such a flood, through a stall of the simulator on a loaded machine.
+* ``EFFORT_COMMANDS_WRITER``, ``TRACKING_ERROR_WRITER``, ``JOINT_STATES_WRITER``: the 1 kHz
+  publishers' side, with ``RECORDED_HISTORY``.
+* ``RECORDED_HISTORY`` (5000 samples, 5 s at 1 kHz): the writer history of the 1 kHz
+  reliable streams (``*_WRITER``). A reliable keep-last writer repairs a reader only from
+  its history, and a Fast DDS reader asks for a repair when a heartbeat comes (the writer's
+  default heartbeat period is 3 s): the history must outlast a reader's stall (the
+  measurements, and why a deep history costs nothing more when a reader is SIGKILLed:
+  src/cea_arm_bag/doc/recorder.md, "Losses"; bench/bench_recorder.py, bench_dead_reader.py).
 * ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
   TimeSource subscribes with).
 
@@ -38,12 +47,18 @@ import copy
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+#: Writer history of the 1 kHz reliable streams a recorder must get whole (see above).
+RECORDED_HISTORY = 5000
+
 JOINT_STATES = QoSProfile(depth=10)
+JOINT_STATES_WRITER = QoSProfile(depth=RECORDED_HISTORY)
 JOINT_STATES_NEWEST = QoSProfile(depth=1)
 JOINT_STATES_POLLED = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 EFFORT_COMMANDS = QoSProfile(depth=10)
 EFFORT_COMMANDS_SIM = QoSProfile(depth=10000)
+EFFORT_COMMANDS_WRITER = QoSProfile(depth=RECORDED_HISTORY)
 TRACKING_ERROR = QoSProfile(depth=10)
+TRACKING_ERROR_WRITER = QoSProfile(depth=RECORDED_HISTORY)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)

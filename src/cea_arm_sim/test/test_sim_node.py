@@ -30,13 +30,16 @@ class Controller:
     (None: do not answer).
     """
 
-    def __init__(self, probe, answer=None):
+    def __init__(self, probe, answer=None, depth=10000):
         self.probe, self.answer = probe, answer
         self.states = {}                 # stamp [ns] -> (q, qdot, effort)
         self.pub = probe.node.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
-        # Deep enough that a test process starved of CPU still gets every state of a run.
+        # Default: deep enough that a test process starved of CPU still gets every state of a
+        # run (the sim's writer keeps qos.RECORDED_HISTORY for repair). A realtime test that
+        # must answer the newest states passes a shallow depth: its reader then drops what it
+        # could not take in time instead of working through a backlog.
         probe.node.create_subscription(JointState, "joint_states", self._on_state,
-                                       qos.with_depth(qos.JOINT_STATES, 10000))
+                                       qos.with_depth(qos.JOINT_STATES, depth))
 
     def _on_state(self, msg):
         t = stamp_ns(msg)
@@ -204,18 +207,31 @@ def test_reset_and_saturation(processes, ros_node):
 def test_realtime_brakes_engage_and_release(processes, ros_node):
     offset = np.array([0.0, 20.0, 0.0, 0.0, 0.0, 0.0])
     talking = {"on": True}
-    ctl = Controller(ros_node, lambda m: gravity_answer(offset)(m) if talking["on"] else None)
+    ctl = Controller(ros_node, lambda m: gravity_answer(offset)(m) if talking["on"] else None, depth=10)
     sim = start_sim(processes, "mode:=realtime", "command_timeout:=0.2")
     ctl.wait_until(0)
     ros_node.spin(0.6)                              # commands flowing: the arm moves
     assert ctl.states[ctl.latest()][1].any()
     engaged = sim.log_text().count("brakes engaged")     # (at start-up, before the first command, too)
     talking["on"] = False
+    silent_from = ctl.latest()
     assert ros_node.spin_until(lambda: sim.log_text().count("brakes engaged") > engaged, 20.0)
-    t0 = ctl.latest() + 50 * MS                 # skip states already in flight
-    ros_node.spin(0.4)
-    held = [ctl.states[t] for t in sorted(ctl.states) if t > t0]
-    assert len(held) > 10
+    # The braked states are found in the data, not by timing: the sim, at its real-time
+    # priority, may run well ahead of this test's reader, and answers this test sent late
+    # may release the brakes once more before the silence lasts; the newest run of
+    # zero-velocity states after the silence must hold the joints.
+
+    def braked_states():
+        tail = []
+        for t in sorted(ctl.states, reverse=True):
+            if t <= silent_from or ctl.states[t][1].any():
+                break
+            tail.append(ctl.states[t])
+        return tail[::-1]
+
+    assert ros_node.spin_until(lambda: len(braked_states()) > 300, 30.0), \
+        f"{len(braked_states())} braked states (zero velocity) at the end, after the commands stopped"
+    held = braked_states()
     for q, qdot, effort in held:
         np.testing.assert_array_equal(q, held[0][0])
         assert not qdot.any() and not effort.any()
@@ -225,6 +241,35 @@ def test_realtime_brakes_engage_and_release(processes, ros_node):
     ros_node.spin(0.2)
     assert ctl.states[ctl.latest()][1].any()
     assert "no effort_commands for 0.2 s: brakes engaged" in sim.log_text()
+
+
+def test_realtime_loop_setup_is_applied_and_logged(processes, ros_node):
+    """thread_priority / lock_memory (cea_arm_ros.realtime): what the log says is what the kernel shows."""
+    import os
+
+    sim = start_sim(processes, "mode:=realtime", "thread_priority:=20", "lock_memory:=true")
+    assert ros_node.spin_until(lambda: "realtime loop: deadlines" in sim.log_text(), 60.0), sim.log_text()[-2000:]
+    log = [x for x in sim.log_text().splitlines() if "realtime loop:" in x]
+    assert len(log) == 4, log
+    pid = sim.popen.pid
+    policies = {int(t): os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
+    if "refused" in log[0]:
+        assert os.SCHED_FIFO not in policies.values(), log[0]
+    else:
+        assert "SCHED_FIFO 20" in log[0], log[0]
+        assert set(policies.values()) == {os.SCHED_FIFO}, policies
+        assert {os.sched_getparam(t).sched_priority for t in policies} == {20}
+    locked_kb = int(next(x for x in open(f"/proc/{pid}/status") if x.startswith("VmLck")).split()[1])
+    assert (locked_kb == 0) if "refused" in log[1] else (locked_kb > 0), (log[1], locked_kb)
+    assert "clock_nanosleep TIMER_ABSTIME" in log[3]
+    line = diagnostics(sim, processes)
+    assert "realtime periods" in line
+
+
+def test_a_priority_outside_sched_fifo_is_refused_at_start_up(processes):
+    sim = start_sim(processes, "mode:=realtime", "thread_priority:=150")
+    assert sim.popen.wait(timeout=60) == 1
+    assert "invalid parameter thread_priority: must be in [0, 99], got 150" in sim.log_text(), sim.log_text()
 
 
 def test_bad_parameters_stop_the_node_with_a_reason(processes):
