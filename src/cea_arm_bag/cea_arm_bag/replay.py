@@ -6,11 +6,13 @@ Usage: ``replay <bag.mcap> [--ros-args -p rate:=2.0 -p start_offset:=1.5 -p topi
 recorded QoS (reliability, durability). With ``clock`` true (default) a ``/clock`` message with
 the bag time is published before each new message time, replacing any recorded ``/clock``.
 Remap topics with standard ``-r from:=to`` rules. The node exits when the bag is done (unless
-``loop``).
+``loop``). Its progress goes to ``/diagnostics`` (``cea_arm_ros.diagnostics``; values in
+``_fill_diagnostics``), a last time when it finishes.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -22,6 +24,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from cea_arm_ros import node_main, qos
+from cea_arm_ros.diagnostics import ERROR, Diagnostics, Threshold, threshold_parameters
 from cea_arm_ros.messages import time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, positive
 from . import BagError, BagReader
@@ -44,6 +47,12 @@ def publisher_qos(offered_qos_yaml: str, depth: int = 1000) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error).
+THRESHOLDS = (
+    Threshold("lag", 0.1, 1.0, "the largest delay of a message behind its schedule in the last period "
+              "[s of wall time]"),
+)
+
 PARAMETERS = ParameterSpec(
     Param("rate", float, 1.0, "playback speed factor (> 0)", read_only=True, validator=positive),
     Param("start_offset", float, 0.0, "skip this much bag time at the start [s]", read_only=True,
@@ -55,6 +64,7 @@ PARAMETERS = ParameterSpec(
           range=(0.0, 60.0), read_only=True),
     Param("wait_for", list[str], [""], "topics that must have a subscriber before playing starts (waits up to 60 s)",
           read_only=True),
+    *threshold_parameters(THRESHOLDS),
 )
 
 
@@ -85,6 +95,12 @@ class Replay(Node):
             self._outputs[topic] = self.create_publisher(
                 message_class(info.type_name), topic, publisher_qos(info.metadata.get("offered_qos_profiles", "")))
         self.published = {t: 0 for t in self._outputs}
+        self.position_ns = None       # log time of the newest message sent [ns] (None before the first)
+        self.passes = 0               # complete passes through the bag
+        self.finished = False
+        self.error = None             # why playing stopped early (an ERROR on /diagnostics)
+        self._max_lag_ns = 0          # largest delay behind the schedule since the last status [ns]
+        self.health = Diagnostics(self, "replay", self._fill_diagnostics, THRESHOLDS)
         self._wait_for = values["wait_for"]
         self.done = Future()
         self._stop = threading.Event()
@@ -104,15 +120,24 @@ class Replay(Node):
                 time.sleep(0.5)  # matched is not yet connected: let reliable delivery settle
             while not self._stop.is_set():
                 self._play_once()
+                if self._stop.is_set():
+                    break
+                self.passes += 1
                 if not self.loop:
                     break
+            self.finished = not self._stop.is_set()
+            if self.finished:
+                self.health.publish_now()   # the last status (finished true) before the node exits
             # Exiting right after the last publish would drop samples a reliable reader has
             # not received yet: wait (bounded) until every subscriber acknowledged them.
-            for pub in [*self._outputs.values(), *([self._clock_pub] if self.clock else [])]:
+            for pub in [*self._outputs.values(), *([self._clock_pub] if self.clock else []), self.health.publisher]:
                 pub.wait_for_all_acked(Duration(seconds=2.0))
             self.get_logger().info("replay finished: " + ", ".join(f"{t} {n}" for t, n in self.published.items()))
         except Exception as err:  # noqa: BLE001 - reported, node then exits
-            self.get_logger().error(f"replay stopped: {err}")
+            self.error = f"replay stopped: {err}"
+            self.get_logger().error(self.error)
+            if self.context.ok():
+                self.health.publish_now()
         finally:
             self.done.set_result(True)
 
@@ -133,11 +158,33 @@ class Replay(Node):
                 if remaining <= 0:
                     break
                 time.sleep(remaining - SPIN_WAIT_S if remaining > 2 * SPIN_WAIT_S else 0)
+            self._max_lag_ns = max(self._max_lag_ns, time.monotonic_ns() - target)
             if self.clock and log_time != last_clock:
                 self._clock_pub.publish(Clock(clock=time_from_ns(log_time)))
                 last_clock = log_time
             self._outputs[topic].publish(data)
             self.published[topic] += 1
+            self.position_ns = log_time
+
+    def _fill_diagnostics(self, status) -> None:
+        """/diagnostics: messages per topic and total, bag position (time into the bag [s], fraction done
+        of the part replayed), rate, passes, finished, largest lag behind the schedule [s]."""
+        status.add("bag", str(self.bag.path))
+        status.counters("messages", dict(self.published))
+        t_first = self.bag.start_ns + self.offset_ns
+        position = self.position_ns
+        span = self.bag.end_ns - t_first
+        status.add("bag_time", math.nan if position is None else (position - self.bag.start_ns) * 1e-9)
+        status.add("bag_duration", self.bag.duration_ns * 1e-9)
+        done = 0.0 if position is None else (1.0 if span <= 0 else min(1.0, (position - t_first) / span))
+        status.add("fraction_done", done)
+        status.add("rate", float(self.rate))
+        status.add("passes", self.passes)
+        status.add("finished", self.finished)
+        lag, self._max_lag_ns = self._max_lag_ns, 0
+        status.add("lag", lag * 1e-9, "lag")
+        if self.error:
+            status.flag(ERROR, self.error)
 
     def destroy_node(self) -> None:
         self._stop.set()

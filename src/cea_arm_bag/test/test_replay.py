@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -83,3 +82,62 @@ def test_replay_bad_input(processes, tmp_path):
     write_run(bag_path, 10)
     proc = processes.start("cea_arm_bag", "replay", [bag_path, "--ros-args", "-p", "rate:=-1.0"], name="replay_rate")
     assert proc.popen.wait(timeout=30) != 0 and "rate" in proc.log_text()
+
+
+def _replay_statuses(ros_node):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    got = []
+    ros_node.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got.extend(
+        s for s in m.status if s.name == "/cea_arm_replay: replay"), 100)
+    return got
+
+
+def _values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def test_diagnostics_progress_counts_and_the_lag_threshold(processes, ros_node, tmp_path):
+    """/diagnostics: messages per topic and in all equal the bag's, the position goes up to the bag's end
+    (fraction done 1, finished, in the last status sent before exiting); a lag threshold set below any
+    real delay makes the statuses of a replay WARN, naming the lag."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from sensor_msgs.msg import JointState
+
+    from cea_arm_ros import qos
+    from cea_arm_ros.diagnostics import level_of
+
+    bag_path = tmp_path / "run.mcap"
+    write_run(bag_path, 1500)
+    with BagReader(bag_path) as bag:
+        counts = {t: info.message_count for t, info in bag.topics.items() if t != "/clock"}
+        duration = bag.duration_ns * 1e-9
+    ros_node.node.create_subscription(JointState, "/joint_states", lambda m: None, qos.with_depth(qos.JOINT_STATES, 2000))
+    statuses = _replay_statuses(ros_node)
+    args = ["--ros-args", "-p", "wait_for:=[/joint_states]", "-p", "diagnostics.period:=0.2"]
+    proc = processes.start("cea_arm_bag", "replay", [bag_path, *args])
+    assert ros_node.spin_until(lambda: not proc.running, timeout=60), proc.log_text()
+    assert proc.popen.wait(timeout=5) == 0, proc.log_text()
+    ros_node.spin(0.3)
+    assert statuses, proc.log_text()
+    last = _values(statuses[-1])
+    assert last["finished"] == "true" and last["passes"] == "1" and last["rate"] == "1", last
+    assert {t: int(last[f"messages.{t}"]) for t in counts} == counts
+    assert int(last["messages"]) == sum(counts.values())
+    assert float(last["fraction_done"]) == 1.0 and float(last["bag_duration"]) == pytest.approx(duration, abs=1e-6)
+    assert float(last["bag_time"]) == pytest.approx(duration, abs=1e-6)
+    fractions = [float(_values(s)["fraction_done"]) for s in statuses]
+    assert fractions == sorted(fractions) and any(0.0 < f < 1.0 for f in fractions), fractions
+    for s in statuses:
+        assert s.level == level_of(float(_values(s)["lag"]), 0.1, 1.0), (s.level, s.message)
+
+    statuses.clear()
+    proc = processes.start("cea_arm_bag", "replay", [bag_path, *args, "-p", "rate:=2.0", "-p", "diagnostics.lag.warn:=1e-6"],
+                           name="replay_lag")
+    assert ros_node.spin_until(lambda: not proc.running, timeout=60), proc.log_text()
+    assert proc.popen.wait(timeout=5) == 0, proc.log_text()
+    ros_node.spin(0.3)
+    playing = [s for s in statuses if float(_values(s)["lag"]) > 0]
+    assert playing and _values(statuses[-1])["rate"] == "2", [_values(s) for s in statuses]
+    assert all(s.level == DiagnosticStatus.WARN and s.message.startswith("lag ") for s in playing), \
+        [s.message for s in playing]

@@ -16,12 +16,15 @@
 never wakes for it; a steady-clock timer at ``rate`` takes the newest state and
 publishes one frame when it is new (nothing while the simulator stands still). The
 geometry is ``cea_arm_model.arm_geometry`` (pure); this module only builds messages.
+Its health goes to ``/diagnostics`` (``cea_arm_ros.diagnostics``; values in ``_fill_diagnostics``).
 """
 
 from __future__ import annotations
 
 import collections
+import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -38,10 +41,17 @@ from cea_arm_model.arm_geometry import (
     GOAL_RGBA, LINK_RGBA, PLAN_RGBA, TOOL_RGBA, arm_pose, reach, tool_path, trail_alpha,
 )
 from cea_arm_ros import node_main, qos
+from cea_arm_ros.diagnostics import Diagnostics, Threshold, threshold_parameters
 from cea_arm_ros.parameters import Param, ParameterSpec, at_least, positive
 from cea_arm_ros.polled import passive_subscription, take_newest
 
 from .wire_template import WireTemplate
+
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error).
+THRESHOLDS = (
+    Threshold("frame_rate_fraction", 0.5, 0.0, "the frames published per second over the last period as a "
+              "fraction of rate, judged only while every timer tick found a new joint_states", below=True),
+)
 
 PARAMETERS = ParameterSpec(
     Param("rate", float, 30.0, "marker frames per second [Hz] at most (steady clock); one per new joint_states",
@@ -54,6 +64,7 @@ PARAMETERS = ParameterSpec(
           "share/cea_arm_bringup/urdf/cea_arm.urdf", read_only=True),
     Param("publish_robot_description", bool, True, "publish the URDF on robot_description; false where "
           "robot_state_publisher publishes it (the stack's launch file decides: one publisher)", read_only=True),
+    *threshold_parameters(THRESHOLDS),
 )
 
 FRAME = "base"
@@ -225,7 +236,14 @@ class ArmMarkers(Node):
         self.joint_names = list(self.params.joint_names)
         self.builder = MarkerBuilder(reach(self.params), int(values["trail_length"]))
         self.plan_points = int(values["plan_points"])
+        self.rate = float(values["rate"])
         self.frames_published = 0
+        self.states_seen = 0             # new joint_states taken (a stamp not seen before)
+        self.states_ignored = 0          # of which refused (joint names, sizes, non-finite)
+        self.ticks = 0                   # timer ticks
+        self.idle_ticks = 0              # ticks that found no new joint_states
+        self._state_taken = None         # steady time the newest new state was taken [s]
+        self._period_start = (time.monotonic(), 0, 0)   # (steady time [s], ticks, idle ticks) at the last status
         self._last_stamp = None
         self._description_pub = None
         if values["publish_robot_description"]:
@@ -236,8 +254,8 @@ class ArmMarkers(Node):
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.JOINT_GOAL)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.CARTESIAN_GOAL)
-        self.create_timer(1.0 / float(values["rate"]), self.publish_frame,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(1.0 / self.rate, self.publish_frame, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.health = Diagnostics(self, "markers", self._fill_diagnostics, THRESHOLDS)
         description = (f"robot_description from {urdf}" if values["publish_robot_description"]
                        else "robot_description not published here (publish_robot_description false)")
         self.get_logger().info(f"{description}; arm_markers at up to {values['rate']} Hz in frame '{FRAME}'")
@@ -263,17 +281,42 @@ class ArmMarkers(Node):
 
     def publish_frame(self) -> bool:
         """Take the newest joint_states; publish its frame if it is new. True if published."""
+        self.ticks += 1
         msg = take_newest(self._states)
         if msg is None or msg.header.stamp == self._last_stamp:
+            self.idle_ticks += 1
             return False
+        self.states_seen += 1
+        self._state_taken = time.monotonic()
         order = self._joint_order(msg.name, "joint_states")
         q = None if order is None else self._positions(msg.position, order, len(msg.name), "joint_states")
         if q is None:
+            self.states_ignored += 1
             return False
         self._last_stamp = msg.header.stamp
         self._markers_pub.publish(self.builder.serialized(arm_pose(self.params, q), msg.header.stamp))
         self.frames_published += 1
         return True
+
+    def _fill_diagnostics(self, status) -> None:
+        """/diagnostics: frames and states (counters), the frame rate of the last period [Hz] against
+        ``rate``, the newest state's age [s, steady clock; nan before the first], robot_description."""
+        now = time.monotonic()
+        start, ticks, idle = self._period_start
+        self._period_start = (now, self.ticks, self.idle_ticks)
+        frames = status.counter("frames_published", self.frames_published)
+        frame_rate = frames / max(now - start, 1e-9)
+        status.add("frame_rate", frame_rate)
+        status.add("rate", self.rate)
+        # States keep coming when every tick of the period found a new one: then a frame rate
+        # below rate is this node's own (starved timer, refused states), not a slow simulator.
+        keep_coming = self.ticks > ticks and self.idle_ticks == idle
+        status.add("states_keep_coming", keep_coming)
+        status.add("frame_rate_fraction", frame_rate / self.rate, "frame_rate_fraction" if keep_coming else None)
+        status.counter("states_seen", self.states_seen)
+        status.counter("states_ignored", self.states_ignored)
+        status.add("newest_state_age", math.nan if self._state_taken is None else now - self._state_taken)
+        status.add("robot_description", self._description_pub is not None)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         if not msg.points:

@@ -315,3 +315,69 @@ def test_no_robot_description_where_robot_state_publisher_publishes_it(processes
     ros_node.spin(1.0)
     assert ros_node.node.count_publishers("/robot_description") == 0
     assert "robot_description not published here" in node.log_text() and node.running
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
+def test_diagnostics_frames_states_and_the_frame_rate_threshold(processes, ros_node):
+    """/diagnostics: frames, states, frame rate against ``rate``, state age, robot_description; the frame-rate
+    threshold judges only while states keep coming: refused states (no frames) WARN at the default, no
+    states at all is OK, a warn fraction set above 1 at run time WARNs while good states come."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.parameter_client import AsyncParameterClient
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Header
+
+    statuses = []
+    ros_node.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: statuses.extend(
+        s for s in m.status if s.name == "/cea_arm_markers: markers"), 100)
+    feed = {"names": NAMES, "on": True, "k": 0}
+    pub = ros_node.node.create_publisher(JointState, "joint_states", 10)
+
+    def publish_state():
+        if feed["on"]:
+            feed["k"] += 1
+            pub.publish(JointState(header=Header(stamp=Time(sec=feed["k"])), name=feed["names"],
+                                   position=[float(v) for v in PARAMS.q_mid]))
+
+    ros_node.node.create_timer(0.005, publish_state)       # 200 Hz, well above rate
+    node = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", "rate:=10.0",
+                                                              "-p", "diagnostics.period:=0.5"])
+
+    def values(s):
+        return {kv.key: kv.value for kv in s.values}
+
+    def next_status(pred, timeout=60.0):
+        start = len(statuses)
+        assert ros_node.spin_until(lambda: any(pred(s) for s in statuses[start:]), timeout), \
+            [values(s) for s in statuses[-2:]] + [node.log_text()]
+        return [s for s in statuses[start:] if pred(s)][-1]
+
+    def judged(s):
+        return values(s)["states_keep_coming"] == "true"
+
+    s = next_status(lambda s: judged(s) and int(values(s)["frames_published"]) > 0)
+    v = values(s)
+    assert v["rate"] == "10" and v["robot_description"] == "true" and v["states_ignored"] == "0"
+    assert 0 < int(v["frames_published"]) <= int(v["states_seen"])
+    assert float(v["frame_rate_fraction"]) == pytest.approx(float(v["frame_rate"]) / 10.0, rel=1e-4)
+    assert 0.0 <= float(v["newest_state_age"]) < 0.5 + 5 * 0.1     # a period, with slack for a loaded machine
+    assert (s.level == DiagnosticStatus.WARN) == (float(v["frame_rate_fraction"]) <= 0.5), s.message
+
+    feed["names"] = [f"x{i}" for i in range(6)]                 # refused: states come, frames stop
+    s = next_status(lambda s: judged(s) and values(s)["frame_rate"] == "0")
+    assert s.level == DiagnosticStatus.WARN and s.message.startswith("frame_rate_fraction 0 "), s.message
+    assert int(values(s)["states_ignored"]) > 0
+
+    feed["on"] = False                                           # no states: not judged
+    s = next_status(lambda s: not judged(s) and values(s)["frame_rate"] == "0")
+    assert s.level == DiagnosticStatus.OK, s.message
+
+    client = AsyncParameterClient(ros_node.node, "cea_arm_markers")
+    assert ros_node.spin_until(client.services_are_ready, 60.0), "no parameter services"
+    assert ros_node.set_parameter(client, "diagnostics.frame_rate_fraction.warn", 5.0).successful
+    feed["names"], feed["on"] = NAMES, True
+    s = next_status(lambda s: judged(s) and int(values(s)["frames_published"]) > 0
+                    and float(values(s)["frame_rate"]) > 0)
+    assert s.level == DiagnosticStatus.WARN and s.message.startswith("frame_rate_fraction"), s.message
+    assert "<= WARN 5" in s.message and node.running

@@ -221,6 +221,11 @@ class Diagnostics:
         if self.node.context.ok():
             self.publish_now()
 
+    @property
+    def publisher(self):
+        """The /diagnostics publisher (e.g. to ``wait_for_all_acked`` a last status before exiting)."""
+        return self._pub
+
     def destroy(self) -> None:
         self.node.destroy_timer(self._timer)
 
