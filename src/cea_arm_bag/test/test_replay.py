@@ -141,3 +141,11 @@ def test_diagnostics_progress_counts_and_the_lag_threshold(processes, ros_node, 
     assert playing and _values(statuses[-1])["rate"] == "2", [_values(s) for s in statuses]
     assert all(s.level == DiagnosticStatus.WARN and s.message.startswith("lag ") for s in playing), \
         [s.message for s in playing]
+
+    statuses.clear()                        # a period longer than the replay: only the last status comes
+    proc = processes.start("cea_arm_bag", "replay", [bag_path, *args, "-p", "diagnostics.period:=30.0"],
+                           name="replay_last")
+    assert ros_node.spin_until(lambda: not proc.running, timeout=60), proc.log_text()
+    assert proc.popen.wait(timeout=5) == 0, proc.log_text()
+    ros_node.spin(0.3)
+    assert len(statuses) == 1 and _values(statuses[0])["finished"] == "true", [_values(s) for s in statuses]
