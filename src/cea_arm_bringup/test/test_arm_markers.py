@@ -176,10 +176,11 @@ def _start_moving_arm(processes, ros_node, q0):
     ros_node.node.create_subscription(JointState, "joint_states", on_state, 10000)
     init = "initial_positions:=[" + ",".join(repr(float(v)) for v in q0) + "]"
     processes.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep", "-p", init])
-    assert ros_node.spin_until(lambda: 0 in states, 60.0), "the simulator's first state never came"
+    # The lockstep sim sends its first state once an effort_commands writer matched: the responder first.
     offset = "effort_offset:=[20.0, -20.0, 10.0, 5.0, -5.0, 2.0]"
     processes.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder", "--ros-args", "-p", offset],
                             name="responder")
+    assert ros_node.spin_until(lambda: 0 in states, 60.0), "the simulator's first state never came"
     return states
 
 

@@ -4,6 +4,8 @@ Node ``gravity_responder``: on every ``joint_states`` message it publishes
 ``effort_commands`` with effort = G(q) + ``effort_offset`` [N m] (joint1..joint6),
 stamped with the state's stamp (the simulator's lockstep protocol). With a zero offset
 it holds the arm still. Run: ``python -m cea_arm_control.gravity_responder [--ros-args ...]``.
+Not a node of the stack (no console script, no launch file): it publishes no
+``/diagnostics``, so the lockstep benchmarks measure the simulator, not a status timer.
 """
 
 from __future__ import annotations
