@@ -86,6 +86,17 @@ def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
     probe.spin(0.5)
 
 
+def wait_recording(probe, topics, timeout: float = 60.0) -> None:
+    """Spin until the graph shows the recorder (``cea_arm_recorder``) subscribed to every topic
+    of ``topics``, then 0.5 s more for the matching (what it records starts there)."""
+    def ready():
+        return all("cea_arm_recorder" in {i.node_name for i in probe.node.get_subscriptions_info_by_topic(t)}
+                   for t in topics)
+
+    assert probe.spin_until(ready, timeout), f"the recorder never subscribed to all of {list(topics)}"
+    probe.spin(0.5)
+
+
 def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_args=(), clock: str | None = None,
                 with_planner: bool = True, planner_args=()):
     """Start sim, controller and (optionally) planner, each its own process, in namespace ``ns``.
@@ -119,4 +130,4 @@ def sysh():
     return types.SimpleNamespace(
         JOINTS=JOINTS, stamp_s=stamp_s, duration_s=duration_s, read_bag=read_bag_rosbags,
         joint_rows=joint_rows, node_names=node_names, wait_nodes=wait_nodes, start_stack=start_stack,
-        wait_pipeline=wait_pipeline)
+        wait_pipeline=wait_pipeline, wait_recording=wait_recording)

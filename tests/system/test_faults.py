@@ -125,6 +125,8 @@ def test_controller_killed_lockstep_brakes_and_advances(processes, ros_node, tmp
                              with_planner=False)
     obs = Observer(ros_node, with_states=False)
     sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_recorder"}, 60.0, processes)
+    # The kill comes once the recorder follows both streams (its discovery can take seconds).
+    sysh.wait_recording(ros_node, ["/joint_states", "/effort_commands"], 90.0)
     assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.5, 90.0), "lockstep never ran"
     procs["controller"].popen.send_signal(signal.SIGKILL)
     procs["controller"].popen.wait(timeout=10)

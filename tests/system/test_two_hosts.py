@@ -34,6 +34,7 @@ import pytest
 from ament_index_python.packages import get_package_share_directory
 
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
@@ -257,19 +258,27 @@ def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
     for name in ("cea_arm_recorder", "cea_arm_planner", "cea_arm_controller", "cea_arm_sim"):
         assert group.stop(procs[name], timeout=15) == 0, procs[name].log_text()[-2000:]
 
-    # The recorder said what it lost, and it is the hole in the bag: one state per 1 ms period.
+    # The recorder said what it lost, and it is the hole in the bag, one message per 1 ms period:
+    # /clock (best effort) loses the outage; joint_states (reliable, RECORDED_HISTORY = 5 s of
+    # writer history, longer than the 2 s outage) is repaired when the link returns.
     recorder_log = procs["cea_arm_recorder"].log_text()
     lost = re.search(r"messages published but never received: (.*)", recorder_log)
     assert lost, recorder_log[-2000:]
     counts = dict((t, int(n)) for t, n in re.findall(r"(\S+) (\d+)", lost.group(1)))
-    stamps = np.array([deserialize_message(d, JointState).header.stamp for _, d in _topic_payloads(bag, "/joint_states")])
-    t = np.array([s.sec + s.nanosec * 1e-9 for s in stamps])
-    periods = np.rint(np.diff(t) / 1e-3).astype(int)
-    assert np.all(periods >= 1), "joint_states stamps repeat or go back"
-    assert counts.get("/joint_states") == int(np.sum(periods - 1)), (counts, int(np.sum(periods - 1)))
-    # The outage is in it: 2 s of wall time, more simulated periods than a reliable writer keeps
-    # (depth 10) even when a loaded machine slows the realtime simulator (0.2 s: 1/10 of the pace).
-    assert periods.max() > 200, f"largest hole in joint_states: {periods.max()} periods"
+
+    def holes(topic, stamp_of):
+        t = np.array([(lambda st: st.sec + st.nanosec * 1e-9)(stamp_of(d)) for _, d in _topic_payloads(bag, topic)])
+        periods = np.rint(np.diff(t) / 1e-3).astype(int)
+        assert np.all(periods >= 1), f"{topic} stamps repeat or go back"
+        return int(np.sum(periods - 1)), int(periods.max())
+
+    state_holes, _ = holes("/joint_states", lambda d: deserialize_message(d, JointState).header.stamp)
+    assert counts.get("/joint_states", 0) == state_holes, (counts, state_holes)
+    clock_holes, clock_gap = holes("/clock", lambda d: deserialize_message(d, Clock).clock)
+    assert counts.get("/clock", 0) == clock_holes, (counts, clock_holes)
+    # The outage is in it: 2 s of wall time, many periods even when a loaded machine slows the
+    # realtime simulator (0.2 s: 1/10 of the pace).
+    assert clock_gap > 200, f"largest hole in /clock: {clock_gap} periods"
 
     # The new goal, planned and tracked after the outage, was reached.
     msg = deserialize_message(_topic_payloads(bag, "/joint_states")[-1][1], JointState)

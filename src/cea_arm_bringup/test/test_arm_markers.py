@@ -180,7 +180,8 @@ def _start_moving_arm(processes, ros_node, q0):
     offset = "effort_offset:=[20.0, -20.0, 10.0, 5.0, -5.0, 2.0]"
     processes.start_command([sys.executable, "-m", "cea_arm_control.gravity_responder", "--ros-args", "-p", offset],
                             name="responder")
-    assert ros_node.spin_until(lambda: 0 in states, 60.0), "the simulator's first state never came"
+    # Any state: state 0 goes out once, and a reader still matching then (volatile) misses it.
+    assert ros_node.spin_until(lambda: len(states) > 0, 60.0), "no state came from the simulator"
     return states
 
 
