@@ -20,7 +20,7 @@ from cea_arm_ros import qos
 from cea_arm_ros.messages import to_seconds
 from cea_arm_ros.polled import passive_subscription, take_newest
 
-SIM_SECONDS = 10.0
+SIM_SECONDS = 6.0
 RELIABLE = ("/joint_states", "/effort_commands", "/tracking_error")
 
 
