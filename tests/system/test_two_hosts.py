@@ -40,7 +40,8 @@ from sensor_msgs.msg import JointState
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
 from cea_arm_model.scenario import load_report_scenario
 from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts, unavailable_reason
-from cea_arm_ros.processes import ProcessGroup, resolve_executable, ros_environment
+from cea_arm_ros.processes import resolve_executable, ros_environment
+from cea_arm_ros.testing import process_group
 
 PROBE = Path(__file__).with_name("two_hosts_probe.py")
 UDP_PROFILE = Path(get_package_share_directory("cea_arm_bringup")) / "config" / "fastdds_udp.xml"
@@ -79,15 +80,8 @@ def hosts_env(ros_domain_id):
 @pytest.fixture
 def on_hosts(two_hosts, hosts_env, tmp_path, request):
     """(hosts, group): a ProcessGroup whose processes end before the namespaces go."""
-    group = ProcessGroup(env=hosts_env, log_dir=tmp_path / "logs")
-    try:
+    with process_group(hosts_env, tmp_path / "logs", request) as group:
         yield two_hosts, group
-    finally:
-        group.close()
-        failed = getattr(request.node, "rep_call", None)
-        if failed is not None and failed.failed:
-            for proc in group.processes:
-                print(f"----- {proc.name} (exit {proc.popen.returncode}) -----\n{proc.log_text()[-4000:]}")
 
 
 def _run_on(hosts, group, host, package, executable, args, name):

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 
@@ -33,9 +34,11 @@ def ros_env(ros_domain_id):
     return ros_environment(ros_domain_id)
 
 
-@pytest.fixture
-def processes(ros_env, tmp_path, request):
-    group = ProcessGroup(env=ros_env, log_dir=tmp_path / "logs")
+@contextlib.contextmanager
+def process_group(env: dict, log_dir, request):
+    """A ProcessGroup with ``env`` and ``log_dir``, closed on exit; if the test's call failed
+    (``request.node.rep_call``), every process's exit code and log tail are printed."""
+    group = ProcessGroup(env=env, log_dir=log_dir)
     try:
         yield group
     finally:
@@ -44,6 +47,12 @@ def processes(ros_env, tmp_path, request):
         if failed is not None and failed.failed:
             for proc in group.processes:
                 print(f"----- {proc.name} (exit {proc.popen.returncode}) -----\n{proc.log_text()[-4000:]}")
+
+
+@pytest.fixture
+def processes(ros_env, tmp_path, request):
+    with process_group(ros_env, tmp_path / "logs", request) as group:
+        yield group
 
 
 @pytest.hookimpl(hookwrapper=True)
