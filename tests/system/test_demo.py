@@ -79,13 +79,27 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law):
     if law == "computed_torque":  # the minimum-time move: no PD tracking bound stretches it
         assert "no PD tracking bound" in planned[1] and "stretched" not in planned[1], planned[1]
 
-    # Motion 1 follows the report's quintic: starting on the first state after receipt,
-    # within the tracking threshold plus one period's worth of its peak velocity.
-    t0 = t[np.searchsorted(t, t_recv[0])]
-    inside = (t >= t0) & (t <= t0 + rep.t_f)
-    q_ref, _, _ = quintic(rep.q_di, rep.q_df, rep.t_f, t[inside] - t0)
-    v_peak = 1.875 * np.abs(np.asarray(rep.q_df) - rep.q_di) / rep.t_f
-    assert np.all(np.abs(q[inside] - q_ref).max(axis=0) < 0.05 + 1e-3 * v_peak)
+    # Motion 1 is the report's quintic: the desired state (q_d = q + e, e on the same stamps)
+    # equals it exactly from the state the controller started it on, a few periods after
+    # receipt (the intake thread reads it off the control path), and q tracks it within the
+    # report's threshold.
+    t_err, _ = sysh.joint_rows(bag["/tracking_error"])
+    answered = np.isin(t, t_err)
+    assert answered.mean() > 0.99, f"only {answered.sum()} of {len(t)} states have their tracking_error"
+    t1, q_d = t[answered], q[answered] + err[np.searchsorted(t_err, t[answered])]
+
+    def mismatch(k):  # largest |q_d - quintic| over motion 1 when it starts on state k
+        inside = (t1 >= t1[k]) & (t1 <= t1[k] + rep.t_f)
+        return np.abs(q_d[inside] - quintic(rep.q_di, rep.q_df, rep.t_f, t1[inside] - t1[k])[0]).max()
+
+    first = np.searchsorted(t1, t_recv[0] - 0.01)
+    k0 = min(range(first, first + 300), key=mismatch)
+    assert mismatch(k0) < 1e-9, f"q_d is not the report's quintic from any start (best {mismatch(k0)} rad)"
+    start_delay = t1[k0] - t_recv[0]
+    assert -0.01 <= start_delay < 0.1, f"motion 1 started {start_delay * 1e3:.1f} ms after its receipt"
+    inside = (t >= t1[k0]) & (t <= t1[k0] + rep.t_f)
+    q_ref, _, _ = quintic(rep.q_di, rep.q_df, rep.t_f, t[inside] - t1[k0])
+    assert np.all(np.abs(q[inside] - q_ref).max(axis=0) < 0.05)
 
     # Each joint move ends at its goal before the next motion starts.
     for k, goal in ((0, rep.q_df), (1, rep.q_i)):

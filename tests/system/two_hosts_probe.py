@@ -2,8 +2,9 @@
 
     python two_hosts_probe.py clock T          exit 0 once /clock reaches T [s]
     python two_hosts_probe.py goal Q1 .. Q6 D  send a joint goal (positions [rad], duration [s]),
-                                               exit 0 once the planner accepted it and the
-                                               simulated time passed the plan's end (+0.3 s)
+                                               exit 0 once the planner accepted it, the
+                                               simulated time passed the plan's end and
+                                               joint_states are within SETTLED of the goal
 
 Prints one line per event; exit 1 with the reason after TIMEOUT s of wall time. Uses the
 demo's own node (cea_arm_bringup.demo_client), so it talks to the stack as the demo does.
@@ -18,9 +19,15 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 
+from sensor_msgs.msg import JointState
+
 from cea_arm_bringup.demo_client import ScenarioClient, status_duration
+from cea_arm_ros import qos
+from cea_arm_ros.polled import passive_subscription, take_newest
 
 TIMEOUT = 60.0
+#: Largest distance [rad] of any joint to the goal for the arm to count as there.
+SETTLED = 1e-3
 
 
 def _wait(client, predicate, what: str) -> None:
@@ -53,9 +60,19 @@ def main(argv) -> int:
             print(f"probe: planner_status {'OK' if ok else 'not OK'}: {status.message}", flush=True)
             if not ok:
                 return 1
-            t_end = client.sim_time + (status_duration(status) or duration) + 0.3
+            t_end = client.sim_time + (status_duration(status) or duration)
             _wait(client, lambda: client.sim_time >= t_end, f"simulated time {t_end:.3f} s")
-            print(f"probe: goal done at sim time {client.sim_time:.3f} s", flush=True)
+            # Where the arm is: a loaded machine (or brakes after a late command) can leave it
+            # behind its trajectory at the plan's end; PD + G brings it to the goal after.
+            states = passive_subscription(client, JointState, "joint_states", qos.JOINT_STATES_POLLED)
+
+            def settled() -> bool:
+                newest = take_newest(states)
+                return newest is not None and float(np.abs(np.array(newest.position) - goal).max()) < SETTLED
+
+            _wait(client, settled, f"joint_states within {SETTLED} rad of the goal")
+            print(f"probe: goal done, arm at the goal at sim time {client.sim_time:.3f} s "
+                  f"({client.sim_time - t_end:.3f} s after the plan's end)", flush=True)
             return 0
         print(f"probe: unknown command {argv[0]!r} (clock, goal)", flush=True)
         return 2
