@@ -178,11 +178,7 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
-# Known race, not yet fixed: a signal landing while rclpy builds a message in C (a /clock
-# callback) comes out chained in rclpy's own exception, and the demo exits with a traceback;
-# a rerun keeps the test's assertions for the other runs.
 @pytest.mark.slow
-@pytest.mark.flaky(reruns=2)
 @pytest.mark.timeout(180)
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 130)])
 def test_demo_interrupted_ends_every_process(processes, tmp_path, sig, code):

@@ -140,6 +140,10 @@ class Progress:
 
 
 def _check_alive(group) -> None:
+    """KeyboardInterrupt if a signal came (every wait loop calls this between two rclpy calls),
+    RunFailed if a process of ``group`` has exited."""
+    if _Interrupt.pending:
+        raise KeyboardInterrupt
     for proc in group.processes:
         if not proc.running:
             tail = "\n    ".join(proc.log_text().strip().splitlines()[-15:])
@@ -157,12 +161,10 @@ def _poll(client, period: float = 0.02, burst: int = 50) -> None:
     import rclpy
 
     time.sleep(period)
-    with _interrupt_deferred():
-        client.refresh_clock()
+    client.refresh_clock()
     for _ in range(burst):
         before = (len(client.statuses), len(client.trajectories))
-        with _interrupt_deferred():
-            rclpy.spin_once(client, timeout_sec=0.0)
+        rclpy.spin_once(client, timeout_sec=0.0)
         if (len(client.statuses), len(client.trajectories)) == before:
             break
 
@@ -206,11 +208,10 @@ def _execute(client, group, motion, args, progress) -> None:
     from .demo_scenario import JointMove
 
     n_status, n_traj = len(client.statuses), len(client.trajectories)
-    with _interrupt_deferred():
-        if isinstance(motion, JointMove):
-            client.send_joint_goal(motion.goal, motion.duration)
-        else:
-            client.send_cartesian_goal(motion.target)
+    if isinstance(motion, JointMove):
+        client.send_joint_goal(motion.goal, motion.duration)
+    else:
+        client.send_cartesian_goal(motion.target)
     _spin_until(client, group, lambda: len(client.statuses) > n_status, args.timeout,
                 f"planner_status after the goal '{motion.name}'")
     status = client.statuses[n_status]
@@ -311,60 +312,61 @@ def run(args, ros_args) -> int:
                 lock.close()
     client = None
     sim_span = wall_span = float("nan")
-    try:
-        # The demo's node first, then every process but the simulator; the simulator only once
-        # they have all found each other (the recorder subscribed to the controller's and the
-        # planner's topics): discovery of a node on rclpy's EventsExecutor can take seconds,
-        # and what the 1 kHz streams carry while it goes on is at risk. Not rclpy's signal
-        # handlers: they shut the context down from another thread, which can hit a message
-        # take (RuntimeError instead of the interrupt); ours (main) raise.
-        rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        client = ScenarioClient()
-        for node in stack:
-            if node.name == SIM_NODE:
-                _spin_until(client, group, lambda: _loop_may_start(client),
-                            args.timeout, "the recorder, the controller and the planner to find each other")
-                progress("recorder, controller and planner up and connected; starting the simulator")
-            proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
-            progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
-        _spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, args.timeout,
-                    "the simulator's /clock to advance (simulator and controller in the loop)")
-        progress(f"simulator running, t = {client.sim_time:.3f} s")
-        names = {node.name or node.executable for node in stack}
-        recorded = RECORDED_TOPICS + (MARKER_TOPICS if markers else ())
-        _spin_until(client, group,
-                    lambda: "cea_arm_planner" in client.subscribers_of("cartesian_goal")
-                    and "cea_arm_planner" in client.subscribers_of("joint_states")
-                    and _recorder_follows(client, recorded)
-                    and (not markers or all(MARKERS_NODE in client.subscribers_of(t)
-                                            for t in ("joint_goal", "cartesian_goal", "joint_trajectory"))),
-                    args.timeout, "the planner, the controller, the recorder (and arm_markers) to subscribe "
-                                  "to their topics")
-        # The graph shows the endpoints; give the nodes' own matching a moment too (the
-        # planner also waits for its readers: wait_for_subscribers).
-        t_ready = time.monotonic()
-        _spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, args.timeout, "the nodes to match")
-        progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(recorded)}")
-        wall_start, sim_start = time.monotonic(), client.sim_time
-        for k, motion in enumerate(scenario.motions, 1):
-            progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
-            _execute(client, group, motion, args, progress)
-            progress(f"motion {k} done at t = {client.sim_time:.3f} s")
-        wall_span, sim_span = time.monotonic() - wall_start, client.sim_time - sim_start
-        recorder = next(p for p in group.processes if p.name == "recorder")
-        code = group.stop(recorder, timeout=10.0)
-        progress(f"recorder stopped (exit {code}); bag {bag}")
-    except RunFailed as err:
-        print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
-        return EXIT_RUN_FAILED
-    finally:
-        if client is not None:
-            client.destroy_node()
-        rclpy.try_shutdown()
-        group.close()
-        if lock is not None:
-            lock.close()
+    with _interrupts_at_safe_points():
+        try:
+            # The demo's node first, then every process but the simulator; the simulator only once
+            # they have all found each other (the recorder subscribed to the controller's and the
+            # planner's topics): discovery of a node on rclpy's EventsExecutor can take seconds,
+            # and what the 1 kHz streams carry while it goes on is at risk. Not rclpy's signal
+            # handlers: they shut the context down from another thread, which can hit a message
+            # take (RuntimeError instead of the interrupt); ours (main) raise.
+            rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
+                       signal_handler_options=SignalHandlerOptions.NO)
+            client = ScenarioClient()
+            for node in stack:
+                if node.name == SIM_NODE:
+                    _spin_until(client, group, lambda: _loop_may_start(client),
+                                args.timeout, "the recorder, the controller and the planner to find each other")
+                    progress("recorder, controller and planner up and connected; starting the simulator")
+                proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
+                progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
+            _spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, args.timeout,
+                        "the simulator's /clock to advance (simulator and controller in the loop)")
+            progress(f"simulator running, t = {client.sim_time:.3f} s")
+            names = {node.name or node.executable for node in stack}
+            recorded = RECORDED_TOPICS + (MARKER_TOPICS if markers else ())
+            _spin_until(client, group,
+                        lambda: "cea_arm_planner" in client.subscribers_of("cartesian_goal")
+                        and "cea_arm_planner" in client.subscribers_of("joint_states")
+                        and _recorder_follows(client, recorded)
+                        and (not markers or all(MARKERS_NODE in client.subscribers_of(t)
+                                                for t in ("joint_goal", "cartesian_goal", "joint_trajectory"))),
+                        args.timeout, "the planner, the controller, the recorder (and arm_markers) to subscribe "
+                                      "to their topics")
+            # The graph shows the endpoints; give the nodes' own matching a moment too (the
+            # planner also waits for its readers: wait_for_subscribers).
+            t_ready = time.monotonic()
+            _spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, args.timeout, "the nodes to match")
+            progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(recorded)}")
+            wall_start, sim_start = time.monotonic(), client.sim_time
+            for k, motion in enumerate(scenario.motions, 1):
+                progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
+                _execute(client, group, motion, args, progress)
+                progress(f"motion {k} done at t = {client.sim_time:.3f} s")
+            wall_span, sim_span = time.monotonic() - wall_start, client.sim_time - sim_start
+            recorder = next(p for p in group.processes if p.name == "recorder")
+            code = group.stop(recorder, timeout=10.0)
+            progress(f"recorder stopped (exit {code}); bag {bag}")
+        except RunFailed as err:
+            print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
+            return EXIT_RUN_FAILED
+        finally:
+            if client is not None:
+                client.destroy_node()
+            rclpy.try_shutdown()
+            group.close()
+            if lock is not None:
+                lock.close()
 
     params = load_params()
     try:
@@ -418,39 +420,40 @@ def _serve_robot(args, ros_args, stack, group, domain_id: int, progress) -> int:
 
     from .demo_client import GraphObserver, ScenarioClient
 
-    watcher = None
-    try:
-        rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        watcher = GraphObserver("cea_arm_demo_robot")
-        for node in stack:
-            if node.name == SIM_NODE:
-                _wait_graph(group, lambda: _loop_may_start(watcher), args.timeout,
-                            "the workstation's recorder and planner to find the controller")
-                progress("recorder, planner and controller connected across the hosts; starting the simulator")
-            proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
-            progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
-        progress(f"robot part running; it ends when the workstation's demo node ({ScenarioClient.NAME}) "
-                 "has come and gone, or on Ctrl-C")
-        seen = False
-        while True:
-            time.sleep(0.1)
-            _check_alive(group)
-            present = ScenarioClient.NAME in watcher.node_names()
-            if present and not seen:
-                progress("the workstation's demo node is up")
-                seen = True
-            elif seen and not present:
-                progress("the workstation's demo node has left (its run is over): ending the robot part")
-                break
-    except RunFailed as err:
-        print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
-        return EXIT_RUN_FAILED
-    finally:
-        if watcher is not None:
-            watcher.destroy_node()
-        rclpy.try_shutdown()
-        group.close()
+    with _interrupts_at_safe_points():
+        watcher = None
+        try:
+            rclpy.init(args=["demo", "--ros-args", *ros_args] if ros_args else None, domain_id=domain_id,
+                       signal_handler_options=SignalHandlerOptions.NO)
+            watcher = GraphObserver("cea_arm_demo_robot")
+            for node in stack:
+                if node.name == SIM_NODE:
+                    _wait_graph(group, lambda: _loop_may_start(watcher), args.timeout,
+                                "the workstation's recorder and planner to find the controller")
+                    progress("recorder, planner and controller connected across the hosts; starting the simulator")
+                proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
+                progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
+            progress(f"robot part running; it ends when the workstation's demo node ({ScenarioClient.NAME}) "
+                     "has come and gone, or on Ctrl-C")
+            seen = False
+            while True:
+                time.sleep(0.1)
+                _check_alive(group)
+                present = ScenarioClient.NAME in watcher.node_names()
+                if present and not seen:
+                    progress("the workstation's demo node is up")
+                    seen = True
+                elif seen and not present:
+                    progress("the workstation's demo node has left (its run is over): ending the robot part")
+                    break
+        except RunFailed as err:
+            print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
+            return EXIT_RUN_FAILED
+        finally:
+            if watcher is not None:
+                watcher.destroy_node()
+            rclpy.try_shutdown()
+            group.close()
     progress("robot part done: every process it started has been ended")
     return EXIT_PASS
 
@@ -528,30 +531,36 @@ def _namespace(ros_args) -> str:
 
 
 class _Interrupt:
-    """Whether SIGINT/SIGTERM must wait (``deferred``) and whether one came meanwhile (``pending``)."""
+    """Whether SIGINT/SIGTERM must wait (``deferred``: ROS calls in progress) and whether one
+    came meanwhile (``pending``)."""
 
     deferred = False
     pending = False
 
 
 def _raise_interrupt(signum, frame):
-    """SIGINT and SIGTERM: KeyboardInterrupt, or at the end of the rclpy call in progress."""
-    if _Interrupt.deferred:
+    """SIGINT and SIGTERM: KeyboardInterrupt now, or, while ROS calls are in progress, at the
+    next safe point (``_check_alive``); a second signal meanwhile raises at once (the way
+    out of a wait that hangs)."""
+    if _Interrupt.deferred and not _Interrupt.pending:
         _Interrupt.pending = True
         return
     raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
-def _interrupt_deferred():
-    """Hold SIGINT/SIGTERM back during a short rclpy call: raised inside a message take or a
-    message conversion, KeyboardInterrupt turns into a RuntimeError from rclpy."""
+def _interrupts_at_safe_points():
+    """The demo's ROS phase: a signal only records itself, and the wait loops raise
+    KeyboardInterrupt between two rclpy calls. Raised anywhere inside one (a message take,
+    the conversion of a message in C, which calls back into Python), it would come out
+    chained in rclpy's own RuntimeError instead of ending the demo with status 130."""
+    before = _Interrupt.deferred
     _Interrupt.deferred = True
     try:
         yield
     finally:
-        _Interrupt.deferred = False
-    if _Interrupt.pending:
+        _Interrupt.deferred = before
+    if _Interrupt.pending and not before:
         raise KeyboardInterrupt
 
 
