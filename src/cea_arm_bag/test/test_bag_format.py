@@ -50,7 +50,6 @@ def test_schema_parses_and_hash_matches_rosbags(tmp_path):
 def test_channel_metadata_and_rosbag2_record(tmp_path, ros_domain_id):
     import yaml
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rosbags.rosbag2.metadata import dump_qos_v9  # noqa: F401 - the independent form
     from rosbags.typesys import Stores, get_typestore
 
     path = tmp_path / "run.mcap"

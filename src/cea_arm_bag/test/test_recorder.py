@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -15,7 +14,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bag_helpers import JOINTS, run_bag  # noqa: E402
 
 from cea_arm_ros.messages import time_from_ns  # noqa: E402
-from cea_arm_ros.processes import wait_for  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

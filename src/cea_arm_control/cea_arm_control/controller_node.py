@@ -12,13 +12,12 @@ trajectory_sampler.py); before any trajectory it holds the first measured positi
 
 Time: the controller's time is the stamp of the state it answers (ROS time; the
 simulator's time under ``use_sim_time``). A trajectory with a zero ``header.stamp``
-starts at the stamp of the first state received after it; a non-zero stamp starts it
-at that time (the current motion continues until then).
+starts at the stamp of the first state received after the intake thread has built it; a
+non-zero stamp starts it at that time (the current motion continues until then). One that
+has entirely ended before it arrives (stamp + last time_from_start before the newest
+state's stamp) is refused, as ros2_control's joint_trajectory_controller does.
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
-at that time (the current motion continues until then). One that has entirely ended
-before it arrives (stamp + last time_from_start before the newest state's stamp) is
-refused, as ros2_control's joint_trajectory_controller does.
 
 Trajectory intake is off the control path: ``joint_trajectory`` is a passive subscription
 (``cea_arm_ros.polled.detached_subscription``: the executor never takes it) taken by the

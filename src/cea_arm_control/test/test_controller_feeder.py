@@ -6,10 +6,14 @@ the trajectory semantics can be checked instant by instant. Expected values come
 the interpolation identities (linear segment), the model's G(q) and the gains set.
 """
 
+import os
+
 import numpy as np
 import pytest
 
 from cea_arm_model import gravity_torque, load_params
+from cea_arm_ros import qos
+from cea_arm_ros.testing import TestNode
 
 ARM = load_params()
 NAMES = list(ARM.joint_names)
@@ -239,11 +243,8 @@ def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, fee
 # Timing on 2 shared cores: a loaded machine can stall any answer; a failed run is tried again
 # (a controller that reads the trajectory on its control thread fails every run by far).
 @pytest.mark.slow
-@pytest.mark.skip(reason="issue 13 item 1 is still open: on a quiet machine the slowest answer while a "
-                         "100,000-point trajectory arrives was 2.4 s in 3 of 3 runs (4 ms before it); remove this "
-                         "mark to run it")
 @pytest.mark.timeout(240)
-def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder, cdr_writer):
+def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder, cdr_writer, ros_domain_id):
     """Lockstep with the test as the simulator: while a 100,000-point trajectory is taken,
     read, checked and built, every state is still answered, and the slowest answer is within
     K times the slowest of as many states fed before (same test, same machine)."""
@@ -277,7 +278,13 @@ def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder
         return np.array(out)
 
     baseline = answer_times(1, 400)
-    feeder.trajectory_pub.publish(data)
+    if os.environ.get("EXP_SAME_PARTICIPANT"):
+        feeder.trajectory_pub.publish(data)
+    else:
+        planner = TestNode(ros_domain_id, "cea_arm_test_planner")
+        pub = planner.node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
+        assert planner.spin_until(lambda: pub.get_subscription_count() > 0, 20.0)
+        pub.publish(data)
     during = answer_times(1000, 5000, until=lambda: "accepted trajectory: 100000 points" in ctl.log_text())
     assert "accepted trajectory: 100000 points" in ctl.log_text(), ctl.log_text()[-2000:]
     assert during.max() <= K * baseline.max(), \

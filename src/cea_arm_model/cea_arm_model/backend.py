@@ -2,6 +2,8 @@
 
 ``kernels()`` imports ``fast`` on first use (so ``import cea_arm_model`` stays light) and
 remembers the answer. Set ``CEA_ARM_MODEL_NUMBA=0`` in the environment to force numpy.
+``LazyKernel`` is how a module compiles its own kernels on first use (or finds there is
+none).
 """
 
 from __future__ import annotations
@@ -28,6 +30,36 @@ def kernels():
             else:
                 _kernels = fast
     return _kernels
+
+
+class LazyKernel:
+    """A numba kernel built on its first call (compiled, or loaded from numba's disk cache),
+    or None without numba: then the caller uses its numpy reference.
+
+    ``build(fast, njit)`` makes it: ``fast`` is the ``fast`` module, ``njit`` is
+    ``numba.njit(cache=True)``. It sets the module globals the kernel calls before
+    compiling it (numba reads globals at compile time), and may run it once so that the
+    compilation does not fall on the first real call. ``reset()`` forgets the result.
+    """
+
+    def __init__(self, build):
+        self._build = build
+        self._kernel = _UNSET
+        self.__doc__ = build.__doc__
+
+    def __call__(self):
+        if self._kernel is _UNSET:
+            fast = kernels()
+            if fast is None:
+                self._kernel = None
+            else:
+                import numba
+
+                self._kernel = self._build(fast, numba.njit(cache=True))
+        return self._kernel
+
+    def reset(self) -> None:
+        self._kernel = _UNSET
 
 
 def is_state(x) -> bool:

@@ -68,32 +68,26 @@ def pd_gravity_update(state, coeffs, t, gravity, kp, kd, torque_limit, out):
     return n_saturated
 
 
-# pd_gravity_torque as pd_gravity_update calls it: compiled with it in update_kernel().
+# pd_gravity_torque as pd_gravity_update calls it: compiled with it by update_kernel().
 _joint_law = pd_gravity_torque
-_UNSET = object()
-_kernel = _UNSET
 
 
-def update_kernel():
+def _build_update_kernel(fast, njit):
     """``pd_gravity_update`` compiled with numba (cached on disk), or None without numba
     (or with ``CEA_ARM_MODEL_NUMBA=0``, see ``backend``): then use the numpy reference.
 
     The first call compiles it (or loads it from the cache) and runs it once, so that this
     cost does not fall on a control update.
     """
-    global _kernel, _joint_law
-    if _kernel is _UNSET:
-        if backend.kernels() is None:
-            _kernel = None
-        else:
-            import numba
+    global _joint_law
+    _joint_law = njit(pd_gravity_torque)
+    kernel = njit(pd_gravity_update)
+    z = np.zeros(6)
+    kernel(np.zeros((2, 6)), np.zeros((6, 6)), 0.0, z, z, z, np.ones(6), np.zeros((4, 6)))
+    return kernel
 
-            _joint_law = numba.njit(cache=True)(pd_gravity_torque)
-            kernel = numba.njit(cache=True)(pd_gravity_update)
-            z = np.zeros(6)
-            kernel(np.zeros((2, 6)), np.zeros((6, 6)), 0.0, z, z, z, np.ones(6), np.zeros((4, 6)))
-            _kernel = kernel
-    return _kernel
+
+update_kernel = backend.LazyKernel(_build_update_kernel)
 
 
 #: The control laws the controller can run (its ``law`` parameter).
@@ -164,27 +158,20 @@ def computed_torque_update(pv, state, coeffs, t, kp, kd, friction, torque_limit,
 
 # fast.rnea_one as computed_torque_update calls it: set (and compiled with it) by computed_torque_kernel().
 _rnea_one = None
-_ct_kernel = _UNSET
 
 
-def computed_torque_kernel():
+def _build_computed_torque_kernel(fast, njit):
     """``computed_torque_update`` compiled with numba (cached on disk), or None without numba
     (then use the numpy reference ``computed_torque``). The first call compiles it (or loads it
     from the cache) and runs it once, as ``update_kernel`` does.
     """
-    global _ct_kernel, _rnea_one
-    if _ct_kernel is _UNSET:
-        fast = backend.kernels()
-        if fast is None:
-            _ct_kernel = None
-        else:
-            import numba
+    global _rnea_one
+    _rnea_one = fast.rnea_one
+    kernel = njit(computed_torque_update)
+    z = np.zeros(6)
+    pv = np.zeros(fast.PACKED_SIZE)
+    kernel(pv, np.zeros((2, 6)), np.zeros((6, 6)), 0.0, z, z, z, np.ones(6), np.zeros((4, 6)), np.zeros((2, 6)))
+    return kernel
 
-            _rnea_one = fast.rnea_one
-            kernel = numba.njit(cache=True)(computed_torque_update)
-            z = np.zeros(6)
-            pv = np.zeros(fast.PACKED_SIZE)
-            kernel(pv, np.zeros((2, 6)), np.zeros((6, 6)), 0.0, z, z, z, np.ones(6), np.zeros((4, 6)),
-                   np.zeros((2, 6)))
-            _ct_kernel = kernel
-    return _ct_kernel
+
+computed_torque_kernel = backend.LazyKernel(_build_computed_torque_kernel)

@@ -22,8 +22,6 @@ DONE, NOT_CONVERGED, SINGULAR, NOT_FINITE = 0, 1, 2, 3
 #: det(Jv Jv^T) below this [m^6] is treated as a singular configuration.
 SINGULAR_DET = 1e-12
 
-_UNSET = object()
-_compiled = _UNSET
 _position_and_jv = None  # fast.position_and_jv once compiled (a global the kernel calls)
 
 
@@ -123,17 +121,12 @@ def _closed_loop_line(pv, q_mid, q_range, x_des, xdot_des, null_weight, q_start,
     return DONE, n_samples, total_refine
 
 
-def kernel():
+def _build_kernel(fast, njit):
     """The compiled ``_closed_loop_line(pv, ...)`` (pv = ``fast.pack(params)``), or None."""
-    global _compiled, _position_and_jv
-    if _compiled is _UNSET:
-        fast = backend.kernels()
-        if fast is None:
-            _compiled = None
-        else:
-            import numba
+    global _position_and_jv, _pinv_times
+    _position_and_jv = fast.position_and_jv
+    _pinv_times = njit(_pinv_times)
+    return njit(_closed_loop_line)
 
-            _position_and_jv = fast.position_and_jv
-            globals()["_pinv_times"] = numba.njit(cache=True)(_pinv_times)
-            _compiled = numba.njit(cache=True)(_closed_loop_line)
-    return _compiled
+
+kernel = backend.LazyKernel(_build_kernel)

@@ -122,7 +122,7 @@ def test_computed_torque_kernel_equals_the_reference(params, compiled):
 
 def test_without_numba_there_is_no_computed_torque_kernel(monkeypatch):
     monkeypatch.setattr(control_law.backend, "_kernels", None)
-    monkeypatch.setattr(control_law, "_ct_kernel", control_law._UNSET)
+    monkeypatch.setattr(computed_torque_kernel, "_kernel", control_law.backend._UNSET)
     assert computed_torque_kernel() is None
 
 

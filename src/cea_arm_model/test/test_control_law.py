@@ -76,5 +76,5 @@ def test_kernel_torque_is_bit_identical_given_the_same_desired_state():
 
 def test_without_numba_there_is_no_kernel(monkeypatch):
     monkeypatch.setattr(control_law.backend, "_kernels", None)
-    monkeypatch.setattr(control_law, "_kernel", control_law._UNSET)
+    monkeypatch.setattr(update_kernel, "_kernel", control_law.backend._UNSET)
     assert update_kernel() is None

@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from .processes import DOMAIN_RANGE, ProcessGroup, acquire_domain_id, ros_environment  # noqa: F401
+from .processes import ProcessGroup, acquire_domain_id, ros_environment
 
 
 @pytest.fixture
