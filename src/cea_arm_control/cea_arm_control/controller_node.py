@@ -45,9 +45,10 @@ from trajectory_msgs.msg import JointTrajectory
 
 from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
-from cea_arm_ros import qos
+from cea_arm_ros import qos, realtime
 from cea_arm_ros.messages import JointStateDecoder, to_ns
 from cea_arm_ros.polled import SerializedTaker, detached_subscription
+from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
 from cea_arm_ros import node_main
@@ -97,6 +98,8 @@ def parameter_spec(arm) -> ParameterSpec:
         *threshold_parameters(THRESHOLDS),
         Param("max_trajectory_points", int, 200_000, "A joint_trajectory with more points is refused (its segments "
               "take 288 bytes of memory per point) [points]", range=(1, 10_000_000)),
+        *realtime_parameters("the control thread (the executor's, which answers joint_states; the trajectory "
+                             "intake and DDS threads stay on the normal scheduler)", deadlines=False, lock_memory=False),
         Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
               "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
               "is 176 to 184 bytes)", range=(64, 2_000_000_000)),
@@ -157,6 +160,13 @@ class ControllerNode(Node):
         sys.setswitchinterval(SWITCH_INTERVAL)
         self._intake = threading.Thread(target=self._intake_loop, name="trajectory_intake", daemon=True)
         self._intake.start()
+        # This thread runs the executor (node_main.run), so the state callbacks. Set after the
+        # intake thread and the DDS threads exist: they keep the normal scheduler (a thread
+        # inherits its creator's), and cannot delay an answer while they take, reassemble or
+        # build a long trajectory (bench_trajectory_intake.py).
+        self.realtime = realtime.apply_to_current_thread(settings_from(values, whole_process=False))
+        for line in self.realtime.report:
+            self.get_logger().info("control thread: " + line)
         self.get_logger().info(
             f"ready: law={self.law.name} kp={self.law.kp.tolist()} kd={self.law.kd.tolist()} "
             f"torque_limits={self.law.torque_limits.tolist()} state_timeout={self.state_timeout} s, {model}")
@@ -326,6 +336,7 @@ class ControllerNode(Node):
         self.command_pub.publish(cmd)
         self.error_pub.publish(err)
         t_published = time.perf_counter_ns()
+        self.realtime.after_deadline_work(time.monotonic())  # a GC pass, if due, once both are out
         self.compute_times.add(t_computed - t_start)
         self.compute_cpu_times.add(cpu_computed - cpu_start)
         self.callback_times.add(t_published - t_start)
@@ -380,6 +391,7 @@ class ControllerNode(Node):
                 f"updates: {self.updates}; saturated updates per joint: {self.saturation_counts.tolist()}"]
 
     def destroy_node(self):
+        self.realtime.close()
         self._intake_running = False
         self._intake.join(timeout=2.0)
         if not self._intake.is_alive():

@@ -6,8 +6,6 @@ the trajectory semantics can be checked instant by instant. Expected values come
 the interpolation identities (linear segment), the model's G(q) and the gains set.
 """
 
-import os
-
 import numpy as np
 import pytest
 
@@ -240,8 +238,8 @@ def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, fee
     assert ctl.running
 
 
-# Timing on 2 shared cores: a loaded machine can stall any answer; a failed run is tried again
-# (a controller that reads the trajectory on its control thread fails every run by far).
+# Timing on 2 shared cores: K is wide (a loaded machine stalls any answer now and then); a
+# controller that reads the trajectory on its control thread fails it by far (about 4.5 s).
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder, cdr_writer, ros_domain_id):
@@ -278,18 +276,25 @@ def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder
         return np.array(out)
 
     baseline = answer_times(1, 400)
-    if os.environ.get("EXP_SAME_PARTICIPANT"):
-        feeder.trajectory_pub.publish(data)
-    else:
-        planner = TestNode(ros_domain_id, "cea_arm_test_planner")
+    # Published from a participant of its own, as the planner's process does in the stack. From
+    # the feeder's participant the 18 MB would fill its shared-memory segment, and the next
+    # state could not go out until Fast DDS's reliable repair: answers stalled 2.4-2.6 s in
+    # about 1 run in 3 (src/cea_arm_control/README.md, "Trajectory intake").
+    planner = TestNode(ros_domain_id, "cea_arm_test_planner")
+    try:
         pub = planner.node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
         assert planner.spin_until(lambda: pub.get_subscription_count() > 0, 20.0)
         pub.publish(data)
-    during = answer_times(1000, 5000, until=lambda: "accepted trajectory: 100000 points" in ctl.log_text())
+        during = answer_times(1000, 5000, until=lambda: "accepted trajectory: 100000 points" in ctl.log_text())
+    finally:
+        planner.close()
     assert "accepted trajectory: 100000 points" in ctl.log_text(), ctl.log_text()[-2000:]
     assert during.max() <= K * baseline.max(), \
         f"slowest answer {during.max() * 1e3:.1f} ms while the trajectory came, {baseline.max() * 1e3:.1f} ms before"
-    # and the trajectory is the one followed: at 1 s after its start, halfway
-    accepted_at = 1000 + len(during)
-    _, (e_pos, _) = feeder.feed((accepted_at + 1000) * MS, Q0)
-    assert np.all(e_pos > 0.0) and np.all(e_pos <= 0.1 + 1e-9)
+    # It is the one followed: queued before the log line, so the next state at the latest takes
+    # it over (stamp 0: it starts there); 1 s on, halfway along its points (q = Q0 + 0.1 s).
+    t_next = 1000 + len(during)
+    feeder.feed(t_next * MS, Q0)
+    _, (e_pos, _) = feeder.feed((t_next + 1000) * MS, Q0)
+    lo, hi = 0.1 * 50_000 / (n - 1), 0.1 * 50_050 / (n - 1)  # started at t_next, or on the state before
+    assert np.all(e_pos >= lo - 1e-9) and np.all(e_pos <= hi + 1e-9), e_pos

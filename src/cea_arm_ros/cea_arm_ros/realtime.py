@@ -22,7 +22,8 @@ What ROS real-time users give a control loop (ros2_control_node: ``thread_priori
   the deadline itself whatever ran between computing it and sleeping; ``time.sleep`` takes
   a relative delay instead. Deadlines are ``time.monotonic()`` seconds (CLOCK_MONOTONIC).
 
-``RealtimeSettings`` carries the four choices as node parameters give them, and
+``RealtimeSettings`` carries the four choices as node parameters give them
+(``realtime_parameters`` declares them, ``settings_from`` reads them), and
 ``apply_to_current_thread`` applies them from the loop thread, returning one line per
 measure (applied or refused) for the node's log.
 """
@@ -176,7 +177,7 @@ class RealtimeSettings:
     whole_process: bool = True
     lock_memory: bool = False
     gc_outside_deadlines: bool = False
-    absolute_deadlines: bool = False
+    absolute_deadlines: bool | None = False  # None: a thread that never sleeps to a deadline
 
 
 @dataclass
@@ -198,6 +199,35 @@ class RealtimeLoop:
             self.gc.restore()
 
 
+def realtime_parameters(threads: str, *, deadlines: bool, lock_memory: bool = True) -> list:
+    """The node parameters of the real-time set-up (``cea_arm_ros.parameters.Param``, read-only):
+    ``thread_priority`` (SCHED_FIFO for ``threads``, the description's words), ``lock_memory``,
+    ``gc_outside_deadlines`` and, with ``deadlines`` (a loop that sleeps), ``absolute_deadlines``."""
+    from .parameters import Param
+
+    lo, hi = PRIORITY_RANGE
+    params = [
+        Param("thread_priority", int, 50, f"SCHED_FIFO priority of {threads} ({lo}..{hi}; 0 = normal scheduler); "
+              "refused with a log line where the process may not (CAP_SYS_NICE / RLIMIT_RTPRIO)",
+              range=(0, hi), read_only=True),
+        Param("lock_memory", bool, lock_memory, "mlockall the process's current and future pages (refused with a log "
+              "line without CAP_IPC_LOCK / RLIMIT_MEMLOCK)", read_only=True),
+        Param("gc_outside_deadlines", bool, True, "garbage collector frozen and disabled, its passes run right "
+              "after a period's work instead of inside one", read_only=True),
+    ]
+    if deadlines:
+        params.append(Param("absolute_deadlines", bool, True, "sleep to each absolute deadline (clock_nanosleep "
+                            "TIMER_ABSTIME) instead of time.sleep of the remaining delay", read_only=True))
+    return params
+
+
+def settings_from(values: dict, *, whole_process: bool) -> RealtimeSettings:
+    """The ``RealtimeSettings`` of the declared ``realtime_parameters`` ``values`` (name -> value)."""
+    return RealtimeSettings(thread_priority=values["thread_priority"], whole_process=whole_process,
+                            lock_memory=values["lock_memory"], gc_outside_deadlines=values["gc_outside_deadlines"],
+                            absolute_deadlines=values.get("absolute_deadlines"))
+
+
 def apply_to_current_thread(settings: RealtimeSettings) -> RealtimeLoop:
     """Apply ``settings`` from the loop thread itself (the priority is per thread)."""
     report = [set_thread_priority(settings.thread_priority, settings.whole_process)]
@@ -206,6 +236,7 @@ def apply_to_current_thread(settings: RealtimeSettings) -> RealtimeLoop:
     report.append("garbage collector: frozen, disabled, passes between periods" if collector is not None
                   else "garbage collector: automatic (gc_outside_deadlines false)")
     clock = AbsoluteClock() if settings.absolute_deadlines else RelativeClock()
-    report.append("deadlines: clock_nanosleep TIMER_ABSTIME" if settings.absolute_deadlines
-                  else "deadlines: time.sleep(relative delay)")
+    if settings.absolute_deadlines is not None:
+        report.append("deadlines: clock_nanosleep TIMER_ABSTIME" if settings.absolute_deadlines
+                      else "deadlines: time.sleep(relative delay)")
     return RealtimeLoop(clock=clock, gc=collector, report=report)

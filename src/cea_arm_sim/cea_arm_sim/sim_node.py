@@ -40,7 +40,7 @@ from cea_arm_ros import node_main, qos, realtime
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
-from cea_arm_ros.realtime import PRIORITY_RANGE, RealtimeSettings
+from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
 STARTUP_RESEND = 10.0                         # lockstep: re-send the first state after 10 s (wall) unanswered
@@ -100,18 +100,11 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("payload_position", list[float], [0.0, 0.0, 0.0], "position [m] of the payload in the tool frame E "
               "(x, y, z)", read_only=True, validator=_check_payload_position),
         *threshold_parameters(THRESHOLDS),
-        # The realtime loop's real-time set-up (cea_arm_ros.realtime); lockstep has no loop.
-        Param("thread_priority", int, 50, f"realtime: SCHED_FIFO priority of the loop thread and the process's "
-              f"other threads ({PRIORITY_RANGE[0]}..{PRIORITY_RANGE[1]}; 0 = normal scheduler); "
-              f"refused with a log line "
-              f"where the process may not (CAP_SYS_NICE / RLIMIT_RTPRIO)", range=(0, PRIORITY_RANGE[1]),
-              read_only=True),
-        Param("lock_memory", bool, True, "realtime: mlockall the process's current and future pages (refused "
-              "with a log line without CAP_IPC_LOCK / RLIMIT_MEMLOCK)", read_only=True),
-        Param("gc_outside_deadlines", bool, True, "realtime: garbage collector frozen and disabled, its passes "
-              "run right after a period's work instead of inside one", read_only=True),
-        Param("absolute_deadlines", bool, True, "realtime: sleep to each absolute deadline (clock_nanosleep "
-              "TIMER_ABSTIME) instead of time.sleep of the remaining delay", read_only=True),
+        # The real-time set-up (cea_arm_ros.realtime): of the realtime mode's loop thread (and the
+        # process's other threads), or of the lockstep mode's executor thread, which steps the arm.
+        *realtime_parameters("the realtime loop thread and the process's other threads (they share the GIL "
+                             "with it), or in lockstep the executor's thread that steps the arm",
+                             deadlines=True),
     )
 
 
@@ -131,9 +124,7 @@ class SimNode(Node):
         self.lockstep_timeout = values["lockstep_timeout"]
         self.command_timeout = values["command_timeout"]
         self.start_subscribers = values["start_subscribers"]
-        self.realtime_settings = RealtimeSettings(
-            thread_priority=values["thread_priority"], lock_memory=values["lock_memory"],
-            gc_outside_deadlines=values["gc_outside_deadlines"], absolute_deadlines=values["absolute_deadlines"])
+        self.realtime_settings = settings_from(values, whole_process=True)
         self.context.on_shutdown(self._stop_loop)
 
         self.lock = threading.Lock()          # guards command / sim between the loop thread and callbacks
@@ -179,9 +170,17 @@ class SimNode(Node):
         self.running = True
         self.intervals = collections.deque(maxlen=600_000)  # realtime: wall time between period starts [s]
         self.missed_deadlines = 0
+        self.lockstep_realtime = None         # lockstep: the executor thread's real-time set-up
         if self.mode == "lockstep":
             self.watchdog = self.create_timer(
                 min(0.02, self.lockstep_timeout / 4), self._lockstep_watchdog, clock=self.steady)
+            # This thread runs the executor (node_main.run), which steps the arm. Its own priority
+            # only: the DDS threads, which reassemble a long trajectory for the controller's
+            # intake at the same time, must not keep it waiting (bench_trajectory_intake.py).
+            self.lockstep_realtime = realtime.apply_to_current_thread(
+                settings_from(values, whole_process=False))
+            for line in self.lockstep_realtime.report:
+                self.get_logger().info("lockstep executor thread: " + line)
         else:
             self.loop_thread = threading.Thread(target=self._realtime_loop, name="sim_realtime", daemon=True)
             self.loop_thread.start()
@@ -323,6 +322,8 @@ class SimNode(Node):
         self._advance(braked=braked)
         self._publish()
         self.published_wall = time.monotonic()
+        if self.lockstep_realtime is not None:  # the answer is on its way: the slack of the period
+            self.lockstep_realtime.after_deadline_work(self.published_wall)
 
     def _lockstep_watchdog(self) -> None:
         """The first state's start-up, then the lockstep timeout (wall clock).
@@ -453,6 +454,8 @@ class SimNode(Node):
 
     def destroy_node(self):
         self.running = False
+        if self.lockstep_realtime is not None:
+            self.lockstep_realtime.close()
         if self.loop_thread is not None:
             try:
                 self.loop_thread.join(timeout=2.0)
