@@ -12,7 +12,7 @@ load; the load average is printed with each.
 Usage: .venv/bin/python bench/bench_sim_realtime.py [SECONDS] [--load] [--configs a,b,...]
   SECONDS   wall time per configuration (default 20)
   --load    one CPU-bound process per core beside the stack for the whole run
-  --configs among: none, priority, mlock, gc, absolute, all (default: all of them, in that order)
+  --configs among: none, priority, mlock, gc, absolute, all, all_but_mlock (default: all of them, in that order)
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
 """
 
@@ -35,6 +35,7 @@ CONFIGS = {
     "gc": {"gc_outside_deadlines"},
     "absolute": {"absolute_deadlines"},
     "all": set(MEASURES),
+    "all_but_mlock": set(MEASURES) - {"lock_memory"},
 }
 
 

@@ -68,6 +68,30 @@ def test_round_trip_and_sigint_gives_valid_file(processes, ros_node, tmp_path):
     assert res.returncode == 0 and f"Count: {n}" in res.stdout
 
 
+def test_messages_published_before_the_recorder_matched_are_recorded(processes, ros_node, tmp_path):
+    """A 1 kHz stream's writer (transient local, RECORDED_HISTORY): what it published before
+    the recorder's reader matched is in the bag too, every sequence number from 1."""
+    from mcap.reader import make_reader
+    from sensor_msgs.msg import JointState
+
+    from cea_arm_ros import qos
+
+    pub = ros_node.node.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR_WRITER)
+    before, after = 300, 200
+    _publish(ros_node, pub, before)
+    out = tmp_path / "late.mcap"
+    proc = processes.start("cea_arm_bag", "recorder", ["--ros-args", "-p", f"output:={out}"])
+    assert ros_node.spin_until(lambda: pub.get_subscription_count() > 0, timeout=30), proc.log_text()
+    _publish(ros_node, pub, after)
+    time.sleep(1.0)
+    os.killpg(proc.popen.pid, signal.SIGINT)
+    assert proc.popen.wait(timeout=30) == 0, proc.log_text()
+    with open(out, "rb") as fh:
+        got = [m.sequence for _s, _c, m in make_reader(fh).iter_messages(topics=["/tracking_error"])]
+    assert sorted(got) == list(range(1, before + after + 1)), (len(got), got[:3])
+    assert "published but never received" not in proc.log_text(), proc.log_text()[-2000:]
+
+
 def test_sigkill_then_recover_keeps_flushed_chunks(processes, ros_node, tmp_path):
     out = tmp_path / "killed.mcap"
     proc, pub = _start_recorder(processes, ros_node, out, ["-p", "flush_period:=0.5"])

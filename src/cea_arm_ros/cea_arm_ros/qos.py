@@ -27,7 +27,13 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   before the simulator's callback took it (then a lockstep timeout); 10000 holds 2 s of
   such a flood, through a stall of the simulator on a loaded machine.
 * ``EFFORT_COMMANDS_WRITER``, ``TRACKING_ERROR_WRITER``, ``JOINT_STATES_WRITER``: the 1 kHz
-  publishers' side, with ``RECORDED_HISTORY``.
+  publishers' side, with ``RECORDED_HISTORY``, transient local. A recorder asks for transient
+  local when every publisher of a topic offers it (rosbag2's rule), so one whose reader
+  matches a writer after that writer's first messages went out still receives them, up to
+  the history: under load the recorder's tracking_error reader matched the controller 47 ms
+  after its effort_commands reader did, and the bag missed the first 47 tracking_error
+  messages, silently (``bench/bench_recorder.py 60 --stress``). A volatile reader (the
+  controller, the planner, tests) is compatible and gets only what comes after it matched.
 * ``RECORDED_HISTORY`` (5000 samples, 5 s at 1 kHz): the writer history of the 1 kHz
   reliable streams (``*_WRITER``). A reliable keep-last writer repairs a reader only from
   its history, and a Fast DDS reader asks for a repair when a heartbeat comes (the writer's
@@ -51,14 +57,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 RECORDED_HISTORY = 5000
 
 JOINT_STATES = QoSProfile(depth=10)
-JOINT_STATES_WRITER = QoSProfile(depth=RECORDED_HISTORY)
+JOINT_STATES_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JOINT_STATES_NEWEST = QoSProfile(depth=1)
 JOINT_STATES_POLLED = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 EFFORT_COMMANDS = QoSProfile(depth=10)
 EFFORT_COMMANDS_SIM = QoSProfile(depth=10000)
-EFFORT_COMMANDS_WRITER = QoSProfile(depth=RECORDED_HISTORY)
+EFFORT_COMMANDS_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TRACKING_ERROR = QoSProfile(depth=10)
-TRACKING_ERROR_WRITER = QoSProfile(depth=RECORDED_HISTORY)
+TRACKING_ERROR_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)

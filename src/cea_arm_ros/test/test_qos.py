@@ -42,3 +42,10 @@ def test_planner_status_is_latched_and_goal_readers_are_deep():
     for goal in (qos.JOINT_GOAL, qos.CARTESIAN_GOAL):
         assert qos.GOAL_INTAKE.reliability == goal.reliability and qos.GOAL_INTAKE.durability == goal.durability
         assert qos.GOAL_INTAKE.depth > goal.depth
+
+
+@pytest.mark.parametrize("name", ("JOINT_STATES_WRITER", "EFFORT_COMMANDS_WRITER", "TRACKING_ERROR_WRITER"))
+def test_the_1khz_writers_keep_their_history_for_a_late_recorder(name):
+    profile = getattr(qos, name)
+    assert profile.depth == qos.RECORDED_HISTORY and profile.reliability == ReliabilityPolicy.RELIABLE
+    assert profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
