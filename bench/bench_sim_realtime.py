@@ -113,9 +113,9 @@ def main() -> int:
     print("| configuration | periods | p99 [ms] | max [ms] | missed | missed [%] | ratio | load avg |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        ratio = r["share"] / base["share"] if base["share"] > 0 else float("nan")
+        ratio = f"{r['share'] / base['share']:.2f}" if base["share"] > 0 else f"- ('{base['name']}' missed none)"
         print(f"| {r['name']} | {r['periods']} | {r['p99']:.3f} | {r['max']:.1f} | {r['missed']} | {r['share']:.3f} | "
-              f"{ratio:.2f} | {r['load']:.2f} |")
+              f"{ratio} | {r['load']:.2f} |")
     return 0
 
 

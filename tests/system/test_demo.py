@@ -48,7 +48,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law):
     rep = load_report_scenario()
     bag = sysh.read_bag(bags[0])
     assert {"/joint_states", "/tracking_error", "/joint_trajectory", "/cartesian_goal", "/clock",
-            "/arm_markers", "/robot_description"} <= set(bag)
+            "/arm_markers", "/robot_description", "/diagnostics"} <= set(bag)
     t, q = sysh.joint_rows(bag["/joint_states"])
     _, tau = sysh.joint_rows(bag["/joint_states"], "effort")
     _, err = sysh.joint_rows(bag["/tracking_error"])

@@ -15,7 +15,8 @@ from cea_arm_model import load_params
 LAYOUT = Path(__file__).resolve().parents[1] / "foxglove" / "cea_arm_layout.json"
 SAMPLE_BAG = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
 #: The view's topics (arm_markers): the sample run has them, as every demo bag.
-VIEW_TOPICS = {"/arm_markers": "visualization_msgs/msg/MarkerArray", "/robot_description": "std_msgs/msg/String"}
+VIEW_TOPICS = {"/arm_markers": "visualization_msgs/msg/MarkerArray", "/robot_description": "std_msgs/msg/String",
+               "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
 PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+)\.(?P<field>[a-z_]+)\[(?P<index>\d+)\]$")
 
 
@@ -45,7 +46,15 @@ def layout():
 def test_every_panel_is_laid_out_and_configured(layout):
     ids = leaves(layout["layout"])
     assert sorted(ids) == sorted(layout["configById"])
-    assert {i.split("!")[0] for i in ids} == {"3D", "Plot"}
+    assert {i.split("!")[0] for i in ids} == {"3D", "Plot", "DiagnosticSummary"}
+
+
+def test_diagnostics_panel_reads_the_stacks_health_topic(layout):
+    """Foxglove's diagnostics summary (panel type DiagnosticSummary) on /diagnostics, which
+    the demo's bag records (every node's 1 Hz status, cea_arm_ros.diagnostics)."""
+    (panel,) = [c for i, c in layout["configById"].items() if i.startswith("DiagnosticSummary!")]
+    assert panel["topicToRender"] == "/diagnostics" and panel["minLevel"] == 0
+    assert demo_topics()["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
 
 
 def test_3d_panel_shows_the_markers_in_base(layout):

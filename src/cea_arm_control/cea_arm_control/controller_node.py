@@ -99,7 +99,8 @@ def parameter_spec(arm) -> ParameterSpec:
         Param("max_trajectory_points", int, 200_000, "A joint_trajectory with more points is refused (its segments "
               "take 288 bytes of memory per point) [points]", range=(1, 10_000_000)),
         *realtime_parameters("the control thread (the executor's, which answers joint_states; the trajectory "
-                             "intake and DDS threads stay on the normal scheduler)", deadlines=False, lock_memory=False),
+                             "intake and DDS threads stay on the normal scheduler); 0 by default, see the README",
+                             deadlines=False, priority=0, lock_memory=False),
         Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
               "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
               "is 176 to 184 bytes)", range=(64, 2_000_000_000)),
@@ -162,8 +163,7 @@ class ControllerNode(Node):
         self._intake.start()
         # This thread runs the executor (node_main.run), so the state callbacks. Set after the
         # intake thread and the DDS threads exist: they keep the normal scheduler (a thread
-        # inherits its creator's), and cannot delay an answer while they take, reassemble or
-        # build a long trajectory (bench_trajectory_intake.py).
+        # inherits its creator's).
         self.realtime = realtime.apply_to_current_thread(settings_from(values, whole_process=False))
         for line in self.realtime.report:
             self.get_logger().info("control thread: " + line)

@@ -199,25 +199,28 @@ class RealtimeLoop:
             self.gc.restore()
 
 
-def realtime_parameters(threads: str, *, deadlines: bool, lock_memory: bool = True) -> list:
+def realtime_parameters(threads: str, *, deadlines: bool, priority: int = 50, lock_memory: bool = True,
+                        prefix: str = "") -> list:
     """The node parameters of the real-time set-up (``cea_arm_ros.parameters.Param``, read-only):
-    ``thread_priority`` (SCHED_FIFO for ``threads``, the description's words), ``lock_memory``,
-    ``gc_outside_deadlines`` and, with ``deadlines`` (a loop that sleeps), ``absolute_deadlines``."""
+    ``thread_priority`` (SCHED_FIFO for ``threads``, the description's words; default
+    ``priority``), ``lock_memory`` (default ``lock_memory``), ``gc_outside_deadlines`` and, with
+    ``deadlines`` (a loop that sleeps), ``absolute_deadlines``; ``prefix`` starts each description."""
     from .parameters import Param
 
     lo, hi = PRIORITY_RANGE
     params = [
-        Param("thread_priority", int, 50, f"SCHED_FIFO priority of {threads} ({lo}..{hi}; 0 = normal scheduler); "
-              "refused with a log line where the process may not (CAP_SYS_NICE / RLIMIT_RTPRIO)",
+        Param("thread_priority", int, priority, f"{prefix}SCHED_FIFO priority of {threads} ({lo}..{hi}; 0 = normal "
+              "scheduler); refused with a log line where the process may not (CAP_SYS_NICE / RLIMIT_RTPRIO)",
               range=(0, hi), read_only=True),
-        Param("lock_memory", bool, lock_memory, "mlockall the process's current and future pages (refused with a log "
-              "line without CAP_IPC_LOCK / RLIMIT_MEMLOCK)", read_only=True),
-        Param("gc_outside_deadlines", bool, True, "garbage collector frozen and disabled, its passes run right "
-              "after a period's work instead of inside one", read_only=True),
+        Param("lock_memory", bool, lock_memory, f"{prefix}mlockall the process's current and future pages (refused "
+              "with a log line without CAP_IPC_LOCK / RLIMIT_MEMLOCK)", read_only=True),
+        Param("gc_outside_deadlines", bool, True, f"{prefix}garbage collector frozen and disabled, its passes run "
+              "right after a period's work instead of inside one", read_only=True),
     ]
     if deadlines:
-        params.append(Param("absolute_deadlines", bool, True, "sleep to each absolute deadline (clock_nanosleep "
-                            "TIMER_ABSTIME) instead of time.sleep of the remaining delay", read_only=True))
+        params.append(Param("absolute_deadlines", bool, True, f"{prefix}sleep to each absolute deadline "
+                            "(clock_nanosleep TIMER_ABSTIME) instead of time.sleep of the remaining delay",
+                            read_only=True))
     return params
 
 

@@ -100,11 +100,9 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("payload_position", list[float], [0.0, 0.0, 0.0], "position [m] of the payload in the tool frame E "
               "(x, y, z)", read_only=True, validator=_check_payload_position),
         *threshold_parameters(THRESHOLDS),
-        # The real-time set-up (cea_arm_ros.realtime): of the realtime mode's loop thread (and the
-        # process's other threads), or of the lockstep mode's executor thread, which steps the arm.
-        *realtime_parameters("the realtime loop thread and the process's other threads (they share the GIL "
-                             "with it), or in lockstep the executor's thread that steps the arm",
-                             deadlines=True),
+        # The realtime loop's real-time set-up (cea_arm_ros.realtime); lockstep has no loop.
+        *realtime_parameters("the loop thread and the process's other threads (they share the GIL with it)",
+                             deadlines=True, prefix="realtime: "),
     )
 
 
@@ -170,17 +168,9 @@ class SimNode(Node):
         self.running = True
         self.intervals = collections.deque(maxlen=600_000)  # realtime: wall time between period starts [s]
         self.missed_deadlines = 0
-        self.lockstep_realtime = None         # lockstep: the executor thread's real-time set-up
         if self.mode == "lockstep":
             self.watchdog = self.create_timer(
                 min(0.02, self.lockstep_timeout / 4), self._lockstep_watchdog, clock=self.steady)
-            # This thread runs the executor (node_main.run), which steps the arm. Its own priority
-            # only: the DDS threads, which reassemble a long trajectory for the controller's
-            # intake at the same time, must not keep it waiting (bench_trajectory_intake.py).
-            self.lockstep_realtime = realtime.apply_to_current_thread(
-                settings_from(values, whole_process=False))
-            for line in self.lockstep_realtime.report:
-                self.get_logger().info("lockstep executor thread: " + line)
         else:
             self.loop_thread = threading.Thread(target=self._realtime_loop, name="sim_realtime", daemon=True)
             self.loop_thread.start()
@@ -322,8 +312,6 @@ class SimNode(Node):
         self._advance(braked=braked)
         self._publish()
         self.published_wall = time.monotonic()
-        if self.lockstep_realtime is not None:  # the answer is on its way: the slack of the period
-            self.lockstep_realtime.after_deadline_work(self.published_wall)
 
     def _lockstep_watchdog(self) -> None:
         """The first state's start-up, then the lockstep timeout (wall clock).
@@ -454,8 +442,6 @@ class SimNode(Node):
 
     def destroy_node(self):
         self.running = False
-        if self.lockstep_realtime is not None:
-            self.lockstep_realtime.close()
         if self.loop_thread is not None:
             try:
                 self.loop_thread.join(timeout=2.0)
