@@ -278,6 +278,11 @@ class Recorder(Node):
             if self.gaps.missed:
                 self.get_logger().warning("messages published but never received: " + ", ".join(
                     f"{t} {n}" for t, n in sorted(self.gaps.missed.items())))
+            if self.gaps.before_first:
+                self.get_logger().info(
+                    "not in the bag, published before the first message it received from their writer "
+                    "(the recording began mid-stream, or the writer kept no history for a reader that matched "
+                    "late): " + ", ".join(f"{t} {n}" for t, n in sorted(self.gaps.before_first.items())))
         super().destroy_node()
 
 

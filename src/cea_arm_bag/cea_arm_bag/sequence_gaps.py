@@ -5,7 +5,10 @@ A DDS writer numbers its samples 1, 2, 3, ...; the number comes with each messag
 ``b > a + 1`` means ``b - a - 1`` messages were published but never reached the reader.
 With several publishers the numbers of different writers interleave (the info does not say
 which writer sent a message), so such topics are not judged; a number that goes back means
-a new writer (a restarted publisher) and starts the count again.
+a new writer (a restarted publisher) and starts the count again. A first number above 1
+(``before_first``) counts the messages a writer sent before the first one the reader got:
+not a loss of the recording (it began mid-stream, or its reader matched late and the
+writer, volatile or with a shorter history, kept nothing for it), but said too.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ class SequenceGaps:
     def __init__(self):
         self.last: dict[str, int] = {}
         self.missed: dict[str, int] = {}
+        self.before_first: dict[str, int] = {}  # per topic: published before the first received
 
     def observe(self, topic: str, sequence: int, single_writer: bool) -> int:
         """Note ``sequence`` [1..] of a message of ``topic``; returns how many were missed just before it."""
@@ -26,6 +30,8 @@ class SequenceGaps:
         last = self.last.get(topic)
         self.last[topic] = sequence
         if last is None or sequence <= last:
+            if sequence > 1:  # a writer's first message seen here, not its first one
+                self.before_first[topic] = self.before_first.get(topic, 0) + sequence - 1
             return 0
         missed = sequence - last - 1
         if missed:

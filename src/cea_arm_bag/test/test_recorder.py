@@ -68,15 +68,18 @@ def test_round_trip_and_sigint_gives_valid_file(processes, ros_node, tmp_path):
     assert res.returncode == 0 and f"Count: {n}" in res.stdout
 
 
-def test_messages_published_before_the_recorder_matched_are_recorded(processes, ros_node, tmp_path):
+@pytest.mark.parametrize("writer", ["TRACKING_ERROR_WRITER", "volatile"])
+def test_messages_published_before_the_recorder_matched_are_recorded(processes, ros_node, tmp_path, writer):
     """A 1 kHz stream's writer (transient local, RECORDED_HISTORY): what it published before
-    the recorder's reader matched is in the bag too, every sequence number from 1."""
+    the recorder's reader matched is in the bag too, every sequence number from 1. A volatile
+    writer keeps nothing for a late reader: the recorder says how many it never saw."""
     from mcap.reader import make_reader
     from sensor_msgs.msg import JointState
 
     from cea_arm_ros import qos
 
-    pub = ros_node.node.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR_WRITER)
+    profile = qos.TRACKING_ERROR_WRITER if writer != "volatile" else qos.with_depth(qos.TRACKING_ERROR, 5000)
+    pub = ros_node.node.create_publisher(JointState, "tracking_error", profile)
     before, after = 300, 200
     _publish(ros_node, pub, before)
     out = tmp_path / "late.mcap"
@@ -87,9 +90,16 @@ def test_messages_published_before_the_recorder_matched_are_recorded(processes, 
     os.killpg(proc.popen.pid, signal.SIGINT)
     assert proc.popen.wait(timeout=30) == 0, proc.log_text()
     with open(out, "rb") as fh:
-        got = [m.sequence for _s, _c, m in make_reader(fh).iter_messages(topics=["/tracking_error"])]
-    assert sorted(got) == list(range(1, before + after + 1)), (len(got), got[:3])
-    assert "published but never received" not in proc.log_text(), proc.log_text()[-2000:]
+        got = sorted(m.sequence for _s, _c, m in make_reader(fh).iter_messages(topics=["/tracking_error"]))
+    log = proc.log_text()
+    assert "published but never received" not in log, log[-2000:]
+    if writer == "volatile":
+        assert got == list(range(before + 1, before + after + 1)), (len(got), got[:3])
+        assert "published before the first message it received from their writer" in log and \
+            f"/tracking_error {before}" in log, log[-2000:]
+    else:
+        assert got == list(range(1, before + after + 1)), (len(got), got[:3])
+        assert "published before the first message" not in log, log[-2000:]
 
 
 def test_sigkill_then_recover_keeps_flushed_chunks(processes, ros_node, tmp_path):

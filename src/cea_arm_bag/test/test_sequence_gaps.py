@@ -10,6 +10,7 @@ def test_contiguous_numbers_miss_nothing_and_a_jump_counts_the_hole():
     assert gaps.observe("/a", 12, True) == 0
     assert gaps.observe("/a", 20, True) == 7
     assert gaps.missed == {"/a": 10}
+    assert gaps.before_first == {"/a": 4}  # 1..4 went out before the first one seen
 
 
 def test_topics_are_independent_and_a_restarted_writer_starts_again():
@@ -20,6 +21,7 @@ def test_topics_are_independent_and_a_restarted_writer_starts_again():
     assert gaps.observe("/a", 1, True) == 0  # a new writer numbers from 1 again
     assert gaps.observe("/a", 2, True) == 0
     assert gaps.missed == {}
+    assert gaps.before_first == {"/b": 100}  # /a's writers were seen from their first message
 
 
 def test_topics_with_several_writers_or_no_numbers_are_not_judged():
