@@ -121,3 +121,29 @@ def test_apply_reports_one_line_per_measure():
         assert isinstance(loop.clock, realtime.RelativeClock) and loop.gc is None
     finally:
         loop.close()
+
+
+def test_a_thread_that_never_sleeps_to_a_deadline_gets_no_deadline_line():
+    loop = realtime.apply_to_current_thread(realtime.RealtimeSettings(absolute_deadlines=None))
+    try:
+        assert len(loop.report) == 3 and not any(line.startswith("deadlines") for line in loop.report)
+    finally:
+        loop.close()
+
+
+def test_parameters_and_the_settings_they_give():
+    loop_params = {p.name: p for p in realtime.realtime_parameters("the loop", deadlines=True, prefix="realtime: ")}
+    assert list(loop_params) == ["thread_priority", "lock_memory", "gc_outside_deadlines", "absolute_deadlines"]
+    assert all(p.read_only and p.description.startswith("realtime: ") for p in loop_params.values())
+    assert loop_params["thread_priority"].default == 50 and loop_params["thread_priority"].range == (0, 99)
+    assert "the loop" in loop_params["thread_priority"].description
+    thread_params = {p.name: p for p in realtime.realtime_parameters("x", deadlines=False, priority=0,
+                                                                     lock_memory=False)}
+    assert list(thread_params) == ["thread_priority", "lock_memory", "gc_outside_deadlines"]
+    values = {name: p.default for name, p in thread_params.items()}
+    assert realtime.settings_from(values, whole_process=False) == realtime.RealtimeSettings(
+        thread_priority=0, whole_process=False, lock_memory=False, gc_outside_deadlines=True,
+        absolute_deadlines=None)
+    values = {name: p.default for name, p in loop_params.items()}
+    assert realtime.settings_from(values, whole_process=True).absolute_deadlines is True
+
