@@ -6,6 +6,10 @@ The workspace's root conftest.py already provides ``ros_domain_id``, ``ros_env``
 
 from __future__ import annotations
 
+import os
+import shutil
+import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -131,3 +135,85 @@ def sysh():
         JOINTS=JOINTS, stamp_s=stamp_s, duration_s=duration_s, read_bag=read_bag_rosbags,
         joint_rows=joint_rows, node_names=node_names, wait_nodes=wait_nodes, start_stack=start_stack,
         wait_pipeline=wait_pipeline, wait_recording=wait_recording)
+
+
+#: RTPS over UDP: DDS's well-known ports start at 7400.
+RTPS_FILTER = "udp and portrange 7400-7999"
+
+
+def _interfaces_up() -> list:
+    """The machine's non-loopback interfaces that are up (/sys/class/net): an interface that is
+    down carries no traffic at all (and tcpdump cannot open it)."""
+    root = "/sys/class/net"
+    names = sorted(os.listdir(root)) if os.path.isdir(root) else []
+
+    def up(name):
+        try:
+            with open(os.path.join(root, name, "operstate")) as fh:
+                return fh.read().strip() != "down"
+        except OSError:
+            return True
+
+    return [n for n in names if n != "lo" and up(n)]
+
+
+class OffMachineCapture:
+    """tcpdump of RTPS on every non-loopback interface, from ``start`` to ``packets``.
+
+    ``skip_reason`` says why nothing can be captured (no tcpdump, no interface, no right to
+    capture). ``demos`` counts the demo runs made while it captured (test_demo adds to it), so
+    test_no_network judges those instead of running a demo of its own.
+    """
+
+    def __init__(self, folder: Path):
+        self.folder, self.captures, self.demos, self.skip_reason = folder, [], 0, None
+
+    def start(self) -> None:
+        tcpdump = shutil.which("tcpdump")
+        interfaces = _interfaces_up()
+        if tcpdump is None:
+            self.skip_reason = "tcpdump is not installed: cannot capture traffic (install it to run this check)"
+            return
+        if not interfaces:
+            self.skip_reason = "no non-loopback network interface on this machine: nothing can leave it"
+            return
+        self.tcpdump = tcpdump
+        for name in interfaces:
+            out = self.folder / f"{name}.pcap"
+            proc = subprocess.Popen([tcpdump, "-i", name, "-n", "-U", "-w", str(out), RTPS_FILTER],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            self.captures.append((name, out, proc))
+        time.sleep(1.0)
+        for name, _, proc in self.captures:
+            if proc.poll() is not None:
+                err = proc.stderr.read().decode(errors="replace")
+                self.stop()
+                self.skip_reason = f"tcpdump cannot capture on {name} (needs CAP_NET_RAW): {err.strip()[:200]}"
+                return
+
+    def stop(self) -> None:
+        for _, _, proc in self.captures:
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                proc.wait(timeout=10)
+
+    def packets(self) -> dict:
+        """{interface: [packet lines]} captured so far (the captures are stopped first)."""
+        self.stop()
+        out = {}
+        for name, path, _ in self.captures:
+            read = subprocess.run([self.tcpdump, "-n", "-r", str(path)], capture_output=True, text=True,
+                                  timeout=60)
+            out[name] = [line for line in read.stdout.splitlines() if line.strip()]
+        return out
+
+
+@pytest.fixture(scope="session")
+def off_machine_capture(tmp_path_factory):
+    """An ``OffMachineCapture`` running from the first system test that asks for it to the end."""
+    capture = OffMachineCapture(tmp_path_factory.mktemp("off_machine_capture"))
+    capture.start()
+    try:
+        yield capture
+    finally:
+        capture.stop()

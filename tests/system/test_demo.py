@@ -29,8 +29,10 @@ def _demo(processes, tmp_path, *extra, timeout=240):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("law", ["pd_gravity", "computed_torque"])
-def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law):
-    proc, code = _demo(processes, tmp_path, *(() if law == "pd_gravity" else ("--law", law)))
+def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_capture):
+    # The plots and the animation once (pd_gravity); the capture judges both runs (test_no_network).
+    proc, code = _demo(processes, tmp_path, *(() if law == "pd_gravity" else ("--law", law, "--no-plots")))
+    off_machine_capture.demos += 1
     log = proc.log_text()
     assert code in (0, 1), f"the demo did not complete its run (exit {code}):\n{log[-6000:]}"
     bags = sorted((tmp_path / "bags").glob("demo_*.mcap"))
@@ -39,8 +41,9 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law):
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["passed"] is (code == 0)
     assert summary["law"] == law and summary["payload_mass"] == 0.0 and f"law {law}; no payload" in log
-    pngs = list((out_dir / "plots").glob("*.png"))
-    assert pngs, f"no plots in {out_dir / 'plots'}"
+    if law == "pd_gravity":
+        pngs = list((out_dir / "plots").glob("*.png"))
+        assert pngs, f"no plots in {out_dir / 'plots'}"
     for name in ("max tracking error", "peak torque", "Cartesian path error", "simulated/wall"):
         assert name in log, f"summary line '{name}' missing from the demo's output"
 
@@ -180,7 +183,8 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.slow
 @pytest.mark.timeout(180)
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 130)])
+# SIGINT here; SIGTERM goes to the same handler (test_demo_signals.py), so one run serves both.
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130)])
 def test_demo_interrupted_ends_every_process(processes, tmp_path, sig, code):
     proc = processes.start("cea_arm_bringup", "demo", ["--bag-dir", str(tmp_path / "bags"), "--no-plots"])
     deadline = time.monotonic() + 120

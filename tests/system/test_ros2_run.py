@@ -90,10 +90,12 @@ def test_every_executable_runs_from_a_fresh_colcon_install(fresh_install, monkey
 
     # CLIs: --help answers with a usage text and exit status 0.
     env = ros_environment(ros_domain_id, base=run_env)
-    for key in CLIS:
-        done = subprocess.run([str(paths[key]), "--help"], env=env, capture_output=True, text=True, timeout=120)
-        assert done.returncode == 0, f"{key} --help exited {done.returncode}: {done.stderr[-2000:]}"
-        assert "usage" in done.stdout.lower(), f"{key} --help printed no usage:\n{done.stdout[:500]}"
+    helps = {key: subprocess.Popen([str(paths[key]), "--help"], env=env, stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True) for key in CLIS}  # all at once
+    for key, proc in helps.items():
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, f"{key} --help exited {proc.returncode}: {err[-2000:]}"
+        assert "usage" in out.lower(), f"{key} --help printed no usage:\n{out[:500]}"
 
     # Nodes: all four at once (recording a tiny bag), up in the graph, then SIGINT -> exit 0.
     bag = tmp_path / "tiny.mcap"

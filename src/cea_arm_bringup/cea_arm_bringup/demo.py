@@ -564,6 +564,15 @@ def _interrupts_at_safe_points():
         raise KeyboardInterrupt
 
 
+#: The signals that end the demo with EXIT_INTERRUPTED.
+INTERRUPTS = (signal.SIGINT, signal.SIGTERM)
+
+
+def _install_signal_handlers() -> None:
+    for signum in INTERRUPTS:
+        signal.signal(signum, _raise_interrupt)
+
+
 def main(argv=None) -> int:
     from rclpy.utilities import remove_ros_args
 
@@ -573,8 +582,7 @@ def main(argv=None) -> int:
     if "--ros-args" in argv:
         ros_args = [a for a in argv[argv.index("--ros-args") + 1:] if a not in ("--ros-args", "--")]
     args = build_parser().parse_args(own)
-    signal.signal(signal.SIGINT, _raise_interrupt)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    _install_signal_handlers()
     try:
         code = run(args, ros_args)
     except KeyboardInterrupt:

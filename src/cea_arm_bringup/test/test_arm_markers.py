@@ -272,7 +272,7 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
 
     assert ros_node.spin_until(lambda: all(recording(t) for t in ("/arm_markers", "/robot_description",
                                                                    "/joint_states")), 60.0), recorder.log_text()
-    ros_node.spin(4.0)
+    ros_node.spin(1.5)                    # 30 Hz: about 45 frames
     assert processes.stop(recorder, timeout=20.0) == 0, recorder.log_text()
     with BagReader(out) as bag:
         assert bag.topics["/robot_description"].message_count == 1

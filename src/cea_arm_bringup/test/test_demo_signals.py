@@ -78,3 +78,15 @@ def test_outside_the_ros_phase_a_signal_raises_at_once():
     with pytest.raises(KeyboardInterrupt):
         demo._raise_interrupt(signal.SIGINT, None)
     assert not demo._Interrupt.pending
+
+
+def test_sigint_and_sigterm_both_go_to_the_demos_handler():
+    """The system test interrupts a running demo with SIGINT; SIGTERM takes the same path."""
+    before = {signum: signal.getsignal(signum) for signum in demo.INTERRUPTS}
+    try:
+        demo._install_signal_handlers()
+        assert set(demo.INTERRUPTS) == {signal.SIGINT, signal.SIGTERM}
+        assert all(signal.getsignal(signum) is demo._raise_interrupt for signum in demo.INTERRUPTS)
+    finally:
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
