@@ -169,9 +169,20 @@ def test_log_time_under_use_sim_time_is_the_newest_clock_received_before(process
     assert proc.popen.wait(timeout=30) == 0, proc.log_text()
     states = _read_times(out, "/joint_states")
     assert len(states) == n
+    # The newest /clock *received* before each state: the one sent just before it, unless a
+    # loaded machine delivered that (best effort) /clock after the (reliable) state, 0.5 ms
+    # apart on two topics; then an earlier one, never a later one.
+    exact = 0
+    previous = base
     for i, (log_time, _pub, data) in enumerate(states):
         assert deserialize_message(data, JointState).position[0] == float(i)
-        assert log_time == base + i * 1_000_000, f"state {i}: logged at {log_time}, sent after clock {base + i * 10**6}"
+        sent_after = base + i * 1_000_000
+        assert base <= log_time <= sent_after and (log_time - base) % 1_000_000 == 0, \
+            f"state {i}: logged at {log_time}, sent after clock {sent_after}"
+        assert log_time >= previous, f"state {i}: log time went back from {previous} to {log_time}"
+        previous = log_time
+        exact += log_time == sent_after
+    assert exact >= 0.9 * n, f"only {exact} of {n} states logged at the clock sent just before them"
     clocks = _read_times(out, "/clock")
     assert clocks, "/clock was not recorded"
     for log_time, _pub, data in clocks:
