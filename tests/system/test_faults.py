@@ -142,13 +142,27 @@ def test_controller_killed_lockstep_brakes_and_advances(processes, ros_node, tmp
     bag = sysh.read_bag(bag_path)
     t_bag, q_bag = sysh.joint_rows(bag["/joint_states"])
     assert t_bag[-1] > t_kill, "the recorder missed the states after the kill"
+    # The simulator's own count of the periods it answered: its status once it has timed out.
+    # (The bag's last command is not that count: a recorder that matched the controller late
+    # is still receiving its transient-local history when the SIGKILL comes, and a dead
+    # writer cannot send the rest; src/cea_arm_bag/doc/recorder.md, "Losses".)
+    sim_values = [{kv.key: kv.value for kv in status.values}
+                  for _, msg in bag["/diagnostics"] for status in msg.status
+                  if status.name == "/cea_arm_sim: simulation"]
+    timed_out = [v for v in sim_values if int(v["lockstep_timeouts"]) > 0]
+    assert timed_out, f"no simulator status after the kill in {len(sim_values)} recorded"
+    answered = int(timed_out[-1]["commands_accepted"])  # commands stamped 0 .. answered - 1 periods
     t_cmd, _ = sysh.joint_rows(bag["/effort_commands"], "effort")
-    after = t_bag > t_cmd[-1] + 0.0015  # states of periods that had no answer
-    assert after.sum() > 5, f"only {after.sum()} states recorded after the last command"
+    assert len(t_cmd) and t_cmd[-1] <= (answered - 1) * 1e-3 + 1e-9, "a recorded command the simulator did not count"
+    after = t_bag > answered * 1e-3 + 0.0005  # states that end an unanswered period
+    assert after.sum() > 5, f"only {after.sum()} states recorded after the last answered period"
     _, qdot_bag = sysh.joint_rows(bag["/joint_states"], "velocity")
     _, tau_bag = sysh.joint_rows(bag["/joint_states"], "effort")
     assert not qdot_bag[after].any() and not tau_bag[after].any(), "unanswered periods were not braked"
     np.testing.assert_array_equal(q_bag[after], np.broadcast_to(q_bag[after][0], q_bag[after].shape))
+    last_answered = np.isclose(t_bag, answered * 1e-3, atol=1e-6)
+    assert last_answered.sum() == 1 and tau_bag[last_answered].any(), \
+        "the state that ends the last answered period does not carry the controller's torque"
     assert processes.stop(procs["sim"], timeout=15.0) == 0
 
 

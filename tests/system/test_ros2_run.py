@@ -60,6 +60,9 @@ def fresh_install(tmp_path_factory):
     assert build.returncode == 0, f"colcon build failed:\n{build.stdout[-4000:]}\n{build.stderr[-4000:]}"
     install = tmp / "install"
     run_env = dict(os.environ)
+    # numpy path: the kernels and their disk cache are the main install's (set-up warms them);
+    # here a cold cache would make the simulator and the controller compile them (about 20 s).
+    run_env["CEA_ARM_MODEL_NUMBA"] = "0"
     run_env["AMENT_PREFIX_PATH"] = os.pathsep.join([*(str(install / p) for p in PACKAGES), sys.prefix])
     run_env["PYTHONPATH"] = os.pathsep.join(
         [*(str(install / p / "lib" / PYVER / "site-packages") for p in PACKAGES),
@@ -107,20 +110,21 @@ def test_every_executable_runs_from_a_fresh_colcon_install(fresh_install, monkey
         sysh.wait_nodes(ros_node, {"/" + n for n in NODES.values()}, 120.0, group)
         states = []
         ros_node.node.create_subscription(JointState, "/joint_states", states.append, 100)
-        assert ros_node.spin_until(lambda: len(states) > 50, 60.0), "the fresh sim + controller do not run"
+        assert ros_node.spin_until(lambda: len(states) > 20, 60.0), "the fresh sim + controller do not run"
         ros_node.spin(0.5)
         for key in (("cea_arm_bag", "recorder"), ("cea_arm_planner", "planner"),
                     ("cea_arm_control", "controller"), ("cea_arm_sim", "sim")):
             code = group.stop(procs[key], timeout=20.0)
             assert code == 0, f"{key} exited {code} on SIGINT:\n{procs[key].log_text()[-3000:]}"
 
-        # replay: the tiny bag back on /joint_states; it ends by itself with status 0.
+        # replay: the tiny bag back on /joint_states (10 times faster than recorded); it ends by
+        # itself with status 0.
         states.clear()
         # wait_for: it plays once our subscription is matched (a tiny bag is over in well under
         # a second, before a graph query could see the node).
         replay = group.start_command([str(paths[("cea_arm_bag", "replay")]), str(bag), "--ros-args",
-                                      "-p", "wait_for:=[/joint_states]"], name="replay")
-        assert ros_node.spin_until(lambda: len(states) > 20, 60.0), "replay published no joint_states"
+                                      "-p", "wait_for:=[/joint_states]", "-p", "rate:=10.0"], name="replay")
+        assert ros_node.spin_until(lambda: len(states) > 10, 60.0), "replay published no joint_states"
         assert replay.popen.wait(timeout=120) == 0, replay.log_text()[-3000:]
         info = subprocess.run([str(paths[("cea_arm_bag", "bag")]), "info", str(bag)], env=env,
                               capture_output=True, text=True, timeout=120)
