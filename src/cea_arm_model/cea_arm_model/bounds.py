@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .checks import joint_array
 from .dynamics import inertia_and_gravity
@@ -164,6 +163,8 @@ def refine_bounds(params: ArmParams, grid: BoxBounds, *, starts=None, max_iter: 
     else:
         explicit, _ = joint_array(starts, "starts")
         per_quantity = [explicit] * 3
+    from scipy.optimize import minimize  # here, not at the top: slow to import, and every node imports this package
+
     box = list(zip(params.q_min, params.q_max))
     options = {"maxiter": max_iter, "ftol": 1e-14, "gtol": 1e-10}
     best_val = [grid.mu1, -grid.mu2, -grid.max_gravity_l1]
