@@ -361,12 +361,7 @@ def run(args, ros_args) -> int:
             print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
             return EXIT_RUN_FAILED
         finally:
-            if client is not None:
-                client.destroy_node()
-            rclpy.try_shutdown()
-            group.close()
-            if lock is not None:
-                lock.close()
+            _end_ros_phase(client, group, lock)
 
     params = load_params()
     try:
@@ -450,12 +445,22 @@ def _serve_robot(args, ros_args, stack, group, domain_id: int, progress) -> int:
             print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
             return EXIT_RUN_FAILED
         finally:
-            if watcher is not None:
-                watcher.destroy_node()
-            rclpy.try_shutdown()
-            group.close()
+            _end_ros_phase(watcher, group)
     progress("robot part done: every process it started has been ended")
     return EXIT_PASS
+
+
+def _end_ros_phase(node, group, lock=None) -> None:
+    """The end of a ROS phase, failed or not: destroy the demo's ``node`` (if it was made),
+    shut rclpy down, end every process of ``group``, release the domain ``lock`` (if any)."""
+    import rclpy
+
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    group.close()
+    if lock is not None:
+        lock.close()
 
 
 def _wait_graph(group, predicate, timeout: float, what: str) -> None:
