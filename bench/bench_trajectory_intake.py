@@ -13,7 +13,10 @@ of the same length with no trajectory arriving (goal: at most 1.5x). The windows
 the rounds: on a loaded machine one window's largest gap is mostly the load's (the
 spread of the rounds with none arriving is printed too). It also prints the 99th
 percentile of the gaps and how long the controller took to read, check and build each
-trajectory (its ``accepted trajectory`` log line).
+trajectory (its ``accepted trajectory`` log line), and in lockstep where the largest gap
+went (median over the rounds): the simulator's part (a command published -> the next state
+published) and the controller's (that state published -> its command published), from the
+source timestamps of ``joint_states`` and ``tracking_error`` too.
 
 Usage: source scripts/env.sh && python bench/bench_trajectory_intake.py [--mode realtime|lockstep|both]
 [--window S] [--repeats N] [--duration S]   (uses $ROS_DOMAIN_ID if set, else a free test domain)
@@ -35,7 +38,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from cea_arm_model import load_params, quintic
 from cea_arm_model.scenario import load_report_scenario
 from cea_arm_ros import qos
-from cea_arm_ros.messages import duration_from_ns
+from cea_arm_ros.messages import duration_from_ns, serialized_stamp_ns
 from cea_arm_ros.polled import passive_subscription, take_all
 from cea_arm_ros.testing import TestNode
 
@@ -59,15 +62,29 @@ def trajectory_bytes(names, q_start, q_goal, n_points: int, duration: float) -> 
 
 
 class CommandGaps:
-    """Source timestamps [ns] of the controller's effort_commands, taken from a polled raw subscription."""
+    """Source timestamps [ns] (the publisher's wall clock) of the controller's effort_commands
+    and of the simulator's joint_states, with their header stamps, from polled raw subscriptions."""
 
     def __init__(self, probe: TestNode):
         self.sub = passive_subscription(probe.node, JointState, "effort_commands",
                                         qos.with_depth(qos.EFFORT_COMMANDS, 20000), raw=True)
+        self.state_sub = passive_subscription(probe.node, JointState, "joint_states",
+                                              qos.with_depth(qos.JOINT_STATES, 20000), raw=True)
+        self.error_sub = passive_subscription(probe.node, JointState, "tracking_error",
+                                              qos.with_depth(qos.TRACKING_ERROR, 20000), raw=True)
         self.stamps: list = []
+        self.command_at: dict = {}  # header stamp [ns] -> source timestamp [ns]
+        self.state_at: dict = {}
+        self.error_at: dict = {}
 
     def drain(self) -> None:
-        self.stamps.extend(info["source_timestamp"] for _, info in take_all(self.sub))
+        for data, info in take_all(self.sub):
+            self.stamps.append(info["source_timestamp"])
+            self.command_at[serialized_stamp_ns(data)] = info["source_timestamp"]
+        for data, info in take_all(self.state_sub):
+            self.state_at.setdefault(serialized_stamp_ns(data), info["source_timestamp"])
+        for data, info in take_all(self.error_sub):
+            self.error_at[serialized_stamp_ns(data)] = info["source_timestamp"]
 
     def largest_gap(self, t0_ns: int, t1_ns: int) -> tuple[float, float, int]:
         """(largest gap, 99th percentile gap [s] between consecutive commands published in
@@ -79,20 +96,38 @@ class CommandGaps:
         d = np.diff(s) * 1e-9
         return float(d.max()), float(np.percentile(d, 99)), int(s.size)
 
+    def split_of_largest_gap(self, t0_ns: int, t1_ns: int) -> tuple[float, float, float] | None:
+        """Lockstep: the largest gap between two commands published in [t0, t1], split into
+        (simulator: first command published -> the next state published, controller: that
+        state published -> its command published) [s], and the first command's publish call
+        (its source timestamp -> the tracking_error's published after it) [s]; None where a
+        message is missing."""
+        pairs = sorted((src, stamp) for stamp, src in self.command_at.items() if t0_ns <= src <= t1_ns)
+        if len(pairs) < 2:
+            return None
+        k = int(np.argmax(np.diff([src for src, _ in pairs])))
+        (first, _), (second, stamp) = pairs[k], pairs[k + 1]
+        state, error = self.state_at.get(stamp), self.error_at.get(pairs[k][1])
+        if state is None or error is None:
+            return None
+        return (state - first) * 1e-9, (second - state) * 1e-9, (error - first) * 1e-9
 
-def watch(probe, gaps: CommandGaps, seconds: float) -> tuple[float, float, int]:
-    """Drain for ``seconds`` of wall time; the largest gap in that window."""
+
+def watch(probe, gaps: CommandGaps, seconds: float) -> tuple[float, float, int, tuple | None]:
+    """Drain for ``seconds`` of wall time; the largest gap in that window (and its split)."""
     t0 = time.time_ns()
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         time.sleep(0.01)
         gaps.drain()
     gaps.drain()
-    return gaps.largest_gap(t0, time.time_ns())
+    t1 = time.time_ns()
+    return (*gaps.largest_gap(t0, t1), gaps.split_of_largest_gap(t0, t1))
 
 
 def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
-    """{size (0 = none arriving): [(largest gap [s], p99 gap [s], commands, intake [ms] or None) per round]}."""
+    """{size (0 = none arriving): [(largest gap [s], p99 gap [s], commands, intake [ms] or None,
+    (simulator, controller) share of the largest gap [s] or None) per round]}."""
     rows: dict = {0: [], **{n: [] for n in messages}}
     with bench_processes(f"bench_trajectory_intake_{mode}") as (domain, group):
         probe = TestNode(domain, "bench_trajectory_intake_probe")
@@ -109,16 +144,27 @@ def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
                 raise RuntimeError(f"{mode}: the loop did not start within 90 s")
             k = 0
             for _ in range(repeats):
-                rows[0].append((*watch(probe, gaps, window), None))
+                gap, p99, n, split = watch(probe, gaps, window)
+                rows[0].append((gap, p99, n, None, split))
                 for n_points, data in messages.items():
                     pub.publish(data[k % 2])  # alternate directions: each starts where the previous ended
                     k += 1
-                    gap, p99, n = watch(probe, gaps, window)
+                    gap, p99, n, split = watch(probe, gaps, window)
                     built = [float(ms) for count, ms in ACCEPTED.findall(ctl.log_text()) if int(count) == n_points]
-                    rows[n_points].append((gap, p99, n, built[-1] if built else None))
+                    rows[n_points].append((gap, p99, n, built[-1] if built else None, split))
         finally:
             probe.close()
     return rows
+
+
+def _split(mode: str, rounds: list) -> str:
+    """Lockstep: the medians over ``rounds`` of the largest gap's two parts (printed text)."""
+    splits = [r[4] for r in rounds if r[4] is not None]
+    if mode != "lockstep" or not splits:
+        return ""
+    sim, ctl, call = np.median(np.asarray(splits), axis=0) * 1e3
+    return (f"; largest gap = simulator {sim:.2f} ms (command -> next state) + controller {ctl:.2f} ms "
+            f"(state -> command); the first command's publish call {call:.2f} ms")
 
 
 def main(argv=None) -> int:
@@ -143,7 +189,7 @@ def main(argv=None) -> int:
         base = float(np.median(base_rounds))
         print(f"{mode}: no trajectory arriving: largest effort_commands gap, median of {args.repeats} windows of "
               f"{args.window:g} s: {base * 1e3:.2f} ms (rounds: {', '.join(f'{g * 1e3:.1f}' for g in base_rounds)} ms; "
-              f"p99 {np.median([r[1] for r in rows[0]]) * 1e3:.2f} ms)")
+              f"p99 {np.median([r[1] for r in rows[0]]) * 1e3:.2f} ms){_split(mode, rows[0])}")
         for n_points in messages:
             rounds = rows[n_points]
             gap = float(np.median([r[0] for r in rounds]))
@@ -154,7 +200,7 @@ def main(argv=None) -> int:
                     else "no 'accepted' line")
             print(f"{mode}: {n_points:6d} points arriving: largest gap {gap * 1e3:7.2f} ms, ratio {ratio:5.2f}x "
                   f"(goal <= {GOAL}x) (rounds: {', '.join(f'{r[0] * 1e3:.1f}' for r in rounds)} ms), "
-                  f"p99 {np.median([r[1] for r in rounds]) * 1e3:.2f} ms; controller: {took}")
+                  f"p99 {np.median([r[1] for r in rounds]) * 1e3:.2f} ms; controller: {took}{_split(mode, rounds)}")
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 1 if failed else 0
 
