@@ -65,13 +65,13 @@ class CommandGaps:
     """Source timestamps [ns] (the publisher's wall clock) of the controller's effort_commands
     and of the simulator's joint_states, with their header stamps, from polled raw subscriptions."""
 
-    def __init__(self, probe: TestNode):
+    def __init__(self, probe: TestNode, split: bool):
+        """``split``: also follow joint_states and tracking_error (for ``split_of_largest_gap``)."""
         self.sub = passive_subscription(probe.node, JointState, "effort_commands",
                                         qos.with_depth(qos.EFFORT_COMMANDS, 20000), raw=True)
-        self.state_sub = passive_subscription(probe.node, JointState, "joint_states",
-                                              qos.with_depth(qos.JOINT_STATES, 20000), raw=True)
-        self.error_sub = passive_subscription(probe.node, JointState, "tracking_error",
-                                              qos.with_depth(qos.TRACKING_ERROR, 20000), raw=True)
+        self.others = [passive_subscription(probe.node, JointState, topic, qos.with_depth(profile, 20000), raw=True)
+                       for topic, profile in (("joint_states", qos.JOINT_STATES),
+                                              ("tracking_error", qos.TRACKING_ERROR))] if split else []
         self.stamps: list = []
         self.command_at: dict = {}  # header stamp [ns] -> source timestamp [ns]
         self.state_at: dict = {}
@@ -81,10 +81,9 @@ class CommandGaps:
         for data, info in take_all(self.sub):
             self.stamps.append(info["source_timestamp"])
             self.command_at[serialized_stamp_ns(data)] = info["source_timestamp"]
-        for data, info in take_all(self.state_sub):
-            self.state_at.setdefault(serialized_stamp_ns(data), info["source_timestamp"])
-        for data, info in take_all(self.error_sub):
-            self.error_at[serialized_stamp_ns(data)] = info["source_timestamp"]
+        for sub, at in zip(self.others, (self.state_at, self.error_at)):
+            for data, info in take_all(sub):
+                at.setdefault(serialized_stamp_ns(data), info["source_timestamp"])
 
     def largest_gap(self, t0_ns: int, t1_ns: int) -> tuple[float, float, int]:
         """(largest gap, 99th percentile gap [s] between consecutive commands published in
@@ -132,7 +131,7 @@ def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
     with bench_processes(f"bench_trajectory_intake_{mode}") as (domain, group):
         probe = TestNode(domain, "bench_trajectory_intake_probe")
         try:
-            gaps = CommandGaps(probe)
+            gaps = CommandGaps(probe, split=mode == "lockstep")
             pub = probe.node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
             ctl = group.start("cea_arm_control", "controller", [])
             group.start("cea_arm_sim", "sim", ["--ros-args", "-p", f"mode:={mode}"])
