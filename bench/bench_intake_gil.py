@@ -1,0 +1,101 @@
+"""How long can the controller's trajectory intake keep another thread of its process waiting?
+
+In one process (no ROS traffic): a probe thread sleeps 0.5 ms again and again and records
+how late it wakes, while the main thread runs the intake's stages on a serialized
+100,000-point trajectory (the controller's path: ``cea_arm_ros.trajectory_cdr`` decode,
+``trajectory_sampler.validate_arrays``, ``trajectory_sampler.segment_table``, then freeing
+it all), with the controller's GIL switch interval. A stage that held the GIL for long
+would show as a late wake-up of the probe (which needs the GIL to record it). Printed per
+stage: its wall time and the probe's worst lateness during it, against the worst lateness
+while the main thread sleeps (the machine's own noise, same run).
+
+Usage: source scripts/env.sh && python bench/bench_intake_gil.py [POINTS] [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import threading
+import time
+
+import numpy as np
+
+from cea_arm_control.controller_node import SWITCH_INTERVAL
+from cea_arm_control.trajectory_sampler import segment_table, validate_arrays
+from cea_arm_model import load_params
+from cea_arm_model.scenario import load_report_scenario
+from cea_arm_ros.trajectory_cdr import decode_joint_trajectory
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_trajectory_intake import trajectory_bytes  # noqa: E402
+
+PROBE_SLEEP = 5e-4  # [s]
+
+
+class LatenessProbe:
+    """A thread that sleeps PROBE_SLEEP in a loop; ``lateness`` [s] of each wake-up."""
+
+    def __init__(self):
+        self.lateness: list = []
+        self._running = True
+        self._thread = threading.Thread(target=self._run, name="probe", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while self._running:
+            t = time.perf_counter()
+            time.sleep(PROBE_SLEEP)
+            self.lateness.append(time.perf_counter() - t - PROBE_SLEEP)
+
+    def worst_during(self, fn):
+        """(fn's result, its wall time [s], the worst lateness [s] while it ran)."""
+        n = len(self.lateness)
+        t = time.perf_counter()
+        result = fn()
+        took = time.perf_counter() - t
+        time.sleep(2 * PROBE_SLEEP)  # the wake-up that was due during fn is recorded
+        return result, took, max(self.lateness[n:], default=0.0)
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("points", nargs="?", type=int, default=100_000)
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    params, sc = load_params(), load_report_scenario()
+    data = np.frombuffer(trajectory_bytes(params.joint_names, sc.q_di, sc.q_df, args.points, 1.0), dtype=np.uint8)
+    print(f"{args.points} points, {data.size / 1e6:.2f} MB serialized; probe sleeps {PROBE_SLEEP * 1e3:g} ms, "
+          f"GIL switch interval {SWITCH_INTERVAL * 1e3:g} ms")
+    probe = LatenessProbe()
+    try:
+        _, _, idle = probe.worst_during(lambda: time.sleep(1.0))
+        print(f"main thread asleep 1 s: worst probe lateness {idle * 1e3:.2f} ms")
+        for k in range(args.repeats):
+            held: dict = {}  # what the intake builds, freed in the last stage
+            held["msg"], t_decode, w_decode = probe.worst_during(
+                lambda: decode_joint_trajectory(data, max_points=2 * args.points))
+            held["traj"], t_valid, w_valid = probe.worst_during(lambda: validate_arrays(
+                held["msg"].joint_names, held["msg"].times_ns / 1e9, held["msg"].fields["positions"],
+                held["msg"].fields["velocities"], held["msg"].fields["accelerations"], list(params.joint_names),
+                params.q_min, params.q_max))
+            held["table"], t_table, w_table = probe.worst_during(lambda: segment_table(held["traj"]))
+            _, t_free, w_free = probe.worst_during(held.clear)
+            print(f"round {k + 1}: " + ", ".join(
+                f"{name} {t * 1e3:.1f} ms (worst lateness {w * 1e3:.2f} ms)"
+                for name, t, w in (("decode", t_decode, w_decode), ("validate", t_valid, w_valid),
+                                   ("segment table", t_table, w_table), ("free", t_free, w_free))))
+    finally:
+        probe.close()
+    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
