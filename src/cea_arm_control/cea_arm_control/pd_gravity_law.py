@@ -90,7 +90,9 @@ class PdGravityLaw:
         """
         gravity = self.gravity(state[0])
         if self._kernel is not None:
-            return self._kernel(state, coeffs, float(t), gravity, self.kp, self.kd, self.torque_limits, out)
+            k = backend.kernel_array
+            return self._kernel(k(state), k(coeffs), float(t), k(gravity), k(self.kp), k(self.kd),
+                                k(self.torque_limits), out)
         des = evaluate_polynomial(coeffs, t)
         res = self.evaluate(state[0], state[1], des.q, des.qdot, gravity=gravity)
         out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated
@@ -129,8 +131,9 @@ class ComputedTorqueLaw:
     def update(self, state: np.ndarray, coeffs: np.ndarray, t: float, out: np.ndarray) -> int:
         """As ``PdGravityLaw.update``, with qddot_d fed forward through the model."""
         if self._kernel is not None:
-            return self._kernel(self._packed, state, coeffs, float(t), self.kp, self.kd, self._friction,
-                                self.torque_limits, out, self._scratch)
+            k = backend.kernel_array
+            return self._kernel(k(self._packed), k(state), k(coeffs), float(t), k(self.kp), k(self.kd),
+                                k(self._friction), k(self.torque_limits), out, self._scratch)
         des = evaluate_polynomial(coeffs, t)
         res = self.evaluate(state[0], state[1], des.q, des.qdot, des.qddot)
         out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated

@@ -125,3 +125,36 @@ def test_make_law_builds_the_named_law_from_its_parameters():
     assert isinstance(ct, ComputedTorqueLaw) and ct.name == "computed_torque" and ct.kp[0] == 3.0 and ct.kd[0] == 4.0
     with pytest.raises(ValueError, match="law: must be one of"):
         make_law("pid", ARM, values)
+
+
+@pytest.mark.parametrize("law_name", ["pd_gravity", "computed_torque"])
+def test_read_only_or_fortran_inputs_compile_no_new_kernel(law_name):
+    """A read-only coefficient view, a Fortran-ordered state and read-only gains reach the
+    kernel as the C-contiguous writable arrays it was warmed with: no new specialization
+    (which numba would compile inside the 1 kHz call), and the same result."""
+    from cea_arm_model import backend
+
+    if backend.kernels() is None:
+        pytest.skip("numba not installed: numpy path only")
+    rng = np.random.default_rng(3)
+    values = {"kp": rng.uniform(10, 100, 6), "kd": rng.uniform(1, 10, 6), "computed_torque_kp": rng.uniform(10, 100, 6),
+              "computed_torque_kd": rng.uniform(1, 10, 6), "torque_limits": ARM.torque_limit}
+    law = make_law(law_name, ARM, values)
+    state = np.ascontiguousarray(np.stack([ARM.q_mid, rng.uniform(-1, 1, 6)]))
+    coeffs = np.ascontiguousarray(rng.uniform(-1, 1, (6, 6)))
+    expected = np.zeros((4, 6))
+    law.update(state, coeffs, 0.01, expected)
+    before = len(law._kernel.signatures)
+
+    table = np.frombuffer(np.concatenate([coeffs.ravel(), coeffs.ravel()]).tobytes()).reshape(2, 6, 6)
+    assert not table.flags.writeable
+    fortran = np.asfortranarray(state)
+    assert not fortran.flags.c_contiguous
+    for name in ("kp", "kd", "torque_limits"):
+        frozen = getattr(law, name).copy()
+        frozen.flags.writeable = False
+        setattr(law, name, frozen)
+    out = np.zeros((4, 6))
+    law.update(fortran, table[1], 0.01, out)
+    assert len(law._kernel.signatures) == before, law._kernel.signatures
+    np.testing.assert_array_equal(out, expected)

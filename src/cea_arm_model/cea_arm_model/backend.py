@@ -62,6 +62,18 @@ class LazyKernel:
         self._kernel = _UNSET
 
 
+def kernel_array(x) -> np.ndarray:
+    """``x`` as a float64, C-contiguous, writable ndarray: ``x`` itself when it already is one,
+    else a copy. numba compiles a specialization per argument type, and an array's layout
+    and read-only flag are part of its type: a read-only view (a slice of a table built from
+    bytes) or a Fortran-ordered array reaching a kernel for the first time compiles it again,
+    for seconds, inside the call (in a 1 kHz loop: a lockstep timeout). Kernels fed through
+    this always get the types the set-up's warm-up compiled (``cea_arm_model.warmup``)."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.require(x, dtype=np.float64, requirements=("C", "W"))
+
+
 def is_state(x) -> bool:
     """True for a float64 ndarray of shape (6,), the shape the single-state kernels take."""
     return type(x) is np.ndarray and x.shape == (6,) and x.dtype == np.float64
