@@ -67,6 +67,21 @@ class LawOutput:
     saturated: np.ndarray
 
 
+class _KernelArray:
+    """A law attribute stored as ``backend.kernel_array(value)`` whenever it is set (at
+    construction, or by the controller's parameter changes), so that the per-update kernel
+    call passes it as it is; read back as ``obj.<name>`` or, on the hot path, ``obj._<name>``."""
+
+    def __set_name__(self, owner, name):
+        self.stored = "_" + name
+
+    def __get__(self, obj, objtype=None):
+        return self if obj is None else getattr(obj, self.stored)
+
+    def __set__(self, obj, value):
+        setattr(obj, self.stored, backend.kernel_array(value))
+
+
 class PdGravityLaw:
     """PD on the joint error plus gravity compensation, saturated at ``torque_limits``.
 
@@ -74,6 +89,7 @@ class PdGravityLaw:
     """
 
     name = "pd_gravity"
+    kp, kd, torque_limits = _KernelArray(), _KernelArray(), _KernelArray()
 
     def __init__(self, kp, kd, torque_limits, gravity):
         self.kp = check_gains(kp, "kp")
@@ -91,8 +107,8 @@ class PdGravityLaw:
         gravity = self.gravity(state[0])
         if self._kernel is not None:
             k = backend.kernel_array
-            return self._kernel(k(state), k(coeffs), float(t), k(gravity), k(self.kp), k(self.kd),
-                                k(self.torque_limits), out)
+            return self._kernel(k(state), k(coeffs), float(t), k(gravity), self._kp, self._kd, self._torque_limits,
+                                out)
         des = evaluate_polynomial(coeffs, t)
         res = self.evaluate(state[0], state[1], des.q, des.qdot, gravity=gravity)
         out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated
@@ -115,16 +131,17 @@ class ComputedTorqueLaw:
     """
 
     name = "computed_torque"
+    kp, kd, torque_limits = _KernelArray(), _KernelArray(), _KernelArray()
 
     def __init__(self, params: ArmParams, kp, kd, torque_limits):
         self.params = params
         self.kp = check_gains(kp, "computed_torque_kp")
         self.kd = check_gains(kd, "computed_torque_kd")
         self.torque_limits = check_limits(torque_limits, "torque_limits")
-        self._friction = np.array(params.viscous_friction)
+        self._friction = backend.kernel_array(np.array(params.viscous_friction))
         self._kernel = computed_torque_kernel()  # None without numba: the numpy reference below
         fast = backend.kernels()
-        self._packed = fast.pack(params) if fast is not None else None
+        self._packed = backend.kernel_array(fast.pack(params)) if fast is not None else None
         self._scratch = np.zeros((2, 6))
         self.update(np.zeros((2, 6)), np.zeros((6, 6)), 0.0, np.zeros((4, 6)))  # first call: load the kernels now
 
@@ -132,8 +149,8 @@ class ComputedTorqueLaw:
         """As ``PdGravityLaw.update``, with qddot_d fed forward through the model."""
         if self._kernel is not None:
             k = backend.kernel_array
-            return self._kernel(k(self._packed), k(state), k(coeffs), float(t), k(self.kp), k(self.kd),
-                                k(self._friction), k(self.torque_limits), out, self._scratch)
+            return self._kernel(self._packed, k(state), k(coeffs), float(t), self._kp, self._kd, self._friction,
+                                self._torque_limits, out, self._scratch)
         des = evaluate_polynomial(coeffs, t)
         res = self.evaluate(state[0], state[1], des.q, des.qdot, des.qddot)
         out[0], out[1], out[2], out[3] = res.torque, des.q - state[0], des.qdot - state[1], res.saturated
