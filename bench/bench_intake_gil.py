@@ -3,8 +3,7 @@
 In one process (no ROS traffic): a probe thread sleeps 0.5 ms again and again and records
 how late it wakes, while the main thread runs the intake's stages on a serialized
 100,000-point trajectory (the controller's path: ``cea_arm_ros.trajectory_cdr`` decode,
-``trajectory_sampler.validate_arrays``, ``trajectory_sampler.segment_table``, then freeing
-it all), with the controller's GIL switch interval. A stage that held the GIL for long
+``trajectory_sampler.validate_arrays`` with its ``stack_fields``, then freeing it all), with the controller's GIL switch interval. A stage that held the GIL for long
 would show as a late wake-up of the probe (which needs the GIL to record it). Printed per
 stage: its wall time and the probe's worst lateness during it, against the worst lateness
 while the main thread sleeps (the machine's own noise, same run).
@@ -23,7 +22,7 @@ import time
 import numpy as np
 
 from cea_arm_control.controller_node import SWITCH_INTERVAL
-from cea_arm_control.trajectory_sampler import segment_table, validate_arrays
+from cea_arm_control.trajectory_sampler import validate_arrays
 from cea_arm_model import load_params
 from cea_arm_model.scenario import load_report_scenario
 from cea_arm_ros.trajectory_cdr import decode_joint_trajectory
@@ -85,12 +84,11 @@ def main(argv=None) -> int:
                 held["msg"].joint_names, held["msg"].times_ns / 1e9, held["msg"].fields["positions"],
                 held["msg"].fields["velocities"], held["msg"].fields["accelerations"], list(params.joint_names),
                 params.q_min, params.q_max))
-            held["table"], t_table, w_table = probe.worst_during(lambda: segment_table(held["traj"]))
             _, t_free, w_free = probe.worst_during(held.clear)
             print(f"round {k + 1}: " + ", ".join(
                 f"{name} {t * 1e3:.1f} ms (worst lateness {w * 1e3:.2f} ms)"
-                for name, t, w in (("decode", t_decode, w_decode), ("validate", t_valid, w_valid),
-                                   ("segment table", t_table, w_table), ("free", t_free, w_free))))
+                for name, t, w in (("decode", t_decode, w_decode), ("validate and stack", t_valid, w_valid),
+                                   ("free", t_free, w_free))))
     finally:
         probe.close()
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")

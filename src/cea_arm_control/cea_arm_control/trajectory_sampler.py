@@ -4,10 +4,11 @@
 per-point lists, times) into a checked ``ValidatedTrajectory`` in the arm's joint order, or
 raises ``TrajectoryError`` (a ``ValueError``) saying what is wrong; ``validate_arrays`` does
 the same from per-field (M, k) arrays (``cea_arm_ros.trajectory_cdr`` reads them from the
-serialized message). A ``ValidatedTrajectory`` holds the coefficients of all its segments,
-computed at once over all points (``segment_table``), so a ``TrajectorySampler`` costs
-nothing to build however long the trajectory. The sampler samples it in time: the
-segment between two points is
+serialized message). A ``ValidatedTrajectory`` keeps its points' values stored point
+after point, and a ``TrajectorySampler`` builds a segment's coefficients from its two
+points when time reaches it (``cea_arm_model.polynomial.SegmentForm``): nothing is built
+per segment when a trajectory arrives, however long it is. The sampler samples it in
+time: the segment between two points is
 
 * quintic when both points give positions, velocities and accelerations,
 * cubic (Hermite) when both give positions and velocities,
@@ -29,6 +30,9 @@ import numpy as np
 
 from cea_arm_model.joints import JointOrderError, joint_order
 from cea_arm_model.polynomial import (
+    CUBIC_FORM,
+    LINEAR_FORM,
+    QUINTIC_FORM,
     cubic_coefficients,
     evaluate_polynomial,
     hold_coefficients,
@@ -48,21 +52,21 @@ class ValidatedTrajectory:
 
     times: (M,) time_from_start [s], strictly increasing, >= 0.
     positions: (M, 6) [rad]; velocities, accelerations: (M, 6) or None when not given.
-    segments: (M - 1, 6, 6) coefficients of the segment ending at each point after the
-    first (``segment_table``), computed here when not given.
+    point_values: (M, F, 6) the F fields given (positions, velocities, accelerations in
+    that order), point after point (``stack_fields``), built here when not given.
     """
 
     times: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray | None
     accelerations: np.ndarray | None
-    segments: np.ndarray | None = None
+    point_values: np.ndarray | None = None
 
     def __post_init__(self):
-        if self.segments is None:
-            segments = segment_table(self)
-            segments.setflags(write=False)
-            object.__setattr__(self, "segments", segments)
+        if self.point_values is None:
+            values = stack_fields(self)
+            values.setflags(write=False)
+            object.__setattr__(self, "point_values", values)
 
     @property
     def duration(self) -> float:
@@ -75,6 +79,11 @@ class ValidatedTrajectory:
         if self.velocities is None:
             return "linear"
         return "cubic" if self.accelerations is None else "quintic"
+
+    @property
+    def form(self):
+        """The ``SegmentForm`` of its segments (boundary values: ``point_values`` of two points)."""
+        return {"linear": LINEAR_FORM, "cubic": CUBIC_FORM, "quintic": QUINTIC_FORM}[self.interpolation]
 
 
 @dataclass(frozen=True)
@@ -245,32 +254,22 @@ def segment_coefficients(start: DesiredState | None, traj: ValidatedTrajectory, 
     return quintic_coefficients(q0, v0, a0, q1, v1, traj.accelerations[i], duration)
 
 
-#: Segments computed per numpy call in ``segment_table``: each call then holds the GIL for
-#: a fraction of a millisecond, so another thread of the process (the controller's 1 kHz
-#: loop) is not kept waiting behind one long array operation.
-SEGMENT_BLOCK = 4096
+#: Points copied per numpy call in ``stack_fields``: each call then holds the GIL for a
+#: fraction of a millisecond, so another thread of the process (the controller's 1 kHz
+#: loop) is not kept waiting behind one long copy.
+STACK_BLOCK = 8192
 
 
-def segment_table(traj: ValidatedTrajectory, block: int = SEGMENT_BLOCK) -> np.ndarray:
-    """Coefficients (M - 1, 6, n) of every segment between two points, computed over
-    ``block`` points at a time (``cea_arm_model.polynomial`` broadcasts over the leading
-    axis); row ``i - 1`` equals ``segment_coefficients(None, traj, i, times[i] - times[i - 1])``."""
-    n = traj.positions.shape[1]
-    m = len(traj.times) - 1
-    out = np.empty((max(m, 0), 6, n))
-    pos, vel, acc = traj.positions, traj.velocities, traj.accelerations
+def stack_fields(traj: ValidatedTrajectory, block: int = STACK_BLOCK) -> np.ndarray:
+    """(M, F, n) the fields given (positions, then velocities, then accelerations) point after
+    point, copied ``block`` points at a time: ``[i - 1 : i + 1]`` of it, as (2 F, n), is the
+    boundary values E of the segment ending at point ``i`` in ``traj.form``'s order."""
+    fields = [f for f in (traj.positions, traj.velocities, traj.accelerations) if f is not None]
+    m, n = traj.positions.shape
+    out = np.empty((m, len(fields), n))
     for lo in range(0, m, block):
-        hi = min(lo + block, m)
-        duration = (traj.times[lo + 1:hi + 1] - traj.times[lo:hi])[:, None]  # (b, 1)
-        q0, q1 = pos[lo:hi], pos[lo + 1:hi + 1]
-        if vel is None:
-            coeffs = linear_coefficients(q0, q1, duration)
-        elif acc is None:
-            coeffs = cubic_coefficients(q0, vel[lo:hi], q1, vel[lo + 1:hi + 1], duration)
-        else:
-            coeffs = quintic_coefficients(q0, vel[lo:hi], acc[lo:hi], q1, vel[lo + 1:hi + 1], acc[lo + 1:hi + 1],
-                                          duration)
-        out[lo:hi] = np.moveaxis(coeffs, 0, 1)  # (6, b, n) -> (b, 6, n)
+        for k, field in enumerate(fields):
+            out[lo:lo + block, k] = field[lo:lo + block]
     return out
 
 
@@ -296,7 +295,9 @@ class TrajectorySampler:
         self._lead_in = None
         if lead > 0:
             self._lead_in = (activation, segment_coefficients(activation_state, traj, 0, lead))
-        self._segments = traj.segments
+        self._form = traj.form
+        self._values = traj.point_values
+        self._built = (-1, None)  # (i, coefficients of the segment ending at point i): the last one built
         self._last_coeffs = hold_coefficients(traj.positions[-1])
         z = np.zeros(traj.positions.shape[1])
         self._first_coeffs = point_coefficients(
@@ -331,7 +332,12 @@ class TrajectorySampler:
                 return coeffs, max(t - t0, 0.0)
             return self._first_coeffs, 0.0
         i = int(np.searchsorted(times, t, side="right"))  # times[i-1] <= t < times[i]
-        return self._segments[i - 1], t - float(times[i - 1])
+        built_i, coeffs = self._built
+        if built_i != i:
+            boundary = self._values[i - 1:i + 1].reshape(self._form.rows, -1)
+            coeffs = self._form.matrix(float(times[i]) - float(times[i - 1])) @ boundary
+            self._built = (i, coeffs)
+        return coeffs, t - float(times[i - 1])
 
     def sample(self, t_ns: int) -> DesiredState:
         """Desired state at absolute time ``t_ns`` [ns]."""

@@ -10,6 +10,7 @@ from cea_arm_control.trajectory_sampler import (
     validate_trajectory,
 )
 from cea_arm_model import load_params, quintic
+from cea_arm_model.polynomial import evaluate_polynomial
 from cea_arm_model.scenario import load_report_scenario
 
 ARM = load_params()
@@ -156,9 +157,10 @@ def test_good_trajectory_passes():
     assert traj.interpolation == "cubic" and traj.duration == pytest.approx(1.0)
 
 
-def test_segment_table_equals_each_segment_built_alone():
-    """The vectorised table (all points at once) is the per-segment construction, exactly."""
-    from cea_arm_control.trajectory_sampler import segment_coefficients, segment_table
+def test_segments_built_from_two_points_equal_the_coefficient_functions():
+    """The sampler's segment (endpoint form, built from the stacked point values when time
+    reaches it) is the segment of ``segment_coefficients`` (the coefficient functions)."""
+    from cea_arm_control.trajectory_sampler import segment_coefficients
 
     rng = np.random.default_rng(3)
     mid = (ARM.q_min + ARM.q_max) / 2
@@ -168,11 +170,16 @@ def test_segment_table_equals_each_segment_built_alone():
     times = np.cumsum(rng.uniform(0.001, 0.1, m))
     for v, a in ((vel, acc), (vel, None), (None, None)):
         traj = _validate(_points(pos, v, a), times)
-        table = segment_table(traj)
-        assert table.shape == (m - 1, 6, 6)
+        fields = [f for f in (pos, v, a) if f is not None]
+        np.testing.assert_array_equal(traj.point_values, np.stack(fields, axis=1))
+        sampler = TrajectorySampler(traj, 0, 0, DesiredState.hold(pos[0]))
         for i in range(1, m):
-            np.testing.assert_array_equal(table[i - 1], segment_coefficients(None, traj, i, times[i] - times[i - 1]))
-        np.testing.assert_array_equal(traj.segments, table)
+            t_ns = int(round((times[i - 1] + 0.4 * (times[i] - times[i - 1])) * 1e9))
+            coeffs, t_segment = sampler.segment_at(t_ns)
+            expected = segment_coefficients(None, traj, i, times[i] - times[i - 1])
+            for got, want in zip(evaluate_polynomial(coeffs, t_segment), evaluate_polynomial(expected, t_segment)):
+                np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+            assert sampler.segment_at(t_ns)[0] is coeffs  # built once per segment
 
 
 @pytest.mark.parametrize("mutate, match", [
@@ -210,5 +217,5 @@ def test_arrays_and_points_give_the_same_trajectory():
     a = validate_arrays(names, times, *given, NAMES, ARM.q_min, ARM.q_max)
     b = _validate(_points(*given), times, names=names)
     np.testing.assert_array_equal(a.positions, pos)
-    for field in ("times", "positions", "velocities", "accelerations", "segments"):
+    for field in ("times", "positions", "velocities", "accelerations", "point_values"):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))

@@ -9,7 +9,11 @@ Every quintic of the project comes from here:
 * segment polynomials ``q(t) = sum_k c_k t^k`` (coefficients (6, n): rows the powers 0..5
   of t, columns the n joints) meeting boundary conditions at t = 0 and t = T: quintic
   (q, qdot, qddot), cubic (q, qdot), linear (q), a hold; ``evaluate_polynomial`` gives
-  (q, qdot, qddot) at one t. The controller samples trajectories with them.
+  (q, qdot, qddot) at one t.
+* the same segments in endpoint form: ``SegmentForm.matrix(T)`` is the (6, K) matrix C
+  with the coefficients = C @ E, E (K, n) the segment's boundary values stacked, so the
+  controller builds a segment from two points when it reaches it, not every segment of a
+  trajectory when it arrives.
 
 The rest-to-rest quintic of q0 -> q1 in T is ``quintic_coefficients(q0, 0, 0, q1, 0, 0, T)``,
 that is ``q0 + r(t / T) (q1 - q0)``; ``blend`` evaluates the same polynomial in its
@@ -83,6 +87,36 @@ def hold_coefficients(q) -> np.ndarray:
     coeffs = np.zeros((6, len(q)))
     coeffs[0] = q
     return coeffs
+
+
+class SegmentForm:
+    """A segment kind in endpoint form: its coefficients (6, n) are ``matrix(T)`` @ E.
+
+    E (K, n) stacks the boundary values in the order of the coefficient function's
+    arguments: q0, q1 (linear); q0, v0, q1, v1 (cubic); q0, v0, a0, q1, v1, a1 (quintic),
+    so that two consecutive points' fields, stored point after point, are E as they lie in
+    memory. The form is derived from the coefficient function (its coefficients are linear
+    in the boundary values), so both give the same polynomial.
+    """
+
+    def __init__(self, coefficients, orders):
+        """``coefficients(*boundary values, T)`` -> (6, n); ``orders``: the derivative order
+        of each boundary value (0 q, 1 v, 2 a), e.g. (0, 1, 2, 0, 1, 2) for quintic_coefficients."""
+        # Column j: the coefficients at T = 1 of boundary value j alone set to 1, (6, K).
+        self._unit = coefficients(*np.eye(len(orders)), 1.0)
+        # In seconds, c_k of value j scales as T^(order_j - k) (time normalised by T).
+        self._exponents = np.asarray(orders, dtype=float)[None, :] - np.arange(6.0)[:, None]
+        self.rows = len(orders)
+
+    def matrix(self, duration: float) -> np.ndarray:
+        """(6, K) C with the coefficients of the segment of ``duration`` T [s] = C @ E."""
+        return self._unit * np.power(float(duration), self._exponents)
+
+
+#: The segment kinds of ``linear_coefficients``, ``cubic_coefficients`` and ``quintic_coefficients``.
+LINEAR_FORM = SegmentForm(linear_coefficients, (0, 0))
+CUBIC_FORM = SegmentForm(cubic_coefficients, (0, 1, 0, 1))
+QUINTIC_FORM = SegmentForm(quintic_coefficients, (0, 1, 2, 0, 1, 2))
 
 
 def point_coefficients(q, v, a) -> np.ndarray:

@@ -9,6 +9,9 @@ import pytest
 
 from cea_arm_model import quintic
 from cea_arm_model.polynomial import (
+    CUBIC_FORM,
+    LINEAR_FORM,
+    QUINTIC_FORM,
     QUINTIC_PEAK_ACCEL,
     blend,
     blend_integral,
@@ -44,6 +47,27 @@ def test_quintic_segment_meets_all_six_boundary_conditions():
     for got, want in ((s0.q, q0), (s0.qdot, v0), (s0.qddot, a0), (s1.q, q1), (s1.qdot, v1), (s1.qddot, a1)):
         np.testing.assert_allclose(got, want, atol=1e-12)
     _fd_check(c, T)
+
+
+@pytest.mark.parametrize("form, orders", [(QUINTIC_FORM, (0, 1, 2, 0, 1, 2)), (CUBIC_FORM, (0, 1, 0, 1)),
+                                          (LINEAR_FORM, (0, 0))])
+@pytest.mark.parametrize("T", [1e-5, 0.37, 20.0])
+def test_endpoint_form_meets_the_boundary_conditions_it_is_given(form, orders, T):
+    """matrix(T) @ E, E the boundary values in argument order, meets them at t = 0 and T
+    (q, and qdot / qddot where the form has them), for short and long segments."""
+    rng = np.random.default_rng(1)
+    E = np.stack([_random_state(rng) for _ in orders])
+    c = form.matrix(T) @ E
+    half = len(orders) // 2
+    for end, t in ((0, 0.0), (1, T)):
+        sample = evaluate_polynomial(c, t)
+        for k, got in enumerate((sample.q, sample.qdot, sample.qddot)[:half]):
+            want = E[end * half + k]
+            np.testing.assert_allclose(got * T**k, want * T**k, atol=1e-10 * max(1.0, T**2))
+    if len(orders) == 2:  # linear: constant velocity
+        np.testing.assert_allclose(evaluate_polynomial(c, T / 3).qdot, (E[1] - E[0]) / T, rtol=1e-9)
+    if T > 1e-3:  # the differences' step (1e-6 s) must be small against the segment
+        _fd_check(c, T)
 
 
 def test_cubic_segment_meets_positions_and_velocities():
