@@ -19,15 +19,17 @@ state's stamp) is refused, as ros2_control's joint_trajectory_controller does.
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
 
-Trajectory intake is off the control path: ``joint_trajectory`` is a passive subscription
-(``cea_arm_ros.polled.detached_subscription``: the executor never takes it) taken by the
-``trajectory_intake`` thread as CDR bytes with the GIL released
-(``cea_arm_ros.polled.SerializedTaker``), read into arrays without building per-point
-Python objects (``cea_arm_ros.trajectory_cdr``), validated and turned into all its
-segments at once (``trajectory_sampler.validate_arrays``); the result is swapped in
-between two updates. So however long a trajectory (up to ``max_trajectory_points`` /
-``max_trajectory_bytes``, beyond which it is refused), the executor's thread keeps
-answering ``joint_states``.
+Trajectory intake is off the control path: ``joint_trajectory`` is received by a node of
+its own in this process, ``<name>_trajectory_intake``, on a DDS participant whose threads
+run at niceness 19 (``cea_arm_ros.polled.SideSubscription``: an 18 MB trajectory's
+fragments are not reassembled on the thread that delivers ``joint_states``); the executor
+never takes it. The ``trajectory_intake`` thread takes it as CDR bytes with the GIL
+released (``cea_arm_ros.polled.SerializedTaker``), reads it into arrays without building
+per-point Python objects (``cea_arm_ros.trajectory_cdr``) and validates it
+(``trajectory_sampler.validate_arrays``); the result is swapped in between two updates, and
+the loop builds each segment from its two points when it reaches it. So however long a
+trajectory (up to ``max_trajectory_points`` / ``max_trajectory_bytes``, beyond which it is
+refused), the executor's thread keeps answering ``joint_states``.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
 from cea_arm_ros import qos, realtime
 from cea_arm_ros.messages import JointStateDecoder, to_ns
-from cea_arm_ros.polled import SerializedTaker, detached_subscription
+from cea_arm_ros.polled import SerializedTaker, SideSubscription
 from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
@@ -84,6 +86,9 @@ SWITCH_INTERVAL = 1e-4
 #: Niceness added to the intake thread (Linux schedules threads): on a busy machine the CPU
 #: goes to the control thread and the simulator first, the intake takes what is left.
 INTAKE_NICE = 10
+#: Niceness of the Fast DDS threads of the trajectory's own participant (``SideSubscription``):
+#: reassembling an 18 MB trajectory must not take the CPU from the loop or the simulator.
+INTAKE_DDS_NICENESS = 19
 
 
 def parameter_spec(arm) -> ParameterSpec:
@@ -149,10 +154,14 @@ class ControllerNode(Node):
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
-        # Detached: taken by the intake thread only, never by the executor (a raw take of 18 MB
-        # holds the GIL for tens of ms; rclpy's deserialisation of 100,000 points for seconds).
-        self._trajectory_sub = detached_subscription(self, JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY,
-                                                     raw=True)
+        # Taken by the intake thread only, never by the executor (a raw take of 18 MB holds the
+        # GIL for tens of ms; rclpy's deserialisation of 100,000 points for seconds), and
+        # received on a participant of its own at low priority, so that reassembling a long
+        # trajectory's fragments does not hold up joint_states in this participant.
+        self._trajectory_side = SideSubscription(self, JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY,
+                                                 suffix="trajectory_intake", niceness=INTAKE_DDS_NICENESS)
+        self._trajectory_sub = self._trajectory_side.subscription
+        self.get_logger().info(self._trajectory_side.report)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         model = ("A, C, G, friction from cea_arm_model (nominal), qddot_d fed forward"
                  if self.law.name == "computed_torque" else "G(q) from cea_arm_model.gravity_torque")
@@ -395,7 +404,7 @@ class ControllerNode(Node):
         self._intake_running = False
         self._intake.join(timeout=2.0)
         if not self._intake.is_alive():
-            self._trajectory_sub.destroy()
+            self._trajectory_side.close()
         for line in self.summary_lines():
             self.get_logger().info(line)
         return super().destroy_node()

@@ -8,16 +8,21 @@ A subscription in a ``PassiveGroup`` is left out of every wait set (the executor
 ``can_execute`` first), so its messages wait in the DDS reader's queue (``depth`` of its
 QoS) until ``take_all`` or ``take_newest``; under ``EventsExecutor``, which runs every
 subscription of a node, a ``detached_subscription``. ``SerializedTaker`` takes them as CDR bytes
-with the GIL released (large messages on a worker thread; see its docstring).
+with the GIL released (large messages on a worker thread; see its docstring), and a
+``SideSubscription`` receives a topic of large messages on a DDS participant of its own, at
+low priority, so that they do not hold up the node's other messages.
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
+import threading
 
 import numpy as np
+import rclpy
 from rclpy.callback_groups import CallbackGroup
+from rclpy.signals import SignalHandlerOptions
 
 
 class PassiveGroup(CallbackGroup):
@@ -51,6 +56,77 @@ def detached_subscription(node, msg_type, topic: str, qos, *, raw: bool = False)
     subscription = passive_subscription(node, msg_type, topic, qos, raw=raw)
     node._subscriptions.remove(subscription)
     return subscription
+
+
+class SideSubscription:
+    """A detached subscription of ``owner``'s topic on a DDS participant of its own, whose
+    Fast DDS threads run at niceness ``niceness``.
+
+    Fast DDS reassembles a large sample from its fragments on the receive thread of the
+    participant it arrives at, and the participant's other samples wait behind them: a
+    100,000-point trajectory (18 MB) arriving at the controller's own participant held its
+    1 kHz ``joint_states`` back for 20-50 ms (``bench/bench_trajectory_intake.py``). Here the
+    topic gets its own rclpy context, participant and node, ``<owner's name>_<suffix>`` in the
+    owner's namespace, subscribed to the owner's resolved name of ``topic`` (so the owner's
+    remappings hold), all created on a helper thread that first raises its own niceness:
+    threads inherit it, so the participant's Fast DDS threads never take the CPU from the
+    owner's. ``subscription`` is taken (``SerializedTaker``, ``take_all``), never run by an
+    executor; ``close()`` destroys the subscription, node and context. ``report``: one line
+    on the priority obtained.
+    """
+
+    def __init__(self, owner, msg_type, topic: str, qos, *, suffix: str, niceness: int = 19, raw: bool = True):
+        resolved = owner.resolve_topic_name(topic)
+        made: dict = {}
+
+        def make() -> None:
+            try:
+                made["report"] = _raise_niceness(niceness)
+                context = rclpy.Context()
+                rclpy.init(args=[], context=context, domain_id=owner.context.get_domain_id(),
+                           signal_handler_options=SignalHandlerOptions.NO)
+                made["context"] = context
+                made["node"] = rclpy.create_node(f"{owner.get_name()}_{suffix}", context=context,
+                                                 namespace=owner.get_namespace(), use_global_arguments=False,
+                                                 start_parameter_services=False, enable_rosout=False)
+                made["subscription"] = detached_subscription(made["node"], msg_type, resolved, qos, raw=raw)
+            except Exception as err:  # raised again on the caller's thread
+                made["error"] = err
+
+        helper = threading.Thread(target=make, name=f"{suffix}_setup")
+        helper.start()
+        helper.join()
+        self._context, self._node = made.get("context"), made.get("node")
+        if "error" in made:
+            self.close()
+            raise made["error"]
+        self.subscription = made["subscription"]
+        self.node_name = self._node.get_fully_qualified_name()
+        self.report = f"{resolved} is received by {self.node_name} on a participant of its own ({made['report']})"
+
+    def close(self) -> None:
+        """Destroy the subscription, its node and its context (idempotent)."""
+        subscription, self.subscription = getattr(self, "subscription", None), None
+        if subscription is not None:
+            subscription.destroy()
+        node, self._node = self._node, None
+        if node is not None:
+            node.destroy_node()
+        context, self._context = self._context, None
+        if context is not None:
+            context.try_shutdown()
+
+
+def _raise_niceness(niceness: int) -> str:
+    """Raise this thread's niceness to at least ``niceness`` (always allowed); what was done, in words."""
+    try:
+        tid = threading.get_native_id()
+        current = os.getpriority(os.PRIO_PROCESS, tid)
+        if current < niceness:
+            os.setpriority(os.PRIO_PROCESS, tid, niceness)
+        return f"its DDS threads at niceness {max(current, niceness)}"
+    except (AttributeError, OSError) as err:  # not Linux: the process's priority
+        return f"its DDS threads keep the process's priority: {err}"
 
 
 def take_all(subscription, limit: int | None = None) -> list:

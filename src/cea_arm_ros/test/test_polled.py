@@ -93,3 +93,61 @@ def test_detached_subscription_under_the_events_executor_and_serialized_taker(ro
         assert isinstance(data, np.ndarray) and data.dtype == np.uint8
         assert bytes(data) == raw
         assert info["source_timestamp"] == ref_info["source_timestamp"] > 0
+
+
+def _thread_niceness() -> dict:
+    """{thread id: niceness} of this process's threads (Linux /proc)."""
+    import os
+
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except FileNotFoundError:  # ended meanwhile
+            continue
+        out[int(tid)] = int(fields[16])  # field 19 of stat; fields[0] is field 3
+    return out
+
+
+def test_side_subscription_has_its_own_low_priority_participant_and_the_owners_remapping(ros_node):
+    """A SideSubscription's node is <owner>_<suffix> in the owner's namespace, subscribed to the
+    owner's resolved (remapped) name; the threads it starts run at the niceness asked, the
+    caller's stays; messages are taken from it; close() takes the node out of the graph."""
+    import os
+    import threading
+
+    import rclpy
+    from rclpy.serialization import deserialize_message
+
+    from cea_arm_ros.polled import SerializedTaker, SideSubscription
+
+    owner = rclpy.create_node("side_owner", context=ros_node.context, namespace="/armx",
+                              cli_args=["--ros-args", "-r", "side_test:=side_remapped"])
+    before = _thread_niceness()
+    caller = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    side = SideSubscription(owner, String, "side_test", QOS, suffix="intake", niceness=19)
+    try:
+        started = {tid: nice for tid, nice in _thread_niceness().items() if tid not in before}
+        assert started and set(started.values()) == {19}, started
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == caller
+        assert side.node_name == "/armx/side_owner_intake" and "niceness 19" in side.report
+        node = ros_node.node
+        assert ros_node.spin_until(lambda: any(
+            (i.node_namespace, i.node_name) == ("/armx", "side_owner_intake")
+            for i in node.get_subscriptions_info_by_topic("/armx/side_remapped")), 10.0)
+        pub = node.create_publisher(String, "/armx/side_remapped", QOS)
+        _publish_matched(ros_node, pub, ["one", "two"])
+        taker = SerializedTaker(side.subscription)
+        try:
+            taken = []
+            ros_node.spin_until(lambda: taken.append(taker.take()) or len([t for t in taken if t]) == 2, 10.0)
+        finally:
+            taker.close()
+        assert [deserialize_message(bytes(d), String).data for d, _ in filter(None, taken)] == ["one", "two"]
+    finally:
+        side.close()
+        side.close()  # idempotent
+        owner.destroy_node()
+    assert ros_node.spin_until(lambda: ("side_owner_intake", "/armx") not in node.get_node_names_and_namespaces(),
+                               10.0)
