@@ -7,7 +7,10 @@ lets it run SECONDS of wall time, stops it and reads its own timing statistics: 
 time between successive period starts of its loop thread (p50, p99, max) and the missed
 deadlines (a period that started more than one period late; the schedule is then
 re-anchored). The configurations run one after the other, so they share the machine's
-load; the load average is printed with each.
+load; the load average is printed with each. First, the machine's own floor: the same
+1 kHz deadlines (``cea_arm_ros.realtime.PeriodicDeadlines``, every measure on) in a
+process that does nothing else, no ROS, for SECONDS: what no node on this machine can do
+better than.
 
 Usage: .venv/bin/python bench/bench_sim_realtime.py [SECONDS] [--load] [--configs a,b,...]
   SECONDS   wall time per configuration (default 20)
@@ -23,6 +26,8 @@ import sys
 import time
 
 from sim_processes import bench_processes, last_diagnostics, start_responder
+
+from cea_arm_ros import realtime
 
 MEASURES = ("thread_priority", "lock_memory", "gc_outside_deadlines", "absolute_deadlines")
 OFF = {"thread_priority": "0", "lock_memory": "false", "gc_outside_deadlines": "false",
@@ -42,6 +47,43 @@ CONFIGS = {
 def _spin() -> None:
     while True:
         pass
+
+
+def _empty_loop(seconds: float, period: float, out) -> None:
+    """Child process: the realtime loop's deadlines with every measure on and no work; puts
+    (intervals [s], missed deadlines) on ``out``."""
+    loop = realtime.apply_to_current_thread(realtime.RealtimeSettings(
+        thread_priority=int(ON["thread_priority"]), lock_memory=True, gc_outside_deadlines=True,
+        absolute_deadlines=True))
+    schedule = realtime.PeriodicDeadlines(period, loop.clock.sleep_until)
+    intervals = []
+    end = time.monotonic() + seconds
+    while True:
+        now, interval = schedule.wait()
+        intervals.append(interval)
+        if now >= end:
+            break
+        loop.after_deadline_work(time.monotonic())
+    loop.close()
+    out.put((intervals[1:], schedule.missed, loop.report))
+
+
+def run_floor(seconds: float) -> dict:
+    """The ``_empty_loop`` of ``seconds`` at 1 kHz, as a row of the table."""
+    import numpy as np
+
+    out = multiprocessing.Queue()
+    load0 = os.getloadavg()[0]
+    child = multiprocessing.Process(target=_empty_loop, args=(seconds, 1e-3, out))
+    child.start()
+    intervals, missed, report = out.get(timeout=seconds + 60.0)
+    child.join()
+    ms = np.asarray(intervals) * 1e3
+    if any("refused" in line for line in report):
+        print("  floor: " + "; ".join(report))
+    return {"name": "floor (empty loop)", "periods": ms.size, "p50": float(np.percentile(ms, 50)),
+            "p99": float(np.percentile(ms, 99)), "max": float(ms.max()), "missed": missed,
+            "share": 100.0 * missed / max(ms.size, 1), "load": (load0 + os.getloadavg()[0]) / 2}
 
 
 def run_config(group, name: str, seconds: float) -> dict | None:
@@ -93,6 +135,9 @@ def main() -> int:
             h.start()
     rows = []
     try:
+        floor = run_floor(seconds)
+        print(f"{floor['name']}: {floor['periods']} periods  p99 {floor['p99']:.4f} ms  max {floor['max']:.3f} ms  "
+              f"missed {floor['missed']} ({floor['share']:.3f} %)", flush=True)
         with bench_processes("bench_sim_realtime") as (_domain, group):
             start_responder(group)
             time.sleep(2.0)                      # let the responder start before the clock runs
@@ -112,7 +157,7 @@ def main() -> int:
           f" ({os.cpu_count()} cores), missed deadlines as a ratio to '{base['name']}' of the same run:")
     print("| configuration | periods | p99 [ms] | max [ms] | missed | missed [%] | ratio | load avg |")
     print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
+    for r in [floor, *rows]:
         ratio = f"{r['share'] / base['share']:.2f}" if base["share"] > 0 else f"- ('{base['name']}' missed none)"
         print(f"| {r['name']} | {r['periods']} | {r['p99']:.3f} | {r['max']:.1f} | {r['missed']} | {r['share']:.3f} | "
               f"{ratio} | {r['load']:.2f} |")

@@ -21,6 +21,8 @@ What ROS real-time users give a control loop (ros2_control_node: ``thread_priori
   TIMER_ABSTIME)`` through ctypes (the GIL released while asleep), so the wake-up is at
   the deadline itself whatever ran between computing it and sleeping; ``time.sleep`` takes
   a relative delay instead. Deadlines are ``time.monotonic()`` seconds (CLOCK_MONOTONIC).
+* ``PeriodicDeadlines``: a period's start on its deadline, and the count of missed ones
+  (a period that starts more than one period late; the schedule then re-anchors).
 
 ``RealtimeSettings`` carries the four choices as node parameters give them
 (``realtime_parameters`` declares them, ``settings_from`` reads them), and
@@ -166,6 +168,30 @@ class RelativeClock:
         delay = deadline - time.monotonic()
         if delay > 0:
             time.sleep(delay)
+
+
+class PeriodicDeadlines:
+    """Deadlines every ``period`` [s] from the first ``wait()``'s call, slept to with
+    ``sleep_until`` (a clock's); ``missed``: periods that started more than one period late
+    (each re-anchors the schedule at its start: later deadlines count from there)."""
+
+    def __init__(self, period: float, sleep_until):
+        self.period = float(period)
+        self._sleep_until = sleep_until
+        self.missed = 0
+        self._previous = time.monotonic()
+        self._deadline = self._previous + self.period
+
+    def wait(self) -> tuple[float, float]:
+        """Sleep to the next deadline; (this period's start, time since the previous start) [s]."""
+        self._sleep_until(self._deadline)
+        now = time.monotonic()
+        interval, self._previous = now - self._previous, now
+        if now - self._deadline > self.period:
+            self.missed += 1
+            self._deadline = now
+        self._deadline += self.period
+        return now, interval
 
 
 @dataclass(frozen=True)

@@ -114,6 +114,26 @@ def test_sleep_until_never_wakes_before_the_deadline(clock):
     clock.sleep_until(time.monotonic() - 1.0)    # a deadline already past returns
 
 
+def test_periodic_deadlines_count_a_late_period_once_and_re_anchor():
+    """A period that starts 2.5 periods late is one missed deadline; the next deadline is one
+    period after that late start (re-anchored), not the missed schedule's; on-time periods
+    miss none. Times from the real clock, the stall injected by the sleep function."""
+    period = 0.02
+    clock = realtime.AbsoluteClock()
+    calls = []
+
+    def sleep_until(deadline):
+        calls.append(deadline)
+        clock.sleep_until(deadline + (2.5 * period if len(calls) == 3 else 0.0))
+
+    schedule = realtime.PeriodicDeadlines(period, sleep_until)
+    starts = [schedule.wait()[0] for _ in range(5)]
+    assert schedule.missed == 1
+    assert calls[1] - calls[0] == pytest.approx(period) and calls[2] - calls[1] == pytest.approx(period)
+    assert calls[3] == pytest.approx(starts[2] + period)  # re-anchored at the late start
+    assert all(start >= deadline for start, deadline in zip(starts, calls))
+
+
 def test_apply_reports_one_line_per_measure():
     loop = realtime.apply_to_current_thread(realtime.RealtimeSettings())
     try:

@@ -361,23 +361,17 @@ class SimNode(Node):
         loop = realtime.apply_to_current_thread(self.realtime_settings)
         for line in loop.report:
             self.get_logger().info("realtime loop: " + line)
-        sleep_until = loop.clock.sleep_until
         try:
             while self.running and not self._listeners_ready():
                 time.sleep(0.01)
             self._publish()
-            previous = time.monotonic()
-            deadline = previous + period
+            # A missed deadline re-anchors the schedule: simulated time then lags the wall clock.
+            schedule = realtime.PeriodicDeadlines(period, loop.clock.sleep_until)
             while self.running:
-                sleep_until(deadline)
-                now = time.monotonic()
-                self.intervals.append(now - previous)
-                previous = now
-                if now - deadline > period:
-                    self.missed_deadlines += 1
-                    deadline = now             # re-anchor: simulated time then lags the wall clock
+                now, interval = schedule.wait()
+                self.intervals.append(interval)
+                self.missed_deadlines = schedule.missed
                 self._realtime_tick(now)
-                deadline += period
                 loop.after_deadline_work(time.monotonic())
         except Exception:                      # publishing after the context shut down ends the loop
             if self.context.ok():
