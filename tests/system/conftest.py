@@ -76,11 +76,11 @@ def wait_nodes(probe, names, timeout: float, processes=None) -> None:
 
 def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
     """Spin until the graph shows the goal -> plan -> command chain of arm ``ns`` subscribed
-    (planner on joint_goal and joint_states, controller on joint_trajectory), then 0.5 s
+    (planner on joint_goal and joint_states, the controller's intake node on joint_trajectory), then 0.5 s
     more for the matching between the nodes themselves (volatile topics drop a message
     published before its subscriber matched)."""
     want = {f"{ns}/joint_goal": "cea_arm_planner", f"{ns}/joint_states": "cea_arm_planner",
-            f"{ns}/joint_trajectory": "cea_arm_controller"}
+            f"{ns}/joint_trajectory": "cea_arm_controller_trajectory_intake"}
 
     def ready():
         return all(node in {i.node_name for i in probe.node.get_subscriptions_info_by_topic(topic)}

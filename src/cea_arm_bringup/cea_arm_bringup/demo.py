@@ -40,6 +40,9 @@ EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: Node names the demo needs from the launch file; the simulator starts last (see ``run``).
 SIM_NODE = "cea_arm_sim"
 STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
+#: The controller's node that subscribes to joint_trajectory (on a participant of its own:
+#: cea_arm_control's README, "Trajectory intake").
+TRAJECTORY_READER = "cea_arm_controller_trajectory_intake"
 #: The 3D view (unless --no-markers): it reads joint_states, joint_trajectory and the goals.
 MARKERS_NODE = "cea_arm_markers"
 #: What the view adds to the bag.
@@ -478,7 +481,7 @@ def _loop_may_start(client) -> bool:
     """The simulator may start: the recorder follows the controller's and the planner's
     outputs, the controller takes the plans and the planner takes goals."""
     return (_recorder_follows(client, ("effort_commands", "tracking_error", "joint_trajectory", "planner_status"))
-            and "cea_arm_controller" in client.subscribers_of("joint_trajectory")
+            and TRAJECTORY_READER in client.subscribers_of("joint_trajectory")
             and "cea_arm_planner" in client.subscribers_of("joint_goal"))
 
 
