@@ -38,6 +38,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
+from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, installed_config, read_gains
 from cea_arm_model.scenario import load_report_scenario
 from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts, unavailable_reason
 from cea_arm_ros.processes import resolve_executable, ros_environment
@@ -220,8 +221,15 @@ def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
     # The controller on the workstation: the link is inside the loop, so losing it must brake.
     placement = {"cea_arm_recorder": TwoHosts.WORKSTATION, "cea_arm_controller": TwoHosts.WORKSTATION,
                  "cea_arm_planner": TwoHosts.WORKSTATION, "cea_arm_sim": TwoHosts.ROBOT}
+    # Gains of a 4x lower bandwidth (same damping): over the veth a loaded 2-core machine lets
+    # the remote controller answer a fraction of the 1 kHz states (8 % in one run), and the
+    # gains designed for answering every period then go unstable; what is tested here is the
+    # braking and the resumption, not the tracking.
+    kp, kd = read_gains(installed_config(DESIGNED_GAINS_FILE))
+    softer = ["-p", f"kp:={(kp / 16).tolist()}", "-p", f"kd:={(kd / 4).tolist()}"]
     procs = {name: _run_on(hosts, group, host, nodes[name].package, nodes[name].executable,
-                           nodes[name].ros_arguments(), name) for name, host in placement.items()}
+                           nodes[name].ros_arguments() + (softer if name == "cea_arm_controller" else []), name)
+             for name, host in placement.items()}
     probe_cmd = [*hosts.exec_prefix(TwoHosts.WORKSTATION), sys.executable, str(PROBE)]
     probe = group.start_command([*probe_cmd, "clock", "1.0"], name="probe_clock")
     assert probe.popen.wait(timeout=90) == 0, probe.log_text()

@@ -102,7 +102,7 @@ def parameter_spec(arm) -> ParameterSpec:
               "controller logs an error and stops commanding until states resume.", range=(1e-3, 60.0)),
         *threshold_parameters(THRESHOLDS),
         Param("max_trajectory_points", int, 200_000, "A joint_trajectory with more points is refused (its segments "
-              "take 288 bytes of memory per point) [points]", range=(1, 10_000_000)),
+              "take about 300 bytes of memory per point) [points]", range=(1, 10_000_000)),
         *realtime_parameters("the control thread (the executor's, which answers joint_states; the trajectory "
                              "intake and DDS threads stay on the normal scheduler); 0 by default, see the README",
                              deadlines=False, priority=0, lock_memory=False),
