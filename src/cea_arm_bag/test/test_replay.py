@@ -16,6 +16,10 @@ from cea_arm_bag import BagReader  # noqa: E402
 pytestmark = pytest.mark.slow
 
 
+# Timing on 2 shared cores: a fresh-clone run on a host stealing about 8 % of the CPU put the
+# median arrival 1.28 ms off; a rerun keeps the check meaningful without hiding a real failure
+# (a replay that paces wrongly, or loses or reorders a message, fails every run).
+@pytest.mark.flaky(reruns=2)
 def test_replay_reproduces_joint_states(processes, ros_node, tmp_path):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
