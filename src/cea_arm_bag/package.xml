@@ -26,6 +26,7 @@
   <test_depend>std_msgs</test_depend>
   <test_depend>trajectory_msgs</test_depend>
   <!-- test_depend without a rosdep key: rosbags (PyPI rosbags; see README.md) -->
+  <!-- test_depend without a rosdep key: pytest_rerunfailures (PyPI pytest-rerunfailures; see README.md) -->
 
   <export>
     <build_type>ament_python</build_type>

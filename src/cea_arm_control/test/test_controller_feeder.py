@@ -292,9 +292,13 @@ def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder
     assert during.max() <= K * baseline.max(), \
         f"slowest answer {during.max() * 1e3:.1f} ms while the trajectory came, {baseline.max() * 1e3:.1f} ms before"
     # It is the one followed: queued before the log line, so the next state at the latest takes
-    # it over (stamp 0: it starts there); 1 s on, halfway along its points (q = Q0 + 0.1 s).
+    # it over (stamp 0: it starts there), and not before the first state fed after publishing
+    # (the log line can reach the file a few states after the swap on a loaded machine). 1 s
+    # later it is 50,000 points (50 per ms) on from that state, exactly.
     t_next = 1000 + len(during)
     feeder.feed(t_next * MS, Q0)
     _, (e_pos, _) = feeder.feed((t_next + 1000) * MS, Q0)
-    lo, hi = 0.1 * 50_000 / (n - 1), 0.1 * 50_050 / (n - 1)  # started at t_next, or on the state before
-    assert np.all(e_pos >= lo - 1e-9) and np.all(e_pos <= hi + 1e-9), e_pos
+    np.testing.assert_allclose(e_pos, e_pos[0], rtol=0, atol=1e-12)
+    started_ms = t_next + 1000 - e_pos[0] * (n - 1) / 0.1 / 50
+    assert abs(started_ms - round(started_ms)) < 1e-3 and 1000 <= round(started_ms) <= t_next, \
+        (e_pos, started_ms, t_next)
