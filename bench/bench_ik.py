@@ -12,7 +12,7 @@ from cea_arm_model import backend, load_params
 from cea_arm_model.inverse_kinematics import solve_ik_position
 from cea_arm_model.pinocchio_model import build_pinocchio_model
 
-CASES = {  # robot.md, Q8: tolerance 1 mm, at most 100 iterations
+CASES = {  # doc/robot.md, Q8: tolerance 1 mm, at most 100 iterations
     "case 1": ((-0.1, -0.7, 0.3), (-1.57, 0, -1.47, -1.47, -1.47, -1.47)),
     "case 2": ((0.64, -0.10, 1.14), (0, 0.8, 0, 1, 2, 0)),
 }

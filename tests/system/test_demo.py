@@ -17,7 +17,7 @@ import pytest
 from cea_arm_model import link_frames, load_params, quintic, tool_position
 from cea_arm_model.scenario import load_report_scenario
 
-PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (doc/demo.md)
+PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (src/cea_arm_bringup/doc/demo.md)
 
 
 def _demo(processes, tmp_path, *extra, timeout=240):
@@ -57,7 +57,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     _, err = sysh.joint_rows(bag["/tracking_error"])
 
     # The stream is complete: one state per 1 ms period, no gap, no duplicate (the lockstep
-    # start-up publishes state 0 once: doc/sim.md), and so is /clock.
+    # start-up publishes state 0 once: src/cea_arm_sim/doc/sim.md), and so is /clock.
     assert t[0] == 0.0, f"the bag's joint_states start at {t[0]} s, not at simulated time 0"
     dt = np.diff(t)
     assert np.allclose(dt, 1e-3, atol=1e-7), f"joint_states gaps: largest {dt.max()} s, smallest {dt.min()} s"
@@ -109,7 +109,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
         at = np.searchsorted(t, t_recv[k + 1]) - 1
         assert np.abs(q[at] - goal).max() < 1e-3, f"motion {k + 1} ended at {q[at]}, goal {goal}"
 
-    # The line: from the tool position at q_i (reference.md: (-0.1, -0.7, 0.3)) to the goal.
+    # The line: from the tool position at q_i (doc/reference.md: (-0.1, -0.7, 0.3)) to the goal.
     a = tool_position(params, rep.q_i)
     np.testing.assert_allclose(a, rep.line_start, atol=1e-4)
     b = np.array([[m.point.x, m.point.y, m.point.z] for _, m in bag["/cartesian_goal"]])[-1]

@@ -19,6 +19,8 @@ TEXT_SUFFIXES = {".md", ".py", ".xml", ".yaml", ".yml", ".sh", ".txt", ".cfg", "
 # of this machine (system locations such as ~/.ros are documented defaults, not files of ours).
 OUTSIDE = re.compile(r"/work/|(?<![\w-])shared/|(?<![\w.~])/(?:tmp|home|root)/")
 MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
+# A document named in code or config (``doc/robot.md``, ``README.md``): a path token ending in .md.
+MD_NAME = re.compile(r"(?<![\w./-])([\w./-]*\w\.md)\b")
 # sha256 of the Apache License 2.0 text as the ASF publishes it (LICENSE-2.0.txt).
 APACHE_2_SHA256 = "cfc7749b96f63bd31c3c42b5c471bf756814053e847c10f3eb003417bc523d30"
 
@@ -66,6 +68,24 @@ def test_every_doc_link_resolves_inside_the_repository():
             if not resolved.is_relative_to(REPO) or not resolved.exists():
                 bad.append(f"{doc.relative_to(REPO)}: ({target})")
     assert not bad, "links that leave the repository or lead nowhere:\n" + "\n".join(bad)
+
+
+def test_every_document_named_in_code_is_in_the_repository():
+    """A ``.md`` named in a source, test or config file exists: at that path from the
+    repository's root or the file's own folder, or in the file's package (whose code may
+    name its ``doc/`` files by their name): no citation of a document a user of the
+    repository does not have."""
+    bad = []
+    for path in repository_text_files():
+        if path.suffix == ".md":
+            continue
+        package = next((p for p in path.parents if (p / "package.xml").exists()), REPO)
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            for name in MD_NAME.findall(line):
+                in_package = package != REPO and any(package.rglob(name))
+                if not (in_package or (REPO / name).exists() or (path.parent / name).exists()):
+                    bad.append(f"{path.relative_to(REPO)}:{n}: {name}")
+    assert not bad, "documents named but not in the repository:\n" + "\n".join(bad)
 
 
 # What the runs write by default: the recorder (bags/<UTC time>.mcap), the demo

@@ -1,5 +1,5 @@
 """``ros2 run`` on a fresh install: build the workspace with colcon into a temporary folder,
-resolve every executable of interfaces.md through the ament index exactly as ``ros2 run``
+resolve the executables users start (``EXECUTABLES``) through the ament index exactly as ``ros2 run``
 does (package prefix from AMENT_PREFIX_PATH, then ``lib/<pkg>/<exe>``), and start it.
 
 Nodes must come up (their name appears in the ROS graph) and exit 0 on SIGINT; the CLIs
@@ -23,7 +23,7 @@ from cea_arm_ros.processes import ProcessGroup, resolve_executable, ros_environm
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("cea_arm_model", "cea_arm_ros", "cea_arm_sim", "cea_arm_control", "cea_arm_planner", "cea_arm_bag",
             "cea_arm_bringup")
-#: interfaces.md, "Required executables".
+#: The executables users and launch files start by name (the README's package table lists them).
 EXECUTABLES = {
     "cea_arm_sim": ("sim",),
     "cea_arm_bag": ("recorder", "replay", "bag"),

@@ -6,7 +6,7 @@
 
 ``grid_bounds`` evaluates them on a regular grid of ``samples_per_joint`` values per
 joint (both limits included), in chunks with the batched ``inertia_and_gravity``. A grid
-only gives an upper estimate of a minimum and a lower estimate of a maximum (robot.md,
+only gives an upper estimate of a minimum and a lower estimate of a maximum (doc/robot.md,
 item 2: the report's numbers come from 4 per joint; 7 per joint lowers mu1 to 0.0574 and
 raises max ||G||_1 to 134.888), so ``refine_bounds`` runs bounded local optimisation
 (L-BFGS-B, central-difference gradients) from the best grid points of each quantity.

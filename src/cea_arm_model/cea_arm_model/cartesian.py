@@ -35,7 +35,7 @@ alpha = 2 every joint stays inside. The margin after the first 0.2 s grows with 
 (0.05 rad at 2, 0.13 at 5, 0.17 at 10, 0.18 at 20, then flat: joint 1 binds), while the
 peak joint speed is lowest near alpha = 5 (4.10 rad/s), 4.29 at 10, then grows fast
 (5.7 at 20, 8.8 at 30: joint 5 is flung off its limit at the start). 10 is twice the
-alpha >= 5 of robot.md, keeps 0.17 rad of margin, and costs 5 % in peak joint speed.
+alpha >= 5 of doc/robot.md, keeps 0.17 rad of margin, and costs 5 % in peak joint speed.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The arm's parameters: one frozen ``ArmParams`` loaded from the packaged TOML file.
 
-Convention notes (see the project's robot.md):
+Convention notes (see doc/robot.md):
 
 * Kinematics are Modified Denavit-Hartenberg (Khalil-Kleinfinger). ``q`` is always the
   report's joint coordinate; joint 3's ``+pi/2`` offset lives in ``theta_offset``.

@@ -99,4 +99,4 @@ def test_tool_path_thins_keeping_the_ends():
 
 
 def test_reach_is_the_sum_of_the_mdh_lengths():
-    assert reach(PARAMS) == pytest.approx(0.7 + 0.5 + 0.2 + 0.1)   # robot.md: d3, r1, r4, rE
+    assert reach(PARAMS) == pytest.approx(0.7 + 0.5 + 0.2 + 0.1)   # doc/robot.md: d3, r1, r4, rE

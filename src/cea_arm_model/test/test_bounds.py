@@ -1,4 +1,4 @@
-"""Bounds over the joint box (report Q14/Q16, robot.md item 2), values from reference.md."""
+"""Bounds over the joint box (report Q14/Q16, doc/robot.md item 2), values from doc/reference.md."""
 
 import io
 
@@ -80,7 +80,7 @@ def test_refining_the_coarse_grid_reaches_the_fine_grid(params, grid4, grid7):
     refined = refine_bounds(params, grid4)
     assert refined.mu1 < grid4.mu1 - 1e-4  # the report's 0.0577 was not the minimum
     # 1e-7: L-BFGS-B stops within ~1e-9 of a minimum that here sits on a 7^6 grid point;
-    # still 1000x finer than reference.md's last printed digit (1e-4).
+    # still 1000x finer than doc/reference.md's last printed digit (1e-4).
     assert refined.mu1 <= grid7.mu1 + 1e-7
     assert refined.max_gravity_l1 >= grid7.max_gravity_l1 - 1e-7
 

@@ -1,6 +1,6 @@
-"""Cartesian straight lines (report Q9-Q11, robot.md item 3): sampling, the report's open-loop
-method, and the closed-loop planner. Numbers come from reference.md; tolerances are a little
-under the last digit reference.md prints unless stated."""
+"""Cartesian straight lines (report Q9-Q11, doc/robot.md item 3): sampling, the report's open-loop
+method, and the closed-loop planner. Numbers come from doc/reference.md; tolerances are a little
+under the last digit doc/reference.md prints unless stated."""
 
 import numpy as np
 import pytest
@@ -21,7 +21,7 @@ from cea_arm_model.cartesian import (
 )
 from cea_arm_model.inverse_kinematics import reach_problem
 
-# The report's line (robot.md, "The scenarios of the report").
+# The report's line (doc/robot.md, "The scenarios of the report").
 Q_I = np.array([-np.pi / 2, 0.0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 X_START = np.array([-0.1, -0.7, 0.3])
 X_GOAL = np.array([0.64, -0.10, 1.14])
@@ -40,7 +40,7 @@ def open_loop(params):
 
 def test_line_samples_report_line():
     t, x = line_samples(X_START, X_GOAL, 1.0, PERIOD)
-    assert len(t) == 1271 and x.shape == (1271, 3)  # reference.md Q9
+    assert len(t) == 1271 and x.shape == (1271, 3)  # doc/reference.md Q9
     length = np.linalg.norm(X_GOAL - X_START)
     assert length == pytest.approx(1.2701, abs=0.8e-4)
     np.testing.assert_allclose(t, np.arange(1271) * PERIOD, rtol=0, atol=1e-15)
@@ -79,8 +79,8 @@ def test_q11_report_open_loop_method(params, open_loop):
     margins = limit_margins(params, open_loop.q)
     worst_joint = int(np.argmin(margins.min(axis=0)))
     assert worst_joint == 4  # joint 5 still leaves its range
-    assert -margins.min() == pytest.approx(0.050, abs=0.8e-3)  # reference.md: 0.050 rad past
-    assert open_loop.max_path_error == pytest.approx(0.078, abs=0.8e-3)  # reference.md: up to 78 mm
+    assert -margins.min() == pytest.approx(0.050, abs=0.8e-3)  # doc/reference.md: 0.050 rad past
+    assert open_loop.max_path_error == pytest.approx(0.078, abs=0.8e-3)  # doc/reference.md: up to 78 mm
 
 
 def test_open_loop_with_alpha_equals_a_fresh_plan(params, open_loop):

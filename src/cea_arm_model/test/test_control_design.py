@@ -1,6 +1,6 @@
-"""Sampled PD gain design and tracking simulation (report Q20, robot.md item 4).
+"""Sampled PD gain design and tracking simulation (report Q20, doc/robot.md item 4).
 
-Expected numbers come from reference.md / robot.md (Q20 rows) or from an independent
+Expected numbers come from doc/reference.md / doc/robot.md (Q20 rows) or from an independent
 computation (scipy's matrix exponential, numpy's eigenvalues).
 """
 
@@ -85,9 +85,9 @@ def test_damping_ratio_of_mapped_continuous_poles():
 
 def test_axis_inertia_range_contains_reference_diagonal(params, scenario):
     j_min, j_max = axis_inertia_range(params)
-    diag = inertia_matrix(params, scenario.q_di).diagonal()  # reference.md: (8.0389, ..., 0.0590)
+    diag = inertia_matrix(params, scenario.q_di).diagonal()  # doc/reference.md: (8.0389, ..., 0.0590)
     assert np.all(j_min <= diag + 1e-12) and np.all(diag <= j_max + 1e-12)
-    # joints 3-6: A_jj does not depend on q (reference.md diagonal entries)
+    # joints 3-6: A_jj does not depend on q (doc/reference.md diagonal entries)
     np.testing.assert_allclose(j_min[2:], [1.0100, 0.1190, 0.0690, 0.0590], atol=1e-4)
     np.testing.assert_allclose(j_max[2:], j_min[2:], rtol=1e-9)
 
@@ -95,7 +95,7 @@ def test_axis_inertia_range_contains_reference_diagonal(params, scenario):
 # ----------------------------------------------------------------------------- Q20, report's gains
 def test_report_gains_at_0p1ms_reproduce_q20(run_report, params):
     run = run_report["0.1ms"]
-    # reference.md: max error 0.0361 rad (joint 4); peak torques ~ (233, 386, 87, 38, 38, 37) N m
+    # doc/reference.md: max error 0.0361 rad (joint 4); peak torques ~ (233, 386, 87, 38, 38, 37) N m
     assert run.worst_joint == 3
     assert run.max_abs_error[3] == pytest.approx(0.0361, abs=5e-4)
     np.testing.assert_allclose(run.peak_torque, [233, 386, 87, 38, 38, 37], atol=1.0)
@@ -107,7 +107,7 @@ def test_report_gains_at_0p1ms_reproduce_q20(run_report, params):
 
 def test_report_gains_at_1ms_joint6_fails(run_report, params):
     run = run_report["1ms"]
-    # robot.md item 4 / reference.md: joint 6 error ~ 0.32 rad, torque on the 350 N m limit
+    # doc/robot.md item 4 / doc/reference.md: joint 6 error ~ 0.32 rad, torque on the 350 N m limit
     assert run.worst_joint == 5
     assert run.max_abs_error[5] == pytest.approx(0.32, abs=0.02)
     assert run.peak_torque[5] == pytest.approx(params.torque_limit[5])
@@ -124,7 +124,7 @@ def test_report_gains_unstable_at_1ms_stable_at_0p1ms(params, scenario):
     assert not slow.stable[5] and slow.worst_radius[5] > 1.0
     fast = stability_report(params, scenario.kp, scenario.kd, scenario.control_loop_period)
     assert fast.all_stable
-    # robot.md: Kd6 T / A66 ~ 8.5 where a discrete derivative loop needs well under 2
+    # doc/robot.md: Kd6 T / A66 ~ 8.5 where a discrete derivative loop needs well under 2
     assert scenario.kd[5] * CONTROLLER_PERIOD / inertia_matrix(params, scenario.q_di)[5, 5] == pytest.approx(8.5, abs=0.05)
     assert "UNSTABLE" in slow.describe()
 
@@ -220,7 +220,7 @@ def test_design_bad_input(params, kwargs, match):
 
 # ----------------------------------------------------------------------------- scenario loader
 def test_report_scenario_values(scenario):
-    # robot.md: the scenarios of the report
+    # doc/robot.md: the scenarios of the report
     np.testing.assert_allclose(scenario.q_i, [-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
     np.testing.assert_allclose(scenario.q_f, [0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
     np.testing.assert_allclose(scenario.kp, [5000, 8000, 5500, 800, 5500, 2500])

@@ -1,5 +1,5 @@
 """Inverse-kinematics results say when their q lies outside the joint limits and when the
-target lies outside the shell the tool can reach (robot.md: limits; MDH lengths d3, r4, rE).
+target lies outside the shell the tool can reach (doc/robot.md: limits; MDH lengths d3, r4, rE).
 Expected values come from the joint limits and frames of the model, computed here."""
 
 import numpy as np

@@ -152,7 +152,7 @@ def test_arrays_read_only(params):
 
 
 def test_derived_quantities(params):
-    # robot.md: joint limit = tau_max r_red, reflected inertia Jm r_red^2.
+    # doc/robot.md: joint limit = tau_max r_red, reflected inertia Jm r_red^2.
     np.testing.assert_allclose(params.torque_limit, [500, 500, 500, 350, 350, 350], rtol=1e-15)
     np.testing.assert_allclose(params.reflected_inertia, [0.1, 0.1, 0.1, 0.049, 0.049, 0.049], rtol=1e-12)
     phys = params.inertia_com_physical()

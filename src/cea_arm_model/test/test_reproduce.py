@@ -2,7 +2,7 @@
 
 Runs the INSTALLED executable once (found like ``ros2 run``: package prefix from the
 ament index, then lib/cea_arm_model/reproduce) into a temporary folder; the values
-checked in its output are reference.md's "correct" column, or recomputed here with the
+checked in its output are doc/reference.md's "correct" column, or recomputed here with the
 model library.
 """
 
@@ -116,7 +116,7 @@ def test_closed_loop_margin_after_the_start(reproduce_run, report):
     late = m[plan.t > after]
     joint = int(np.argmin(late.min(axis=0))) + 1
     assert row.project == f"{late.min():.4f} (joint {joint})"
-    assert late.min() > 0.0  # robot.md: closed loop keeps every joint inside for alpha >= 5
+    assert late.min() > 0.0  # doc/robot.md: closed loop keeps every joint inside for alpha >= 5
     # the start's own zero margin (joint 5 on its limit at q_i) is said, not printed as the margin
     assert m[0].min() == pytest.approx(0.0, abs=1e-12) and f"{m[1:].min():.4f}" in row.note
     path = _row(reproduce_run[0].stdout, "Q11", "closed-loop IK: max path error")
@@ -157,7 +157,7 @@ def test_report_gains_1ms_error_is_a_range_over_physics_steps(reproduce_run, rep
     errors = [simulate_tracking(params, ref, sc.kp, sc.kd, t_final=sc.t_f, control_period=1e-3,
                                 physics_step=h).max_abs_error[5] for h in steps]
     assert (lo, hi) == (round(min(errors), 3), round(max(errors), 3))
-    assert lo <= 0.32 + 0.005 and hi >= 0.32 - 0.005  # reference.md: joint 6 error ~ 0.32 rad
+    assert lo <= 0.32 + 0.005 and hi >= 0.32 - 0.005  # doc/reference.md: joint 6 error ~ 0.32 rad
     assert "saturated" in row.note
 
 
@@ -199,7 +199,7 @@ def test_refined_gravity_bound_rounds_alike_from_any_grid(reproduce_run):
         return re.search(r"refined: (\S+)$", _row(stdout, "Q16", "max ||G||_1, grid").note).group(1)
 
     assert refined(other.stdout) == refined(reproduce_run[0].stdout)
-    assert float(refined(other.stdout)) == pytest.approx(134.888, abs=6e-4)  # reference.md, 7 per joint
+    assert float(refined(other.stdout)) == pytest.approx(134.888, abs=6e-4)  # doc/reference.md, 7 per joint
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ from cea_arm_model.simulation import ArmSimulation, CommandError, check_command,
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
-Q_DI = np.array([-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])   # the report's q_di (robot.md)
+Q_DI = np.array([-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])   # the report's q_di (doc/robot.md)
 
 
 def make_sim(**kw):

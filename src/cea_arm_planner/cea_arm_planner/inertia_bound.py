@@ -3,7 +3,7 @@
 Computed by the model (``cea_arm_model.bounds.grid_bounds``) on a coarse grid and kept
 in a small JSON cache keyed by the model's parameters and the grid, so a restart reads
 it instead of recomputing. On the report's 4-per-joint grid mu2 = 10.1986 kg m^2, the
-same as on 7 per joint (reference.md, Q14). A grid only gives a lower bound of the true
+same as on 7 per joint (doc/reference.md, Q14). A grid only gives a lower bound of the true
 maximum, which is one more reason the planner checks every plan by inverse dynamics.
 """
 

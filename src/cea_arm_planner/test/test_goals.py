@@ -9,7 +9,7 @@ from cea_arm_model import load_params
 from cea_arm_planner.goals import GoalError, validate_cartesian_goal, validate_joint_goal, validate_start
 
 PARAMS = load_params()
-# robot.md: the report's configurations and its Q8 case-2 target.
+# doc/robot.md: the report's configurations and its Q8 case-2 target.
 Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 Q_F = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
 X_GOAL = (0.64, -0.10, 1.14)

@@ -11,7 +11,7 @@ PARAMS = load_params()
 def test_report_mu2_is_computed_once_then_read_from_the_cache(tmp_path):
     mu2, source = inertia_bound(PARAMS, 4, cache_dir=tmp_path)
     assert source == "computed"
-    assert mu2 == pytest.approx(10.1986, abs=5e-5)  # reference.md, Q14 (4 per joint)
+    assert mu2 == pytest.approx(10.1986, abs=5e-5)  # doc/reference.md, Q14 (4 per joint)
     again, source = inertia_bound(PARAMS, 4, cache_dir=tmp_path)
     assert source.startswith("cache ") and again == mu2
 

@@ -26,12 +26,12 @@ from cea_arm_planner.joint_plan import (
 )
 
 PARAMS = load_params()
-# robot.md / reference.md, Q14 and Q18: mu2, the quintic's end points, its minimum time.
+# doc/robot.md / doc/reference.md, Q14 and Q18: mu2, the quintic's end points, its minimum time.
 MU2 = 10.1986
 Q_DI = np.array([-1.0, 0, -1, -1, -1, -1])
 Q_DF = np.array([0.0, 1, 0, 0, 0, 0])
 REPORT_T_MIN = 0.4102
-# robot.md q_i: the demo's minimum-time move q_df -> q_i; the report's tracking criterion.
+# doc/robot.md q_i: the demo's minimum-time move q_df -> q_i; the report's tracking criterion.
 Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 TOLERANCE = 0.05
 CONTROL_PERIOD = 1e-3
@@ -128,7 +128,7 @@ def test_sample_times_cover_the_duration_in_equal_steps():
 
 
 def test_a_goal_on_the_limits_is_reached_exactly_and_never_passed():
-    # robot.md q_f: joints 4 and 5 at +pi/2, their upper limits.
+    # doc/robot.md q_f: joints 4 and 5 at +pi/2, their upper limits.
     q_f = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
     start = np.array([-0.17, 1.05, -0.97, -0.81, 0.18, -1.04])
     plan = plan_joint_move(PARAMS, start, q_f, duration=0.0, mu2=MU2, sample_period=0.01)

@@ -8,7 +8,7 @@ from cea_arm_planner.goals import GoalError
 from cea_arm_planner.line_plan import plan_line
 
 PARAMS = load_params()
-# robot.md, Q9-Q11: from q_i (tool at (-0.1, -0.7, 0.3)) to (0.64, -0.10, 1.14).
+# doc/robot.md, Q9-Q11: from q_i (tool at (-0.1, -0.7, 0.3)) to (0.64, -0.10, 1.14).
 Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 X_GOAL = np.array([0.64, -0.10, 1.14])
 OPTIONS = dict(speed=1.0, sample_period=1e-3, alpha=20.0, ramp_time=0.2, path_tolerance=1e-4)
@@ -35,7 +35,7 @@ def test_report_line_stays_on_the_line_inside_the_limits_and_ends_at_rest():
 
 
 def test_without_avoidance_joint5_leaves_its_limit_and_the_goal_is_refused():
-    # robot.md Q10: along the line the unconstrained IK takes joint 5 past -pi/2.
+    # doc/robot.md Q10: along the line the unconstrained IK takes joint 5 past -pi/2.
     with pytest.raises(GoalError, match="inside the joint limits: joint 5 leaves its lower limit"):
         plan_line(PARAMS, X_GOAL, Q_I, **{**OPTIONS, "alpha": 0.0})
 

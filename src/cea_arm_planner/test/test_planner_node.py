@@ -17,7 +17,7 @@ from cea_arm_ros.messages import duration_from_seconds, to_seconds
 
 PARAMS = load_params()
 JOINTS = [f"joint{i}" for i in range(1, 7)]
-# robot.md: the report's configurations, Q8 case-2 point = the end of the Q9 line.
+# doc/robot.md: the report's configurations, Q8 case-2 point = the end of the Q9 line.
 Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 Q_F = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
 X_GOAL = np.array([0.64, -0.10, 1.14])
@@ -208,7 +208,7 @@ def test_each_bad_goal_gives_an_error_status_naming_its_reason(processes, ros_no
 
 @pytest.mark.slow
 def test_a_line_that_needs_a_joint_outside_its_limits_is_refused(processes, ros_node):
-    """Without null-space avoidance joint 5 leaves its range on the report's line (robot.md Q10)."""
+    """Without null-space avoidance joint 5 leaves its range on the report's line (doc/robot.md Q10)."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
     _start_planner(processes, "-p", "avoidance_gain:=0.0")

@@ -14,7 +14,7 @@ from cea_arm_ros.messages import time_from_ns, to_ns
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
-Q_DI = np.array([-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])   # the report's q_di (robot.md)
+Q_DI = np.array([-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])   # the report's q_di (doc/robot.md)
 MS = 1_000_000
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
