@@ -12,6 +12,14 @@ case $- in *u*) _cea_nounset=1; set +u ;; *) _cea_nounset= ;; esac
 source "$_cea_root/install/setup.bash"
 [ -n "$_cea_nounset" ] && set -u
 unset _cea_nounset
+# The interface packages scripts/build_interfaces.py built (a ROS-like prefix).
+if [ -d "$_cea_root/install/interfaces/share" ]; then
+  export AMENT_PREFIX_PATH="$_cea_root/install/interfaces:$AMENT_PREFIX_PATH"
+  for _cea_site in "$_cea_root"/install/interfaces/lib/python3.*/site-packages; do
+    [ -d "$_cea_site" ] && export PYTHONPATH="$_cea_site${PYTHONPATH:+:$PYTHONPATH}"
+  done
+  unset _cea_site
+fi
 # Keep DDS discovery on this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 unset _cea_root

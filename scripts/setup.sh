@@ -47,6 +47,9 @@ echo "setup: colcon build"
   --event-handlers console_cohesion- summary- >log_colcon_build.txt 2>&1 || {
   cat log_colcon_build.txt >&2; echo "setup: colcon build failed" >&2; exit 1; }
 rm -f log_colcon_build.txt
+# Interface packages PyPI lacks (control_msgs, tf2_msgs), generated and compiled from
+# interfaces/ without CMake; skipped when unchanged, or when a ROS install provides them.
+.venv/bin/python scripts/build_interfaces.py install/interfaces build/interfaces
 # Compile the model's numba kernels into their on-disk cache (a fresh install makes it stale).
 ( source "$ROOT/scripts/env.sh" && python -m cea_arm_model.warmup )
 echo "setup: done"
