@@ -11,6 +11,10 @@
 * ``robot_description`` (std_msgs/String): the installed URDF
   (``share/cea_arm_bringup/urdf/cea_arm.urdf``), published once, reliable and transient
   local with depth 1 as robot_state_publisher offers it, so a late subscriber gets it.
+* ``/tf`` and ``/tf_static`` (tf2_msgs/TFMessage), robot_state_publisher's job, from the
+  same URDF (``cea_arm_model.urdf_tree``): the fixed joints once on ``/tf_static``, the
+  revolute joints' transforms with each frame on ``/tf``, stamped with the state's stamp;
+  frame names are the URDF's links, with ``frame_prefix`` before them.
 
 ``joint_states`` (1 kHz) is a passive subscription (best effort, depth 1): the executor
 never wakes for it; a steady-clock timer at ``rate`` takes the newest state and
@@ -28,11 +32,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from geometry_msgs.msg import Point, PointStamped
+from geometry_msgs.msg import Point, PointStamped, TransformStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -40,6 +45,7 @@ from cea_arm_model import load_params, tool_position
 from cea_arm_model.arm_geometry import (
     GOAL_RGBA, LINK_RGBA, PLAN_RGBA, TOOL_RGBA, arm_pose, reach, tool_path, trail_alpha,
 )
+from cea_arm_model.urdf_tree import MOVING_TYPES, joint_transform, read_joints, rotation_to_quaternion
 from cea_arm_ros import node_main, qos
 from cea_arm_ros.diagnostics import Diagnostics, Threshold, threshold_parameters
 from cea_arm_ros.parameters import Param, ParameterSpec, at_least, positive
@@ -64,6 +70,11 @@ PARAMETERS = ParameterSpec(
           "share/cea_arm_bringup/urdf/cea_arm.urdf", read_only=True),
     Param("publish_robot_description", bool, True, "publish the URDF on robot_description; false where "
           "robot_state_publisher publishes it (the stack's launch file decides: one publisher)", read_only=True),
+    Param("publish_tf", bool, True, "publish the URDF's transforms on /tf (revolute joints, with each frame) and "
+          "/tf_static (fixed joints), as robot_state_publisher does; false where robot_state_publisher runs",
+          read_only=True),
+    Param("frame_prefix", str, "", "prefix of every frame name on /tf and /tf_static (robot_state_publisher's "
+          "frame_prefix), e.g. 'arm1/' for several arms on one /tf", read_only=True),
     *threshold_parameters(THRESHOLDS),
 )
 
@@ -222,6 +233,40 @@ class MarkerBuilder:
         return template.tobytes()
 
 
+def transform_stamped(parent: str, child: str, pose: np.ndarray, stamp) -> TransformStamped:
+    """``child``'s frame in ``parent``'s, ``pose`` (4, 4) [m], as a TransformStamped at ``stamp``."""
+    msg = TransformStamped(child_frame_id=child)
+    msg.header.frame_id = parent
+    msg.header.stamp = stamp
+    t, r = msg.transform.translation, msg.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in pose[:3, 3])
+    r.x, r.y, r.z, r.w = (float(v) for v in rotation_to_quaternion(pose[:3, :3]))
+    return msg
+
+
+class TransformPublisher:
+    """robot_state_publisher's /tf and /tf_static for ``joints`` (``cea_arm_model.urdf_tree``):
+    the fixed joints once, on /tf_static (transient local, stamped when sent); the moving ones
+    on /tf with each ``publish``."""
+
+    def __init__(self, node: Node, joints, prefix: str = ""):
+        self.moving = [j for j in joints if j.kind in MOVING_TYPES]
+        self.prefix = prefix
+        self._tf = node.create_publisher(TFMessage, "/tf", qos.TF)
+        self._static = node.create_publisher(TFMessage, "/tf_static", qos.TF_STATIC)
+        now = node.get_clock().now().to_msg()
+        self._static.publish(TFMessage(transforms=[
+            transform_stamped(prefix + j.parent, prefix + j.child, joint_transform(j), now)
+            for j in joints if j.kind not in MOVING_TYPES]))
+
+    def publish(self, positions: dict, stamp) -> None:
+        """The moving joints at ``positions`` ({joint name: q [rad]}), stamped ``stamp``."""
+        self._tf.publish(TFMessage(transforms=[
+            transform_stamped(self.prefix + j.parent, self.prefix + j.child, joint_transform(j, positions[j.name]),
+                              stamp)
+            for j in self.moving]))
+
+
 class ArmMarkers(Node):
     """Node ``cea_arm_markers``: ``joint_states`` -> ``arm_markers``; publishes ``robot_description``."""
 
@@ -229,7 +274,7 @@ class ArmMarkers(Node):
         super().__init__("cea_arm_markers", **kwargs)
         values = PARAMETERS.declare(self)
         urdf = Path(values["urdf"]) if values["urdf"] else installed_urdf()
-        if values["publish_robot_description"] and not urdf.is_file():
+        if (values["publish_robot_description"] or values["publish_tf"]) and not urdf.is_file():
             raise ValueError(f"urdf: no URDF file at {urdf} (build and install cea_arm_bringup, or regenerate it: "
                              f"python3 -m cea_arm_model.urdf -o {urdf})")
         self.params = load_params()
@@ -249,6 +294,9 @@ class ArmMarkers(Node):
         if values["publish_robot_description"]:
             self._description_pub = self.create_publisher(String, "robot_description", qos.ROBOT_DESCRIPTION)
             self._description_pub.publish(String(data=urdf.read_text()))
+        self._transforms = None
+        if values["publish_tf"]:
+            self._transforms = TransformPublisher(self, read_joints(urdf.read_text()), values["frame_prefix"])
         self._markers_pub = self.create_publisher(MarkerArray, "arm_markers", qos.ARM_MARKERS)
         self._states = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
@@ -295,6 +343,8 @@ class ArmMarkers(Node):
             return False
         self._last_stamp = msg.header.stamp
         self._markers_pub.publish(self.builder.serialized(arm_pose(self.params, q), msg.header.stamp))
+        if self._transforms is not None:
+            self._transforms.publish(dict(zip(self.joint_names, q.tolist())), msg.header.stamp)
         self.frames_published += 1
         return True
 
@@ -317,6 +367,7 @@ class ArmMarkers(Node):
         status.counter("states_ignored", self.states_ignored)
         status.add("newest_state_age", math.nan if self._state_taken is None else now - self._state_taken)
         status.add("robot_description", self._description_pub is not None)
+        status.add("tf", self._transforms is not None)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         if not msg.points:

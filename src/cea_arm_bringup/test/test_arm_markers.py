@@ -8,6 +8,7 @@ received frame with forward kinematics of the joint_states of the same stamp.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -271,7 +272,8 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
         return any(i.node_name == "cea_arm_recorder" for i in ros_node.node.get_subscriptions_info_by_topic(topic))
 
     assert ros_node.spin_until(lambda: all(recording(t) for t in ("/arm_markers", "/robot_description",
-                                                                   "/joint_states")), 60.0), recorder.log_text()
+                                                                   "/joint_states", "/tf", "/tf_static")),
+                               60.0), recorder.log_text()
     ros_node.spin(1.5)                    # 30 Hz: about 45 frames
     assert processes.stop(recorder, timeout=20.0) == 0, recorder.log_text()
     with BagReader(out) as bag:
@@ -284,6 +286,11 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
         recorded = {_stamp_ns(m.header.stamp): np.array(m.position)[[list(m.name).index(j) for j in NAMES]]
                     for _, m in bag.deserialized("/joint_states")}
         arrays = [m for _, m in bag.deserialized("/arm_markers")]
+        assert bag.topics["/tf_static"].message_count == 1
+        assert "durability: transient_local" in bag.topics["/tf_static"].metadata["offered_qos_profiles"]
+        (_, static), = list(bag.deserialized("/tf_static"))
+        dynamic = [m for _, m in bag.deserialized("/tf")]
+    check_transforms_against_kinematics(static, dynamic, recorded)
     # (Frames from before the recorder's joint_states subscription matched have no recorded state.)
     arrays = [a for a in arrays if _stamp_ns(a.markers[0].header.stamp) >= min(recorded)]
     matched = [a for a in arrays if _stamp_ns(a.markers[0].header.stamp) in recorded]
@@ -291,6 +298,46 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
         f"{len(matched)} of {len(arrays)} frames have their state in the bag"
     for array in matched:
         check_against_kinematics(array, recorded[_stamp_ns(array.markers[0].header.stamp)])
+
+
+def _pose(transform) -> np.ndarray:
+    """A geometry_msgs/Transform as (4, 4), the rotation rebuilt from the quaternion."""
+    from cea_arm_model.kinematics import axis_angle_to_rotation
+
+    r, t = transform.rotation, transform.translation
+    quaternion = np.array([r.x, r.y, r.z, r.w])
+    assert abs(np.linalg.norm(quaternion) - 1.0) < 1e-12
+    half = math.atan2(np.linalg.norm(quaternion[:3]), quaternion[3])
+    pose = np.eye(4)
+    if half > 0.0:
+        pose[:3, :3] = axis_angle_to_rotation(quaternion[:3], 2.0 * half)
+    pose[:3, 3] = [t.x, t.y, t.z]
+    return pose
+
+
+def check_transforms_against_kinematics(static, dynamic, states) -> None:
+    """The recorded /tf_static and /tf, composed from base_link, put link1..link6 and tool0 where
+    the MDH forward kinematics of the recorded state of each /tf message's stamp puts R_1..R_6, R_E."""
+    fixed = {t.child_frame_id: (t.header.frame_id, _pose(t.transform)) for t in static.transforms}
+    assert set(fixed) == {"base", "tool0"} and fixed["base"][0] == "base_link" and fixed["tool0"][0] == "link6"
+    np.testing.assert_allclose(fixed["base"][1], np.eye(4), atol=1e-15)
+    checked = 0
+    for message in dynamic:
+        stamps = {_stamp_ns(t.header.stamp) for t in message.transforms}
+        assert len(stamps) == 1 and len(message.transforms) == 6
+        stamp = stamps.pop()
+        if stamp not in states:
+            continue
+        edges = dict(fixed, **{t.child_frame_id: (t.header.frame_id, _pose(t.transform)) for t in message.transforms})
+        frames = link_frames(PARAMS, states[stamp])
+        for i, link in enumerate([f"link{k}" for k in range(1, 7)] + ["tool0"]):
+            pose, frame = np.eye(4), link
+            while frame != "base_link":
+                parent, edge = edges[frame]
+                pose, frame = edge @ pose, parent
+            np.testing.assert_allclose(pose, frames[i], atol=1e-9, err_msg=f"{link} at {stamp} ns")
+        checked += 1
+    assert checked >= 10, f"only {checked} of {len(dynamic)} /tf messages have their state in the bag"
 
 
 @pytest.mark.slow
@@ -312,10 +359,12 @@ def test_bad_start_up_parameter_is_one_line_and_exit_1(processes, arg, reason):
 @pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_no_robot_description_where_robot_state_publisher_publishes_it(processes, ros_node):
-    node = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", "publish_robot_description:=false"])
+    node = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", "publish_robot_description:=false",
+                                                              "-p", "publish_tf:=false"])
     assert ros_node.spin_until(lambda: ros_node.node.count_publishers("/arm_markers") > 0, 60.0), node.log_text()
     ros_node.spin(1.0)
     assert ros_node.node.count_publishers("/robot_description") == 0
+    assert ros_node.node.count_publishers("/tf") == 0 and ros_node.node.count_publishers("/tf_static") == 0
     assert "robot_description not published here" in node.log_text() and node.running
 
 

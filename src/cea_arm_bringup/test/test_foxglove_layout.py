@@ -16,7 +16,8 @@ LAYOUT = Path(__file__).resolve().parents[1] / "foxglove" / "cea_arm_layout.json
 SAMPLE_BAG = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
 #: The view's topics (arm_markers): the sample run has them, as every demo bag.
 VIEW_TOPICS = {"/arm_markers": "visualization_msgs/msg/MarkerArray", "/robot_description": "std_msgs/msg/String",
-               "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+               "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray", "/tf": "tf2_msgs/msg/TFMessage",
+               "/tf_static": "tf2_msgs/msg/TFMessage"}
 PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+)\.(?P<field>[a-z_]+)\[(?P<index>\d+)\]$")
 
 
@@ -62,6 +63,17 @@ def test_3d_panel_shows_the_markers_in_base(layout):
     assert panel["followTf"] == "base"
     assert panel["topics"] == {"/arm_markers": {"visible": True}}
     assert demo_topics()["/arm_markers"] == "visualization_msgs/msg/MarkerArray"
+
+
+def test_3d_panel_draws_the_urdf_from_robot_description_and_tf(layout):
+    """A URDF layer on the /robot_description topic, posed by /tf and /tf_static (the demo's bag
+    has all three), its frames unprefixed as arm_markers publishes them."""
+    (panel,) = [c for i, c in layout["configById"].items() if i.startswith("3D!")]
+    (urdf,) = [layer for layer in panel["layers"].values() if layer["layerId"] == "foxglove.Urdf"]
+    assert urdf["sourceType"] == "topic" and urdf["topic"] == "/robot_description" and urdf["visible"]
+    assert urdf["framePrefix"] == ""
+    topics = demo_topics()
+    assert topics["/tf"] == topics["/tf_static"] == "tf2_msgs/msg/TFMessage"
 
 
 def test_plotted_topics_and_fields_exist(layout):

@@ -78,6 +78,9 @@ ROBOT_DESCRIPTION = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: arm_markers (cea_arm_bringup.arm_markers): rclpy's default for depth 10.
 ARM_MARKERS = QoSProfile(depth=10)
+#: /tf and /tf_static as tf2_ros's broadcasters offer them (what every TF listener asks for).
+TF = QoSProfile(depth=100)
+TF_STATIC = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:
