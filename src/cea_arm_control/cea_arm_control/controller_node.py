@@ -15,7 +15,11 @@ simulator's time under ``use_sim_time``). A trajectory with a zero ``header.stam
 starts at the stamp of the first state received after the intake thread has built it; a
 non-zero stamp starts it at that time (the current motion continues until then). One that
 has entirely ended before it arrives (stamp + last time_from_start before the newest
-state's stamp) is refused, as ros2_control's joint_trajectory_controller does.
+state's stamp) is refused, as ros2_control's joint_trajectory_controller does. One that
+takes over after its start (its stamp passed before the intake handed it over) is sampled
+where it is by then, unless that makes the set-point jump more than
+``late_start_tolerance`` on a joint: then it is refused when it would take over
+(``trajectory_sampler.check_late_start``), and the current motion continues.
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
 
@@ -45,7 +49,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
+from cea_arm_model import CONTROL_PERIOD, TRACKING_TOLERANCE, JointOrderError, load_params
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
 from cea_arm_ros import qos, realtime
 from cea_arm_ros.messages import JointStateDecoder, to_ns
@@ -63,6 +67,7 @@ from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,
     TrajectorySampler,
+    check_late_start,
     validate_arrays,
     validate_trajectory,
 )
@@ -109,6 +114,11 @@ def parameter_spec(arm) -> ParameterSpec:
         Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
               "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
               "is 176 to 184 bytes)", range=(64, 2_000_000_000)),
+        Param("late_start_tolerance", float, TRACKING_TOLERANCE, "A trajectory taking over after its start time "
+              "(a non-zero header.stamp that passed before it was handed over) is refused if its set-point then "
+              "lies further than this from the current one on a joint: the part of the motion it would skip, "
+              "which the law would have to catch up at once [rad]. Default: the 0.05 rad tracking criterion",
+              range=(0.0, 10.0)),
     )
 
 
@@ -124,6 +134,7 @@ class ControllerNode(Node):
         self.state_timeout = values["state_timeout"]
         self.max_trajectory_points = values["max_trajectory_points"]
         self.max_trajectory_bytes = values["max_trajectory_bytes"]
+        self.late_start_tolerance = values["late_start_tolerance"]
 
         self._states = JointStateDecoder(self.joint_names)
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
@@ -191,6 +202,7 @@ class ControllerNode(Node):
         self.state_timeout = values.get("state_timeout", self.state_timeout)
         self.max_trajectory_points = values.get("max_trajectory_points", self.max_trajectory_points)
         self.max_trajectory_bytes = values.get("max_trajectory_bytes", self.max_trajectory_bytes)
+        self.late_start_tolerance = values.get("late_start_tolerance", self.late_start_tolerance)
         return ""
 
     # --- trajectories -------------------------------------------------------------------------
@@ -275,14 +287,23 @@ class ControllerNode(Node):
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
     def _activate_pending(self, t_ns: int) -> None:
+        """The pending trajectory takes over at ``t_ns`` if its start has come; refused (logged) if
+        it starts late with a set-point jump past ``late_start_tolerance``."""
         pending = self._pending
         traj, start_ns = pending
         if start_ns == 0:
             start_ns = t_ns
         if t_ns < start_ns:
             return
-        self._retired.append(self._sampler)
-        self._sampler = TrajectorySampler(traj, start_ns, t_ns, self._desired(t_ns))
+        current = self._desired(t_ns)
+        try:
+            check_late_start(traj, start_ns, t_ns, current, self.late_start_tolerance, self.joint_names)
+        except TrajectoryError as err:
+            self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
+            self._retired.append(traj)
+        else:
+            self._retired.append(self._sampler)
+            self._sampler = TrajectorySampler(traj, start_ns, t_ns, current)
         with self._pending_lock:
             if self._pending is pending:  # else a newer one came meanwhile: it goes next
                 self._pending = None

@@ -18,6 +18,11 @@ before the first point it interpolates from the desired state at activation (whe
 first point's ``time_from_start`` is > 0, as JTC does), and after the last point it
 holds the last position with zero velocity and acceleration.
 
+A trajectory that takes over after its start time (a non-zero stamp already passed) is
+sampled where it is by then, as JTC's sampler does; ``check_late_start`` refuses one whose
+set-point would thereby jump further than a tolerance from the current one (JTC's path
+tolerance on its first sample): the part of the motion it skips.
+
 Times in seconds [s] (floats), positions [rad], velocities [rad/s], accelerations
 [rad/s^2], arrays (6,) in the arm's joint order, (M, 6) per point.
 """
@@ -343,3 +348,33 @@ class TrajectorySampler:
         """Desired state at absolute time ``t_ns`` [ns]."""
         return DesiredState(*evaluate_polynomial(*self.segment_at(t_ns)))
 
+
+
+def late_start_jump(traj: ValidatedTrajectory, start_ns: int, activation_ns: int,
+                    current: DesiredState) -> np.ndarray:
+    """(6,) [rad] how far the set-point jumps when ``traj``, due to start at ``start_ns``, takes
+    over at ``activation_ns`` from the desired state ``current``: its position then, had it taken
+    over on time from ``current`` (lead-in included), minus ``current.q``. Zeros when not late.
+
+    Past the first point that is the trajectory's own sample at ``activation_ns`` (the jump the
+    sampler makes); before it, the part of the lead-in it skips (the sampler then runs a
+    shortened lead-in, asking for that much more speed).
+    """
+    if activation_ns <= start_ns:
+        return np.zeros_like(current.q)
+    on_time = TrajectorySampler(traj, start_ns, start_ns, current)
+    return on_time.sample(activation_ns).q - current.q
+
+
+def check_late_start(traj: ValidatedTrajectory, start_ns: int, activation_ns: int, current: DesiredState,
+                     tolerance: float, joint_names) -> None:
+    """TrajectoryError when ``late_start_jump`` exceeds ``tolerance`` [rad] on a joint: the
+    message names the joint, the jump, how late it took over and the tolerance."""
+    jump = late_start_jump(traj, start_ns, activation_ns, current)
+    worst = int(np.argmax(np.abs(jump)))
+    if abs(jump[worst]) > tolerance:
+        raise TrajectoryError(
+            f"it took over {(activation_ns - start_ns) * 1e-6:.1f} ms after its start (stamp "
+            f"{start_ns * 1e-9:.6f} s, controller's time {activation_ns * 1e-9:.6f} s), where its set-point "
+            f"is {jump[worst]:+.4f} rad from the current one on {joint_names[worst]} (more than "
+            f"late_start_tolerance {tolerance:g} rad)")
