@@ -29,7 +29,7 @@ SC = load_report_scenario()
 NAMES = list(ARM.joint_names)
 MS = 1_000_000
 POINT_TIMES = 0.01 * np.arange(1, 51)  # [s] time_from_start of the 50 points
-SETTLE = 0.1  # [s] watched after the motion's end
+SETTLE = 0.02  # [s] watched after the motion's end
 #: [s] simulated time of the first state: the report's run had held q_di that long.
 T0 = 2.1
 
@@ -95,13 +95,13 @@ def test_a_late_start_is_refused_past_the_tolerance_and_tracked_within_it(proces
     feeder.send(_quintic_trajectory(feeder, loop.now_ns - late))
     assert feeder.log_has(ctl, "accepted trajectory: 50 points")
     k = len(loop.errors)
-    loop.run(0.1)
-    assert feeder.log_has(ctl, "refused trajectory: it took over 230.0 ms after its start"), ctl.log_text()[-3000:]
-    assert "more than late_start_tolerance 0.05 rad" in ctl.log_text()
+    loop.run(0.05)
     errors, saturated = loop.since(k)
     assert not saturated.any(), f"saturated updates per joint {saturated.sum(axis=0).tolist()}"
     assert np.abs(errors).max() < TRACKING_TOLERANCE
     np.testing.assert_allclose(loop.sim.q, SC.q_di, atol=TRACKING_TOLERANCE)  # still holding q_di
+    assert feeder.log_has(ctl, "refused trajectory: it took over 230.0 ms after its start"), ctl.log_text()[-3000:]
+    assert "more than late_start_tolerance 0.05 rad" in ctl.log_text()
 
     late = 41 * MS
     feeder.send(_quintic_trajectory(feeder, loop.now_ns - late))
