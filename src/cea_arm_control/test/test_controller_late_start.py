@@ -11,10 +11,12 @@ from 10 ms (positions, velocities, accelerations).
 
 * 230 ms late its set-point at take-over lies 0.43 rad along the motion (from the quintic),
   far beyond ``late_start_tolerance`` (0.05 rad): refused with the reason, the arm keeps
-  holding q_di without saturating. (Sampled there, computed torque saturated every joint
-  and drove joint 2 onto its lower stop; PD + gravity saturated every joint.)
-* 41 ms late (the case reported) the jump is 0.005 rad: taken over, sampled where it is,
-  tracked within the 0.05 rad criterion, ending at q_df.
+  holding q_di without saturating. (Sampled there, as before the rule, every joint
+  saturated on the first update under both laws, and computed torque went on to drive
+  joint 2 onto its lower stop, as in the run reported.)
+* 41 ms late (a 2.3 s stamp taken over at 2.341 s, the reported times) the jump is
+  0.005 rad: taken over, sampled where it is, tracked within the 0.05 rad criterion,
+  ending at q_df.
 """
 
 import numpy as np
@@ -80,6 +82,7 @@ def _quintic_trajectory(feeder, stamp_ns):
     return feeder.trajectory(NAMES, POINT_TIMES, q, qd, qdd, stamp_ns_=stamp_ns)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("law", ["computed_torque", "pd_gravity"])
 def test_a_late_start_is_refused_past_the_tolerance_and_tracked_within_it(processes, feeder, law):
