@@ -297,7 +297,8 @@ class ControllerNode(Node):
             return
         current = self._desired(t_ns)
         try:
-            check_late_start(traj, start_ns, t_ns, current, self.late_start_tolerance, self.joint_names)
+            at_start = self._desired(start_ns) if start_ns < t_ns else current
+            check_late_start(traj, start_ns, t_ns, at_start, current, self.late_start_tolerance, self.joint_names)
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             self._retired.append(traj)

@@ -350,27 +350,29 @@ class TrajectorySampler:
 
 
 
-def late_start_jump(traj: ValidatedTrajectory, start_ns: int, activation_ns: int,
+def late_start_jump(traj: ValidatedTrajectory, start_ns: int, activation_ns: int, at_start: DesiredState,
                     current: DesiredState) -> np.ndarray:
     """(6,) [rad] how far the set-point jumps when ``traj``, due to start at ``start_ns``, takes
-    over at ``activation_ns`` from the desired state ``current``: its position then, had it taken
-    over on time from ``current`` (lead-in included), minus ``current.q``. Zeros when not late.
+    over late, at ``activation_ns``: its position then, had it taken over on time from the
+    desired state at its start ``at_start`` (lead-in included), minus the current desired
+    position ``current.q``. Zeros when not late.
 
     Past the first point that is the trajectory's own sample at ``activation_ns`` (the jump the
-    sampler makes); before it, the part of the lead-in it skips (the sampler then runs a
-    shortened lead-in, asking for that much more speed).
+    sampler makes); before it, the part of the lead-in skipped (the sampler then runs a
+    shortened lead-in from ``current``, asking for that much more speed), none when the
+    lead-in continues the motion it replaces.
     """
     if activation_ns <= start_ns:
         return np.zeros_like(current.q)
-    on_time = TrajectorySampler(traj, start_ns, start_ns, current)
+    on_time = TrajectorySampler(traj, start_ns, start_ns, at_start)
     return on_time.sample(activation_ns).q - current.q
 
 
-def check_late_start(traj: ValidatedTrajectory, start_ns: int, activation_ns: int, current: DesiredState,
-                     tolerance: float, joint_names) -> None:
+def check_late_start(traj: ValidatedTrajectory, start_ns: int, activation_ns: int, at_start: DesiredState,
+                     current: DesiredState, tolerance: float, joint_names) -> None:
     """TrajectoryError when ``late_start_jump`` exceeds ``tolerance`` [rad] on a joint: the
     message names the joint, the jump, how late it took over and the tolerance."""
-    jump = late_start_jump(traj, start_ns, activation_ns, current)
+    jump = late_start_jump(traj, start_ns, activation_ns, at_start, current)
     worst = int(np.argmax(np.abs(jump)))
     if abs(jump[worst]) > tolerance:
         raise TrajectoryError(

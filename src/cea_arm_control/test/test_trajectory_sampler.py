@@ -114,23 +114,28 @@ def test_activation_after_the_stamp_skips_into_the_trajectory():
 
 def test_late_start_jump_is_the_motion_skipped():
     """Taking over late: past the first point the jump is the trajectory's own sample minus the
-    current set-point (linear identity); before it, the part of the on-time lead-in skipped;
-    none when on time. ``check_late_start`` refuses past the tolerance, naming the joint."""
+    current set-point (linear identity); before it, the part of the on-time lead-in skipped,
+    none when the lead-in continues the motion it replaces; none when on time.
+    ``check_late_start`` refuses past the tolerance, naming the joint."""
     mid = (ARM.q_min + ARM.q_max) / 2
     d = np.array([0.0, 0.2, 0.0, 0.0, 0.0, -0.1])
     traj = _validate(_points([mid, mid + d]), [0.5, 1.5])
     here = DesiredState.hold(mid)
     start = 2 * NS
-    np.testing.assert_array_equal(late_start_jump(traj, start, start, here), 0.0)
-    np.testing.assert_array_equal(late_start_jump(traj, start, start - 1, here), 0.0)
-    np.testing.assert_allclose(late_start_jump(traj, start, start + int(1.0e9), here), 0.5 * d, atol=1e-12)
-    away = DesiredState.hold(mid - d)  # the lead-in from there to the first point, 0.2 s of its 0.5 s skipped
-    np.testing.assert_allclose(late_start_jump(traj, start, start + int(0.2e9), away), 0.4 * d, atol=1e-12)
-    check_late_start(traj, start, start + int(1.0e9), here, 0.11, NAMES)
+    np.testing.assert_array_equal(late_start_jump(traj, start, start, here, here), 0.0)
+    np.testing.assert_array_equal(late_start_jump(traj, start, start - 1, here, here), 0.0)
+    np.testing.assert_allclose(late_start_jump(traj, start, start + int(1.0e9), here, here), 0.5 * d, atol=1e-12)
+    # Before the first point: the lead-in from mid - d (at the start) to mid, 0.2 s of its 0.5 s
+    # skipped: a held arm is 0.4 d behind; one ramping from mid - d at d / 0.5 s is where it runs.
+    away = DesiredState.hold(mid - d)
+    np.testing.assert_allclose(late_start_jump(traj, start, start + int(0.2e9), away, away), 0.4 * d, atol=1e-12)
+    ramp = DesiredState.hold(mid - d + 0.4 * d)
+    np.testing.assert_allclose(late_start_jump(traj, start, start + int(0.2e9), away, ramp), 0.0, atol=1e-12)
+    check_late_start(traj, start, start + int(1.0e9), here, here, 0.11, NAMES)
     with pytest.raises(TrajectoryError, match=r"it took over 1000.0 ms after its start \(stamp 2.000000 s, "
                        r"controller's time 3.000000 s\), where its set-point is \+0.1000 rad from the current one "
                        r"on joint2 \(more than late_start_tolerance 0.09 rad\)"):
-        check_late_start(traj, start, start + int(1.0e9), here, 0.09, NAMES)
+        check_late_start(traj, start, start + int(1.0e9), here, here, 0.09, NAMES)
 
 
 def test_joint_names_in_any_order_are_reordered():
