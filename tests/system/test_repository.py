@@ -23,19 +23,31 @@ MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
 APACHE_2_SHA256 = "cfc7749b96f63bd31c3c42b5c471bf756814053e847c10f3eb003417bc523d30"
 
 
-def repository_text_files() -> list[Path]:
-    """The repository's own text files (``NOT_OURS`` folders and binaries left out)."""
+def _candidate_files() -> list[Path]:
+    """In a git checkout, the files git tracks or would track (what runs leave, such as the
+    demo's folders in bags/, is ignored by .gitignore and is not the repository's); elsewhere
+    every file outside the ``NOT_OURS`` folders."""
+    if shutil.which("git") and (REPO / ".git").exists():
+        listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                                cwd=REPO, capture_output=True, check=True).stdout
+        return [REPO / name for name in listed.decode().split("\0") if name]
     files = []
     for folder, dirs, names in os.walk(REPO):
         dirs[:] = [d for d in dirs if d not in NOT_OURS]
-        for name in names:
-            path = Path(folder) / name
-            if name not in NOT_OURS and path.suffix in TEXT_SUFFIXES and path != Path(__file__).resolve():
-                try:
-                    path.read_text()
-                except UnicodeDecodeError:
-                    continue
-                files.append(path)
+        files += [Path(folder) / name for name in names if name not in NOT_OURS]
+    return files
+
+
+def repository_text_files() -> list[Path]:
+    """The repository's own text files (binaries and files deleted from a checkout left out)."""
+    files = []
+    for path in _candidate_files():
+        if path.suffix in TEXT_SUFFIXES and path != Path(__file__).resolve() and path.is_file():
+            try:
+                path.read_text()
+            except UnicodeDecodeError:
+                continue
+            files.append(path)
     return sorted(files)
 
 

@@ -68,6 +68,13 @@ def _load_run(bag: BagReader, namespace: str):
     return params, load_run(bag, params.joint_names, namespace)
 
 
+def _output_folder(path: Path) -> Path:
+    """``path`` as the output folder of ``plot`` / ``export``, BagError if a file holds its place."""
+    if path.exists() and not path.is_dir():
+        raise BagError(f"-o {path}: exists and is not a folder")
+    return path
+
+
 def cmd_plot(args) -> int:
     from .run_plot import plot_run
 
@@ -75,7 +82,8 @@ def cmd_plot(args) -> int:
         params, run = _load_run(bag, args.namespace)
         if "joint_states" not in run and "tracking_error" not in run:
             raise BagError(f"{args.bag}: no joint_states or tracking_error topic under namespace '{args.namespace}'")
-        out = Path(args.output) if args.output else Path(args.bag).with_suffix("").with_name(Path(args.bag).stem + "_plots")
+        out = _output_folder(Path(args.output) if args.output
+                             else Path(args.bag).with_suffix("").with_name(Path(args.bag).stem + "_plots"))
         for path in plot_run(run, params, out):
             print(f"wrote {path}")
     return 0
@@ -89,7 +97,7 @@ def cmd_export(args) -> int:
         missing = [t for t in (topics or []) if t not in bag.topics]
         if missing:
             raise BagError(f"{args.bag}: no topic {', '.join(missing)} (has: {', '.join(sorted(bag.topics))})")
-        out = Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_csv")
+        out = _output_folder(Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_csv"))
         for topic, (path, rows) in export_topics(bag, out, topics).items():
             print(f"{topic}: {rows} rows -> {path}")
     return 0
@@ -202,6 +210,8 @@ def main(argv=None) -> int:
         return args.func(args)
     except BagError as err:
         print(f"bag {args.command}: error: {err}", file=sys.stderr)
+    except OSError as err:  # named by the file it is about: the bag or an output
+        print(f"bag {args.command}: error: {err.filename or args.bag}: {err.strerror or err}", file=sys.stderr)
     except Exception as err:  # noqa: BLE001 - never a traceback for the user
         print(f"bag {args.command}: error: {args.bag}: {type(err).__name__}: {err}", file=sys.stderr)
     return EXIT_ERROR

@@ -12,7 +12,8 @@ out every ``flush_period`` s; the timers run on the steady (wall) clock, so they
 under use_sim_time while the simulator stalls. SIGINT/SIGTERM close the file with its summary
 (``node_main``: the signal ends the spin between two callbacks, never inside a write).
 
-Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``), ``topics`` (default: every
+Parameters: ``output`` (file, default ``bags/<UTC time>.mcap``; its folder must exist, except
+./bags/, created when missing), ``topics`` (default: every
 topic of the node's namespace plus ``/clock``), ``discovery_period`` [s], ``flush_period`` [s],
 ``drain_period`` [s], ``queue_depth``, ``compression`` (zstd|lz4|none), ``chunk_size`` [bytes],
 and the ``/diagnostics`` thresholds (``cea_arm_ros.diagnostics``: messages, bytes and losses per
@@ -55,7 +56,8 @@ THRESHOLDS = (
     Threshold("free_disk", 1.0, 0.1, "the free space on the bag's file system [GB]", below=True),
 )
 PARAMETERS = ParameterSpec(
-    Param("output", str, "", "bag file to create (never overwritten); empty: bags/<UTC time>.mcap", read_only=True),
+    Param("output", str, "", "bag file to create (never overwritten) in an existing folder (only ./bags/ is "
+          "created when missing); empty: bags/<UTC time>.mcap", read_only=True),
     Param("topics", list[str], [""], "topics to record (relative names resolve in the namespace); empty: the "
           "namespace's topics and /clock", read_only=True),
     Param("discovery_period", float, 0.5, "graph scan period for new topics [s]", range=(0.01, 1.0)),
@@ -77,6 +79,11 @@ def default_output_path() -> str:
     return time.strftime("bags/%Y%m%d_%H%M%S.mcap", time.gmtime())
 
 
+#: The one folder the recorder creates when missing (the default output's, relative to the
+#: working directory); any other missing folder is more likely a typo than a wish.
+DEFAULT_FOLDER = Path("bags")
+
+
 def request_qos(endpoints, depth: int) -> QoSProfile:
     """rosbag2's rule: reliable only if every publisher is, transient-local only if every one is."""
     reliable = bool(endpoints) and all(e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints)
@@ -94,7 +101,7 @@ class Recorder(Node):
         super().__init__("cea_arm_recorder", **kwargs)
         values = PARAMETERS.declare(self, self._on_set_parameters)
 
-        self.writer = BagWriter(values["output"] or default_output_path(), compression=values["compression"],
+        self.writer = BagWriter(self._output_path(values["output"]), compression=values["compression"],
                                 chunk_size=values["chunk_size"])
         wanted = [t for t in values["topics"] if t]
         self._wanted = {self.resolve_topic_name(t) for t in wanted} if wanted else None
@@ -120,6 +127,22 @@ class Recorder(Node):
                                f"({'topics ' + ', '.join(sorted(self._wanted)) if self._wanted else 'all topics of ' + self.get_namespace() + ' and /clock'})")
         self.health = Diagnostics(self, "recording", self._fill_diagnostics, THRESHOLDS)
         self.discover()
+
+    def _output_path(self, output: str) -> Path:
+        """The bag to create: ``output``, or the default in bags/. Its folder must exist, except
+        bags/ itself, which is created and logged; otherwise ValueError naming the folder."""
+        path = Path(output or default_output_path())
+        folder = path.parent
+        if folder.is_dir():
+            return path
+        if folder.exists():
+            raise ValueError(f"output {path}: {folder} is not a folder")
+        if folder != DEFAULT_FOLDER:
+            raise ValueError(f"output {path}: no folder {folder} (create it first; only ./{DEFAULT_FOLDER}/ "
+                             "is created when missing)")
+        folder.mkdir()
+        self.get_logger().info(f"created the folder {folder.resolve()} for the bag")
+        return path
 
     def _on_set_parameters(self, values: dict) -> str:
         """Run-time changes (each already checked by the spec): the three periods; use_sim_time refused."""

@@ -128,7 +128,10 @@ def write_stack_parameters(path: Path, law: str, payload_mass: float, payload_po
     sim = doc[SIM_NODE]["ros__parameters"]
     sim["payload_mass"] = float(payload_mass)
     sim["payload_position"] = [float(v) for v in payload_position]
-    path.write_text(f"# {source} with the demo's --law and --payload\n" + yaml.safe_dump(doc, sort_keys=False))
+    # Named by its place in the package's share folder: the install's absolute path says
+    # nothing the run's record needs (and would tie the output folder to this machine).
+    path.write_text("# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload\n"
+                    + yaml.safe_dump(doc, sort_keys=False))
     return path
 
 
@@ -582,10 +585,10 @@ def _install_signal_handlers() -> None:
 
 
 def main(argv=None) -> int:
-    from rclpy.utilities import remove_ros_args
+    from cea_arm_ros.node_main import without_ros_args
 
     argv = sys.argv if argv is None else argv
-    own = remove_ros_args(args=argv)[1:]
+    own = without_ros_args(argv, "demo")[1:]
     ros_args = []
     if "--ros-args" in argv:
         ros_args = [a for a in argv[argv.index("--ros-args") + 1:] if a not in ("--ros-args", "--")]

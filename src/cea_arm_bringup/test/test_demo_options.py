@@ -40,3 +40,14 @@ def test_the_options_become_a_stack_parameter_file_the_nodes_accept(tmp_path):
     planner_spec().check("law", shared["law"])
     for name, value in sim.items():
         sim_spec(arm).check(name, value)
+
+
+def test_the_parameter_file_names_its_source_without_the_install_path(tmp_path):
+    # The run's folder records the parameters; the install's absolute path would only tie it to
+    # this machine (and put a path outside the repository into bags/ of a checkout).
+    from ament_index_python.packages import get_package_share_directory
+
+    args = build_parser().parse_args([])
+    text = write_stack_parameters(tmp_path / "stack.yaml", args.law, args.payload, args.payload_position).read_text()
+    assert get_package_share_directory("cea_arm_bringup") not in text
+    assert text.splitlines()[0] == "# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload"

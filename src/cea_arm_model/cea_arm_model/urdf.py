@@ -269,10 +269,19 @@ def main(argv=None) -> int:
     except ValueError as err:  # ParamsError, UrdfError
         print(f"urdf: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # the --params file missing or unreadable
+        print(f"urdf: --params {args.params}: {err.strerror or err}", file=sys.stderr)
+        return 1
     if args.out is None:
         sys.stdout.write(text)
-    else:
+        return 0
+    try:
         args.out.write_text(text, encoding="utf-8")
+    except OSError as err:  # a missing folder, a folder named as the file, no permission
+        problem = "no such folder" if not args.out.parent.is_dir() else err.strerror or str(err)
+        where = args.out.parent if problem == "no such folder" else args.out
+        print(f"urdf: cannot write -o {args.out}: {where}: {problem}", file=sys.stderr)
+        return 1
     return 0
 
 

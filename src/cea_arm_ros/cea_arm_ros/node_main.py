@@ -11,7 +11,8 @@ signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
 
 Usage, every node's ``main``: ``node_main.command_line(args, usage, description, spec)``
 (``-h`` / ``--help``: the usage and the parameters, exit 0; unexpected arguments: one line,
-exit 2), ``node_main.init(args)`` instead of ``rclpy.init(args=args)``, then ``return
+exit 2; ROS arguments rcl cannot parse, such as a missing or malformed ``--params-file`` or a
+trailing ``-p``: one line, exit 1), ``node_main.init(args)`` instead of ``rclpy.init(args=args)``, then ``return
 node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
 ``parameters.ParameterError``) is refused in one log line, exit status 1, no traceback.
 
@@ -26,13 +27,16 @@ one-shot message to such a node must wait for its reader (the planner's ``wait_f
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
+from pathlib import Path
 
 import rclpy
 import rclpy.logging
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -64,11 +68,38 @@ def help_text(usage: str, description: str, spec=None) -> str:
         for p in spec:
             kind = getattr(p.type, "__name__", str(p.type)) if not hasattr(p.type, "__args__") else str(p.type)
             extra = " (read-only)" if p.read_only else ""
-            bounds = f", in [{p.range[0]:g}, {p.range[1]:g}]" if p.range is not None else ""
+            bounds = f", {p.constraint()}" if p.constraint() else ""
             lines.append(f"  {p.name} ({kind}, default {p.default!r}{bounds}){extra}")
             lines.append(f"      {p.description}")
     lines += ["", "ROS arguments after --ros-args: -p, --params-file, -r (remapping, -r __ns:=/arm1), --log-level."]
     return "\n".join(lines)
+
+
+#: Exit status of ROS arguments rcl cannot parse (a missing or malformed ``--params-file``, a
+#: trailing ``-p``): they are parameters, so the status of an invalid parameter.
+EXIT_ROS_ARGS = 1
+
+
+def ros_args_problem(err: Exception) -> str:
+    """rcl's message for unparsable ROS arguments on one line, without its C source locations."""
+    text = re.sub(r",? at [^\s,]+\.c:\d+", "", str(err))
+    text = " ".join(text.replace("Failed to parse ROS arguments: ", "").split())
+    match = re.search(r"--params-file (.+?)'", text)
+    if match and not Path(match.group(1)).is_file():
+        state = "is a folder" if Path(match.group(1)).is_dir() else "no such file"
+        return f"--params-file {match.group(1)}: {state}"
+    return text
+
+
+def without_ros_args(args, prog: str) -> list:
+    """``rclpy.utilities.remove_ros_args(args)``; ROS arguments rcl cannot parse (rcl reads every
+    ``--params-file`` here) are one line on stderr, ``prog: invalid ROS arguments: ...``, and
+    SystemExit(EXIT_ROS_ARGS) instead of rcl's traceback."""
+    try:
+        return remove_ros_args(args if args is not None else sys.argv)
+    except rclpy_implementation.RCLInvalidROSArgsError as err:
+        print(f"{prog}: invalid ROS arguments: {ros_args_problem(err)}", file=sys.stderr)
+        raise SystemExit(EXIT_ROS_ARGS) from None
 
 
 def command_line(args, usage: str, description: str, spec=None, positional: int = 0) -> list:
@@ -76,8 +107,9 @@ def command_line(args, usage: str, description: str, spec=None, positional: int 
 
     ``-h`` / ``--help`` among them: ``help_text`` on stdout and SystemExit(0). Not exactly
     ``positional`` of them, or one starting with ``-``: one line on stderr and SystemExit(2).
+    ROS arguments rcl cannot parse: one line and SystemExit(1) (``without_ros_args``).
     """
-    argv = remove_ros_args(args if args is not None else sys.argv)[1:]
+    argv = without_ros_args(args, usage.split()[0])[1:]
     if "-h" in argv or "--help" in argv:
         print(help_text(usage, description, spec))
         raise SystemExit(0)

@@ -48,8 +48,10 @@ class ParameterError(ValueError):
 @dataclass(frozen=True)
 class Param:
     """One parameter: ``name``, ``type`` (see ``TYPES``), ``default`` of that type, ``description``
-    (with the unit), ``range`` (lo, hi) closed for int / float, ``read_only`` (set at start-up
-    only) and ``validator(value, name)`` raising ValueError with a message naming ``name``."""
+    (with the unit), ``range`` (lo, hi) closed for int / float (``open_low``: lo itself excluded,
+    (lo, hi]), ``read_only`` (set at start-up only) and ``validator(value, name)`` raising
+    ValueError with a message naming ``name``. The declared constraint (``constraint``: the range
+    and a validator's ``rule``) is what ``check`` enforces, no more, no less."""
 
     name: str
     type: Any
@@ -58,13 +60,26 @@ class Param:
     range: tuple[float, float] | None = None
     read_only: bool = False
     validator: Callable[[Any, str], Any] | None = None
+    open_low: bool = False
+
+    def range_text(self) -> str:
+        """``[lo, hi]`` or ``(lo, hi]`` (``open_low``); '' without a range."""
+        if self.range is None:
+            return ""
+        return f"{'(' if self.open_low else '['}{self.range[0]:g}, {self.range[1]:g}]"
+
+    def constraint(self) -> str:
+        """The rule a value must meet, as text: ``in <range>`` and the validator's ``rule`` (e.g.
+        ``> 0``) if it has one; '' when only the type (or a rule the description states) applies."""
+        parts = [f"in {self.range_text()}"] if self.range is not None else []
+        rule = getattr(self.validator, "rule", "")
+        return ", ".join(parts + ([rule] if rule else []))
 
     def descriptor(self) -> ParameterDescriptor:
-        """What ``ros2 param describe`` shows; the range as text: rclpy's own range check would be
+        """What ``ros2 param describe`` shows; the constraint as text: rclpy's own range check would be
         a second validation path (with its own wording) ahead of ``check``."""
-        constraints = f"in [{self.range[0]:g}, {self.range[1]:g}]" if self.range is not None else ""
         return ParameterDescriptor(description=self.description, read_only=self.read_only, dynamic_typing=True,
-                                   additional_constraints=constraints)
+                                   additional_constraints=self.constraint())
 
 
 def coerce(kind, value, name: str):
@@ -88,10 +103,16 @@ def positive(value, name: str) -> None:
         raise ParameterError(f"{name}: must be > 0, got {value!r}")
 
 
+positive.rule = "> 0"
+
+
 def non_negative(value, name: str) -> None:
     """Validator: a finite number >= 0."""
     if not (math.isfinite(value) and value >= 0):
         raise ParameterError(f"{name}: must be >= 0, got {value!r}")
+
+
+non_negative.rule = ">= 0"
 
 
 def at_least(lo) -> Callable[[Any, str], None]:
@@ -99,6 +120,7 @@ def at_least(lo) -> Callable[[Any, str], None]:
     def check(value, name: str) -> None:
         if not value >= lo:
             raise ParameterError(f"{name}: must be >= {lo}, got {value!r}")
+    check.rule = f">= {lo}"
     return check
 
 
@@ -151,8 +173,9 @@ class ParameterSpec:
         parameter's type), or ParameterError naming the parameter, the value and the rule."""
         p = self.params[name]
         value = coerce(p.type, value, name)
-        if p.range is not None and not (p.range[0] <= value <= p.range[1]):
-            raise ParameterError(f"{name}: must be in [{p.range[0]:g}, {p.range[1]:g}], got {value!r}")
+        if p.range is not None and not ((p.range[0] < value if p.open_low else p.range[0] <= value)
+                                        and value <= p.range[1]):
+            raise ParameterError(f"{name}: must be in {p.range_text()}, got {value!r}")
         if p.validator is not None:
             try:
                 p.validator(value, name)

@@ -19,6 +19,7 @@ from cea_arm_ros.parameters import (
 SPEC = ParameterSpec(
     Param("mode", str, "lockstep", "how to run", read_only=True, validator=one_of(["lockstep", "realtime"])),
     Param("rate", float, 1000.0, "publish rate [Hz]", range=(0.0, 1e9)),
+    Param("step", float, 1e-4, "integration step [s]", range=(0.0, 1.0), open_low=True),
     Param("timeout", float, 0.1, "wall time [s]", validator=positive),
     Param("offset", list[float], [0.0, 0.0], "offsets [N m]"),
     Param("count", int, 0, "subscriptions", validator=non_negative),
@@ -39,6 +40,8 @@ def _node(ros_node, overrides=()):
     ("rate", "fast", "rate: expected a float, got 'fast'"),
     ("rate", -5.0, "rate: must be in [0, 1e+09], got -5.0"),
     ("timeout", 0.0, "timeout: must be > 0, got 0.0"),
+    ("step", 0.0, "step: must be in (0, 1], got 0.0"),
+    ("step", 1.5, "step: must be in (0, 1], got 1.5"),
     ("timeout", math.inf, "timeout: must be > 0, got inf"),
     ("mode", "fast", "mode: must be one of ['lockstep', 'realtime'], got 'fast'"),
     ("offset", [1.0, "a"], "offset: expected a list of floats, got [1.0, 'a']"),
@@ -56,6 +59,13 @@ def test_check_takes_integers_for_floats_and_returns_the_parameter_type():
     assert SPEC.check("rate", 500) == 500.0 and type(SPEC.check("rate", 500)) is float
     assert SPEC.check("offset", (1, 2.5)) == [1.0, 2.5]
     assert SPEC.check("topics", ["/a"]) == ["/a"]
+
+
+def test_the_declared_constraint_is_the_rule_check_enforces():
+    assert SPEC["rate"].constraint() == "in [0, 1e+09]" and SPEC.check("rate", 0.0) == 0.0
+    assert SPEC["step"].constraint() == "in (0, 1]" and SPEC.check("step", 1.0) == 1.0
+    assert SPEC["timeout"].constraint() == "> 0" and SPEC["count"].constraint() == ">= 0"
+    assert SPEC["offset"].constraint() == ""
 
 
 def test_a_spec_refuses_a_default_its_own_rules_refuse():

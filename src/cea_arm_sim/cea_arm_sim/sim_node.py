@@ -39,7 +39,7 @@ from cea_arm_model.scenario import load_report_scenario
 from cea_arm_ros import node_main, qos, realtime
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
-from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
+from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of
 from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
@@ -77,9 +77,9 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
         Param("mode", str, "lockstep", "'lockstep' (wait for the command answering each state; deterministic) or "
               "'realtime' (paced by the wall clock, newest command held)", read_only=True, validator=one_of(MODES)),
         Param("physics_step", float, 1e-4, "integration step [s] of the RK4 integrator (torque held over each period)",
-              range=(0.0, 1e9), read_only=True),
+              range=(0.0, 1e9), open_low=True, read_only=True),
         Param("publish_rate", float, 1000.0, "joint_states and /clock rate [Hz]; 1/publish_rate must be a whole "
-              "multiple of physics_step", range=(0.0, 1e9), read_only=True),
+              "multiple of physics_step", range=(0.0, 1e9), open_low=True, read_only=True),
         Param("initial_positions", list[float], report_q_di(),
               "initial (and ~/reset) joint positions [rad], joint1..joint6, inside the joint limits"),
         Param("initial_velocities", list[float], [0.0] * 6,
@@ -88,9 +88,9 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
               "joint torque limits [N m] at which commands saturate (default tau_max * r_red)"),
         Param("lockstep_timeout", float, 1.0, "lockstep: wall time [s] to wait (once a first command has come) for "
               "the command answering a state before advancing that period with the brakes engaged", range=(0.0, 1e9),
-              validator=positive),
+              open_low=True),
         Param("command_timeout", float, 0.1, "realtime: wall time [s] without a command after which the brakes "
-              "engage", range=(0.0, 1e9), validator=positive),
+              "engage", range=(0.0, 1e9), open_low=True),
         Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),

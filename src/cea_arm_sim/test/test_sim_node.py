@@ -284,10 +284,11 @@ def test_bad_parameters_stop_the_node_with_a_reason(processes):
 
 def test_a_bad_start_up_value_is_one_log_line_and_exit_1(processes):
     """The policy of every node (cea_arm_ros.parameters): no traceback, the parameter, the value, the rule."""
-    sim = start_sim(processes, "publish_rate:=-5.0")
+    # 0 is the declared range's open end: refused by the spec itself, with the range it declares
+    sim = start_sim(processes, "publish_rate:=0.0")
     assert sim.popen.wait(timeout=60) == 1
     lines = sim.log_text().strip().splitlines()
-    assert len(lines) == 1 and "invalid parameter publish_rate: must be in [0, 1e+09], got -5.0" in lines[0], lines
+    assert len(lines) == 1 and "invalid parameter publish_rate: must be in (0, 1e+09], got 0.0" in lines[0], lines
 
 
 def test_an_unknown_parameter_is_warned_about_and_run_time_sets_are_checked(processes, ros_node):
