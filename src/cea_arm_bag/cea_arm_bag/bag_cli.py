@@ -78,12 +78,12 @@ def _output_folder(path: Path) -> Path:
 def cmd_plot(args) -> int:
     from .run_plot import plot_run
 
+    out = _output_folder(Path(args.output) if args.output
+                         else Path(args.bag).with_suffix("").with_name(Path(args.bag).stem + "_plots"))
     with BagReader(args.bag) as bag:
         params, run = _load_run(bag, args.namespace)
         if "joint_states" not in run and "tracking_error" not in run:
             raise BagError(f"{args.bag}: no joint_states or tracking_error topic under namespace '{args.namespace}'")
-        out = _output_folder(Path(args.output) if args.output
-                             else Path(args.bag).with_suffix("").with_name(Path(args.bag).stem + "_plots"))
         for path in plot_run(run, params, out):
             print(f"wrote {path}")
     return 0
@@ -92,12 +92,12 @@ def cmd_plot(args) -> int:
 def cmd_export(args) -> int:
     from .export_csv import export_topics
 
+    out = _output_folder(Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_csv"))
     with BagReader(args.bag) as bag:
         topics = args.topics or None
         missing = [t for t in (topics or []) if t not in bag.topics]
         if missing:
             raise BagError(f"{args.bag}: no topic {', '.join(missing)} (has: {', '.join(sorted(bag.topics))})")
-        out = _output_folder(Path(args.output) if args.output else Path(args.bag).with_name(Path(args.bag).stem + "_csv"))
         for topic, (path, rows) in export_topics(bag, out, topics).items():
             print(f"{topic}: {rows} rows -> {path}")
     return 0

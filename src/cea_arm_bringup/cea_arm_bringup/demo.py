@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(
         prog="ros2 run cea_arm_bringup demo",
+        usage="%(prog)s [options] [--ros-args ...] (--help lists them)",  # a usage error: 2 lines, not 10
         description="Run the report's scenario (quintic q_di->q_df in 0.5 s, minimum-time move to q_i, "
                     "straight line to (0.64, -0.10, 1.14) m at 1 m/s) on the simulator, controller, planner "
                     "and recorder, each its own process; record it to a bag, print the summary, write plots. "

@@ -85,3 +85,111 @@ def test_an_unexpected_argument_is_one_line_and_exit_2(package, executable, bad,
     assert res.returncode == 2 and len(output) == 1 and output[0].startswith(f"usage: {executable}"), output
     res = _run(package, executable, ["--verbose"], tmp_path, ros_domain_id)
     assert res.returncode == 2 and "unknown option --verbose" in res.stderr, res.stderr
+
+
+# ----- every executable, the kinds of bad command line -----------------------------------------------
+#: (package, executable, positional arguments, the ROS-argument mistake it is given): every executable
+#: that takes --ros-args, each with one of the three kinds rcl refuses (each kind on two or three
+#: executables; every kind takes one path, node_main.without_ros_args, whose every case
+#: cea_arm_ros/test/test_command_line.py checks in-process). Unknown options of the nodes:
+#: test_an_unexpected_argument_is_one_line_and_exit_2.
+ROS_ARGS_MISTAKES = [
+    ("cea_arm_sim", "sim", (), "missing"),
+    ("cea_arm_control", "controller", (), "malformed"),
+    ("cea_arm_planner", "planner", (), "trailing -p"),
+    ("cea_arm_bag", "recorder", (), "missing"),
+    ("cea_arm_bag", "replay", ("BAG",), "malformed"),
+    ("cea_arm_bringup", "arm_markers", (), "trailing -p"),
+    ("cea_arm_bringup", "demo", (), "missing"),
+]
+#: Concurrent processes of the bad-command-line test (each is an interpreter importing its node).
+WORKERS = 4
+
+
+def _bad_command_lines(tmp_path):
+    """(name, package, executable, argv, exit status, lines of output, words of the last line): every
+    executable of the packages' console_scripts given something a user can get wrong."""
+    missing = tmp_path / "missing.yaml"
+    malformed = tmp_path / "malformed.yaml"
+    malformed.write_text("a: [b\n")
+    existing = tmp_path / "existing.txt"
+    existing.write_text("not a folder\n")
+    bag = _bag(tmp_path / "in.mcap")
+    mistakes = {
+        "missing": (["--params-file", missing], f"invalid ROS arguments: --params-file {missing}: no such file"),
+        "malformed": (["--params-file", malformed],
+                      f"invalid ROS arguments: Couldn't parse params file: '--params-file {malformed}'"),
+        "trailing -p": (["-p"], "invalid ROS arguments: Couldn't parse trailing -p flag"),
+    }
+    cases = []
+    for package, exe, positional, kind in ROS_ARGS_MISTAKES:
+        args, words = mistakes[kind]
+        cases.append((f"{exe} {kind} params", package, exe,
+                      [*(bag if p == "BAG" else p for p in positional), "--ros-args", *args], 1, 1, f"{exe}: {words}"))
+    for package, exe, bad, refusal, _positional in NODES:  # a well-formed params file holding a bad value
+        if exe in ("sim", "arm_markers"):
+            name, _, value = bad.partition(":=")
+            params = tmp_path / f"{exe}_params.yaml"
+            params.write_text(f"/**:\n  ros__parameters:\n    {name}: {value}\n")
+            cases.append((f"{exe} bad value in a params file", package, exe, ["--ros-args", "--params-file", params],
+                          1, 1, refusal))
+    cases += [
+        ("demo unknown option", "cea_arm_bringup", "demo", ["--bogus"], 2, 2, "error: unrecognized arguments: --bogus"),
+        ("recorder output in a missing folder", "cea_arm_bag", "recorder",
+         ["--ros-args", "-p", f"output:={tmp_path / 'typo' / 'run.mcap'}"], 1, 1,
+         f"no folder {tmp_path / 'typo'} (create it first"),
+        ("urdf -o into a missing folder", "cea_arm_model", "urdf", ["-o", tmp_path / "typo" / "arm.urdf"], 1, 1,
+         f"urdf: cannot write -o {tmp_path / 'typo' / 'arm.urdf'}: {tmp_path / 'typo'}: no such folder"),
+        ("urdf -o onto a folder", "cea_arm_model", "urdf", ["-o", tmp_path], 1, 1,
+         f"urdf: cannot write -o {tmp_path}: {tmp_path}: Is a directory"),
+        ("urdf --params missing", "cea_arm_model", "urdf", ["--params", tmp_path / "missing.toml"], 1, 1,
+         f"urdf: parameter file not found: {tmp_path / 'missing.toml'}"),
+        ("bag export -o onto a file", "cea_arm_bag", "bag", ["export", bag, "-o", existing], 2, 1,
+         f"bag export: error: -o {existing}: exists and is not a folder"),
+        ("bag plot -o onto a file", "cea_arm_bag", "bag", ["plot", bag, "-o", existing], 2, 1,
+         f"bag plot: error: -o {existing}: exists and is not a folder"),
+        ("bag missing input", "cea_arm_bag", "bag", ["info", tmp_path / "missing.mcap"], 2, 1,
+         f"bag info: error: {tmp_path / 'missing.mcap'}: no such file"),
+    ]
+    for package, exe, argv in (("cea_arm_bag", "bag", ["info", bag]), ("cea_arm_model", "urdf", []),
+                               ("cea_arm_model", "reproduce", []), ("cea_arm_model", "beyond", [])):
+        cases.append((f"{exe} unknown option", package, exe, [*argv, "--bogus"], 2, 2,
+                      "error: unrecognized arguments: --bogus"))
+    return cases
+
+
+def _console_scripts() -> set:
+    """(package, executable) of every console_scripts entry of the workspace's setup.py files
+    (the installed package share holds no setup.py: read next to the sources of this test)."""
+    import re
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2]
+    found = set()
+    for setup_py in sorted(src.glob("*/setup.py")):
+        block = re.search(r'"console_scripts":\s*\[(.*?)\]', setup_py.read_text(), re.S)
+        found |= {(setup_py.parent.name, exe) for exe in re.findall(r'"(\w+)\s*=', block.group(1) if block else "")}
+    return found
+
+
+@pytest.mark.timeout(180)
+def test_every_bad_command_line_is_one_line_without_traceback(tmp_path, ros_domain_id):
+    """Each executable of the packages' console_scripts, each mistake: its exit status, the error in
+    one line (argparse: a one-line usage and the error), never a traceback; run a few at a time."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cases = _bad_command_lines(tmp_path)
+    assert {(pkg, exe) for _name, pkg, exe, *_ in cases} == _console_scripts(), "an executable without a case"
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    with ThreadPoolExecutor(WORKERS) as pool:
+        results = list(pool.map(lambda case: _run(case[1], case[2], case[3], cwd, ros_domain_id), cases))
+    wrong = []
+    for (name, _pkg, _exe, _argv, status, n_lines, words), res in zip(cases, results):
+        output = (res.stdout + res.stderr).strip().splitlines()
+        if res.returncode != status or len(output) != n_lines or words not in output[-1] or "Traceback" in res.stderr:
+            wrong.append(f"{name}: exit {res.returncode} (expected {status}), {len(output)} lines "
+                         f"(expected {n_lines}, the last with {words!r}):\n    " + "\n    ".join(output[-15:]))
+    assert not wrong, "\n".join(wrong)
+    assert list(cwd.iterdir()) == [], "a refused command line left files behind"
+    assert not (tmp_path / "typo").exists(), "the recorder or urdf created the typo'd folder"

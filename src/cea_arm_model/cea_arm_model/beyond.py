@@ -202,7 +202,8 @@ def _rows_json(rows: list[SweepRow]) -> list:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="beyond", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="beyond", description=__doc__.splitlines()[0],
+                                     usage="%(prog)s [options] (--help lists them)")  # a usage error: 2 lines
     parser.add_argument("--payloads", type=float, nargs="+", default=list(DEFAULT_PAYLOADS),
                         help="payload masses [kg], each >= 0 (default: 0 1 2 3 4 5)")
     parser.add_argument("--payload-position", type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar=("X", "Y", "Z"),

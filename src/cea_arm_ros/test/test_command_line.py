@@ -35,3 +35,21 @@ def test_arguments_outside_ros_args_are_counted(capsys):
         assert done.value.code == node_main.EXIT_USAGE
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("usage: prog BAG (") and words in err[0], err
+
+
+def test_ros_arguments_rcl_cannot_parse_are_one_line_and_exit_1(capsys, tmp_path):
+    malformed = tmp_path / "malformed.yaml"
+    malformed.write_text("a: [b\n")
+    for ros_args, words in (
+            (["--params-file", str(tmp_path / "missing.yaml")], f"--params-file {tmp_path / 'missing.yaml'}: no such file"),
+            (["--params-file", str(tmp_path)], f"--params-file {tmp_path}: is a folder"),
+            (["--params-file", str(malformed)],
+             f"Couldn't parse params file: '--params-file {malformed}'. Error: Sequences can only be values and not "
+             "keys in params. Error at line 1"),
+            (["-p"], "Couldn't parse trailing -p flag. No parameter override rule found."),
+            (["-p", "rate:=1.0", "--params-file"], "Couldn't parse trailing --params-file flag. No file path provided.")):
+        with pytest.raises(SystemExit) as done:
+            node_main.command_line(["prog", "--ros-args", *ros_args], "prog [--ros-args ...]", DOC, SPEC)
+        assert done.value.code == node_main.EXIT_ROS_ARGS == 1
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"prog: invalid ROS arguments: {words}"], err
