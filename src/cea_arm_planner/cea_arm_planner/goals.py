@@ -77,6 +77,37 @@ def validate_joint_goal(params: ArmParams, positions, duration: float, velocitie
     return q_goal, float(duration)
 
 
+def near_limit_warning(params: ArmParams, q_path, margin: float) -> tuple[str, list[str]]:
+    """('' or a warning, the joints it names): each joint a plan brings closer than ``margin``
+    [rad] to one of its limits.
+
+    ``q_path`` (n, 6) [rad]: the plan's samples, the measured start first. A joint counts when
+    its smallest distance to a limit along the plan is below ``margin`` and below its distance
+    to that same limit at the start: a goal on (or next to) a limit, where the controller's
+    tracking error (up to ``TRACKING_TOLERANCE``, 0.05 rad) overshoots onto the hard stop; a
+    joint that already rests there and stays, or moves away, does not. The plan is still sent
+    (the report's own goals q_df and q_i lie on limits): the planner warns. ``margin`` 0 turns
+    it off.
+    """
+    if margin <= 0.0:
+        return "", []
+    q = np.atleast_2d(np.asarray(q_path, dtype=float))
+    out, names = [], []
+    for j, name in enumerate(params.joint_names):
+        for side, limit, distance in (("lower", params.q_min[j], q[:, j] - params.q_min[j]),
+                                      ("upper", params.q_max[j], params.q_max[j] - q[:, j])):
+            k = int(np.argmin(distance))
+            if distance[k] < margin and distance[k] < distance[0]:
+                names.append(name)
+                out.append(f"{name} to {q[k, j]:.4f} rad, {max(distance[k], 0.0):.4f} rad from its {side} "
+                           f"limit {limit:.4f}")
+                break
+    if not out:
+        return "", []
+    return (f"within limit_margin {margin:g} rad of a joint limit: " + "; ".join(out)
+            + " (the tracking error can reach the hard stop)"), names
+
+
 def validate_start(params: ArmParams, q_measured, tolerance: float) -> np.ndarray:
     """The measured configuration (6,) as a plan's start, clipped into the joint limits.
 

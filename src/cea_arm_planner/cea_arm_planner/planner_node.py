@@ -37,7 +37,7 @@ from cea_arm_ros.polled import passive_subscription, take_newest
 from cea_arm_ros import qos
 from cea_arm_ros.messages import JointStateDecoder, to_seconds
 
-from .goals import GoalError, validate_cartesian_goal, validate_joint_goal, validate_start
+from .goals import GoalError, near_limit_warning, validate_cartesian_goal, validate_joint_goal, validate_start
 from .inertia_bound import inertia_bound
 from .joint_plan import plan_joint_move
 from .line_plan import plan_line
@@ -93,6 +93,9 @@ def parameter_spec() -> ParameterSpec:
               validator=_check_fraction),
         Param("start_tolerance", float, 0.01, "A measured state up to this far outside a joint limit [rad] is "
               "clipped onto it as a plan's start; further out goals are refused, >= 0.", validator=non_negative),
+        Param("limit_margin", float, TRACKING_TOLERANCE, "A plan that brings a joint closer than this to a joint "
+              "limit [rad] (a goal on a limit, where the tracking error drives the joint onto its hard stop) is sent "
+              "with a warning in its status and the log; 0 turns the warning off.", range=(0.0, 1.0)),
         Param("tracking_tolerance", float, TRACKING_TOLERANCE, "Minimum-time joint moves last long enough that the controller's "
               "PD feedback (kp x error; it feeds forward gravity only) produces their dynamic torque with a "
               "tracking error within this [rad], >= 0 (0 turns the constraint off; requested durations are not "
@@ -298,7 +301,8 @@ class PlannerNode(Node):
             "stretched": str(plan.stretched).lower(),
         }
         message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}"
-        return arrays, message, values, plan.stretched
+        near = self._near_limits(plan.q, values)
+        return arrays, message + near, values, plan.stretched or bool(near)
 
     def _plan_cartesian_goal(self, msg: PointStamped):
         """Validate and plan a Cartesian goal: (trajectory arrays, message, values, warn), see ``_serve_goal``."""
@@ -317,7 +321,15 @@ class PlannerNode(Node):
         }
         message = (f"Cartesian line planned: {line.length:.4f} m in {line.duration:.4f} s, {len(arrays)} samples, "
                    f"path error {plan.max_path_error * 1e3:.4f} mm")
-        return arrays, message, values, False
+        near = self._near_limits(plan.q, values)
+        return arrays, message + near, values, bool(near)
+
+    def _near_limits(self, q_path, values: dict) -> str:
+        """The plan's joint-limit warning (``goals.near_limit_warning``) as a note for its status message
+        ('' if none); ``values["near_limits"]`` the joints it names (comma-separated, '' if none)."""
+        warning, joints = near_limit_warning(self._params, q_path, self._value("limit_margin"))
+        values["near_limits"] = ",".join(joints)
+        return f"; warning: {warning}" if warning else ""
 
     def _moving_note(self) -> str:
         if self._start_speed <= MOVING_SPEED:

@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from cea_arm_model import load_params
-from cea_arm_planner.goals import GoalError, validate_cartesian_goal, validate_joint_goal, validate_start
+from cea_arm_model import TRACKING_TOLERANCE
+from cea_arm_model.scenario import load_report_scenario
+from cea_arm_planner.goals import (
+    GoalError,
+    near_limit_warning,
+    validate_cartesian_goal,
+    validate_joint_goal,
+    validate_start,
+)
 
 PARAMS = load_params()
 # robot.md: the report's configurations and its Q8 case-2 target.
@@ -79,3 +87,58 @@ def test_good_cartesian_goal_in_base_frame_or_empty():
 def test_bad_cartesian_goals_are_refused_with_their_reason(point, frame, match):
     with pytest.raises(GoalError, match=match):
         validate_cartesian_goal(PARAMS, point, frame, "base")
+
+
+# ----- goals on or near a joint limit: warned about ---------------------------------------------------
+REPORT = load_report_scenario()
+Q_MID = (PARAMS.q_min + PARAMS.q_max) / 2
+
+
+def test_a_plan_onto_a_limit_is_warned_about_naming_the_joints_and_limits():
+    # Q18's quintic q_di -> q_df ends joints 1 and 3 on their upper limit 0 (the report's numbers).
+    warning, joints = near_limit_warning(PARAMS, [REPORT.q_di, REPORT.q_df], TRACKING_TOLERANCE)
+    assert joints == ["joint1", "joint3"]
+    assert warning == ("within limit_margin 0.05 rad of a joint limit: joint1 to 0.0000 rad, 0.0000 rad from its "
+                       "upper limit 0.0000; joint3 to 0.0000 rad, 0.0000 rad from its upper limit 0.0000 "
+                       "(the tracking error can reach the hard stop)")
+    # from one limit to the other (joint 5 of q_i -> q_f: -pi/2 -> pi/2) counts too
+    assert "joint5" in near_limit_warning(PARAMS, [Q_I, Q_F], TRACKING_TOLERANCE)[1]
+
+
+@pytest.mark.parametrize("offset, warned", [(0.0, True), (0.049, True), (0.051, False), (0.5, False)])
+def test_the_margin_is_the_parameter(offset, warned):
+    goal = Q_MID.copy()
+    goal[1] = PARAMS.q_max[1] - offset
+    warning, joints = near_limit_warning(PARAMS, [Q_MID, goal], 0.05)
+    assert (joints == ["joint2"]) is warned and bool(warning) is warned
+    if warned:
+        assert f"joint2 to {goal[1]:.4f} rad, {offset:.4f} rad from its upper limit {PARAMS.q_max[1]:.4f}" in warning
+    assert near_limit_warning(PARAMS, [Q_MID, goal], 0.0) == ("", [])  # 0 turns it off
+
+
+def test_a_joint_resting_on_a_limit_that_stays_or_leaves_is_not_warned_about():
+    assert near_limit_warning(PARAMS, [REPORT.q_df, REPORT.q_df], TRACKING_TOLERANCE) == ("", [])
+    assert near_limit_warning(PARAMS, [REPORT.q_df, Q_MID], TRACKING_TOLERANCE) == ("", [])
+
+
+def _documented_joint_goals():
+    """Every joint goal the READMEs show (``positions=[...]`` in Python, ``positions: [...]`` in YAML)."""
+    import re
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[3]
+    goals = []
+    for doc in [repo / "README.md", *sorted(repo.glob("src/*/README.md")), *sorted(repo.glob("src/*/doc/*.md"))]:
+        for found in re.findall(r"positions(?:=|: )\[([-0-9., ]+)\]", doc.read_text()):
+            goals.append((doc.relative_to(repo), [float(v) for v in found.split(",")]))
+    return goals
+
+
+def test_the_documented_example_goals_lie_inside_the_limits_with_margin():
+    goals = _documented_joint_goals()
+    assert len(goals) >= 2, goals  # the top README's and the planner README's
+    for doc, goal in goals:
+        q, _ = validate_joint_goal(PARAMS, goal, 0.0)
+        margin = np.min(np.minimum(q - PARAMS.q_min, PARAMS.q_max - q))
+        assert margin >= 2 * TRACKING_TOLERANCE, (doc, goal, margin)
+        assert near_limit_warning(PARAMS, [REPORT.q_di, q], TRACKING_TOLERANCE) == ("", []), (doc, goal)

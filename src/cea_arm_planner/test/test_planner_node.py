@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from cea_arm_model import check_torques, load_params, tool_position
+from cea_arm_model import TRACKING_TOLERANCE, check_torques, load_params, tool_position
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
 
@@ -21,6 +21,7 @@ JOINTS = [f"joint{i}" for i in range(1, 7)]
 Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 Q_F = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
 X_GOAL = np.array([0.64, -0.10, 1.14])
+Q_INSIDE = np.array([-0.5, 0.5, -1.0, 0.0, 0.5, 0.0])  # the README's example goal: 0.5 rad or more inside
 START_TIMEOUT = 30.0  # the machine is shared: generous
 REPLY_TIMEOUT = 20.0
 
@@ -133,6 +134,18 @@ def test_joint_goal_gives_a_rest_to_rest_trajectory_inside_the_torque_limits(pro
     assert float(values["duration"]) == pytest.approx(max(bounds.values()), abs=1e-5)
     assert values["duration_bound"] == max(bounds, key=bounds.get)
     assert "the arm was moving" not in status.message
+    # q_f puts joints 1, 3, 4 and 5 on a limit (q_i: joint 5 on the other one): sent, with the warning
+    near = [name for j, name in enumerate(JOINTS)
+            if min(Q_F[j] - PARAMS.q_min[j], PARAMS.q_max[j] - Q_F[j]) < TRACKING_TOLERANCE]
+    assert near == ["joint1", "joint3", "joint4", "joint5"]
+    assert values["near_limits"] == ",".join(near)
+    assert "; warning: within limit_margin 0.05 rad of a joint limit: joint1 to 0.0000 rad" in status.message
+    assert "planned: " in planner.log_text() and "[WARN]" in next(
+        line for line in planner.log_text().splitlines() if "within limit_margin" in line)
+    # a goal well inside the limits: no warning
+    status = probe.joint_goal(Q_INSIDE, 0.0)
+    assert status.level == DiagnosticStatus.OK and "warning" not in status.message, status.message
+    assert status_values(status)["near_limits"] == ""
     # Plans start at rest from the measured position; a moving arm is flagged in the status.
     probe.qdot_state = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
     probe.ros.spin(0.3)
@@ -166,6 +179,10 @@ def test_report_cartesian_goal_stays_within_a_tenth_of_a_millimetre_of_the_line(
     assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) == pytest.approx(1e-3, abs=1e-9)
     values = status_values(status)
     assert values["kind"] == "cartesian" and float(values["path_error"]) <= 1e-4
+    # the null-space avoidance keeps every joint it moves away from its limits: no warning
+    margins = np.minimum(q - PARAMS.q_min, PARAMS.q_max - q)
+    assert np.all(margins[1:].min(axis=0) >= np.minimum(margins[0], TRACKING_TOLERANCE))
+    assert values["near_limits"] == "" and "warning" not in status.message, status.message
     assert float(values["duration"]) == pytest.approx(t[-1], abs=1e-6)
 
 
