@@ -25,7 +25,7 @@
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>trajectory_msgs</test_depend>
-  <!-- test_depend without a rosdep key: rosbags (PyPI rosbags; see README.md) -->
+  <test_depend>python3-rosbags-pip</test_depend>
   <!-- test_depend without a rosdep key: pytest_rerunfailures (PyPI pytest-rerunfailures; see README.md) -->
 
   <export>

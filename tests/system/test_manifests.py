@@ -44,7 +44,7 @@ ROSDEP_KEYS = {
     "pytest_timeout": "python3-pytest-timeout",
     "pinocchio": "pinocchio",  # ros-jazzy-pinocchio; the PyPI wheel is `pin`
     "mcap": None,  # PyPI mcap
-    "rosbags": None,  # PyPI rosbags
+    "rosbags": "python3-rosbags-pip",  # rosdep installs PyPI rosbags with pip
     "pytest_rerunfailures": None,  # PyPI pytest-rerunfailures
 }
 # pytest markers defined by a plugin -> the plugin's import name (a key of ROSDEP_KEYS).
@@ -156,8 +156,11 @@ def test_package_declares_what_it_uses(package_dir):
 def test_readme_lists_the_dependencies_without_a_rosdep_key():
     paragraphs = (REPO / "README.md").read_text().split("\n\n")
     listing = "\n".join(p for p in paragraphs if "without a rosdep key" in p)
-    for name in (n for n, key in ROSDEP_KEYS.items() if key is None):
-        assert f"`{name}`" in listing, f"README.md's paragraph on dependencies without a rosdep key omits `{name}`"
+    for name, key in ROSDEP_KEYS.items():
+        if key is None:
+            assert f"`{name}`" in listing, f"README.md's paragraph on dependencies without a rosdep key omits `{name}`"
+        else:
+            assert f"`{name}`" not in listing, f"README.md says `{name}` has no rosdep key; it has {key}"
 
 
 def _write_package(root: Path, exec_depends=(), test_depends=(), comments=(), code="", test="") -> Path:
@@ -225,7 +228,7 @@ def test_an_unknown_import_or_key_fails(tmp_path):
 
 
 def test_a_library_without_rosdep_key_needs_the_comment_of_its_kind(tmp_path):
-    code, test = "import mcap\n", "import rosbags\n"
+    code, test = "import mcap\n", "import pytest_rerunfailures\n"
     bare = _write_package(tmp_path / "bare", code=code, test=test)
     problems = manifest_problems(bare, PACKAGES_SEEN, FIXTURES)
     assert len(problems) == 2 and all("has no rosdep key and" in p for p in problems), problems
@@ -235,5 +238,5 @@ def test_a_library_without_rosdep_key_needs_the_comment_of_its_kind(tmp_path):
     assert "exec_depend without a rosdep key: mcap" in problem
     commented = _write_package(tmp_path / "commented", code=code, test=test,
                                comments=["exec_depend without a rosdep key: mcap (PyPI mcap)",
-                                         "test_depend without a rosdep key: rosbags"])
+                                         "test_depend without a rosdep key: pytest_rerunfailures"])
     assert manifest_problems(commented, PACKAGES_SEEN, FIXTURES) == []
