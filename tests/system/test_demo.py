@@ -141,6 +141,18 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     assert code == 0 and all(c["passed"] for c in summary["checks"]), \
         [c["name"] for c in summary["checks"] if not c["passed"]]
 
+    # A passing run logs no error: neither the start-up nor the end (the simulator stopping
+    # before the controller) is a fault, and lockstep has no deadline for the controller's
+    # update times to miss (its /diagnostics report them without a level).
+    logs = sorted((out_dir / "logs").glob("*.log"))
+    assert {p.stem for p in logs} >= {"sim", "controller", "planner", "recorder"}, logs
+    errors = [f"{p.name}: {line}" for p in logs for line in p.read_text().splitlines() if "[ERROR]" in line]
+    errors += [f"demo: {line}" for line in log.splitlines() if "[ERROR]" in line]
+    assert not errors, "ERROR lines in a passing run:\n" + "\n".join(errors)
+    judged = [s.message for _, m in bag["/diagnostics"] for s in m.status
+              if s.name.endswith("cea_arm_controller: control") and "update_time" in s.message]
+    assert not judged, f"lockstep update times judged against a deadline: {judged[:3]}"
+
 
 def check_markers_against_states(params, frames, t, q, atol=1e-9) -> None:
     """Every MarkerArray of ``frames`` ((log ns, message) from rosbags) against forward

@@ -75,6 +75,7 @@
     <node pkg="cea_arm_control" exec="controller" name="cea_arm_controller" output="screen"
           unless="$(equals $(var part) workstation)">
       <param from="$(var params_file)"/>
+      <param name="mode" value="$(var mode)"/>
     </node>
 
     <node pkg="cea_arm_planner" exec="planner" name="cea_arm_planner" output="screen"

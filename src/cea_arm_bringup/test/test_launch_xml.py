@@ -43,7 +43,7 @@ def test_stack_defaults_exact_command_lines():
         "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder",
                              "--params-file", PARAMS, "-p", "use_sim_time:=true", "-p", "output:=''"],
         "cea_arm_controller": ["cea_arm_control", "controller", "--ros-args", "-r", "__node:=cea_arm_controller",
-                               "--params-file", PARAMS],
+                               "--params-file", PARAMS, "-p", "mode:=lockstep"],
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner",
                             "--params-file", PARAMS, "-p", "wait_for_subscribers:=1"],
         # robot_state_publisher (skipped: not installed) would publish robot_description.
@@ -65,7 +65,7 @@ def test_stack_with_the_demos_arguments(tmp_path):
         "cea_arm_recorder": ["cea_arm_bag", "recorder", "--ros-args", "-r", "__node:=cea_arm_recorder", *ns,
                              "-p", "use_sim_time:=false", "-p", "output:=runs/b.mcap"],
         "cea_arm_controller": ["cea_arm_control", "controller", "--ros-args", "-r", "__node:=cea_arm_controller",
-                               *ns],
+                               *ns, "-p", "mode:=realtime"],
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner", *ns,
                             "-p", "wait_for_subscribers:=4"],
         "cea_arm_markers": ["cea_arm_bringup", "arm_markers", "--ros-args", "-r", "__node:=cea_arm_markers", *ns,

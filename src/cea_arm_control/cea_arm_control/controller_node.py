@@ -47,6 +47,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from cea_arm_model import CONTROL_PERIOD, JointOrderError, load_params
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
+from cea_arm_model.simulation import MODES
 from cea_arm_ros import qos, realtime
 from cea_arm_ros.messages import JointStateDecoder, to_ns
 from cea_arm_ros.polled import SerializedTaker, SideSubscription
@@ -54,8 +55,8 @@ from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
 from cea_arm_ros import node_main
-from cea_arm_ros.diagnostics import ERROR, Diagnostics, Threshold, threshold_parameters
-from cea_arm_ros.parameters import Param, ParameterSpec
+from cea_arm_ros.diagnostics import ERROR, WARN, Diagnostics, Threshold, threshold_parameters
+from cea_arm_ros.parameters import Param, ParameterSpec, one_of
 
 from .gains_files import gain_parameters
 from .pd_gravity_law import check_limits, make_law
@@ -70,7 +71,8 @@ from .update_timing import UpdateTimer
 
 #: How often the state watchdog looks at the newest state's age [s] (wall time).
 WATCHDOG_PERIOD = 0.01
-#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), over the last period.
+#: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), over the last period;
+#: the update times' only in realtime mode (DEADLINE_KEYS): lockstep has no deadline.
 THRESHOLDS = (
     Threshold("update_time_p99", 0.5, 1.0, "the 99th percentile of the update time (state in, both messages "
               "published) over the last period [ms]"),
@@ -78,6 +80,8 @@ THRESHOLDS = (
     Threshold("saturations", 1, 0, "the number of updates with a saturated joint in the last period"),
     Threshold("tracking_error", 0.05, 0.5, "the largest |q_d - q| of any joint over the last period [rad]"),
 )
+#: The thresholds that judge the update time against the 1 ms period.
+DEADLINE_KEYS = ("update_time_p99", "update_time_max")
 #: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
 INTAKE_POLL = 0.002
 #: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
@@ -99,7 +103,12 @@ def parameter_spec(arm) -> ParameterSpec:
               "Saturation of each joint torque, 6 values > 0 [N m]. Default: the arm's limits tau_max * r_red.",
               validator=check_limits),
         Param("state_timeout", float, 0.2, "Wall time [s] after the newest joint_states message beyond which the "
-              "controller logs an error and stops commanding until states resume.", range=(1e-3, 60.0)),
+              "controller logs an error (an info line if joint_states has no publisher any more: the simulator "
+              "stopped) and stops commanding until states resume.", range=(1e-3, 60.0)),
+        Param("mode", str, "lockstep", "The simulator's pacing: 'lockstep' (no deadline: the update times go to "
+              "/diagnostics without a level) or 'realtime' (each state must be answered within the period: the "
+              "update times are judged by diagnostics.update_time_*); the stack's launch file passes its mode.",
+              read_only=True, validator=one_of(MODES)),
         *threshold_parameters(THRESHOLDS),
         Param("max_trajectory_points", int, 200_000, "A joint_trajectory with more points is refused (its segments "
               "take about 300 bytes of memory per point) [points]", range=(1, 10_000_000)),
@@ -122,6 +131,7 @@ class ControllerNode(Node):
         values = parameter_spec(self.arm).declare(self, self._on_set_parameters)
         self.law = make_law(values["law"], self.arm, values)
         self.state_timeout = values["state_timeout"]
+        self.mode = values["mode"]
         self.max_trajectory_points = values["max_trajectory_points"]
         self.max_trajectory_bytes = values["max_trajectory_bytes"]
 
@@ -153,7 +163,7 @@ class ControllerNode(Node):
         self.error_pub = self.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR_WRITER)
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
-        self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
+        self._state_sub = self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
         # Taken by the intake thread only, never by the executor (a raw take of 18 MB holds the
         # GIL for tens of ms; rclpy's deserialisation of 100,000 points for seconds), and
         # received on a participant of its own at low priority, so that reassembling a long
@@ -361,15 +371,22 @@ class ControllerNode(Node):
                 throttle_duration_sec=1.0)
 
     def _watchdog(self) -> None:
-        """Wall-time check of the newest state's age."""
+        """Wall-time check of the newest state's age (none before the first state: waiting for the
+        simulator is no fault). States lost while their publisher is there: an error; gone with
+        their publisher (the simulator stopped, e.g. at the end of a run): an info line."""
         if self._last_state_wall is None or self._stale:
             return
         age = time.monotonic() - self._last_state_wall
         if age > self.state_timeout:
             self._stale = True
-            self.get_logger().error(
-                f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s): "
-                "stopped commanding until states resume")
+            if self._state_sub.get_publisher_count() == 0:
+                self.get_logger().info(
+                    f"no joint_states for {age:.3f} s and no publisher of it any more (the simulator stopped): "
+                    "stopped commanding until states resume")
+            else:
+                self.get_logger().error(
+                    f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s): "
+                    "stopped commanding until states resume")
 
     def _fill_diagnostics(self, status) -> None:
         """/diagnostics: update times over the last period [ms], saturations, state, trajectory, error."""
@@ -377,15 +394,18 @@ class ControllerNode(Node):
         self._reported_updates = self.callback_times.count
         status.counter("updates", self.updates)
         status.add("update_time_p50", timing.p50 * 1e3)
-        status.add("update_time_p99", timing.p99 * 1e3, "update_time_p99")
-        status.add("update_time_max", timing.max * 1e3, "update_time_max")
+        deadline = self.mode == "realtime"
+        status.add("update_time_p99", timing.p99 * 1e3, "update_time_p99" if deadline else None)
+        status.add("update_time_max", timing.max * 1e3, "update_time_max" if deadline else None)
         status.counter("saturations", self.saturated_updates, "saturations")
         for name, count in zip(self.joint_names, self.saturation_counts.tolist()):
             status.add(f"saturations.{name}", count)
         age = time.monotonic() - self._last_state_wall if self._last_state_wall is not None else float("nan")
         status.add("state_age", age)
         status.add("stale_state", self._stale)
-        if self._stale:
+        if self._stale and self._state_sub.get_publisher_count() == 0:
+            status.flag(WARN, f"no joint_states for {age:.3f} s: no publisher (the simulator stopped)")
+        elif self._stale:
             status.flag(ERROR, f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
         status.add("active_trajectory", self._sampler is not None)
         status.add("pending_trajectory", self._pending is not None)

@@ -112,9 +112,11 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
     g0 = gravity_torque(ARM, Q0)
     np.testing.assert_allclose(effort, KP * d + g0, atol=1e-6)
 
-    # States stop: an error after state_timeout (wall); they resume: commands again.
+    # States stop while their publisher is there: an error after state_timeout (wall); they resume:
+    # commands again.
     ros_node.spin(0.6)
     assert feeder.log_has(ctl, "no joint_states for")
+    assert "[ERROR]" in next(line for line in ctl.log_text().splitlines() if "no joint_states for" in line)
     assert feeder.feed(2 * MS, Q0) is not None
     assert feeder.log_has(ctl, "joint_states resumed")
 
@@ -144,6 +146,49 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
     assert set_array("torque_limits", limits).successful
     effort, _ = feeder.feed(4 * MS, Q0)
     np.testing.assert_allclose(effort, np.clip(new_kp * d + g0, -limits, limits), atol=1e-6)
+
+    # The states stop with their publisher (the simulator ended, as at the end of every run): an
+    # info line saying so, not an error.
+    ros_node.node.destroy_publisher(feeder.state_pub)
+    assert feeder.log_has(ctl, "no publisher of it any more (the simulator stopped)", timeout=10.0)
+    stopped = [line for line in ctl.log_text().splitlines() if "no joint_states for" in line]
+    assert len(stopped) == 2 and stopped[1].startswith("[INFO]"), stopped
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_update_times_have_a_level_in_realtime_mode_only(processes, feeder, ros_node):
+    """Lockstep has no deadline: the update times go to /diagnostics without a level; in realtime mode
+    the same values are judged (thresholds so low that every update passes them)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    low = ["-p", "diagnostics.period:=0.2", "-p", "diagnostics.update_time_p99.warn:=1e-9",
+           "-p", "diagnostics.update_time_p99.error:=1e-9", "-p", "diagnostics.update_time_max.warn:=1e-9"]
+    names = {"/cea_arm_controller: control": "lockstep", "/cea_arm_controller_rt: control": "realtime"}
+    statuses = {"lockstep": [], "realtime": []}
+    ros_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda msg: [statuses[names[s.name]].append(s) for s in msg.status if s.name in names], 100)
+    # two controllers answer the same states (the feeder takes the first answer of each stamp)
+    processes.start("cea_arm_control", "controller", ["--ros-args", *low], name="lockstep")
+    processes.start("cea_arm_control", "controller",
+                    ["--ros-args", *low, "-p", "mode:=realtime", "-r", "__node:=cea_arm_controller_rt"], name="rt")
+    assert ros_node.spin_until(lambda: feeder.state_pub.get_subscription_count() >= 2
+                               and feeder.trajectory_pub.get_subscription_count() >= 2, 30.0)
+
+    def judged(status):
+        return {kv.key: kv.value for kv in status.values}
+
+    t, deadline = 0, 30.0 + ros_node.node.get_clock().now().nanoseconds * 1e-9
+    while not all(any(int(judged(s)["updates"]) > 1 for s in found) for found in statuses.values()):
+        assert ros_node.node.get_clock().now().nanoseconds * 1e-9 < deadline, statuses
+        feeder.feed(t * MS, Q0, timeout=0.5)
+        t += 1
+    lockstep = next(s for s in statuses["lockstep"] if int(judged(s)["updates"]) > 1)
+    realtime = next(s for s in statuses["realtime"] if int(judged(s)["updates"]) > 1)
+    assert float(judged(lockstep)["update_time_p99"]) > 1e-9 and float(judged(realtime)["update_time_p99"]) > 1e-9
+    assert lockstep.level == DiagnosticStatus.OK, lockstep.message
+    assert realtime.level == DiagnosticStatus.ERROR and "update_time_p99" in realtime.message, realtime.message
 
 
 @pytest.mark.timeout(60)
