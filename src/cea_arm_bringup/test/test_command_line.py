@@ -193,3 +193,47 @@ def test_every_bad_command_line_is_one_line_without_traceback(tmp_path, ros_doma
     assert not wrong, "\n".join(wrong)
     assert list(cwd.iterdir()) == [], "a refused command line left files behind"
     assert not (tmp_path / "typo").exists(), "the recorder or urdf created the typo'd folder"
+
+
+def _node_specs() -> dict:
+    """Every node's ParameterSpec, by executable."""
+    from cea_arm_bag.recorder import PARAMETERS as recorder
+    from cea_arm_bag.replay import PARAMETERS as replay
+    from cea_arm_bringup.arm_markers import PARAMETERS as arm_markers
+    from cea_arm_control.controller_node import parameter_spec as controller
+    from cea_arm_model import load_params
+    from cea_arm_planner.planner_node import parameter_spec as planner
+    from cea_arm_sim.sim_node import parameter_spec as sim
+
+    arm = load_params()
+    return {"sim": sim(arm), "controller": controller(arm), "planner": planner(), "recorder": recorder,
+            "replay": replay, "arm_markers": arm_markers}
+
+
+def test_every_declared_range_is_the_range_enforced():
+    """What ``ros2 param describe`` and --help declare (``Param.constraint``) is what ``check`` lets
+    through: each end of a declared range is accepted unless declared open, and a value past it
+    refused; a validator's stated rule (``> 0``, ``>= 0``) holds at its bound."""
+    from cea_arm_ros.parameters import ParameterError
+
+    def accepted(spec, name, value) -> bool:
+        try:
+            spec.check(name, value)
+            return True
+        except ParameterError:
+            return False
+
+    wrong = []
+    for node, spec in _node_specs().items():
+        for p in spec:
+            if p.range is not None:
+                lo, hi = (p.type(v) for v in p.range)
+                step = 1 if p.type is int else max(abs(hi - lo) * 1e-9, 1e-12)
+                if accepted(spec, p.name, lo) is p.open_low or not accepted(spec, p.name, hi) \
+                        or accepted(spec, p.name, lo - step) or accepted(spec, p.name, hi + step):
+                    wrong.append(f"{node}.{p.name}: declared {p.constraint()}")
+            rule = getattr(p.validator, "rule", "")
+            if rule in ("> 0", ">= 0") and p.type in (int, float):
+                if accepted(spec, p.name, p.type(0)) is (rule == "> 0"):
+                    wrong.append(f"{node}.{p.name}: declared {p.constraint()}, 0 {'accepted' if rule == '> 0' else 'refused'}")
+    assert not wrong, "\n".join(wrong)
