@@ -313,3 +313,21 @@ def test_diagnostics_count_messages_and_bytes_per_topic_and_watch_the_disk(proce
                                  ["-p", "diagnostics.period:=0.2", "-p", f"diagnostics.free_disk.warn:={above}"])
     assert ros_node.spin_until(lambda: diagnostics, 20.0)
     assert diagnostics[-1].level == DiagnosticStatus.WARN and diagnostics[-1].message.startswith("free_disk")
+
+
+def test_the_default_folder_is_the_one_created_when_missing(ros_node, tmp_path, monkeypatch):
+    """./bags/ (the default output's folder) is created when missing; any other missing folder is
+    refused, naming it (the recorder as a process: test_command_line.py of cea_arm_bringup)."""
+    from cea_arm_bag.recorder import Recorder
+    from rclpy.parameter import Parameter
+
+    monkeypatch.chdir(tmp_path)
+    rec = Recorder(context=ros_node.context)
+    try:
+        assert rec.writer.path.parent == Path("bags") and (tmp_path / "bags").is_dir()
+    finally:
+        rec.destroy_node()
+    typo = tmp_path / "bagz" / "run.mcap"
+    with pytest.raises(ValueError, match=f"output {typo}: no folder {typo.parent} \\(create it first"):
+        Recorder(context=ros_node.context, parameter_overrides=[Parameter("output", value=str(typo))])
+    assert not typo.parent.exists()

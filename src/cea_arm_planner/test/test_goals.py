@@ -128,7 +128,8 @@ def _documented_joint_goals():
 
     repo = Path(__file__).resolve().parents[3]
     goals = []
-    for doc in [repo / "README.md", *sorted(repo.glob("src/*/README.md")), *sorted(repo.glob("src/*/doc/*.md"))]:
+    for doc in [repo / "README.md", *sorted(repo.glob("doc/*.md")), *sorted(repo.glob("src/*/README.md")),
+                *sorted(repo.glob("src/*/doc/*.md"))]:
         for found in re.findall(r"positions(?:=|: )\[([-0-9., ]+)\]", doc.read_text()):
             goals.append((doc.relative_to(repo), [float(v) for v in found.split(",")]))
     return goals
