@@ -229,11 +229,12 @@ def test_every_declared_range_is_the_range_enforced():
             if p.range is not None:
                 lo, hi = (p.type(v) for v in p.range)
                 step = 1 if p.type is int else max(abs(hi - lo) * 1e-9, 1e-12)
-                if accepted(spec, p.name, lo) is p.open_low or not accepted(spec, p.name, hi) \
+                if accepted(spec, p.name, lo) is getattr(p, "open_low", False) or not accepted(spec, p.name, hi) \
                         or accepted(spec, p.name, lo - step) or accepted(spec, p.name, hi + step):
-                    wrong.append(f"{node}.{p.name}: declared {p.constraint()}")
+                    wrong.append(f"{node}.{p.name}: declared {p.descriptor().additional_constraints}")
             rule = getattr(p.validator, "rule", "")
             if rule in ("> 0", ">= 0") and p.type in (int, float):
                 if accepted(spec, p.name, p.type(0)) is (rule == "> 0"):
-                    wrong.append(f"{node}.{p.name}: declared {p.constraint()}, 0 {'accepted' if rule == '> 0' else 'refused'}")
+                    wrong.append(f"{node}.{p.name}: declared {p.descriptor().additional_constraints}, 0 "
+                                 f"{'accepted' if rule == '> 0' else 'refused'}")
     assert not wrong, "\n".join(wrong)
