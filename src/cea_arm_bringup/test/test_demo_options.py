@@ -50,4 +50,5 @@ def test_the_parameter_file_names_its_source_without_the_install_path(tmp_path):
     args = build_parser().parse_args([])
     text = write_stack_parameters(tmp_path / "stack.yaml", args.law, args.payload, args.payload_position).read_text()
     assert get_package_share_directory("cea_arm_bringup") not in text
-    assert text.splitlines()[0] == "# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload"
+    assert text.splitlines()[0] == ("# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law "
+                                    "and --payload")

@@ -12,8 +12,8 @@ signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
 Usage, every node's ``main``: ``node_main.command_line(args, usage, description, spec)``
 (``-h`` / ``--help``: the usage and the parameters, exit 0; unexpected arguments: one line,
 exit 2; ROS arguments rcl cannot parse, such as a missing or malformed ``--params-file`` or a
-trailing ``-p``: one line, exit 1), ``node_main.init(args)`` instead of ``rclpy.init(args=args)``, then ``return
-node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
+trailing ``-p``: one line, exit 1), ``node_main.init(args)`` instead of
+``rclpy.init(args=args)``, then ``return node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
 ``parameters.ParameterError``) is refused in one log line, exit status 1, no traceback.
 
 ``events=True`` spins with rclpy's ``EventsExecutor`` (C++ dispatch, measured 107 us of CPU
