@@ -67,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(
         prog="ros2 run cea_arm_bringup demo",
+        usage="%(prog)s [options] [--ros-args ...] (--help lists them)",  # a usage error: 2 lines, not 10
         description="Run the report's scenario (quintic q_di->q_df in 0.5 s, minimum-time move to q_i, "
                     "straight line to (0.64, -0.10, 1.14) m at 1 m/s) on the simulator, controller, planner "
                     "and recorder, each its own process; record it to a bag, print the summary, write plots. "
@@ -128,7 +129,10 @@ def write_stack_parameters(path: Path, law: str, payload_mass: float, payload_po
     sim = doc[SIM_NODE]["ros__parameters"]
     sim["payload_mass"] = float(payload_mass)
     sim["payload_position"] = [float(v) for v in payload_position]
-    path.write_text(f"# {source} with the demo's --law and --payload\n" + yaml.safe_dump(doc, sort_keys=False))
+    # Named by its place in the package's share folder: the install's absolute path says
+    # nothing the run's record needs (and would tie the output folder to this machine).
+    path.write_text("# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload\n"
+                    + yaml.safe_dump(doc, sort_keys=False))
     return path
 
 
@@ -582,10 +586,10 @@ def _install_signal_handlers() -> None:
 
 
 def main(argv=None) -> int:
-    from rclpy.utilities import remove_ros_args
+    from cea_arm_ros.node_main import without_ros_args
 
     argv = sys.argv if argv is None else argv
-    own = remove_ros_args(args=argv)[1:]
+    own = without_ros_args(argv, "demo")[1:]
     ros_args = []
     if "--ros-args" in argv:
         ros_args = [a for a in argv[argv.index("--ros-args") + 1:] if a not in ("--ros-args", "--")]
