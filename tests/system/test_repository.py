@@ -19,8 +19,9 @@ TEXT_SUFFIXES = {".md", ".py", ".xml", ".yaml", ".yml", ".sh", ".txt", ".cfg", "
 # of this machine (system locations such as ~/.ros are documented defaults, not files of ours).
 OUTSIDE = re.compile(r"/work/|(?<![\w-])shared/|(?<![\w.~])/(?:tmp|home|root)/")
 MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
-# A document named in code or config (``doc/robot.md``, ``README.md``): a path token ending in .md.
-MD_NAME = re.compile(r"(?<![\w./-])([\w./-]*\w\.md)\b")
+# A document named in code or config (``doc/robot.md``, ``README.md``): a path token ending in .md
+# (not a glob's tail such as ``src/*/README.md``).
+MD_NAME = re.compile(r"(?<![\w./*-])([\w./-]*\w\.md)\b")
 # sha256 of the Apache License 2.0 text as the ASF publishes it (LICENSE-2.0.txt).
 APACHE_2_SHA256 = "cfc7749b96f63bd31c3c42b5c471bf756814053e847c10f3eb003417bc523d30"
 
