@@ -198,8 +198,7 @@ def _bad_trajectories(params):
         traj(JOINTS, [pt([math.nan] * 6, 1.0)]),
         traj(JOINTS, [pt(outside, 1.0)]),
         traj(JOINTS, [pt(mid[:3], 1.0)]),
-        traj(JOINTS, []),
-    ]
+    ]  # not one without points: that is a stop (the controller README)
 
 
 def _bad_goals(params):

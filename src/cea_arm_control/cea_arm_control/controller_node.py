@@ -15,7 +15,9 @@ simulator's time under ``use_sim_time``). A trajectory with a zero ``header.stam
 starts at the stamp of the first state received after the intake thread has built it; a
 non-zero stamp starts it at that time (the current motion continues until then). One that
 has entirely ended before it arrives (stamp + last time_from_start before the newest
-state's stamp) is refused, as ros2_control's joint_trajectory_controller does.
+state's stamp) is refused, as ros2_control's joint_trajectory_controller does. One with no
+points is a stop: at the next state the motion (and any pending trajectory) is dropped and
+the position measured in that state is held (logged ``empty trajectory: stopped``).
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
 
@@ -80,6 +82,8 @@ THRESHOLDS = (
 )
 #: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
 INTAKE_POLL = 0.002
+#: What the intake queues for a joint_trajectory with no points: stop and hold (see _stop_and_hold).
+STOP = "stop"
 #: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
 #: works, the executor's thread gets the GIL back within this, not after up to 5 ms.
 SWITCH_INTERVAL = 1e-4
@@ -140,6 +144,7 @@ class ControllerNode(Node):
         self.saturation_counts = np.zeros(6, dtype=np.int64)
         self.saturated_updates = 0
         self.updates = 0
+        self.stops = 0  # empty trajectories that took effect
         self.max_error = 0.0  # largest |q_d - q| since the last /diagnostics [rad]
         self._reported_updates = 0  # callback_times count at the last /diagnostics
         self.compute_times = UpdateTimer(CONTROL_PERIOD)  # state in -> both messages ready (wall)
@@ -235,6 +240,8 @@ class ControllerNode(Node):
             return
         with self._pending_lock:
             self._pending = (traj, start_ns)
+        if traj is STOP:  # logged when it takes effect, with the position held
+            return
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
         self.get_logger().info(
             f"accepted trajectory: {len(traj.times)} point{'s' if len(traj.times) != 1 else ''} over {traj.duration:.4f} s, "
@@ -252,6 +259,8 @@ class ControllerNode(Node):
             raise TrajectoryError(f"{err.n_points} points, more than max_trajectory_points ({err.limit})") from err
         except TrajectoryCdrError as err:
             raise TrajectoryError(f"unreadable message: {err}") from err
+        if msg.n_points == 0:  # a stop, whatever its names and stamp (JTC's topic semantics in ROS 1)
+            return STOP, 0
         times = msg.times_ns / 1e9
         if msg.uniform:
             f = msg.fields
@@ -273,6 +282,19 @@ class ControllerNode(Node):
         if self._sampler is not None:
             return self._sampler.sample(t_ns)
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
+
+    def _stop_and_hold(self, q: np.ndarray, t_ns: int) -> None:
+        """An empty trajectory taking effect at the state (``q``, ``t_ns``): drop the motion, hold ``q``."""
+        pending = self._pending
+        with self._pending_lock:
+            self._retired.append(self._sampler)
+            self._sampler, self._hold_coeffs = None, hold_coefficients(q)
+            if self._pending is pending:  # else a newer one came meanwhile: it goes next
+                self._pending = None
+        self.stops += 1
+        self.get_logger().info(
+            f"empty trajectory: stopped at t = {t_ns * 1e-9:.6f} s, holding the measured position "
+            f"{np.round(q, 6).tolist()} rad")
 
     def _activate_pending(self, t_ns: int) -> None:
         pending = self._pending
@@ -323,7 +345,10 @@ class ControllerNode(Node):
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
         if self._pending is not None:
-            self._activate_pending(t_ns)
+            if self._pending[0] is STOP:
+                self._stop_and_hold(state[0], t_ns)
+            else:
+                self._activate_pending(t_ns)
         if self._sampler is not None:
             coeffs, t_segment = self._sampler.segment_at(t_ns)
         else:
@@ -389,6 +414,7 @@ class ControllerNode(Node):
             status.flag(ERROR, f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
         status.add("active_trajectory", self._sampler is not None)
         status.add("pending_trajectory", self._pending is not None)
+        status.counter("stops", self.stops)
         status.add("max_tracking_error", self.max_error, "tracking_error")
         self.max_error = 0.0
 

@@ -95,6 +95,41 @@ def test_trajectory_semantics_step_by_step(processes, feeder):
     assert feeder.log_has(ctl, "ignored joint_states: position or velocity holds NaN")
     assert feeder.feed(1002 * MS, Q0) is not None
 
+    # An empty trajectory stops a motion under way: from the state after it came, the position
+    # measured in that state is held (zero velocity), named in an INFO line.
+    feeder.send(feeder.trajectory(NAMES, [1.0], [Q0 + d]))  # from -d/2 (held) to +d in 1 s
+    assert feeder.log_has(ctl, "accepted trajectory", count=5)
+    feeder.feed(1010 * MS, Q0)  # it starts here
+    _, (e_pos, e_vel) = feeder.feed(1510 * MS, Q0)
+    np.testing.assert_allclose(e_pos, -d / 2 + 0.5 * 1.5 * d, atol=1e-9)
+    np.testing.assert_allclose(e_vel, 1.5 * d, atol=1e-9)
+    empty = feeder.trajectory(NAMES, [], [])
+    assert len(empty.points) == 0
+    feeder.send(empty)
+    measured, answers = {}, {}  # stamp [ms] -> q fed (each state its own, to tell which is held), e_pos
+    for k in range(1, 400):
+        t_ms = 1510 + k
+        measured[t_ms] = Q0 + 1e-4 * k
+        answers[t_ms] = feeder.feed(t_ms * MS, measured[t_ms])[1][0]
+        if "empty trajectory: stopped" in ctl.log_text():
+            break
+    lines = [text for text in ctl.log_text().splitlines() if "empty trajectory: stopped at t = " in text]
+    assert len(lines) == 1, ctl.log_text()[-1500:]
+    line = lines[0]
+    assert "[INFO]" in line and "holding the measured position" in line, line
+    t_stop = round(float(line.split("stopped at t = ")[1].split(" s")[0]) * 1000)
+    assert t_stop in measured, (line, sorted(measured)[-3:])
+    for t_ms, e_pos in answers.items():
+        if t_ms < t_stop:  # still the motion: the desired position moves at 1.5 d per second
+            want = Q0 - d / 2 + 1.5 * d * (t_ms - 1010) / 1000
+        else:  # from the state it took effect in: that state's position
+            want = measured[t_stop]
+        np.testing.assert_allclose(e_pos, want - measured[t_ms], atol=1e-9, err_msg=f"t = {t_ms} ms")
+    for t_ms in (t_stop + 500, t_stop + 3000):  # held, whatever the arm does meanwhile
+        _, (e_pos, e_vel) = feeder.feed(t_ms * MS, Q0)
+        np.testing.assert_allclose(e_pos, measured[t_stop] - Q0, atol=1e-12)
+        np.testing.assert_allclose(e_vel, 0.0, atol=1e-12)
+
 
 @pytest.mark.slow
 @pytest.mark.timeout(120)
@@ -191,7 +226,8 @@ def test_diagnostics_values_and_levels(processes, feeder, ros_node):
     held = feed_until(lambda s: s.level == DiagnosticStatus.OK and int(values(s)["updates"]) > 1, "no OK status")
     v = values(held)
     for key in ("updates", "update_time_p50", "update_time_p99", "update_time_max", "saturations",
-                "saturations.joint1", "state_age", "stale_state", "active_trajectory", "max_tracking_error"):
+                "saturations.joint1", "state_age", "stale_state", "active_trajectory", "max_tracking_error",
+                "stops"):
         assert key in v, f"{key} missing from {sorted(v)}"
     assert float(v["update_time_p50"]) <= float(v["update_time_p99"]) <= float(v["update_time_max"])
     assert v["active_trajectory"] == "false" and v["stale_state"] == "false" and float(v["max_tracking_error"]) == 0
