@@ -292,3 +292,64 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
         assert proc.running, f"{name} died after the flood"
         assert processes.stop(proc, timeout=15.0) == 0, f"{name} did not exit cleanly"
     assert "refused" in procs["sim"].log_text()
+
+
+#: A node must have exited this long after its SIGINT [s] (wall).
+EXIT_WITHIN = 2.0
+#: The last line each node logs on its way out (its destroy_node), and a line that says it is up.
+SHUTDOWN_LINES = {"sim": "diagnostics: t=", "planner": "goals received", "recorder": "closed "}
+READY_LINES = {"sim": "mode=", "planner": "tracking constraint", "recorder": "recording /joint_states",
+               "controller": "ready:"}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_survivors_stop_on_sigint_after_peers_were_killed(processes, ros_node, tmp_path, sysh, mode):
+    """Recorder, controller and planner SIGKILLed in turn, the others running on (each kill
+    leaves dead readers and writers that the survivors' DDS still serves for the 20 s of the
+    dead participant's lease); then SIGINT to every node left, all at once: each exits with
+    status 0 within EXIT_WITHIN, its log complete to its shutdown line. A second recorder and
+    a second planner started with the stack are survivors of every kill with the simulator."""
+    procs = {"recorder": _start_recorder(processes, tmp_path / "killed.mcap")}
+    procs["recorder_b"] = processes.start("cea_arm_bag", "recorder", [
+        "--ros-args", "-r", "__node:=cea_arm_recorder_b", "-p", "use_sim_time:=true",
+        "-p", f"output:={tmp_path / 'survivor.mcap'}"], name="recorder_b")
+    procs["planner_b"] = processes.start("cea_arm_planner", "planner", [
+        "--ros-args", "-r", "__node:=cea_arm_planner_b", "-p", "use_sim_time:=true"], name="planner_b")
+    procs.update(sysh.start_stack(processes, mode=mode))
+    obs = Observer(ros_node, with_states=False)
+    for name, proc in procs.items():
+        assert ros_node.spin_until(lambda: READY_LINES[name.split("_")[0]] in proc.log_text() or not proc.running,
+                                   90.0), f"{name} never came up:\n{proc.log_text()[-2000:]}"
+        assert proc.running, f"{name} exited at start:\n{proc.log_text()[-2000:]}"
+    sysh.wait_recording(ros_node, ["/joint_states", "/effort_commands"], 90.0)
+    assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.5, 90.0), "the simulator never ran"
+
+    for victim in ("recorder", "controller", "planner"):
+        procs[victim].popen.send_signal(signal.SIGKILL)
+        procs[victim].popen.wait(timeout=10)
+        t_clock = obs.clock
+        ros_node.spin(1.0)
+        survivors = {n: p for n, p in procs.items() if p.popen.returncode is None}
+        dead = [n for n, p in survivors.items() if not p.running]
+        assert not dead, f"{dead} died after {victim} was killed"
+        assert obs.clock > t_clock, f"simulated time stuck at {obs.clock} s after {victim} was killed"
+
+    survivors = {n: p for n, p in procs.items() if p.popen.returncode is None}
+    assert set(survivors) == {"sim", "recorder_b", "planner_b"}
+    for proc in survivors.values():
+        proc.popen.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    took = {}
+    while len(took) < len(survivors) and time.monotonic() < t0 + 15.0:
+        for name, proc in survivors.items():
+            if name not in took and proc.popen.poll() is not None:
+                took[name] = time.monotonic() - t0
+        time.sleep(0.005)
+    print(f"{mode}: exit times after SIGINT [s]: " + ", ".join(f"{n} {t:.3f}" for n, t in sorted(took.items())))
+    late = {n: took.get(n) for n in survivors if took.get(n) is None or took[n] > EXIT_WITHIN}
+    assert not late, f"exit times [s] over {EXIT_WITHIN} s (None: still running after 15 s): {late}; all: {took}"
+    for name, proc in survivors.items():
+        assert proc.popen.returncode == 0, f"{name} exited with {proc.popen.returncode}:\n{proc.log_text()[-2000:]}"
+        assert SHUTDOWN_LINES[name.split("_")[0]] in proc.log_text(), f"{name}'s log is cut:\n{proc.log_text()[-2000:]}"

@@ -22,10 +22,21 @@ subscription callback must take the message only (one taking message info raises
 ``SystemError``), and discovery of a process started after it sometimes takes 2-3 s (measured:
 one publication matched late in 3 of 5 runs, never with ``SingleThreadedExecutor``), so a
 one-shot message to such a node must wait for its reader (the planner's ``wait_for_subscribers``).
+
+Exit (``run``): once the node is destroyed and rclpy shut down (its DDS participant deleted,
+so peers see it leave at once) the process flushes Python's and C's output streams and
+ends with ``os._exit``, skipping the interpreter's own finalization: garbage-collecting the
+numba, scipy and rclpy objects took 1-2 s on a loaded machine and held a node's exit past 2 s.
+Diagnosis of a node that does not stop: ``kill -USR1 <pid>`` writes every thread's Python
+stack to its log (``faulthandler``), and from the first signal a node that has not ended
+within ``EXIT_DEADLINE`` writes them and exits with status 1 by itself.
 """
 
 from __future__ import annotations
 
+import ctypes
+import faulthandler
+import os
 import signal
 import sys
 
@@ -44,11 +55,16 @@ POLL_PERIOD = 0.1
 #: Signals received since ``init`` (SIGINT, SIGTERM numbers).
 received: list[int] = []
 
+#: Wall time [s] from the first signal after which a node still running dumps every thread's
+#: stack into its log and exits with status 1 (a normal stop takes well under a second).
+EXIT_DEADLINE = 10.0
+
 
 def _on_signal(signum, frame) -> None:
     if received:
         raise KeyboardInterrupt
     received.append(signum)
+    faulthandler.dump_traceback_later(EXIT_DEADLINE, exit=True)
 
 
 #: Exit status of a command line that is not understood (argparse's).
@@ -90,10 +106,29 @@ def command_line(args, usage: str, description: str, spec=None, positional: int 
 
 
 def init(args=None, **kwargs) -> None:
-    """``rclpy.init(args=args, **kwargs)`` without rclpy's handlers; SIGINT and SIGTERM set the flag."""
+    """``rclpy.init(args=args, **kwargs)`` without rclpy's handlers; SIGINT and SIGTERM set the flag,
+    SIGUSR1 writes every thread's stack to stderr."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, _on_signal)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+
+
+def exit_process(status: int) -> None:
+    """End the process now with ``status``, after flushing Python's and C's output streams (the
+    logs reach their file even when stdout is a buffered file), without the interpreter's
+    finalization (see the module docstring). For a main whose node is destroyed and whose
+    rclpy context is shut down."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):  # closed or replaced by the caller
+            pass
+    try:
+        ctypes.CDLL(None).fflush(None)  # rcutils writes its console lines with C stdio
+    except (AttributeError, OSError):
+        pass
+    os._exit(status)
 
 
 def make_executor(context, events: bool = False):
@@ -115,13 +150,15 @@ def spin(node, future=None, *, events: bool = False) -> None:
         executor.shutdown()
 
 
-def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool = False) -> int:
+def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool = False,
+        exit_now: bool = True) -> int:
     """A node's main after ``init``: the exit status of building ``make_node()`` and spinning it.
 
     An exception of a type in ``errors`` from ``make_node`` is logged in one line by the logger
     ``name`` (the node's name) and gives 1. Otherwise the node spins until a signal, the
-    context's shutdown or ``until(node)`` (a future, if given) done, is destroyed, and the
-    result is 0. ``events``: see ``spin``.
+    context's shutdown or ``until(node)`` (a future, if given) done, is destroyed, rclpy is
+    shut down and the process ends with status 0 (``exit_process``; with ``exit_now=False``
+    the result 0 is returned instead). ``events``: see ``spin``.
     """
     try:
         node = make_node()
@@ -137,4 +174,6 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+    if exit_now:
+        exit_process(0)
     return 0

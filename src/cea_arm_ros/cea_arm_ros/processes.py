@@ -82,7 +82,10 @@ def ros_environment(domain_id: int | None = None, base: dict | None = None, *,
 
     Sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``discovery_range``, LOCALHOST unless a split
     stack needs SUBNET), ``ROS_DOMAIN_ID`` when given, and unbuffered Python output so logs
-    arrive in order.
+    arrive in order: ``PYTHONUNBUFFERED`` also makes CPython set C's stdout and stderr
+    unbuffered at start-up, so rcutils' console lines (stderr, or stdout with
+    ``RCUTILS_LOGGING_USE_STDOUT=1``) are in the log file as soon as logged, and a node killed
+    with SIGKILL loses none.
     """
     if discovery_range not in DISCOVERY_RANGES:
         raise ValueError(f"discovery_range: one of {', '.join(DISCOVERY_RANGES)}, got {discovery_range!r}")
