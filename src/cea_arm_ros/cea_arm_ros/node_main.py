@@ -34,6 +34,7 @@ within ``EXIT_DEADLINE`` writes them and exits with status 1 by itself.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import faulthandler
 import os
@@ -115,10 +116,11 @@ def init(args=None, **kwargs) -> None:
 
 
 def exit_process(status: int) -> None:
-    """End the process now with ``status``, after flushing Python's and C's output streams (the
-    logs reach their file even when stdout is a buffered file), without the interpreter's
-    finalization (see the module docstring). For a main whose node is destroyed and whose
-    rclpy context is shut down."""
+    """End the process now with ``status``: the ``atexit`` functions run and Python's and C's
+    output streams are flushed (the logs reach their file even when stdout is a buffered
+    file), but not the interpreter's finalization (see the module docstring). For a main
+    whose node is destroyed and whose rclpy context is shut down."""
+    atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

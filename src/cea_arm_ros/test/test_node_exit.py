@@ -1,12 +1,14 @@
-"""node_main.exit_process: the process ends with the status given, its C and Python output
-streams flushed first (log lines written through C's stdio reach a file or pipe)."""
+"""node_main.exit_process: the process ends with the status given, its atexit functions run
+and its C and Python output streams flushed first (log lines written through C's stdio reach
+a file or pipe); SIGUSR1 and the exit deadline write every thread's stack."""
 
 import subprocess
 import sys
 
 SCRIPT = r"""
-import ctypes, sys
+import atexit, ctypes, sys
 from cea_arm_ros import node_main
+atexit.register(lambda: sys.stdout.write("atexit function ran\n"))
 libc = ctypes.CDLL(None)
 libc.printf(b"from C stdio, still in its buffer\n")   # stdout is a pipe: fully buffered
 sys.stdout.write("from Python, no newline")             # Python's buffer (no -u)
@@ -21,6 +23,7 @@ def test_exit_process_flushes_c_and_python_streams_and_keeps_the_status():
     assert done.returncode == 3, done.stderr
     assert "from C stdio, still in its buffer\n" in done.stdout, done.stdout
     assert "from Python, no newline" in done.stdout and "never reached" not in done.stdout, done.stdout
+    assert "atexit function ran" in done.stdout, done.stdout
 
 
 STUCK = r"""
