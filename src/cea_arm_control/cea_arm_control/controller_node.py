@@ -283,9 +283,9 @@ class ControllerNode(Node):
             return self._sampler.sample(t_ns)
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
-    def _stop_and_hold(self, q: np.ndarray, t_ns: int) -> None:
-        """An empty trajectory taking effect at the state (``q``, ``t_ns``): drop the motion, hold ``q``."""
-        pending = self._pending
+    def _stop_and_hold(self, pending, q: np.ndarray, t_ns: int) -> None:
+        """The empty trajectory ``pending`` (the ``_pending`` entry read by the caller) taking
+        effect at the state (``q``, ``t_ns``): drop the motion, hold ``q``."""
         with self._pending_lock:
             self._retired.append(self._sampler)
             self._sampler, self._hold_coeffs = None, hold_coefficients(q)
@@ -344,9 +344,10 @@ class ControllerNode(Node):
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
-        if self._pending is not None:
-            if self._pending[0] is STOP:
-                self._stop_and_hold(state[0], t_ns)
+        pending = self._pending
+        if pending is not None:
+            if pending[0] is STOP:
+                self._stop_and_hold(pending, state[0], t_ns)
             else:
                 self._activate_pending(t_ns)
         if self._sampler is not None:
