@@ -24,9 +24,14 @@ one publication matched late in 3 of 5 runs, never with ``SingleThreadedExecutor
 one-shot message to such a node must wait for its reader (the planner's ``wait_for_subscribers``).
 
 Exit (``run``): once the node is destroyed and rclpy shut down (its DDS participant deleted,
-so peers see it leave at once) the process flushes Python's and C's output streams and
-ends with ``os._exit``, skipping the interpreter's own finalization: garbage-collecting the
-numba, scipy and rclpy objects took 1-2 s on a loaded machine and held a node's exit past 2 s.
+so peers see it leave at once) the process runs its ``atexit`` functions, flushes Python's
+and C's output streams and ends with ``os._exit``, skipping the interpreter's own
+finalization: garbage-collecting the numba, scipy and rclpy objects there took 1-3 s on a
+loaded machine and held a node's exit past 2 s (``exit_process``).
+Log lines: rcutils writes them to C's stderr (unbuffered), or with
+``RCUTILS_LOGGING_USE_STDOUT=1`` to C's stdout, fully buffered into a file unless
+``RCUTILS_LOGGING_BUFFERED_STREAM=1`` or ``PYTHONUNBUFFERED=1`` (CPython then makes C's
+streams unbuffered too; ``cea_arm_ros.processes`` sets it); the exit flushes them anyway.
 Diagnosis of a node that does not stop: ``kill -USR1 <pid>`` writes every thread's Python
 stack to its log (``faulthandler``), and from the first signal a node that has not ended
 within ``EXIT_DEADLINE`` writes them and exits with status 1 by itself.
