@@ -157,15 +157,14 @@ def spin(node, future=None, *, events: bool = False) -> None:
         executor.shutdown()
 
 
-def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool = False,
-        exit_now: bool = True) -> int:
+def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool = False) -> int:
     """A node's main after ``init``: the exit status of building ``make_node()`` and spinning it.
 
     An exception of a type in ``errors`` from ``make_node`` is logged in one line by the logger
     ``name`` (the node's name) and gives 1. Otherwise the node spins until a signal, the
     context's shutdown or ``until(node)`` (a future, if given) done, is destroyed, rclpy is
-    shut down and the process ends with status 0 (``exit_process``; with ``exit_now=False``
-    the result 0 is returned instead). ``events``: see ``spin``.
+    shut down and the process ends with status 0 (``exit_process``: this does not return).
+    ``events``: see ``spin``.
     """
     try:
         node = make_node()
@@ -181,6 +180,4 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    if exit_now:
-        exit_process(0)
-    return 0
+    exit_process(0)
