@@ -20,6 +20,8 @@ takes over after its start (its stamp passed before the intake handed it over) i
 where it is by then, unless that makes the set-point jump more than
 ``late_start_tolerance`` on a joint: then it is refused when it would take over
 (``trajectory_sampler.check_late_start``), and the current motion continues.
+One with no points is a stop: at the next state the motion (and any pending trajectory) is
+dropped and the position measured in that state is held (logged ``empty trajectory: stopped``).
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
 
@@ -89,6 +91,8 @@ THRESHOLDS = (
 DEADLINE_KEYS = ("update_time_p99", "update_time_max")
 #: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
 INTAKE_POLL = 0.002
+#: What the intake queues for a joint_trajectory with no points: stop and hold (see _stop_and_hold).
+STOP = "stop"
 #: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
 #: works, the executor's thread gets the GIL back within this, not after up to 5 ms.
 SWITCH_INTERVAL = 1e-4
@@ -161,6 +165,7 @@ class ControllerNode(Node):
         self.saturation_counts = np.zeros(6, dtype=np.int64)
         self.saturated_updates = 0
         self.updates = 0
+        self.stops = 0  # empty trajectories that took effect
         self.max_error = 0.0  # largest |q_d - q| since the last /diagnostics [rad]
         self._reported_updates = 0  # callback_times count at the last /diagnostics
         self.compute_times = UpdateTimer(CONTROL_PERIOD)  # state in -> both messages ready (wall)
@@ -257,6 +262,8 @@ class ControllerNode(Node):
             return
         with self._pending_lock:
             self._pending = (traj, start_ns)
+        if traj is STOP:  # logged when it takes effect, with the position held
+            return
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
         self.get_logger().info(
             f"accepted trajectory: {len(traj.times)} point{'s' if len(traj.times) != 1 else ''} over {traj.duration:.4f} s, "
@@ -274,6 +281,8 @@ class ControllerNode(Node):
             raise TrajectoryError(f"{err.n_points} points, more than max_trajectory_points ({err.limit})") from err
         except TrajectoryCdrError as err:
             raise TrajectoryError(f"unreadable message: {err}") from err
+        if msg.n_points == 0:  # a stop, whatever its names and stamp (JTC's topic semantics in ROS 1)
+            return STOP, 0
         times = msg.times_ns / 1e9
         if msg.uniform:
             f = msg.fields
@@ -296,10 +305,23 @@ class ControllerNode(Node):
             return self._sampler.sample(t_ns)
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
-    def _activate_pending(self, t_ns: int) -> None:
-        """The pending trajectory takes over at ``t_ns`` if its start has come; refused (logged) if
-        it starts late with a set-point jump past ``late_start_tolerance``."""
-        pending = self._pending
+    def _stop_and_hold(self, pending, q: np.ndarray, t_ns: int) -> None:
+        """The empty trajectory ``pending`` (the ``_pending`` entry read by the caller) taking
+        effect at the state (``q``, ``t_ns``): drop the motion, hold ``q``."""
+        with self._pending_lock:
+            self._retired.append(self._sampler)
+            self._sampler, self._hold_coeffs = None, hold_coefficients(q)
+            if self._pending is pending:  # else a newer one came meanwhile: it goes next
+                self._pending = None
+        self.stops += 1
+        self.get_logger().info(
+            f"empty trajectory: stopped at t = {t_ns * 1e-9:.6f} s, holding the measured position "
+            f"{np.round(q, 6).tolist()} rad")
+
+    def _activate_pending(self, pending, t_ns: int) -> None:
+        """The pending trajectory ``pending`` (the ``_pending`` entry read by the caller) takes over
+        at ``t_ns`` if its start has come; refused (logged) if it starts late with a set-point jump
+        past ``late_start_tolerance``."""
         traj, start_ns = pending
         if start_ns == 0:
             start_ns = t_ns
@@ -354,8 +376,12 @@ class ControllerNode(Node):
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
-        if self._pending is not None:
-            self._activate_pending(t_ns)
+        pending = self._pending
+        if pending is not None:
+            if pending[0] is STOP:
+                self._stop_and_hold(pending, state[0], t_ns)
+            else:
+                self._activate_pending(pending, t_ns)
         if self._sampler is not None:
             coeffs, t_segment = self._sampler.segment_at(t_ns)
         else:
@@ -431,6 +457,7 @@ class ControllerNode(Node):
             status.flag(ERROR, f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
         status.add("active_trajectory", self._sampler is not None)
         status.add("pending_trajectory", self._pending is not None)
+        status.counter("stops", self.stops)
         status.add("max_tracking_error", self.max_error, "tracking_error")
         self.max_error = 0.0
 
