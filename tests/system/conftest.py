@@ -10,6 +10,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -217,3 +218,112 @@ def off_machine_capture(tmp_path_factory):
         yield capture
     finally:
         capture.stop()
+
+
+# --- The genuine ROS 2 launch (launch, launch_xml, launch_yaml, launch_ros), for running
+# the stack's launch file as `ros2 launch` does (test_launch_genuine.py).
+
+#: Names the folder holding the genuine launch packages' sources (one folder per package).
+GENUINE_LAUNCH_ENV = "CEA_ARM_ROS2_LAUNCH"
+GENUINE_LAUNCH_PACKAGES = ("launch", "launch_xml", "launch_yaml", "launch_ros")
+#: Runs a launch file with the genuine launch (its own process, as `ros2 launch` runs).
+LAUNCH_RUNNER = Path(__file__).with_name("run_launch_file.py")
+#: Test-only modules put on the path where the ROS package they stand for is missing.
+STANDINS = Path(__file__).with_name("standins")
+REPO = Path(__file__).resolve().parents[2]
+
+
+def genuine_launch_source() -> Path | None:
+    """The folder of the genuine launch packages' sources: ``$CEA_ARM_ROS2_LAUNCH``, else the
+    ``ros2_launch`` folder of the ``shared`` folder beside the repository (CI's layout); None
+    when neither holds them."""
+    named = os.environ.get(GENUINE_LAUNCH_ENV)
+    folder = Path(named) if named else REPO.parent / "shared" / "ros2_launch"
+    if all((folder / pkg / "setup.py").is_file() for pkg in GENUINE_LAUNCH_PACKAGES):
+        return folder
+    if named:
+        pytest.fail(f"{GENUINE_LAUNCH_ENV}={named}: no {', '.join(GENUINE_LAUNCH_PACKAGES)} package folders there")
+    return None
+
+
+def _tree_digest(folders) -> str:
+    import hashlib
+
+    digest = hashlib.sha256(f"{sys.version_info[:2]}".encode())
+    for folder in folders:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+            digest.update(str(path.relative_to(folder.parent)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+def install_genuine_launch(source: Path) -> Path:
+    """The prefix where the packages of ``source`` are installed, installing them on first use.
+
+    ``pip install --no-deps --no-build-isolation --no-index --target`` (their entry points
+    registered, their ``share/`` an ament prefix) into ``build/genuine_launch/<digest of the
+    sources>``, from a writable copy (pip builds in the source tree; CI's folder is read-only).
+    A lock file keeps concurrent test runs from installing it twice.
+    """
+    import fcntl
+    import tempfile
+
+    folders = [source / pkg for pkg in GENUINE_LAUNCH_PACKAGES]
+    cache = REPO / "build" / "genuine_launch"
+    cache.mkdir(parents=True, exist_ok=True)
+    prefix = cache / _tree_digest(folders)
+    with open(cache / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if prefix.is_dir():
+            return prefix
+        with tempfile.TemporaryDirectory(dir=cache) as work:
+            copies = []
+            for folder in folders:
+                copy = Path(work) / "src" / folder.name
+                shutil.copytree(folder, copy, copy_function=shutil.copyfile,
+                                ignore=shutil.ignore_patterns("__pycache__", "build", "*.egg-info"))
+                for sub, _, _ in os.walk(copy):
+                    os.chmod(sub, 0o755)
+                copies.append(str(copy))
+            target = Path(work) / "prefix"
+            done = subprocess.run(
+                [sys.executable, "-m", "pip", "install", "--disable-pip-version-check", "--no-deps",
+                 "--no-build-isolation", "--no-index", "--quiet", "--target", str(target), *copies],
+                capture_output=True, text=True, timeout=300)
+            if done.returncode != 0:
+                pytest.fail(f"installing the genuine launch packages from {source} failed "
+                            f"(exit {done.returncode}):\n{done.stderr[-3000:]}")
+            target.rename(prefix)
+    return prefix
+
+
+@pytest.fixture(scope="session")
+def genuine_launch():
+    """{variable: value} to add to a process's environment so that it runs the genuine launch
+    (``python run_launch_file.py FILE name:=value...``). A ROS 2 install's packages are used
+    as installed; elsewhere those of ``genuine_launch_source()``, installed for the tests.
+    Skips, saying why, where neither exists."""
+    import importlib.util
+
+    def importable(module):
+        return importlib.util.find_spec(module) is not None
+
+    env = {}
+    if not all(importable(pkg) for pkg in GENUINE_LAUNCH_PACKAGES):
+        source = genuine_launch_source()
+        if source is None:
+            pytest.skip(f"the genuine ROS 2 launch packages ({', '.join(GENUINE_LAUNCH_PACKAGES)}) are not "
+                        f"installed, and no folder of their sources was found (set {GENUINE_LAUNCH_ENV})")
+        missing = [m for m in ("osrf_pycommon", "lark", "yaml", "wheel") if not importable(m)]
+        if missing:
+            pytest.fail(f"the genuine launch packages need {', '.join(missing)}: "
+                        "scripts/setup.sh --test installs them (requirements-test.txt)")
+        prefix = install_genuine_launch(source)
+        env["AMENT_PREFIX_PATH"] = os.pathsep.join(filter(None, [str(prefix), os.environ.get("AMENT_PREFIX_PATH")]))
+        paths = [str(prefix)]
+    else:
+        paths = []
+    if not importable("composition_interfaces"):
+        paths.append(str(STANDINS))
+    if paths:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [*paths, os.environ.get("PYTHONPATH")]))
+    return env

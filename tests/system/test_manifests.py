@@ -10,7 +10,8 @@ that names a ROS package as its first argument (``processes.start("cea_arm_sim",
 the package itself and the test directory's own modules are not dependencies.
 
 A ROS package's import name is its rosdep key (rclpy, sensor_msgs, cea_arm_model, ...:
-whatever the ament index or ``src/`` holds); every other import is looked up in
+whatever the ament index or ``src/`` holds, and the Jazzy packages this set-up cannot
+install, ``JAZZY_PACKAGES_NOT_ON_PYPI``); every other import is looked up in
 ``ROSDEP_KEYS``. A library without a rosdep key cannot be declared: its package.xml says
 so in a comment, ``<!-- exec_depend without a rosdep key: NAME ... -->`` (or
 ``test_depend``), and README.md lists it.
@@ -52,6 +53,11 @@ PLUGIN_MARKERS = {"timeout": "pytest_timeout", "flaky": "pytest_rerunfailures"}
 # (package, import) that the package's code imports inside the one function that needs
 # it, for its tests and benchmarks only: a test_depend is enough.
 TEST_ONLY_IMPORTS = {("cea_arm_model", "pinocchio")}
+# ROS 2 Jazzy packages that a Jazzy install has and this repository's PyPI set-up does not
+# (so neither its ament index nor src/ knows them): declared by name all the same, as
+# rosdep keys. cea_arm_bringup's launch file is read by launch_xml/launch_ros and may start
+# robot_state_publisher.
+JAZZY_PACKAGES_NOT_ON_PYPI = frozenset({"launch", "launch_ros", "launch_xml", "robot_state_publisher"})
 # The package whose fixtures the workspace's conftest.py loads for every test.
 FIXTURE_PACKAGE = "cea_arm_ros"
 
@@ -60,10 +66,11 @@ NO_KEY_COMMENT = re.compile(r"\b(exec|test)_depend without a rosdep key: ([A-Za-
 
 @lru_cache(maxsize=None)
 def ros_packages() -> frozenset:
-    """Names of the ROS packages installed (ament index) or in ``src/``."""
+    """Names of the ROS packages installed (ament index), in ``src/``, or of Jazzy and not
+    installable here (``JAZZY_PACKAGES_NOT_ON_PYPI``)."""
     from ament_index_python.packages import get_packages_with_prefixes
 
-    return frozenset(get_packages_with_prefixes()) | {p.name for p in PACKAGES}
+    return frozenset(get_packages_with_prefixes()) | {p.name for p in PACKAGES} | JAZZY_PACKAGES_NOT_ON_PYPI
 
 
 @lru_cache(maxsize=None)

@@ -295,7 +295,7 @@ def run(args, ros_args) -> int:
             # A plan waits until the readers of joint_trajectory match: the controller, the
             # recorder, the demo's own node (it reads each plan's duration) and arm_markers.
             "wait_for_subscribers": str(3 + markers),
-        }, progress, markers)
+        }, markers)
     except (LaunchFileError, RunFailed) as err:
         print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
@@ -499,16 +499,16 @@ def _bag_check(run_data, params) -> list:
                                 CONTROL_PERIOD)]
 
 
-def _stack_nodes(arguments: dict, log, markers: bool = False) -> list:
+def _stack_nodes(arguments: dict, markers: bool = False) -> list:
     """The nodes of ``stack.launch.xml`` with ``arguments``, in the demo's start order: the
     file's order, the simulator moved last. Raises RunFailed if one of the nodes the part
     (``arguments["part"]``, default all) needs (PART_NODES, and MARKERS_NODE if ``markers``
-    outside the robot part) is missing (for example its package is not installed: ``log``
-    says which)."""
+    outside the robot part) is not started with these arguments (LaunchFileError if the file
+    names a package that is not installed)."""
     from .launch_xml import load_launch, stack_launch_file
 
     path = stack_launch_file()
-    nodes = load_launch(path, arguments, log=log)
+    nodes = load_launch(path, arguments)
     part = arguments.get("part", "all")
     needed = PART_NODES[part] + ((MARKERS_NODE,) if markers and part != "robot" else ())
     missing = [name for name in needed if name not in {node.name for node in nodes}]

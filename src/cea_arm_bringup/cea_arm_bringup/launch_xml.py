@@ -22,16 +22,13 @@ The subset, with the meaning ``launch``/``launch_ros`` give it (doc/launch.md):
   (``$(file-content $(find-pkg-share P)/urdf/a.urdf)``); no quoting inside them.
 
 Anything else (a tag, an attribute, a substitution, text, an escape) is an error naming
-it and its line, never ignored. One thing only is skipped, never silently: a node whose
-package is not in the ament index (``robot_state_publisher`` on the PyPI set-up) is left
-out with a warning naming the node, its package and its line; the caller decides whether
-it can run without it (the demo fails when one of the nodes it needs is missing). No
-rclpy here; ``ament_index_python`` resolves packages.
+it and its line, never ignored. So is a node whose package is not in the ament index
+(``robot_state_publisher:=true`` on the PyPI set-up): ``ros2 launch`` fails there too
+(``package '...' not found``). No rclpy here; ``ament_index_python`` resolves packages.
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import re
 import xml.etree.ElementTree as ET
@@ -39,8 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping
 from xml.parsers import expat
-
-_LOG = logging.getLogger(__name__)
 
 #: The stack's launch file, in share/cea_arm_bringup/launch/.
 STACK_LAUNCH_FILE = "stack.launch.xml"
@@ -126,23 +121,22 @@ def declared_arguments(path) -> dict:
     """{name: description or ''} of every ``<arg>`` in the file, as ``ros2 launch --show-args`` lists them."""
     path = Path(path)
     root, lines = _parse(path)
-    _Reader(path, lines, package_installed, _LOG.warning).check(root)
+    _Reader(path, lines, package_installed).check(root)
     return {el.get("name"): el.get("description", "") for el in root.iter("arg")}
 
 
 def load_launch(path, arguments: Mapping[str, str] | None = None, *,
-                is_installed: Callable[[str], bool] = package_installed,
-                log: Callable[[str], None] | None = None) -> list:
+                is_installed: Callable[[str], bool] = package_installed) -> list:
     """The nodes the launch file at ``path`` starts with ``arguments`` ({name: value}), in file order.
 
-    A node whose package ``is_installed`` says is absent is left out, with a ``log`` line
-    (default: this module's logger, warning). Raises LaunchFileError for an argument the
-    file does not declare, a required one not given, a value outside an argument's
-    choices, and anything outside the subset (naming the tag, attribute and line).
+    Raises LaunchFileError for an argument the file does not declare, a required one not
+    given, a value outside an argument's choices, a node whose package ``is_installed``
+    says is absent (as ``ros2 launch`` fails on it), and anything outside the subset
+    (naming the tag, attribute and line).
     """
     path = Path(path)
     root, lines = _parse(path)
-    reader = _Reader(path, lines, is_installed, log or _LOG.warning)
+    reader = _Reader(path, lines, is_installed)
     reader.check(root)
     arguments = {str(k): str(v) for k, v in (arguments or {}).items()}
     declared = {el.get("name") for el in root.iter("arg")}
@@ -196,8 +190,8 @@ class _Scope:
 class _Reader:
     """Walks the tree of one file; ``where(el)`` names the file and line in every error."""
 
-    def __init__(self, path, lines, is_installed, log):
-        self.path, self.lines, self.is_installed, self.log = path, lines, is_installed, log
+    def __init__(self, path, lines, is_installed):
+        self.path, self.lines, self.is_installed = path, lines, is_installed
 
     def where(self, el) -> str:
         return f"{self.path}:{self.lines[el]}"
@@ -258,12 +252,11 @@ class _Reader:
                 scope.namespace = self.namespace(el, scope)
             else:
                 node = self.node(el, scope)
-                if self.is_installed(node.package):
-                    nodes.append(node)
-                else:
-                    self.log(f"launch {self.where(el)}: skipping node {node.name or node.executable} "
-                             f"({node.package} {node.executable}): package '{node.package}' is not "
-                             "installed (not in the ament index)")
+                if not self.is_installed(node.package):
+                    raise self.error(el, f"node {node.name or node.executable} ({node.package} "
+                                         f"{node.executable}): package '{node.package}' not found (not in "
+                                         "the ament index; ros2 launch fails here too)")
+                nodes.append(node)
 
     def condition(self, el, scope: _Scope) -> bool:
         """Whether the action runs: its ``if``/``unless`` (launch's true/false/1/0, any case)."""

@@ -1,11 +1,14 @@
 <?xml version="1.0"?>
 <!--
   The cea-arm stack: recorder (record:=true), controller, planner, the 3D view (markers:=true:
-  arm_markers, and robot_state_publisher with the URDF for TF), and the simulator.
+  arm_markers, which publishes robot_description; with robot_state_publisher:=true,
+  robot_state_publisher publishes it and TF for RViz instead) and the simulator.
 
     ros2 launch cea_arm_bringup stack.launch.xml
     ros2 launch cea_arm_bringup stack.launch.xml mode:=realtime namespace:=/arm1
+    ros2 launch cea_arm_bringup stack.launch.xml robot_state_publisher:=true   # RViz
 
+  The defaults start nodes of this repository only, so they run on every install.
   `ros2 run cea_arm_bringup demo` starts its processes from this same file, read by
   cea_arm_bringup.launch_xml: keep to the subset it reads (doc/launch.md) - arg (with
   choice), let, group, push-ros-namespace, node with param (name/value or from) and remap,
@@ -13,8 +16,10 @@
   $(not-equals A B), nested.
   part:=robot|workstation splits the stack over two hosts (doc/two_hosts.md); the 3D view
   (arm_markers, robot_state_publisher) belongs to the workstation.
-  Nodes are listed in the order the demo starts them; it holds the simulator back until
-  the others have found each other.
+  robot_state_publisher comes first: where its package is missing, ros2 launch fails on it
+  before it has started any process (a process whose start is under way when launch fails
+  is left running after launch exits). The others are listed in the order the demo starts
+  them; it holds the simulator back until the others have found each other.
 -->
 <launch>
   <arg name="namespace" default=""
@@ -52,8 +57,8 @@
     <choice value="true"/>
     <choice value="false"/>
   </arg>
-  <arg name="robot_state_publisher" default="true"
-       description="With markers: start robot_state_publisher on the URDF (TF for RViz; it then publishes robot_description). false: arm_markers publishes robot_description instead. Skipped by the demo's reader where the package is not installed: pass false there">
+  <arg name="robot_state_publisher" default="false"
+       description="With markers: start robot_state_publisher on the URDF (TF for RViz; it then publishes robot_description instead of arm_markers). Needs the robot_state_publisher package (a ROS 2 install has it): where it is missing, launch fails">
     <choice value="true"/>
     <choice value="false"/>
   </arg>
@@ -63,6 +68,15 @@
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
+
+    <group unless="$(equals $(var part) robot)">
+      <group if="$(var markers)">
+        <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher" output="screen"
+              if="$(var robot_state_publisher)">
+          <param name="robot_description" value="$(file-content $(find-pkg-share cea_arm_bringup)/urdf/cea_arm.urdf)"/>
+        </node>
+      </group>
+    </group>
 
     <group unless="$(equals $(var part) robot)">
       <node pkg="cea_arm_bag" exec="recorder" name="cea_arm_recorder" output="screen" if="$(var record)">
@@ -88,10 +102,6 @@
         <node pkg="cea_arm_bringup" exec="arm_markers" name="cea_arm_markers" output="screen">
           <param from="$(var params_file)"/>
           <param name="publish_robot_description" value="$(var markers_publish_description)"/>
-        </node>
-        <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher" output="screen"
-              if="$(var robot_state_publisher)">
-          <param name="robot_description" value="$(file-content $(find-pkg-share cea_arm_bringup)/urdf/cea_arm.urdf)"/>
         </node>
       </group>
     </group>

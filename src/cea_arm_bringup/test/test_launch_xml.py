@@ -35,8 +35,12 @@ def test_installed_file_is_the_source_file():
     assert stack_launch_file().read_text() == STACK.read_text()
 
 
+#: The packages of this repository: the stack's defaults need no other (they run on every install).
+OURS = (lambda pkg: pkg.startswith("cea_arm_"))
+
+
 def test_stack_defaults_exact_command_lines():
-    nodes = load_launch(STACK, is_installed=lambda pkg: pkg != "robot_state_publisher")
+    nodes = load_launch(STACK, is_installed=OURS)
     assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_markers",
                                        "cea_arm_sim"]
     assert _commands(nodes) == {
@@ -46,9 +50,9 @@ def test_stack_defaults_exact_command_lines():
                                "--params-file", PARAMS],
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner",
                             "--params-file", PARAMS, "-p", "wait_for_subscribers:=1"],
-        # robot_state_publisher (skipped: not installed) would publish robot_description.
+        # No robot_state_publisher by default: arm_markers publishes robot_description.
         "cea_arm_markers": ["cea_arm_bringup", "arm_markers", "--ros-args", "-r", "__node:=cea_arm_markers",
-                            "--params-file", PARAMS, "-p", "publish_robot_description:=false"],
+                            "--params-file", PARAMS, "-p", "publish_robot_description:=true"],
         "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim",
                         "--params-file", PARAMS, "-p", "mode:=lockstep", "-p", "start_subscribers:=0"],
     }
@@ -86,10 +90,10 @@ def test_stack_namespace_forms(given, namespace):
     ("workstation", ["cea_arm_recorder", "cea_arm_planner", "cea_arm_markers"]),
 ])
 def test_part_splits_the_stack_over_two_hosts(part, names):
-    nodes = load_launch(STACK, {"part": part, "mode": "realtime", "robot_state_publisher": "false"})
+    nodes = load_launch(STACK, {"part": part, "mode": "realtime"})
     assert [n.name for n in nodes] == names
     # Each node's command line is the one it has in the whole stack.
-    whole = _commands(load_launch(STACK, {"mode": "realtime", "robot_state_publisher": "false"}))
+    whole = _commands(load_launch(STACK, {"mode": "realtime"}))
     assert _commands(nodes) == {name: whole[name] for name in names}
 
 
@@ -101,7 +105,7 @@ def test_part_workstation_without_recording_starts_the_planner_only():
 
 
 def test_record_false_skips_the_recorder():
-    nodes = load_launch(STACK, {"record": "false", "robot_state_publisher": "false"})
+    nodes = load_launch(STACK, {"record": "false"})
     assert [n.name for n in nodes] == ["cea_arm_controller", "cea_arm_planner", "cea_arm_markers", "cea_arm_sim"]
 
 
@@ -114,19 +118,32 @@ def _markers_publish(nodes) -> str:
 
 
 def test_one_publisher_of_robot_description():
-    """robot_state_publisher (where installed) publishes robot_description and arm_markers does
-    not; with robot_state_publisher:=false arm_markers does; markers:=false starts neither."""
+    """By default arm_markers publishes robot_description; with robot_state_publisher:=true
+    (where installed) robot_state_publisher does and arm_markers does not; markers:=false
+    starts neither, whatever robot_state_publisher says."""
     installed = (lambda pkg: True)
     nodes = load_launch(STACK, is_installed=installed)
-    assert [n.name for n in nodes][-3:] == ["cea_arm_markers", "robot_state_publisher", "cea_arm_sim"]
+    assert "robot_state_publisher" not in [n.name for n in nodes] and _markers_publish(nodes) == "true"
+    nodes = load_launch(STACK, {"robot_state_publisher": "true"}, is_installed=installed)
+    assert [n.name for n in nodes] == ["robot_state_publisher", "cea_arm_recorder", "cea_arm_controller",
+                                       "cea_arm_planner", "cea_arm_markers", "cea_arm_sim"]
     assert _markers_publish(nodes) == "false"
     (rsp,) = [n for n in nodes if n.name == "robot_state_publisher"]
     assert (rsp.package, rsp.executable, rsp.param_files) == ("robot_state_publisher", "robot_state_publisher", ())
     assert rsp.params == (("robot_description", URDF.read_text()),)
-    nodes = load_launch(STACK, {"robot_state_publisher": "false"}, is_installed=installed)
-    assert "robot_state_publisher" not in [n.name for n in nodes] and _markers_publish(nodes) == "true"
-    names = [n.name for n in load_launch(STACK, {"markers": "false"}, is_installed=installed)]
-    assert names == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+    for rsp_value in ("true", "false"):
+        names = [n.name for n in load_launch(STACK, {"markers": "false", "robot_state_publisher": rsp_value},
+                                             is_installed=installed)]
+        assert names == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
+
+
+@pytest.mark.parametrize("part", ["all", "workstation"])
+def test_robot_state_publisher_comes_first(part):
+    """ros2 launch fails on a node whose package is missing when it reaches it; the processes
+    it has started before are left running: the one node from outside this repository goes first."""
+    nodes = load_launch(STACK, {"robot_state_publisher": "true", "part": part}, is_installed=lambda pkg: True)
+    assert nodes[0].name == "robot_state_publisher"
+    assert all(n.package.startswith("cea_arm_") for n in nodes[1:])
 
 
 def test_robot_description_reads_as_launch_ros_reads_a_parameter():
@@ -134,23 +151,24 @@ def test_robot_description_reads_as_launch_ros_reads_a_parameter():
     one string, the same XML (whitespace apart: YAML folds the lines)."""
     import yaml
 
-    (rsp,) = [n for n in load_launch(STACK, is_installed=lambda pkg: True) if n.name == "robot_state_publisher"]
+    (rsp,) = [n for n in load_launch(STACK, {"robot_state_publisher": "true"}, is_installed=lambda pkg: True)
+              if n.name == "robot_state_publisher"]
     text = dict(rsp.params)["robot_description"]
     value = yaml.safe_load(text)
     assert isinstance(value, str)
     assert ET.canonicalize(value, strip_text=True) == ET.canonicalize(URDF.read_text(), strip_text=True)
 
 
-def test_robot_state_publisher_skipped_here_with_a_log_line_where_not_installed():
-    lines = []
-    names = [n.name for n in load_launch(STACK, log=lines.append)]
+def test_robot_state_publisher_where_not_installed_is_an_error_as_in_ros2_launch():
+    arguments = {"robot_state_publisher": "true"}
     if package_installed("robot_state_publisher"):       # a Jazzy install: it starts
-        assert "robot_state_publisher" in names and lines == []
-    else:
-        assert "robot_state_publisher" not in names
-        assert len(lines) == 1 and re.search(r"stack.launch.xml:\d+: skipping node robot_state_publisher "
-                                             r"\(robot_state_publisher robot_state_publisher\): package "
-                                             r"'robot_state_publisher' is not installed", lines[0]), lines
+        assert load_launch(STACK, arguments)[0].name == "robot_state_publisher"
+        return
+    with pytest.raises(LaunchFileError, match=r"stack.launch.xml:\d+: <node>: node robot_state_publisher "
+                                              r"\(robot_state_publisher robot_state_publisher\): package "
+                                              r"'robot_state_publisher' not found \(not in the ament index; "
+                                              r"ros2 launch fails here too\)"):
+        load_launch(STACK, arguments)
 
 
 def test_stack_argument_errors():
@@ -207,7 +225,7 @@ def test_the_command_lines_parse_as_launch_would_type_them(ros_domain_id):
     _, _, values = _as_rclpy_reads_it(by_name["cea_arm_planner"], ros_domain_id)
     assert values["wait_for_subscribers"] == 1
     _, _, values = _as_rclpy_reads_it(by_name["cea_arm_markers"], ros_domain_id)
-    assert values["publish_robot_description"] is False
+    assert values["publish_robot_description"] is True
     recorder = next(n for n in load_launch(STACK, {"bag": "runs/x.mcap", "namespace": "/arm1"})
                     if n.name == "cea_arm_recorder")
     _, ns, values = _as_rclpy_reads_it(recorder, ros_domain_id)
@@ -301,25 +319,26 @@ def test_equals_and_not_equals_compare_as_launch_does(tmp_path, left, right, equ
     assert nodes[-1].params == (("v", f"[{'true' if equal else 'false'}]"),)
 
 
-def test_uninstalled_package_is_skipped_with_a_log_line(tmp_path):
+def test_uninstalled_package_is_an_error(tmp_path):
     path = _write(tmp_path, """
-  <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher"/>
-  <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim"/>""")
-    lines = []
-    nodes = load_launch(path, is_installed=lambda pkg: pkg != "robot_state_publisher", log=lines.append)
-    assert [n.name for n in nodes] == ["cea_arm_sim"]
-    assert lines == [f"launch {path}:4: skipping node robot_state_publisher (robot_state_publisher "
-                     "robot_state_publisher): package 'robot_state_publisher' is not installed (not in the "
-                     "ament index)"]
+  <node pkg="cea_arm_sim" exec="sim" name="cea_arm_sim"/>
+  <node pkg="robot_state_publisher" exec="robot_state_publisher" name="robot_state_publisher"/>""")
+    with pytest.raises(LaunchFileError) as err:
+        load_launch(path, is_installed=lambda pkg: pkg != "robot_state_publisher")
+    assert str(err.value) == (f"{path}:5: <node>: node robot_state_publisher (robot_state_publisher "
+                              "robot_state_publisher): package 'robot_state_publisher' not found (not in the "
+                              "ament index; ros2 launch fails here too)")
+    # Not started, not checked: a condition that is false never asks.
+    path = _write(tmp_path, '<node pkg="robot_state_publisher" exec="robot_state_publisher" if="false"/>')
+    assert load_launch(path, is_installed=lambda pkg: False) == []
 
 
-def test_package_installed_reads_the_ament_index(tmp_path, caplog):
+def test_package_installed_reads_the_ament_index(tmp_path):
     assert package_installed("cea_arm_sim") and not package_installed("cea_arm_no_such_package")
     path = _write(tmp_path, '<node pkg="cea_arm_no_such_package" exec="x"/>')
-    with caplog.at_level("WARNING", logger="cea_arm_bringup.launch_xml"):
-        assert load_launch(path) == []
-    assert "skipping node x (cea_arm_no_such_package x): package 'cea_arm_no_such_package' is not installed" \
-        in caplog.text
+    with pytest.raises(LaunchFileError, match=r":3: <node>: node x \(cea_arm_no_such_package x\): package "
+                                              r"'cea_arm_no_such_package' not found"):
+        load_launch(path)
 
 
 @pytest.mark.parametrize("body, message", [
@@ -453,13 +472,13 @@ def test_required_attributes_are_checked_before_anything_runs(tmp_path):
 def test_the_demo_starts_the_file_with_the_simulator_last():
     from cea_arm_bringup.demo import RunFailed, _stack_nodes
 
-    nodes = _stack_nodes({"mode": "realtime", "start_subscribers": "4", "robot_state_publisher": "false"}, print, True)
+    nodes = _stack_nodes({"mode": "realtime", "start_subscribers": "4"}, True)
     assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_markers",
                                        "cea_arm_sim"]
     assert nodes[-1].params == (("mode", "realtime"), ("start_subscribers", "4"))
     with pytest.raises(RunFailed, match=r"starts no node named cea_arm_recorder; the demo needs cea_arm_recorder, "):
-        _stack_nodes({"record": "false"}, print)
+        _stack_nodes({"record": "false"})
     with pytest.raises(RunFailed, match=r"starts no node named cea_arm_markers; the demo needs .*cea_arm_markers"):
-        _stack_nodes({"markers": "false"}, print, True)
-    assert [n.name for n in _stack_nodes({"markers": "false"}, print)] == [
+        _stack_nodes({"markers": "false"}, True)
+    assert [n.name for n in _stack_nodes({"markers": "false"})] == [
         "cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]
