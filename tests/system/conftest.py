@@ -1,4 +1,5 @@
-"""Helpers of the system tests: start the stack, wait for nodes, read bags with ``rosbags``.
+"""Helpers of the system tests: start the stack, wait for nodes, read bags with ``rosbags``,
+provide the genuine ROS 2 launch (``genuine_launch``).
 
 The workspace's root conftest.py already provides ``ros_domain_id``, ``ros_env``,
 ``processes`` and ``ros_node`` (cea_arm_ros.testing); these fixtures build on them.
