@@ -9,7 +9,8 @@ started gone once launch has exited: ended by that SIGINT or, at the latest, by 
 launch sends to a process still running 5 s later (a loaded host can slow a node's exit
 that much); none may need launch's SIGKILL, 5 s after that. The processes launch starts are
 those the project's reader (``cea_arm_bringup.launch_xml``) reads from the same file with
-the same arguments.
+the same arguments: executables, node names, namespaces, parameter files, parameters (as
+the nodes read them) and remappings.
 
 Two runs, each starting a stack (several seconds): lockstep without namespace with the
 defaults (the whole stack, recording into the test's folder: the bag must be complete after
@@ -71,6 +72,39 @@ def _started(launch_proc) -> dict:
     return found
 
 
+def _as_started(command: list) -> tuple:
+    """(node name, namespace, parameter files, {parameter: value}, remaps) of a node's command
+    line as launch_ros writes it: its name/value parameters are in files of its own
+    (``launch_params_*``, one YAML mapping under the node's name or ``/**``)."""
+    import yaml
+
+    args = command[command.index("--ros-args") + 1:]
+    name, namespace, files, params, remaps = None, "", [], {}, []
+    for flag, value in zip(args[::2], args[1::2]):
+        if flag == "-r" and value.startswith("__node:="):
+            name = value.split(":=", 1)[1]
+        elif flag == "-r" and value.startswith("__ns:="):
+            namespace = value.split(":=", 1)[1].rstrip("/")
+        elif flag == "-r":
+            remaps.append(tuple(value.split(":=", 1)))
+        elif flag == "--params-file" and Path(value).name.startswith("launch_params_"):
+            (section,) = yaml.safe_load(Path(value).read_text()).values()
+            params.update(section["ros__parameters"])
+        elif flag == "--params-file":
+            files.append(value)
+        else:
+            raise AssertionError(f"unexpected {flag} {value} in {command}")
+    return name, namespace, files, params, remaps
+
+
+def _as_read(node) -> tuple:
+    """The same of a node the project's reader reads (each value as the node reads it: YAML)."""
+    import yaml
+
+    return (node.name, node.namespace, list(node.param_files),
+            {name: yaml.safe_load(value) for name, value in node.params}, list(node.remaps))
+
+
 def _left_in_group(pgid: int) -> list:
     """Processes (other than zombies) still in process group ``pgid``."""
     left = []
@@ -98,8 +132,8 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
                                                               request, mode, namespace, record):
     arguments = [f"mode:={mode}"] + ([f"bag:={tmp_path / 'run.mcap'}"] if record else ["record:=false", "markers:=false"])
     arguments += [f"namespace:={namespace}"] if namespace else []
-    expected = sorted((n.package, n.executable) for n in load_launch(
-        stack_launch_file(), dict(a.split(":=", 1) for a in arguments)))
+    read = load_launch(stack_launch_file(), dict(a.split(":=", 1) for a in arguments))
+    expected = sorted((n.package, n.executable) for n in read)
 
     node = ros_node.node
     states, statuses = [], []
@@ -111,9 +145,12 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
         launch = _launch(group, *arguments, name=f"launch_{mode}")
         assert ros_node.spin_until(lambda: states or not launch.running, 90.0), "no joint_states within 90 s"
         assert launch.running, f"launch exited ({launch.popen.returncode}):\n{launch.log_text()[-3000:]}"
-        # The same executables as the project's reader reads from the file.
+        # The same executables, names, namespaces, parameters and remaps as the project's
+        # reader reads from the file.
         started = _started(launch)
         assert sorted(started.values()) == expected, launch.log_text()[-3000:]
+        as_started = sorted(_as_started(proc.cmdline()) for proc in started)
+        assert as_started == sorted(_as_read(n) for n in read)
         sysh.wait_pipeline(ros_node, namespace)
 
         # A goal inside the joint limits, far from a hard stop, from where the arm is.
