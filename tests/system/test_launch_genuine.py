@@ -105,6 +105,14 @@ def _as_read(node) -> tuple:
             {name: yaml.safe_load(value) for name, value in node.params}, list(node.remaps))
 
 
+def _alive(proc: psutil.Process) -> bool:
+    """True if ``proc`` (the very process, not a reuse of its pid) runs and is not a zombie."""
+    try:
+        return proc.is_running() and proc.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 def _left_in_group(pgid: int) -> list:
     """Processes (other than zombies) still in process group ``pgid``."""
     left = []
@@ -130,7 +138,8 @@ CASES = [pytest.param("lockstep", "", True, id="lockstep-recorded"),
 @pytest.mark.parametrize("mode, namespace, record", CASES)
 def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_env, ros_node, sysh, tmp_path,
                                                               request, mode, namespace, record):
-    arguments = [f"mode:={mode}"] + ([f"bag:={tmp_path / 'run.mcap'}"] if record else ["record:=false", "markers:=false"])
+    arguments = [f"mode:={mode}"]
+    arguments += [f"bag:={tmp_path / 'run.mcap'}"] if record else ["record:=false", "markers:=false"]
     arguments += [f"namespace:={namespace}"] if namespace else []
     read = load_launch(stack_launch_file(), dict(a.split(":=", 1) for a in arguments))
     expected = sorted((n.package, n.executable) for n in read)
@@ -170,13 +179,13 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
 
         arrived = lambda: np.abs(position(states[-1]) - goal).max() < TRACKING_TOLERANCE  # noqa: E731
         assert ros_node.spin_until(arrived, 60.0), f"the arm at {position(states[-1])}, goal {goal}"
-        assert all(proc.is_running() for proc in started), launch.log_text()[-3000:]
+        assert all(_alive(proc) for proc in started), launch.log_text()[-3000:]
 
         # Ctrl-C in a terminal: SIGINT to launch's process group (launch and what it started).
         os.killpg(launch.popen.pid, signal.SIGINT)
         code = launch.popen.wait(timeout=2 * (SIGTERM_TIMEOUT + SIGKILL_TIMEOUT))
         log = launch.log_text()
-        left = [f"{p.pid} {started[p]}" for p in started if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+        left = [f"{p.pid} {started[p]}" for p in started if _alive(p)]
         assert not left, f"left running after launch exited: {left}\n{log[-3000:]}"
         assert not _left_in_group(launch.popen.pid)
         assert code == 0, log[-3000:]
