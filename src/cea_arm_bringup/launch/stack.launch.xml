@@ -1,8 +1,8 @@
 <?xml version="1.0"?>
 <!--
   The cea-arm stack: recorder (record:=true), controller, planner, the 3D view (markers:=true:
-  arm_markers, which publishes robot_description; with robot_state_publisher:=true,
-  robot_state_publisher publishes it and TF for RViz instead) and the simulator.
+  arm_markers, which publishes robot_description and TF; with robot_state_publisher:=true,
+  robot_state_publisher publishes them instead) and the simulator.
 
     ros2 launch cea_arm_bringup stack.launch.xml
     ros2 launch cea_arm_bringup stack.launch.xml mode:=realtime namespace:=/arm1
@@ -58,11 +58,11 @@
     <choice value="false"/>
   </arg>
   <arg name="robot_state_publisher" default="false"
-       description="With markers: start robot_state_publisher on the URDF (TF for RViz; it then publishes robot_description instead of arm_markers). Needs the robot_state_publisher package (a ROS 2 install has it): where it is missing, launch fails">
+       description="With markers: start robot_state_publisher on the URDF (it then publishes robot_description, /tf and /tf_static instead of arm_markers). Needs the robot_state_publisher package (a ROS 2 install has it): where it is missing, launch fails">
     <choice value="true"/>
     <choice value="false"/>
   </arg>
-  <!-- One publisher of robot_description: robot_state_publisher when it runs, else arm_markers. -->
+  <!-- One publisher of robot_description, /tf and /tf_static: robot_state_publisher when it runs, else arm_markers. -->
   <let name="markers_publish_description" value="true"/>
   <let name="markers_publish_description" value="false" if="$(var robot_state_publisher)"/>
 
@@ -103,6 +103,7 @@
         <node pkg="cea_arm_bringup" exec="arm_markers" name="cea_arm_markers" output="screen">
           <param from="$(var params_file)"/>
           <param name="publish_robot_description" value="$(var markers_publish_description)"/>
+          <param name="publish_tf" value="$(var markers_publish_description)"/>
         </node>
       </group>
     </group>

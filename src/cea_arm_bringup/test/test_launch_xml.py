@@ -52,7 +52,8 @@ def test_stack_defaults_exact_command_lines():
                             "--params-file", PARAMS, "-p", "wait_for_subscribers:=1"],
         # No robot_state_publisher by default: arm_markers publishes robot_description.
         "cea_arm_markers": ["cea_arm_bringup", "arm_markers", "--ros-args", "-r", "__node:=cea_arm_markers",
-                            "--params-file", PARAMS, "-p", "publish_robot_description:=true"],
+                            "--params-file", PARAMS, "-p", "publish_robot_description:=true",
+                            "-p", "publish_tf:=true"],
         "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim",
                         "--params-file", PARAMS, "-p", "mode:=lockstep", "-p", "start_subscribers:=0"],
     }
@@ -73,7 +74,7 @@ def test_stack_with_the_demos_arguments(tmp_path):
         "cea_arm_planner": ["cea_arm_planner", "planner", "--ros-args", "-r", "__node:=cea_arm_planner", *ns,
                             "-p", "wait_for_subscribers:=4"],
         "cea_arm_markers": ["cea_arm_bringup", "arm_markers", "--ros-args", "-r", "__node:=cea_arm_markers", *ns,
-                            "-p", "publish_robot_description:=true"],
+                            "-p", "publish_robot_description:=true", "-p", "publish_tf:=true"],
         "cea_arm_sim": ["cea_arm_sim", "sim", "--ros-args", "-r", "__node:=cea_arm_sim", *ns,
                         "-p", "mode:=realtime", "-p", "start_subscribers:=4"],
     }
@@ -113,8 +114,12 @@ URDF = Path(get_package_share_directory("cea_arm_bringup")) / "urdf" / "cea_arm.
 
 
 def _markers_publish(nodes) -> str:
+    """arm_markers' publish_robot_description, which its publish_tf always equals (one publisher
+    of the description and TF: arm_markers or robot_state_publisher)."""
     (markers,) = [n for n in nodes if n.name == "cea_arm_markers"]
-    return dict(markers.params)["publish_robot_description"]
+    values = dict(markers.params)
+    assert values["publish_tf"] == values["publish_robot_description"], values
+    return values["publish_robot_description"]
 
 
 def test_one_publisher_of_robot_description():
