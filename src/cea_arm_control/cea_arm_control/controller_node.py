@@ -58,6 +58,7 @@ from cea_arm_ros.diagnostics import ERROR, Diagnostics, Threshold, threshold_par
 from cea_arm_ros.parameters import Param, ParameterSpec
 
 from .gains_files import gain_parameters
+from .names import NODE_NAME, TRAJECTORY_INTAKE_SUFFIX
 from .pd_gravity_law import check_limits, make_law
 from .trajectory_sampler import (
     DesiredState,
@@ -116,7 +117,7 @@ class ControllerNode(Node):
     """The joint controller; see the module docstring for topics and semantics."""
 
     def __init__(self):
-        super().__init__("cea_arm_controller")
+        super().__init__(NODE_NAME)
         self.arm = load_params()
         self.joint_names = list(self.arm.joint_names)
         values = parameter_spec(self.arm).declare(self, self._on_set_parameters)
@@ -159,7 +160,7 @@ class ControllerNode(Node):
         # received on a participant of its own at low priority, so that reassembling a long
         # trajectory's fragments does not hold up joint_states in this participant.
         self._trajectory_side = SideSubscription(self, JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY,
-                                                 suffix="trajectory_intake", niceness=INTAKE_DDS_NICENESS)
+                                                 suffix=TRAJECTORY_INTAKE_SUFFIX, niceness=INTAKE_DDS_NICENESS)
         self._trajectory_sub = self._trajectory_side.subscription
         self.get_logger().info(self._trajectory_side.report)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -416,7 +417,7 @@ def main(args=None):
     node_main.command_line(args, "controller [--ros-args -p kp:=[...] -p kd:=[...] ...]", __doc__,
                            parameter_spec(load_params()))
     node_main.init(args)
-    return node_main.run(ControllerNode, "cea_arm_controller", events=True)
+    return node_main.run(ControllerNode, NODE_NAME, events=True)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,10 @@ gets the last ones) and its health on ``/diagnostics`` (cea_arm_ros.diagnostics)
 
 Every goal received is answered by one status. The executor thread only takes goals and
 queues them (up to ``goal_queue_size``; a goal beyond is refused at once as ``busy``); a
-planning thread plans them in order of arrival. See the package README.
+planning thread plans them in order of arrival. A plan is reported OK only once the
+controller's ``joint_trajectory`` reader (``controller_name``, found by its node in the
+graph) was matched and every matched reader acknowledged it; else the goal is answered
+ERROR with the reason (``_publish_trajectory``). See the package README.
 """
 
 from __future__ import annotations
@@ -21,11 +24,14 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSCompatibility, qos_check_compatible
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from cea_arm_control import names as controller_names
 from cea_arm_control.gains_files import gain_parameters
 from cea_arm_model import TRACKING_TOLERANCE, JointOrderError, load_params, tool_position
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
@@ -44,9 +50,11 @@ from .line_plan import plan_line
 from .trajectory_arrays import TrajectoryArrays, trajectory_arrays
 
 NODE_NAME = "cea_arm_planner"
-#: Wall time [s] a plan waits for its matched joint_trajectory subscribers before the goal is refused
-#: (discovery of a process that started late can take a few seconds).
-CONTROLLER_WAIT = 5.0
+#: Wall time [s] between two looks at the graph and the writer while a plan waits for its readers.
+READER_POLL = 0.01
+#: Wall time [s] between two looks at the writer's acknowledgements (a non-blocking check each:
+#: rclpy holds the interpreter for the whole of a blocking wait_for_all_acked).
+ACK_POLL = 0.002
 #: Above this measured joint speed [rad/s] a plan (which starts at rest) is flagged in its status.
 MOVING_SPEED = 0.05
 #: Wall time [s] between two log lines of one kind of refusal (the others are counted).
@@ -62,6 +70,13 @@ THRESHOLDS = (
 def _check_fraction(value, name: str) -> None:
     if not 0.0 < value <= 1.0:
         raise ValueError(f"{name}: must be in (0, 1], got {value!r}")
+
+
+def _check_node_name(value, name: str) -> None:
+    if not (value and (value[0].isalpha() or value[0] == "_")
+            and all(c.isascii() and (c.isalnum() or c == "_") for c in value)):
+        raise ValueError(f"{name}: must be a node name (letters, digits, '_'; not starting with a digit; "
+                         f"no namespace), got {value!r}")
 
 
 def _check_frame(value, name: str) -> None:
@@ -100,9 +115,16 @@ def parameter_spec() -> ParameterSpec:
               validator=non_negative),
         gains.kp,
         gains.law,
-        Param("wait_for_subscribers", int, 1, "A plan is sent once joint_trajectory has this many matched "
-              f"subscriptions (the controller, and e.g. a recorder), waited for up to {CONTROLLER_WAIT:g} s; "
-              "fewer: the goal is refused, saying so.", range=(1, 100)),
+        Param("controller_name", str, controller_names.NODE_NAME, "Node name of the controller in the planner's "
+              "namespace: a plan is sent only once the controller's joint_trajectory reader (on its node "
+              f"<controller_name>_{controller_names.TRAJECTORY_INTAKE_SUFFIX}, or on <controller_name> itself) "
+              "is matched; otherwise the goal is refused ('no_controller').", validator=_check_node_name),
+        Param("controller_wait", float, 5.0, "Wall time [s] a plan waits for the controller's reader (and "
+              "wait_for_subscribers readers) to be matched, then again at most this for every matched reader to "
+              "acknowledge it; past either the goal is refused, saying what was missing.", range=(0.1, 600.0)),
+        Param("wait_for_subscribers", int, 1, "A plan is sent once joint_trajectory has at least this many matched "
+              "readers, the controller's among them (e.g. 2 with a recorder, so every plan is recorded); waited "
+              "for up to controller_wait; fewer: the goal is refused, saying so.", range=(1, 100)),
         Param("inertia_bound_samples", int, 4, "Grid samples per joint for the inertia bound mu2 that seeds the "
               "minimum time (read at start-up).", range=(2, 12), read_only=True),
         Param("goal_queue_size", int, 10, "Goals waiting to be planned at most; a goal arriving while this many "
@@ -150,7 +172,8 @@ class PlannerNode(Node):
         self._start_speed = 0.0  # max |qdot| of the newest state [rad/s]
         self._joint_names = list(self._params.joint_names)
         self._states = JointStateDecoder(self._joint_names)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY_WRITER)
+        self._writer_qos = None  # the trajectory writer's QoS as the graph shows it (_trajectory_readers)
         self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", qos.PLANNER_STATUS)
         self._status_lock = threading.Lock()  # statuses come from the executor (busy) and the planning thread
         self._queue: collections.deque = collections.deque()  # (goal topic, goal number, plan_goal)
@@ -265,8 +288,8 @@ class PlannerNode(Node):
         planning_time = time.perf_counter() - started
         self.last_planning_time = planning_time
         unsent = self._publish_trajectory(arrays)
-        if unsent:
-            self._refuse(goal, number, GoalError(unsent, "not_sent"))
+        if unsent is not None:
+            self._refuse(goal, number, unsent)
             return
         self.plans += 1
         values.update(goal=number, planning_time=planning_time, start_speed=self._start_speed)
@@ -336,25 +359,97 @@ class PlannerNode(Node):
         self._publish_status(DiagnosticStatus.ERROR, reason,
                              {"kind": goal.split("_")[0], "goal": number, "refusal": kind, "reason": reason})
 
-    def _publish_trajectory(self, arrays: TrajectoryArrays) -> str:
-        """Send the plan once ``wait_for_subscribers`` subscriptions are matched (waited for up to
-        CONTROLLER_WAIT s): '' when sent, else the reason it was not.
+    def _publish_trajectory(self, arrays: TrajectoryArrays) -> GoalError | None:
+        """Send the plan to the controller and see it acknowledged: None when done, else the
+        refusal (a GoalError naming what was waited for).
 
         joint_trajectory is volatile: a plan published before the controller's reader matched
-        would be lost without a word. With a recorder in the graph its reader may match first,
-        hence a count the launcher sets (the demo: 3, controller, recorder and the demo's node).
+        is lost without a word, and any other reader (a recorder) may match first. So the plan
+        waits, up to ``controller_wait`` s, until (1) the graph shows the controller's reader
+        (by its node: ``_controller_readers``), (2) the writer's matched count covers every
+        reader of the topic the graph shows that can match it (so the count includes the
+        controller's, not only readers that matched before it) and ``wait_for_subscribers``.
+        Once published, the writer must see every matched reader acknowledge it, again within
+        ``controller_wait`` s (the controller's reader may not have matched the writer yet:
+        reliable delivery repairs it once it does); past that the goal is refused: the plan
+        stays in the writer until the next one replaces it, so it may still arrive.
         """
         pub = self._trajectory_pub
+        topic = pub.topic_name
+        controller = self._value("controller_name")
+        wait = self._value("controller_wait")
         wanted = self._value("wait_for_subscribers")
-        deadline = time.monotonic() + CONTROLLER_WAIT
-        while pub.get_subscription_count() < wanted and time.monotonic() < deadline:
-            time.sleep(0.01)
-        matched = pub.get_subscription_count()
-        if matched < wanted:
-            return (f"{matched} of the {wanted} subscriptions wanted (wait_for_subscribers) matched on "
-                    f"{pub.topic_name} within {CONTROLLER_WAIT:g} s: plan not sent")
+        accepted = self._controller_readers(controller)
+        deadline = time.monotonic() + wait
+        while True:
+            seen, known = self._trajectory_readers(accepted)
+            matched = pub.get_subscription_count()
+            if seen and matched >= max(wanted, len(known)):
+                break
+            if time.monotonic() >= deadline:
+                return self._unmatched(topic, controller, accepted, wait, wanted, seen, known, matched)
+            time.sleep(READER_POLL)
         pub.publish(trajectory_message(self._joint_names, arrays))
-        return ""
+        deadline = time.monotonic() + wait
+        while not pub.wait_for_all_acked(Duration(nanoseconds=0)):
+            if time.monotonic() >= deadline:
+                return GoalError(
+                    f"plan sent on {topic} but not acknowledged by all of its {pub.get_subscription_count()} "
+                    f"matched readers (the controller's, {seen}, among them) within {wait:g} s (controller_wait): "
+                    "the controller may not have it; it may still arrive until the next plan replaces it",
+                    "not_acknowledged")
+            time.sleep(ACK_POLL)
+        if not self._trajectory_readers(accepted)[0]:
+            return GoalError(f"no controller: its reader {seen} left {topic} before the plan was acknowledged",
+                             "no_controller")
+        return None
+
+    def _controller_readers(self, controller: str) -> tuple[str, ...]:
+        """Fully qualified names of the nodes whose joint_trajectory reader is the controller's:
+        its trajectory intake node (cea_arm_control.names), or the controller's own node."""
+        namespace = self.get_namespace().rstrip("/")
+        return (f"{namespace}/{controller_names.trajectory_reader(controller)}", f"{namespace}/{controller}")
+
+    def _trajectory_readers(self, accepted) -> tuple[str, list]:
+        """(the fully qualified node of the controller's reader, '' if the graph shows none;
+        the nodes of every reader of joint_trajectory the graph shows that can match the writer).
+
+        A reader of another type, or of a QoS the writer's cannot serve, never matches, so the
+        writer's matched count is not expected to include it. The writer's QoS is taken as the
+        graph shows it (a profile as created leaves deadline and lease "default", which the
+        check would take for finite ones).
+        """
+        pub = self._trajectory_pub
+        if self._writer_qos is None:
+            own = [info.qos_profile for info in self.get_publishers_info_by_topic(pub.topic_name)
+                   if info.node_name == self.get_name() and info.node_namespace == self.get_namespace()]
+            self._writer_qos = own[0] if own else None
+        seen, known = "", []
+        for info in self.get_subscriptions_info_by_topic(pub.topic_name):
+            if info.topic_type != "trajectory_msgs/msg/JointTrajectory":
+                continue
+            if (self._writer_qos is not None and
+                    qos_check_compatible(self._writer_qos, info.qos_profile)[0] == QoSCompatibility.ERROR):
+                continue
+            node = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+            known.append(node)
+            if node in accepted:
+                seen = node
+        return seen, known
+
+    def _unmatched(self, topic, controller, accepted, wait, wanted, seen, known, matched) -> GoalError:
+        """The refusal of a plan whose readers did not all match within ``wait`` s."""
+        within = f"within {wait:g} s (controller_wait): plan not sent"
+        if not seen:
+            readers = ", ".join(sorted(set(known))) or "none"
+            return GoalError(f"no controller: no reader of {topic} on node {accepted[0]} or {accepted[1]} "
+                             f"(controller_name '{controller}') {within}; readers seen: {readers}",
+                             "no_controller")
+        if matched < wanted:
+            return GoalError(f"{matched} of the {wanted} subscriptions wanted (wait_for_subscribers) matched on "
+                             f"{topic}, the controller's ({seen}) in the graph, {within}", "not_sent")
+        return GoalError(f"the writer of {topic} matched {matched} of the {len(known)} readers the graph shows "
+                         f"({', '.join(sorted(known))}) {within}", "not_sent")
 
     def _publish_status(self, level, message: str, values: dict) -> None:
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message)
@@ -376,7 +471,7 @@ class PlannerNode(Node):
         with self._queue_ready:
             self._running = False
             self._queue_ready.notify_all()
-        self._planning_thread.join(timeout=CONTROLLER_WAIT + 1.0)
+        self._planning_thread.join(timeout=2 * self._value("controller_wait") + 1.0)
         self.get_logger().info(f"goals received {self.goals_received}, plans sent {self.plans}, "
                                f"refused {self.refusals.counts}")
         return super().destroy_node()

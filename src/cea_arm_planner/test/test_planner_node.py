@@ -2,7 +2,9 @@
 
 The test node plays the arm: it publishes ``joint_states`` at a fixed configuration,
 sends goals and checks what comes back on ``joint_trajectory`` and ``planner_status``
-by recomputing it with the model (forward kinematics, inverse dynamics).
+by recomputing it with the model (forward kinematics, inverse dynamics). It also plays
+the controller: the planner is told its node is the controller (``controller_name``), so
+the test's ``joint_trajectory`` reader is the one a plan waits for.
 """
 
 import math
@@ -14,6 +16,7 @@ import pytest
 from cea_arm_model import check_torques, load_params, tool_position
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
+from cea_arm_ros.testing import TEST_NODE_NAME
 
 PARAMS = load_params()
 JOINTS = [f"joint{i}" for i in range(1, 7)]
@@ -22,6 +25,8 @@ Q_I = np.array([-np.pi / 2, 0, -np.pi / 2, -np.pi / 2, -np.pi / 2, -np.pi / 2])
 Q_F = np.array([0, np.pi / 4, 0, np.pi / 2, np.pi / 2, 0])
 X_GOAL = np.array([0.64, -0.10, 1.14])
 START_TIMEOUT = 30.0  # the machine is shared: generous
+#: The test's node (the ros_node fixture's), named to the planner as its controller.
+PROBE_NODE = TEST_NODE_NAME
 REPLY_TIMEOUT = 20.0
 
 
@@ -97,8 +102,10 @@ def status_values(status):
     return {kv.key: kv.value for kv in status.values}
 
 
-def _start_planner(processes, *args):
-    return processes.start("cea_arm_planner", "planner", ["--ros-args", "-p", "inertia_bound_samples:=4", *args])
+def _start_planner(processes, *args, controller=PROBE_NODE):
+    """The planner, whose controller is the node ``controller`` (default the test's own node)."""
+    return processes.start("cea_arm_planner", "planner", ["--ros-args", "-p", "inertia_bound_samples:=4",
+                                                          "-p", f"controller_name:={controller}", *args])
 
 
 @pytest.mark.slow
@@ -227,7 +234,7 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
 
     q_i = "[" + ", ".join(repr(float(v)) for v in Q_I) + "]"
     processes.start("cea_arm_control", "controller")
-    _start_planner(processes)
+    _start_planner(processes, controller="cea_arm_controller")
     probe = ArmProbe(ros_node, None)  # the simulator publishes the state
     states = []
     ros_node.node.create_subscription(JointState, "joint_states", states.append, qos.with_depth(qos.JOINT_STATES, 100))
@@ -293,13 +300,14 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     assert "unknown parameter 'ramp_tme' given with -p" in planner.log_text()
     names = ["base_frame", "cartesian_speed", "sample_period", "joint_sample_period", "avoidance_gain", "ramp_time",
              "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples", "tracking_tolerance",
-             "kp", "wait_for_subscribers"]
+             "kp", "wait_for_subscribers", "controller_name", "controller_wait"]
     for descriptor in call(client.describe_parameters(names)).descriptors:
         assert descriptor.description, f"{descriptor.name} has no description"
     refused = {
         "sample_period": 0.0, "cartesian_speed": -0.5, "avoidance_gain": -1.0, "ramp_time": math.inf,
         "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast", "tracking_tolerance": -0.01,
         "wait_for_subscribers": 0, "kp": [1.0] * 5, "inertia_bound_samples": 5,
+        "controller_name": "/arm1/cea_arm_controller", "controller_wait": 0.0,
     }
     for name, value in refused.items():
         result = call(client.set_parameters([Parameter(name, value=value)])).results[0]
@@ -345,20 +353,22 @@ def test_the_tracking_bound_uses_the_kp_parameter(processes, ros_node):
 
 @pytest.mark.slow
 def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_node):
-    """wait_for_subscribers:=2 with one joint_trajectory reader: refused, naming the count, nothing
-    sent; with a second reader the same goal is planned and both readers get it."""
+    """wait_for_subscribers:=2 with one joint_trajectory reader (the controller's): refused after
+    controller_wait, naming the count, nothing sent; with a second reader the same goal is planned
+    and both readers get it."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from trajectory_msgs.msg import JointTrajectory
 
     probe = ArmProbe(ros_node, q_state=Q_I)
-    proc = _start_planner(processes, "-p", "wait_for_subscribers:=2")
+    proc = _start_planner(processes, "-p", "wait_for_subscribers:=2", "-p", "controller_wait:=2.0")
     probe.wait_for_planner()
     started = time.monotonic()
     status = probe.joint_goal(Q_F, duration=1.0)
     waited = time.monotonic() - started
     assert status.level == DiagnosticStatus.ERROR, status.message
     assert "1 of the 2 subscriptions" in status.message and "wait_for_subscribers" in status.message, status.message
-    assert waited >= 4.5, f"refused after {waited:.2f} s, without waiting for the second reader"
+    assert "within 2 s (controller_wait)" in status.message and status_values(status)["refusal"] == "not_sent"
+    assert waited >= 1.9, f"refused after {waited:.2f} s, without waiting for the second reader"
     ros_node.spin(0.3)
     assert not probe.trajectories, "a plan was sent to fewer readers than wait_for_subscribers"
     second = []
@@ -366,6 +376,56 @@ def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_no
     status = probe.joint_goal(Q_F, duration=1.0)
     assert status.level == DiagnosticStatus.OK, status.message
     assert ros_node.spin_until(lambda: probe.trajectories and second, REPLY_TIMEOUT), proc.log_text()[-2000:]
+
+
+@pytest.mark.slow
+def test_a_plan_goes_only_to_a_matched_controller_that_acknowledges_it(processes, ros_node):
+    """Another joint_trajectory reader (the test's) is not the controller: refused 'no_controller' after
+    controller_wait, naming the reader waited for and the readers seen, nothing sent. Once the
+    controller runs, the plan is OK and the controller accepted it. A controller that stopped
+    answering (SIGSTOP) leaves the plan unacknowledged: refused 'not_acknowledged'."""
+    import os
+    import signal
+
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    probe = ArmProbe(ros_node, q_state=Q_I)
+    planner = _start_planner(processes, "-p", "controller_wait:=1.0", controller="cea_arm_controller")
+    probe.wait_for_planner()
+    assert ros_node.spin_until(lambda: ros_node.node.count_subscribers("joint_trajectory") == 1, START_TIMEOUT)
+    started = time.monotonic()
+    status = probe.joint_goal(Q_F, duration=1.0)
+    waited = time.monotonic() - started
+    assert status.level == DiagnosticStatus.ERROR, status.message
+    assert status_values(status)["refusal"] == "no_controller", status.message
+    assert ("no controller: no reader of /joint_trajectory on node /cea_arm_controller_trajectory_intake or "
+            "/cea_arm_controller (controller_name 'cea_arm_controller') within 1 s (controller_wait)") in status.message
+    assert f"readers seen: /{PROBE_NODE}" in status.message, status.message
+    assert waited >= 0.9, f"refused after {waited:.2f} s, without waiting for the controller"
+    ros_node.spin(0.3)
+    assert not probe.trajectories, "a plan was sent with no controller to receive it"
+
+    controller = processes.start("cea_arm_control", "controller")
+    assert ros_node.spin_until(lambda: "cea_arm_controller_trajectory_intake" in {
+        i.node_name for i in ros_node.node.get_subscriptions_info_by_topic("/joint_trajectory")}, START_TIMEOUT)
+    status = probe.joint_goal(Q_F, duration=1.0)
+    assert status.level == DiagnosticStatus.OK, status.message
+    accepted = f"accepted trajectory: {status_values(status)['samples']} points"
+    assert ros_node.spin_until(lambda: accepted in controller.log_text(), REPLY_TIMEOUT), controller.log_text()[-2000:]
+
+    os.killpg(controller.popen.pid, signal.SIGSTOP)
+    try:
+        started = time.monotonic()
+        status = probe.joint_goal(Q_F, duration=2.0)
+        waited = time.monotonic() - started
+    finally:
+        os.killpg(controller.popen.pid, signal.SIGCONT)
+    assert status.level == DiagnosticStatus.ERROR, status.message
+    assert status_values(status)["refusal"] == "not_acknowledged", status.message
+    assert "not acknowledged by all of its 2 matched readers" in status.message, status.message
+    assert "/cea_arm_controller_trajectory_intake" in status.message and "within 1 s" in status.message
+    assert waited >= 0.9, f"refused after {waited:.2f} s"
+    assert planner.running and controller.running
 
 
 def _diagnostics_of(ros_node, name):

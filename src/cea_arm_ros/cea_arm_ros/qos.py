@@ -14,6 +14,12 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   ``CARTESIAN_GOAL``: depth 10, both ends. The planner reads both goal topics with
   ``GOAL_INTAKE`` (depth 1000): goals wait there while its executor thread is held (the
   planning thread holds the interpreter), so a flood is answered, never dropped unsaid.
+* ``JOINT_TRAJECTORY_WRITER``: the planner's publisher of ``joint_trajectory``, depth 1. The
+  planner reports a plan sent only once every matched reader acknowledged it
+  (``Publisher.wait_for_all_acked``), and sends the next one after that, so one sample of
+  history is all it repairs from. With a full history Fast DDS sends a heartbeat with each
+  sample, and readers acknowledge at once; with room left in it, only at the periodic
+  heartbeat (every 3 s by default).
 * ``PLANNER_STATUS``: depth 100, reliable, transient local: a subscriber that joins late
   receives the last 100 statuses, the newest last (with ``with_depth(PLANNER_STATUS, 1)``
   only the newest, as a latched topic). 100, not 10: under a flood of goals the refusals
@@ -66,6 +72,7 @@ EFFORT_COMMANDS_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=Durabilit
 TRACKING_ERROR = QoSProfile(depth=10)
 TRACKING_ERROR_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
+JOINT_TRAJECTORY_WRITER = QoSProfile(depth=1)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)
 GOAL_INTAKE = QoSProfile(depth=1000)

@@ -62,10 +62,14 @@ def pytest_runtest_makereport(item, call):
     setattr(item, "rep_" + rep.when, rep)
 
 
+#: The name of the ``ros_node`` fixture's node.
+TEST_NODE_NAME = "cea_arm_test_probe"
+
+
 class TestNode:
     """An rclpy node in a private context on the test's domain."""
 
-    def __init__(self, domain_id: int, name: str = "cea_arm_test_probe"):
+    def __init__(self, domain_id: int, name: str = TEST_NODE_NAME):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
