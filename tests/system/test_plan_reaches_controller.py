@@ -1,0 +1,53 @@
+"""A plan reaches the controller or its goal is answered ERROR, whatever order the stack starts in.
+
+The stack (simulator, controller, planner) and a ``joint_trajectory`` reader of the test's
+own are started in a random order (seeded), a goal sent the moment the planner's goal
+subscription matches; later rounds restart a random part of them (plan_rounds.py says how).
+Another reader matching ``joint_trajectory`` before the controller's must not let a plan go
+out unheard: every round's plan is executed (the arm reaches the goal on joint_states) or
+its goal refused; none is reported OK and left unexecuted. The same split over two hosts is
+in test_two_hosts.py.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROUNDS_SCRIPT = Path(__file__).with_name("plan_rounds.py")
+ROUNDS, SEED = 20, 20261223
+
+
+def run_rounds(group, command_prefix, rounds: int, seed: int, log_dir: Path, timeout: float, extra=()) -> dict:
+    """Run plan_rounds.py (after ``command_prefix``) in ``group``; its RESULT counts and round lines."""
+    proc = group.start_command([*command_prefix, sys.executable, str(ROUNDS_SCRIPT), "--rounds", str(rounds),
+                                "--seed", str(seed), "--log-dir", str(log_dir), *extra], name="plan_rounds")
+    code = proc.popen.wait(timeout=timeout)
+    text = proc.log_text()
+    assert code == 0, f"plan_rounds exited {code}:\n{text[-4000:]}"
+    lines = [line for line in text.splitlines() if line.startswith("RESULT ")]
+    assert lines, text[-4000:]
+    result = json.loads(lines[-1][len("RESULT "):])
+    result["lines"] = [json.loads(line[len("round "):]) for line in text.splitlines() if line.startswith("round {")]
+    return result
+
+
+def check_rounds(result: dict, rounds: int, where: str) -> None:
+    """Every round executed or refused, none lost; the counts printed for the record."""
+    print(f"{where}: {rounds} rounds: {result['executed']} executed, {result['error']} ERROR "
+          f"({result['refusals']}), {result['lost']} OK but not executed; "
+          f"{result['received_by_own_reader']} plans at the test's own reader")
+    lost = [r for r in result["lines"] if r["outcome"] == "lost"]
+    assert not lost, f"plans reported OK but never executed: {lost}"
+    assert result["rounds"] == rounds and result["executed"] + result["error"] == rounds, result
+    assert result["executed"] > 0, f"no plan executed at all: {result['lines']}"
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_every_plan_is_executed_or_refused_whatever_the_start_order(processes, tmp_path):
+    result = run_rounds(processes, (), ROUNDS, SEED, tmp_path / "stack", timeout=850)
+    check_rounds(result, ROUNDS, "one host")
