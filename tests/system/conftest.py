@@ -15,6 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ament_index_python.packages import get_package_share_directory
+
+from cea_arm_control.names import trajectory_reader
+from cea_arm_ros.netns import TwoHosts, unavailable_reason
+from cea_arm_ros.processes import ros_environment
+from cea_arm_ros.testing import process_group
 
 JOINTS = [f"joint{k}" for k in range(1, 7)]
 
@@ -80,7 +86,7 @@ def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
     more for the matching between the nodes themselves (volatile topics drop a message
     published before its subscriber matched)."""
     want = {f"{ns}/joint_goal": "cea_arm_planner", f"{ns}/joint_states": "cea_arm_planner",
-            f"{ns}/joint_trajectory": "cea_arm_controller_trajectory_intake"}
+            f"{ns}/joint_trajectory": trajectory_reader()}
 
     def ready():
         return all(node in {i.node_name for i in probe.node.get_subscriptions_info_by_topic(topic)}
@@ -124,6 +130,39 @@ def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_ar
     procs["sim"] = processes.start("cea_arm_sim", "sim", common + ["-p", f"mode:={mode}", *sim_args] + remap,
                                    name=name("sim"))
     return procs
+
+
+#: Fast DDS over UDPv4 only, 4 MiB socket buffers (the two hosts' profile, doc/two_hosts.md).
+UDP_PROFILE = "config/fastdds_udp.xml"
+
+
+@pytest.fixture
+def two_hosts():
+    reason = unavailable_reason()
+    if reason is not None:
+        pytest.skip(f"two hosts need network namespaces: {reason}")
+    with TwoHosts() as hosts:
+        yield hosts
+    assert not hosts.exists(), f"namespaces {hosts.namespaces} left behind"
+
+
+@pytest.fixture
+def hosts_env(ros_domain_id):
+    """The environment of every process on the two hosts: discovery over the subnet, and the
+    shipped Fast DDS profile (UDPv4 only, 4 MiB socket buffers: config/fastdds_udp.xml)."""
+    env = ros_environment(ros_domain_id, discovery_range="SUBNET")
+    for name in ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "FASTDDS_BUILTIN_TRANSPORTS",
+                 "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION"):
+        env.pop(name, None)
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(Path(get_package_share_directory("cea_arm_bringup")) / UDP_PROFILE)
+    return env
+
+
+@pytest.fixture
+def on_hosts(two_hosts, hosts_env, tmp_path, request):
+    """(hosts, group): a ProcessGroup whose processes end before the namespaces go."""
+    with process_group(hosts_env, tmp_path / "logs", request) as group:
+        yield two_hosts, group
 
 
 @pytest.fixture

@@ -5,8 +5,8 @@ own are started in a random order (seeded), a goal sent the moment the planner's
 subscription matches; later rounds restart a random part of them (plan_rounds.py says how).
 Another reader matching ``joint_trajectory`` before the controller's must not let a plan go
 out unheard: every round's plan is executed (the arm reaches the goal on joint_states) or
-its goal refused; none is reported OK and left unexecuted. The same split over two hosts is
-in test_two_hosts.py.
+its goal refused; none is reported OK and left unexecuted. Then the same with the stack split
+over two hosts (network namespaces, ``part:=robot`` / ``part:=workstation``'s placement).
 """
 
 from __future__ import annotations
@@ -51,3 +51,23 @@ def check_rounds(result: dict, rounds: int, where: str) -> None:
 def test_every_plan_is_executed_or_refused_whatever_the_start_order(processes, tmp_path):
     result = run_rounds(processes, (), ROUNDS, SEED, tmp_path / "stack", timeout=850)
     check_rounds(result, ROUNDS, "one host")
+
+
+#: Rounds over two hosts: each costs about as much as one on a single host (process starts
+#: dominate) and the whole test runs on top of setting the namespaces up; 8 keep it near two
+#: minutes on a loaded 2-core machine while still restarting each process several times.
+TWO_HOST_ROUNDS = 8
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_every_plan_is_executed_or_refused_across_two_hosts(on_hosts, tmp_path):
+    """The robot (simulator, controller) and the workstation (planner, the test's reader and goals)
+    on two network namespaces, talking over the veth only (conftest.hosts_env)."""
+    from cea_arm_ros.netns import TwoHosts
+
+    hosts, group = on_hosts
+    robot = " ".join(hosts.exec_prefix(TwoHosts.ROBOT))
+    result = run_rounds(group, hosts.exec_prefix(TwoHosts.WORKSTATION), TWO_HOST_ROUNDS, SEED, tmp_path / "stack",
+                        timeout=560, extra=("--robot-prefix", robot))
+    check_rounds(result, TWO_HOST_ROUNDS, "two hosts")

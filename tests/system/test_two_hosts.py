@@ -31,7 +31,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ament_index_python.packages import get_package_share_directory
 
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
@@ -40,12 +39,10 @@ from sensor_msgs.msg import JointState
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
 from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, installed_config, read_gains
 from cea_arm_model.scenario import load_report_scenario
-from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts, unavailable_reason
-from cea_arm_ros.processes import resolve_executable, ros_environment
-from cea_arm_ros.testing import process_group
+from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts
+from cea_arm_ros.processes import resolve_executable
 
 PROBE = Path(__file__).with_name("two_hosts_probe.py")
-UDP_PROFILE = Path(get_package_share_directory("cea_arm_bringup")) / "config" / "fastdds_udp.xml"
 #: RTPS port numbers (DDS's well-known ports, PB + DG * domain + offsets): 250 per domain.
 PORT_BASE, DOMAIN_GAIN = 7400, 250
 
@@ -54,35 +51,6 @@ def _rtps_filter(domain_id: int) -> str:
     """tcpdump filter: UDP to or from the RTPS ports of ``domain_id`` (so other domains' traffic is left out)."""
     low = PORT_BASE + DOMAIN_GAIN * domain_id
     return f"udp and portrange {low}-{low + DOMAIN_GAIN - 1}"
-
-
-@pytest.fixture
-def two_hosts():
-    reason = unavailable_reason()
-    if reason is not None:
-        pytest.skip(f"two hosts need network namespaces: {reason}")
-    with TwoHosts() as hosts:
-        yield hosts
-    assert not hosts.exists(), f"namespaces {hosts.namespaces} left behind"
-
-
-@pytest.fixture
-def hosts_env(ros_domain_id):
-    """The environment of every process on the two hosts: discovery over the subnet, and the
-    shipped Fast DDS profile (UDPv4 only, 4 MiB socket buffers: config/fastdds_udp.xml)."""
-    env = ros_environment(ros_domain_id, discovery_range="SUBNET")
-    for name in ("ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY", "FASTDDS_BUILTIN_TRANSPORTS",
-                 "FASTDDS_DEFAULT_PROFILES_FILE", "RMW_IMPLEMENTATION"):
-        env.pop(name, None)
-    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(UDP_PROFILE)
-    return env
-
-
-@pytest.fixture
-def on_hosts(two_hosts, hosts_env, tmp_path, request):
-    """(hosts, group): a ProcessGroup whose processes end before the namespaces go."""
-    with process_group(hosts_env, tmp_path / "logs", request) as group:
-        yield two_hosts, group
 
 
 def _run_on(hosts, group, host, package, executable, args, name):

@@ -35,6 +35,8 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from cea_arm_control.names import trajectory_reader
+
 EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Node names the demo needs from the launch file; the simulator starts last (see ``run``).
@@ -42,7 +44,7 @@ SIM_NODE = "cea_arm_sim"
 STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
 #: The controller's node that subscribes to joint_trajectory (on a participant of its own:
 #: cea_arm_control's README, "Trajectory intake").
-TRAJECTORY_READER = "cea_arm_controller_trajectory_intake"
+TRAJECTORY_READER = trajectory_reader()
 #: The 3D view (unless --no-markers): it reads joint_states, joint_trajectory and the goals.
 MARKERS_NODE = "cea_arm_markers"
 #: What the view adds to the bag.

@@ -21,7 +21,8 @@ The 1 kHz lockstep nodes (simulator, controller) use it. Its limits in rclpy 7.1
 subscription callback must take the message only (one taking message info raises
 ``SystemError``), and discovery of a process started after it sometimes takes 2-3 s (measured:
 one publication matched late in 3 of 5 runs, never with ``SingleThreadedExecutor``), so a
-one-shot message to such a node must wait for its reader (the planner's ``wait_for_subscribers``).
+one-shot message to such a node must wait for its reader (the planner waits for the controller's,
+found by its node: its ``controller_name``).
 """
 
 from __future__ import annotations

@@ -25,6 +25,12 @@ def test_newest_only_readers_and_clock():
         assert profile.durability == DurabilityPolicy.VOLATILE
 
 
+def test_the_trajectory_writer_keeps_one_plan():
+    """The planner's writer: reliable and volatile as its readers' profile, one sample of history (qos docstring)."""
+    assert qos.JOINT_TRAJECTORY_WRITER == qos.with_depth(qos.JOINT_TRAJECTORY, 1)
+    assert qos.JOINT_TRAJECTORY_WRITER.reliability == ReliabilityPolicy.RELIABLE
+
+
 def test_with_depth_copies():
     deep = qos.with_depth(qos.CLOCK, 500)
     assert deep.depth == 500 and deep.reliability == ReliabilityPolicy.BEST_EFFORT
