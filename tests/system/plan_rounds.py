@@ -31,6 +31,7 @@ import json
 import os
 import random
 import shlex
+import signal
 import sys
 import time
 from pathlib import Path
@@ -129,18 +130,25 @@ class Rounds:
         self.procs[name] = self.group.start_command(
             [*self.prefix[name], str(resolve_executable(package, name)), *args], name=name)
 
-    def stop(self, name: str) -> None:
-        if name == READER:
-            if self.reader is not None:
-                self.node.destroy_subscription(self.reader)
-                self.reader = None
-            return
-        proc = self.procs.pop(name)
-        self.group.stop(proc, timeout=10.0)
+    def stop(self, names) -> None:
+        """Stop ``names`` together (SIGINT to all, then each waited for) and see them leave the graph."""
+        if READER in names and self.reader is not None:
+            self.node.destroy_subscription(self.reader)
+            self.reader = None
+        procs = [self.procs.pop(name) for name in names if name in self.procs]
+        for proc in procs:
+            try:
+                os.killpg(proc.popen.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+        for proc in procs:
+            self.group.stop(proc, timeout=10.0)
         gone = {"sim": lambda: "cea_arm_sim" not in self.publishers("/joint_states"),
                 "controller": lambda: trajectory_reader(CONTROLLER) not in self.readers(),
-                "planner": lambda: self.goal_pub.get_subscription_count() == 0}[name]
-        self.spin_until(gone, TIMEOUT, f"{name} to leave the graph")
+                "planner": lambda: self.goal_pub.get_subscription_count() == 0}
+        for name in names:
+            if name in gone:
+                self.spin_until(gone[name], TIMEOUT, f"{name} to leave the graph")
 
     # ----- one round --------------------------------------------------------------------
     def restarts(self, k: int) -> list:
@@ -157,9 +165,9 @@ class Rounds:
     def round(self, k: int) -> dict:
         chosen = self.restarts(k)
         self.refresh_state()
-        for name in chosen:
-            if name in self.procs or (name == READER and self.reader is not None):
-                self.stop(name)
+        began = time.monotonic()
+        self.stop([name for name in chosen if name in self.procs or name == READER])
+        stopped = time.monotonic()
         order = self.rng.sample(chosen, len(chosen))
         goal = max(self.goals, key=lambda g: float(np.abs(g - self.q_last).max()))
         for i, name in enumerate(order):
@@ -182,7 +190,7 @@ class Rounds:
             if values.get("refusal") != "no_state" or time.monotonic() - sent > TIMEOUT:
                 break
             resent += 1
-        result = {"round": k, "order": order, "goal_after": round(sent - started, 3),
+        result = {"round": k, "order": order, "stop": round(stopped - began, 3), "goal_after": round(sent - started, 3),
                   "answer_after": round(time.monotonic() - sent, 3), "no_state_resends": resent}
         if status.level != DiagnosticStatus.OK:
             result.update(outcome="error", refusal=values.get("refusal"), message=status.message)
@@ -201,10 +209,11 @@ class Rounds:
                 t_end = self.t_last + float(values["duration"]) + SETTLE_TIME
             return float(np.abs(self.q_last - goal).max()) < SETTLED or self.t_last >= t_end
 
+        answered = time.monotonic()
         self.spin_until(settled, TIMEOUT, "the simulated time to pass the plan's end")
         error = float(np.abs(self.q_last - goal).max())
         result.update(outcome="executed" if error < SETTLED else "lost", distance=round(error, 5),
-                      message=status.message)
+                      judged_after=round(time.monotonic() - answered, 3), message=status.message)
         return result
 
     def close(self) -> None:

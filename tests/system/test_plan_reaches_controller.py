@@ -40,6 +40,9 @@ def check_rounds(result: dict, rounds: int, where: str) -> None:
     print(f"{where}: {rounds} rounds: {result['executed']} executed, {result['error']} ERROR "
           f"({result['refusals']}), {result['lost']} OK but not executed; "
           f"{result['received_by_own_reader']} plans at the test's own reader")
+    for r in result["lines"]:
+        print(f"  round {r['round']:2d}: {' '.join(r['order']):34s} {r['outcome']:8s} {r.get('refusal') or '':14s} "
+              f"stop {r['stop']:.1f} s, goal {r['goal_after']:.1f} s after the last start, answer {r['answer_after']:.2f} s")
     lost = [r for r in result["lines"] if r["outcome"] == "lost"]
     assert not lost, f"plans reported OK but never executed: {lost}"
     assert result["rounds"] == rounds and result["executed"] + result["error"] == rounds, result
