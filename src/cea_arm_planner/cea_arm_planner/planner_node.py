@@ -400,8 +400,8 @@ class PlannerNode(Node):
                     "not_acknowledged")
             time.sleep(ACK_POLL)
         if not self._trajectory_readers(accepted)[0]:
-            return GoalError(f"no controller: its reader {seen} left {topic} before the plan was acknowledged",
-                             "no_controller")
+            return GoalError(f"no controller: its reader {seen} left {topic} while the plan was being acknowledged: "
+                             "it may not have it", "no_controller")
         return None
 
     def _controller_readers(self, controller: str) -> tuple[str, ...]:
