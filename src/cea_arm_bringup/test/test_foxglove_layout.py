@@ -58,6 +58,23 @@ def test_diagnostics_panel_reads_the_stacks_health_topic(layout):
     assert demo_topics()["/diagnostics"] == "diagnostic_msgs/msg/DiagnosticArray"
 
 
+def test_the_sample_run_is_healthy_on_diagnostics():
+    """What the panel shows of the sample run: no node in ERROR (a lockstep run has no
+    deadline, so update times carry no level), every node reporting."""
+    from cea_arm_bag import BagReader
+
+    levels, names = {}, set()
+    with BagReader(SAMPLE_BAG) as bag:
+        for _, array in bag.deserialized("/diagnostics"):
+            for status in array.status:
+                level = status.level[0] if isinstance(status.level, bytes) else status.level
+                names.add(status.name.split(":")[0])
+                if level >= 2:
+                    levels[status.name] = status.message
+    assert levels == {}, f"statuses in ERROR or STALE: {levels}"
+    assert {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner", "/cea_arm_recorder", "/cea_arm_markers"} <= names
+
+
 def test_3d_panel_shows_the_markers_in_base(layout):
     (panel,) = [c for i, c in layout["configById"].items() if i.startswith("3D!")]
     assert panel["followTf"] == "base"
