@@ -301,7 +301,7 @@ def test_an_unknown_parameter_is_warned_about_and_run_time_sets_are_checked(proc
     assert ros_node.spin_until(client.services_are_ready, 60.0), "no parameter services"
 
     assert ros_node.spin_until(lambda: "unknown parameter 'publish_rat' given with -p" in sim.log_text(), 30.0)
-    for name, value, words in (("command_timeout", 0.0, "command_timeout: must be > 0, got 0.0"),
+    for name, value, words in (("command_timeout", 0.0, "command_timeout: must be in (0, 1e+09], got 0.0"),
                                ("publish_rate", 500.0, "read-only"),
                                ("initial_positions", [0.0] * 5,
                                 "initial_positions: expected shape (6,), got (5,) (5 values for 6 joints)")):
