@@ -51,7 +51,8 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     rep = load_report_scenario()
     bag = sysh.read_bag(bags[0])
     assert {"/joint_states", "/tracking_error", "/joint_trajectory", "/cartesian_goal", "/clock",
-            "/arm_markers", "/robot_description", "/diagnostics"} <= set(bag)
+            "/arm_markers", "/robot_description", "/diagnostics", "/tf", "/tf_static",
+            "/cea_arm_controller/controller_state"} <= set(bag)
     t, q = sysh.joint_rows(bag["/joint_states"])
     _, tau = sysh.joint_rows(bag["/joint_states"], "effort")
     _, err = sysh.joint_rows(bag["/tracking_error"])
@@ -134,6 +135,21 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     (_, description), = bag["/robot_description"]
     assert description.data == installed_urdf().read_text()
     check_markers_against_states(params, bag["/arm_markers"], t, q)
+
+    # The controller's state (JTC's controller_state), 50 Hz of simulated time: its feedback is
+    # the recorded state of its stamp, its reference that state plus the recorded tracking error.
+    t_err = sysh.joint_rows(bag["/tracking_error"])[0]
+    controller_states = [m for _, m in bag["/cea_arm_controller/controller_state"]]
+    assert len(controller_states) >= 0.9 * 50 * (t[-1] - t[0]), f"{len(controller_states)} controller states"
+    checked = 0
+    for m in controller_states[1::10]:
+        stamp = sysh.stamp_s(m.header)
+        i, k = np.searchsorted(t, stamp), np.searchsorted(t_err, stamp)
+        if i < len(t) and t[i] == stamp and k < len(t_err) and t_err[k] == stamp:
+            np.testing.assert_allclose(m.feedback.positions, q[i], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(m.reference.positions, q[i] + err[k], rtol=0, atol=1e-12)
+            checked += 1
+    assert checked >= 0.9 * len(controller_states[1::10]), f"{checked} controller states have their recorded state"
 
     # The verdicts: the report's tracking criterion on every joint, then the demo's exit status.
     max_err = np.abs(err).max(axis=0)

@@ -48,6 +48,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from control_msgs.msg import JointTrajectoryControllerState
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -128,6 +129,10 @@ def parameter_spec(arm) -> ParameterSpec:
         Param("max_trajectory_bytes", int, 64_000_000, "A joint_trajectory whose serialized size is larger is "
               "refused before it is read [bytes] (a 6-joint point with positions, velocities and accelerations "
               "is 176 to 184 bytes)", range=(64, 2_000_000_000)),
+        Param("controller_state_rate", float, 50.0, "Rate of ~/controller_state (control_msgs/"
+              "JointTrajectoryControllerState: reference, feedback, error, output), in simulated time: a state "
+              "is published with the first update at or after each 1/rate step of the state stamps; 0: not "
+              "published [Hz]", range=(0.0, 1000.0), read_only=True),
         Param("late_start_tolerance", float, TRACKING_TOLERANCE, "A trajectory taking over after its start time "
               "(a non-zero header.stamp that passed before it was handed over) is refused if its set-point then "
               "lies further than this from the current one on a joint: the part of the motion it would skip, "
@@ -150,6 +155,9 @@ class ControllerNode(Node):
         self.max_trajectory_points = values["max_trajectory_points"]
         self.max_trajectory_bytes = values["max_trajectory_bytes"]
         self.late_start_tolerance = values["late_start_tolerance"]
+        rate = values["controller_state_rate"]
+        self._state_step_ns = int(round(1e9 / rate)) if rate > 0 else 0
+        self._next_controller_state_ns: int | None = None
 
         self._states = JointStateDecoder(self.joint_names)
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
@@ -178,6 +186,12 @@ class ControllerNode(Node):
         # Both keep RECORDED_HISTORY samples for reliable repair of a lagging recorder (cea_arm_ros.qos).
         self.command_pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS_WRITER)
         self.error_pub = self.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR_WRITER)
+        self.controller_state_pub = None
+        if self._state_step_ns:
+            self._controller_state = JointTrajectoryControllerState(joint_names=list(self.joint_names),
+                                                                    speed_scaling_factor=1.0)
+            self.controller_state_pub = self.create_publisher(
+                JointTrajectoryControllerState, "~/controller_state", qos.CONTROLLER_STATE)
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self._state_sub = self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
@@ -403,6 +417,8 @@ class ControllerNode(Node):
         cpu_computed = time.thread_time_ns()
         self.command_pub.publish(cmd)
         self.error_pub.publish(err)
+        if self.controller_state_pub is not None:
+            self._publish_controller_state(msg.header.stamp, t_ns, state, out)
         t_published = time.perf_counter_ns()
         self.realtime.after_deadline_work(time.monotonic())  # a GC pass, if due, once both are out
         self.compute_times.add(t_computed - t_start)
@@ -418,6 +434,25 @@ class ControllerNode(Node):
             self.get_logger().warn(
                 f"torque saturated on {joints} (counts so far {self.saturation_counts.tolist()})",
                 throttle_duration_sec=1.0)
+
+    def _publish_controller_state(self, stamp, t_ns: int, state: np.ndarray, out: np.ndarray) -> None:
+        """~/controller_state at ``controller_state_rate`` of simulated time, as ros2_control's JTC
+        has it: reference = the desired state (q_d, qdot_d, qddot_d), feedback = the measured one
+        (q, qdot), error = reference - feedback, output = the commanded effort (after saturation)."""
+        if self._next_controller_state_ns is not None and t_ns < self._next_controller_state_ns:
+            return
+        step = self._state_step_ns
+        self._next_controller_state_ns = (t_ns // step + 1) * step
+        desired = self._desired(t_ns)
+        msg = self._controller_state
+        msg.header.stamp = stamp
+        msg.reference.positions = (state[0] + out[1]).tolist()
+        msg.reference.velocities = (state[1] + out[2]).tolist()
+        msg.reference.accelerations = np.asarray(desired.qddot, dtype=float).tolist()
+        msg.feedback.positions, msg.feedback.velocities = state[0].tolist(), state[1].tolist()
+        msg.error.positions, msg.error.velocities = out[1].tolist(), out[2].tolist()
+        msg.output.effort = out[0].tolist()
+        self.controller_state_pub.publish(msg)
 
     def _watchdog(self) -> None:
         """Wall-time check of the newest state's age (none before the first state: waiting for the

@@ -76,6 +76,45 @@ def test_designed_gains_track_the_report_quintic(processes, probe):
 
 @pytest.mark.slow
 @pytest.mark.timeout(180)
+def test_controller_state_is_reference_feedback_error_and_output(processes, probe):
+    """~/controller_state (control_msgs/JointTrajectoryControllerState), 50 Hz of simulated time by
+    default: feedback is the state of its stamp, error is tracking_error's, reference = feedback +
+    error, reference accelerations the quintic's, output the effort command of that stamp."""
+    from control_msgs.msg import JointTrajectoryControllerState
+
+    states = {}
+    probe.tn.node.create_subscription(JointTrajectoryControllerState, "/cea_arm_controller/controller_state",
+                                      lambda m: states.setdefault(m.header.stamp.sec * NS + m.header.stamp.nanosec, m),
+                                      1000)
+    _run_quintic(processes, probe, DESIGNED_GAINS_FILE, "designed gains (controller state)", settle=0.1)
+    stamps = sorted(s for s in states if s in probe.states and s in probe.errors and s in probe.commands)
+    assert len(stamps) >= 20, f"only {len(stamps)} controller states matched the probe's streams"
+    period = np.diff(sorted(states)[1:])     # from the second: the first comes with the first state
+    assert np.all(period == NS // 50), f"controller_state not every 20 ms of simulated time: {np.unique(period)}"
+    assert all(s % (NS // 50) == 0 for s in sorted(states)[1:])
+    t0 = min(s for s in probe.errors if probe.errors[s][0].any())   # the motion's first update
+    for s in stamps:
+        m = states[s]
+        assert list(m.joint_names) == NAMES
+        q, qd, _ = probe.states[s]
+        e, ed = probe.errors[s]
+        np.testing.assert_array_equal(m.feedback.positions, q)
+        np.testing.assert_array_equal(m.feedback.velocities, qd)
+        np.testing.assert_array_equal(m.error.positions, e)
+        np.testing.assert_array_equal(m.error.velocities, ed)
+        np.testing.assert_allclose(m.reference.positions, q + e, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(m.reference.velocities, qd + ed, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(m.output.effort, probe.commands[s])
+    moving = [s for s in stamps if t0 <= s <= t0 + int(0.45 * NS)]
+    assert moving, "no controller state during the motion"
+    for s in moving:   # the reference is the report's quintic where the motion is
+        tau = (s - t0) * 1e-9
+        q_ref, qd_ref, qdd_ref = quintic(SC.q_di, SC.q_df, SC.t_f, np.array([tau]))
+        np.testing.assert_allclose(states[s].reference.accelerations, qdd_ref[0], rtol=0, atol=2.0)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(180)
 def test_report_gains_fail_on_joint6_at_1khz(processes, probe):
     """The report's finding at 1 ms: joint 6 goes unstable (error over the bound, torque on its limit)."""
     ctl, _, cmd, _, _, max_err, _ = _run_quintic(processes, probe, REPORT_GAINS_FILE, "report gains")

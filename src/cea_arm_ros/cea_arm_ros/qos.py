@@ -85,6 +85,8 @@ ROBOT_DESCRIPTION = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: arm_markers (cea_arm_bringup.arm_markers): rclpy's default for depth 10.
 ARM_MARKERS = QoSProfile(depth=10)
+#: The controller's ~/controller_state (control_msgs/JointTrajectoryControllerState), as JTC offers it.
+CONTROLLER_STATE = QoSProfile(depth=10)
 #: /tf and /tf_static as tf2_ros's broadcasters offer them (what every TF listener asks for).
 TF = QoSProfile(depth=100)
 TF_STATIC = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
