@@ -114,8 +114,9 @@ def parameter_spec(arm) -> ParameterSpec:
               "Saturation of each joint torque, 6 values > 0 [N m]. Default: the arm's limits tau_max * r_red.",
               validator=check_limits),
         Param("state_timeout", float, 0.2, "Wall time [s] after the newest joint_states message beyond which the "
-              "controller logs an error (an info line if joint_states has no publisher any more: the simulator "
-              "stopped) and stops commanding until states resume.", range=(1e-3, 60.0)),
+              "controller logs an error in realtime mode, a warning in lockstep (no deadline there: the simulator "
+              "is paused or slow), an info line if joint_states has no publisher any more (the simulator "
+              "stopped), and stops commanding until states resume.", range=(1e-3, 60.0)),
         Param("mode", str, "lockstep", "The simulator's pacing: 'lockstep' (no deadline: the update times go to "
               "/diagnostics without a level) or 'realtime' (each state must be answered within the period: the "
               "update times are judged by diagnostics.update_time_*); the stack's launch file passes its mode.",
@@ -467,6 +468,10 @@ class ControllerNode(Node):
                 self.get_logger().info(
                     f"no joint_states for {age:.3f} s and no publisher of it any more (the simulator stopped): "
                     "stopped commanding until states resume")
+            elif self.mode == "lockstep":  # no deadline: a slow or paused simulator, not a lost arm
+                self.get_logger().warning(
+                    f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s; lockstep: the "
+                    "simulator is paused or slow): stopped commanding until states resume")
             else:
                 self.get_logger().error(
                     f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s): "
@@ -490,7 +495,8 @@ class ControllerNode(Node):
         if self._stale and self._state_sub.get_publisher_count() == 0:
             status.flag(WARN, f"no joint_states for {age:.3f} s: no publisher (the simulator stopped)")
         elif self._stale:
-            status.flag(ERROR, f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
+            status.flag(WARN if self.mode == "lockstep" else ERROR,
+                        f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
         status.add("active_trajectory", self._sampler is not None)
         status.add("pending_trajectory", self._pending is not None)
         status.counter("stops", self.stops)

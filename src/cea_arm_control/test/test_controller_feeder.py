@@ -137,7 +137,8 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import SetParameters
 
-    ctl = _start(processes, ["-p", "state_timeout:=0.2"])
+    # Realtime mode: a state loss is an error there (in lockstep, with no deadline, a warning).
+    ctl = _start(processes, ["-p", "state_timeout:=0.2", "-p", "mode:=realtime"])
     feeder.wait_connected()
     _first_answer(feeder, Q0)
     d = np.array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
@@ -250,7 +251,8 @@ def test_diagnostics_values_and_levels(processes, feeder, ros_node):
         lambda msg: statuses.extend(s for s in msg.status if s.name == "/cea_arm_controller: control"), 100)
     _start(processes, ["-p", "diagnostics.period:=0.2", "-p", "state_timeout:=0.5",
                        "-p", "diagnostics.update_time_p99.warn:=0.0", "-p", "diagnostics.update_time_p99.error:=0.0",
-                       "-p", "diagnostics.update_time_max.warn:=0.0"])  # timing levels off: a shared machine
+                       "-p", "diagnostics.update_time_max.warn:=0.0",  # timing levels off: a shared machine
+                       "-p", "mode:=realtime"])  # a stale state is an ERROR there (a WARN in lockstep)
     feeder.wait_connected()
     _first_answer(feeder, Q0)
     clock = {"t": 1}
