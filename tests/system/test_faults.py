@@ -334,7 +334,10 @@ def test_survivors_stop_on_sigint_after_peers_were_killed(processes, ros_node, t
         survivors = {n: p for n, p in procs.items() if p.popen.returncode is None}
         dead = [n for n, p in survivors.items() if not p.running]
         assert not dead, f"{dead} died after {victim} was killed"
-        assert obs.clock > t_clock, f"simulated time stuck at {obs.clock} s after {victim} was killed"
+        # Without the controller the lockstep simulator advances one braked period per
+        # lockstep_timeout (1 s): a window of 1 s may hold none, so wait up to three.
+        assert ros_node.spin_until(lambda: obs.clock > t_clock, 3.0), \
+            f"simulated time stuck at {obs.clock} s after {victim} was killed"
 
     survivors = {n: p for n, p in procs.items() if p.popen.returncode is None}
     assert set(survivors) == {"sim", "recorder_b", "planner_b"}

@@ -38,10 +38,22 @@ CLIS = (("cea_arm_bag", "bag"), ("cea_arm_model", "reproduce"), ("cea_arm_bringu
 PYVER = f"python{sys.version_info.major}.{sys.version_info.minor}"
 
 
+#: The interface packages scripts/build_interfaces.py built on the PyPI set-up: part of the
+#: underlay, like the venv's ROS packages (absent where a ROS install provides them).
+INTERFACES = REPO / "install" / "interfaces"
+
+
 def _without_workspace(value: str | None) -> str:
-    """A path list without the shared workspace's install space (the test uses its own)."""
+    """A path list without the shared workspace's own packages (the test uses its own install);
+    the interface packages stay, as an underlay would."""
     shared = str(REPO / "install")
-    return os.pathsep.join(p for p in (value or "").split(os.pathsep) if p and not p.startswith(shared))
+    return os.pathsep.join(p for p in (value or "").split(os.pathsep)
+                           if p and (not p.startswith(shared) or p.startswith(str(INTERFACES))))
+
+
+def _underlay() -> list[str]:
+    """AMENT_PREFIX_PATH entries below the fresh install: the interface packages, the venv."""
+    return [*([str(INTERFACES)] if (INTERFACES / "share").is_dir() else []), sys.prefix]
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +62,7 @@ def fresh_install(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ros2_run")
     colcon = shutil.which("colcon") or str(Path(sys.executable).parent / "colcon")
     env = dict(os.environ)
-    env["AMENT_PREFIX_PATH"] = sys.prefix
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(_underlay())
     env["PYTHONPATH"] = _without_workspace(env.get("PYTHONPATH"))
     build = subprocess.run(
         [colcon, "--log-base", str(tmp / "log"), "build", "--base-paths", str(REPO / "src"),
@@ -63,7 +75,7 @@ def fresh_install(tmp_path_factory):
     # numpy path: the kernels and their disk cache are the main install's (set-up warms them);
     # here a cold cache would make the simulator and the controller compile them (about 20 s).
     run_env["CEA_ARM_MODEL_NUMBA"] = "0"
-    run_env["AMENT_PREFIX_PATH"] = os.pathsep.join([*(str(install / p) for p in PACKAGES), sys.prefix])
+    run_env["AMENT_PREFIX_PATH"] = os.pathsep.join([*(str(install / p) for p in PACKAGES), *_underlay()])
     run_env["PYTHONPATH"] = os.pathsep.join(
         [*(str(install / p / "lib" / PYVER / "site-packages") for p in PACKAGES),
          _without_workspace(os.environ.get("PYTHONPATH"))]).rstrip(os.pathsep)
