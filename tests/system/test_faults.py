@@ -304,6 +304,9 @@ READY_LINES = {"sim": "mode=", "planner": "tracking constraint", "recorder": "re
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
+# Tried again, as the other timing tests on 2 shared cores: a fresh-clone run once saw two
+# survivors exit in 2.2 s together (0.1-0.4 s alone, same code); a slow exit fails every try.
+@pytest.mark.flaky(reruns=2)
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_survivors_stop_on_sigint_after_peers_were_killed(processes, ros_node, tmp_path, sysh, mode):
     """Recorder, controller and planner SIGKILLed in turn, the others running on (each kill
