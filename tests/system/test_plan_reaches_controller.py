@@ -56,14 +56,12 @@ def test_every_plan_is_executed_or_refused_whatever_the_start_order(processes, t
     check_rounds(result, ROUNDS, "one host")
 
 
-#: Rounds over two hosts: each costs about as much as one on a single host (process starts
-#: dominate) and the whole test runs on top of setting the namespaces up; 8 keep it near two
-#: minutes on a loaded 2-core machine while still restarting each process several times.
-TWO_HOST_ROUNDS = 8
+#: Rounds over two hosts: as many as on one host (each costs about as much: process starts dominate).
+TWO_HOST_ROUNDS = ROUNDS
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(900)
 def test_every_plan_is_executed_or_refused_across_two_hosts(on_hosts, tmp_path):
     """The robot (simulator, controller) and the workstation (planner, the test's reader and goals)
     on two network namespaces, talking over the veth only (conftest.hosts_env)."""
@@ -72,5 +70,5 @@ def test_every_plan_is_executed_or_refused_across_two_hosts(on_hosts, tmp_path):
     hosts, group = on_hosts
     robot = " ".join(hosts.exec_prefix(TwoHosts.ROBOT))
     result = run_rounds(group, hosts.exec_prefix(TwoHosts.WORKSTATION), TWO_HOST_ROUNDS, SEED, tmp_path / "stack",
-                        timeout=560, extra=("--robot-prefix", robot))
+                        timeout=850, extra=("--robot-prefix", robot))
     check_rounds(result, TWO_HOST_ROUNDS, "two hosts")
