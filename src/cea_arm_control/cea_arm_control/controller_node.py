@@ -419,7 +419,7 @@ class ControllerNode(Node):
         self.command_pub.publish(cmd)
         self.error_pub.publish(err)
         if self.controller_state_pub is not None:
-            self._publish_controller_state(msg.header.stamp, t_ns, state, out)
+            self._publish_controller_state(msg.header.stamp, t_ns, state, out, coeffs, t_segment)
         t_published = time.perf_counter_ns()
         self.realtime.after_deadline_work(time.monotonic())  # a GC pass, if due, once both are out
         self.compute_times.add(t_computed - t_start)
@@ -436,15 +436,17 @@ class ControllerNode(Node):
                 f"torque saturated on {joints} (counts so far {self.saturation_counts.tolist()})",
                 throttle_duration_sec=1.0)
 
-    def _publish_controller_state(self, stamp, t_ns: int, state: np.ndarray, out: np.ndarray) -> None:
+    def _publish_controller_state(self, stamp, t_ns: int, state: np.ndarray, out: np.ndarray,
+                                  coeffs: np.ndarray, t_segment: float) -> None:
         """~/controller_state at ``controller_state_rate`` of simulated time, as ros2_control's JTC
         has it: reference = the desired state (q_d, qdot_d, qddot_d), feedback = the measured one
-        (q, qdot), error = reference - feedback, output = the commanded effort (after saturation)."""
+        (q, qdot), error = reference - feedback, output = the commanded effort (after saturation).
+        ``coeffs``, ``t_segment``: the segment this update's law evaluated (its qddot_d)."""
         if self._next_controller_state_ns is not None and t_ns < self._next_controller_state_ns:
             return
         step = self._state_step_ns
         self._next_controller_state_ns = (t_ns // step + 1) * step
-        desired = self._desired(t_ns)
+        desired = DesiredState(*evaluate_polynomial(coeffs, t_segment))
         msg = self._controller_state
         msg.header.stamp = stamp
         msg.reference.positions = (state[0] + out[1]).tolist()
