@@ -290,13 +290,14 @@ class ArmMarkers(Node):
         self._state_taken = None         # steady time the newest new state was taken [s]
         self._period_start = (time.monotonic(), 0, 0)   # (steady time [s], ticks, idle ticks) at the last status
         self._last_stamp = None
+        urdf_text = urdf.read_text() if values["publish_robot_description"] or values["publish_tf"] else ""
         self._description_pub = None
         if values["publish_robot_description"]:
             self._description_pub = self.create_publisher(String, "robot_description", qos.ROBOT_DESCRIPTION)
-            self._description_pub.publish(String(data=urdf.read_text()))
+            self._description_pub.publish(String(data=urdf_text))
         self._transforms = None
         if values["publish_tf"]:
-            self._transforms = TransformPublisher(self, read_joints(urdf.read_text()), values["frame_prefix"])
+            self._transforms = TransformPublisher(self, read_joints(urdf_text), values["frame_prefix"])
         self._markers_pub = self.create_publisher(MarkerArray, "arm_markers", qos.ARM_MARKERS)
         self._states = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
