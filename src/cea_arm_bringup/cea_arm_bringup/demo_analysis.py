@@ -4,7 +4,9 @@
 ``tracking_error``, ``joint_trajectory``, ``cartesian_goal`` of one namespace) with the
 bag tool's reader (``cea_arm_bag``); ``evaluate(run, params)`` turns them
 into a ``Summary``: per-joint maxima, the Cartesian path error during the line, and a
-list of ``Check`` verdicts with their thresholds. The checks on the run's data (tracking
+list of ``Check`` verdicts with their thresholds; ``judge`` does both and adds the verdicts
+``bag check`` gives the same bag. ``write_figures`` and ``summary_record`` make the run's
+plots, animation and ``summary.json``. The checks on the run's data (tracking
 error, torques, gaps) are ``cea_arm_bag.run_check``'s, the ones ``bag check`` makes; the
 scenario's own expectations (three motions, their end errors, the line) are here. Times
 [s] are ROS time (the simulator's clock), angles [rad], torques [N·m], positions [m] in
@@ -229,3 +231,69 @@ def format_summary(summary: Summary, sim_duration: float, wall_duration: float) 
         lines.append(f"[{'PASS' if c.passed else 'FAIL'}] {c.name}: {c.value:.6g} {c.unit} "
                      f"(threshold {c.threshold:.6g} {c.unit})")
     return "\n".join(lines)
+
+
+#: Frames per second of the demo's animation: 10 keeps its CPU time near that of the run itself.
+ANIMATION_FPS = 10.0
+
+
+def judge(bag: Path, params: ArmParams, namespace: str = "/") -> tuple[Run, Summary]:
+    """The run in ``bag`` and its summary: the scenario's verdicts (``evaluate``) and those
+    ``bag check`` gives the same bag (``bag_verdicts``)."""
+    run = read_run(bag, params.joint_names, namespace)
+    summary = evaluate(run, params)
+    summary.checks.extend(bag_verdicts(run, params))
+    return run, summary
+
+
+def bag_verdicts(run: Run, params: ArmParams) -> list:
+    """The verdicts ``bag check`` gives the run's bag (``cea_arm_bag.run_check.bag_checks`` with its
+    defaults: the report's tracking tolerance, the control period), named ``bag check: ...``."""
+    import dataclasses
+
+    from cea_arm_bag.run_check import bag_checks
+    from cea_arm_model import CONTROL_PERIOD
+
+    return [dataclasses.replace(c, name=f"bag check: {c.name}")
+            for c in bag_checks(run.streams, params.joint_names, params.torque_limit, TRACKING_TOLERANCE,
+                                CONTROL_PERIOD)]
+
+
+def write_figures(run: Run, bag: Path, folder: Path, params: ArmParams, namespace: str, progress) -> list:
+    """The run's plots (``bag plot``'s ``cea_arm_bag.run_plot``) and animation (``bag animate``,
+    ``folder/animation.gif`` at ANIMATION_FPS) in ``folder``; the files written (as strings).
+    A failure of either is one line on stderr: it must not hide the verdicts."""
+    import sys
+
+    from cea_arm_bag.animate import animate_bag
+    from cea_arm_bag.run_plot import plot_run
+
+    files = []
+    try:
+        files = [str(p) for p in plot_run(run.streams, params, folder)]
+        progress(f"plots written to {folder} ({len(files)} files)")
+    except Exception as err:  # noqa: BLE001 (any failure of the plots is reported, then the verdicts)
+        print(f"demo: could not write the plots: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
+    try:
+        gif = folder / "animation.gif"
+        files += [str(p) for p in animate_bag(bag, params, gif, namespace=namespace, fps=ANIMATION_FPS)]
+        progress(f"animation written to {gif}")
+    except Exception as err:  # noqa: BLE001 (likewise)
+        print(f"demo: could not write the animation: {type(err).__name__}: {err}", file=sys.stderr, flush=True)
+    return files
+
+
+def summary_record(summary: Summary, run_facts: dict, scenario_sim: float, scenario_wall: float,
+                   wall_total: float, plots: list) -> dict:
+    """``summary.json``: ``run_facts`` (bag, part, mode, domain, law, payload), every number of the
+    summary, the scenario's simulated and wall durations [s], the plots, each check."""
+    return {
+        **run_facts, "passed": summary.passed,
+        "max_tracking_error": summary.max_tracking_error.tolist(), "peak_torque": summary.peak_torque.tolist(),
+        "torque_limit": summary.torque_limit.tolist(), "path_error": summary.path_error,
+        "path_error_bound": summary.path_error_bound,
+        "motion_tracking_errors": [e.tolist() for e in summary.motion_errors], "sim_duration_bag": summary.sim_duration,
+        "scenario_sim_duration": scenario_sim, "scenario_wall_duration": scenario_wall,
+        "sim_wall_ratio": scenario_sim / scenario_wall, "wall_total": wall_total, "plots": plots,
+        "checks": [vars(c) for c in summary.checks],
+    }

@@ -9,6 +9,7 @@
 
 Angles [rad], positions [m] in the base frame 0, durations [s]. The numbers are those of
 the report's, read from the model's parameter file (``cea_arm_model.scenario``).
+``play`` sends them to the planner one after the other and follows each to its end.
 """
 
 from __future__ import annotations
@@ -55,3 +56,71 @@ def report_scenario() -> Scenario:
             CartesianLine(f"straight line -> ({end}) m at the planner's speed", np.array(rep.line_end)),
         ),
     )
+
+
+def play(client, group, scenario: Scenario, settle: float, timeout: float, progress) -> tuple[float, float]:
+    """Play ``scenario``'s motions in order through ``client`` (``demo_client.ScenarioClient``)
+    while the processes of ``group`` run; (simulated, wall) duration [s] of the whole."""
+    import time
+
+    wall_start, sim_start = time.monotonic(), client.sim_time
+    for k, motion in enumerate(scenario.motions, 1):
+        progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
+        execute(client, group, motion, settle, timeout, progress)
+        progress(f"motion {k} done at t = {client.sim_time:.3f} s")
+    return client.sim_time - sim_start, time.monotonic() - wall_start
+
+
+def execute(client, group, motion, settle: float, timeout: float, progress) -> None:
+    """Send one motion's goal, wait for the planner's status and for the motion's end plus
+    ``settle`` [s] of simulated time; ``demo_stack.RunFailed`` if the planner refuses it."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from cea_arm_ros.messages import to_seconds
+
+    from .demo_client import status_duration
+    from .demo_stack import RunFailed, spin_until
+
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    if isinstance(motion, JointMove):
+        client.send_joint_goal(motion.goal, motion.duration)
+    else:
+        client.send_cartesian_goal(motion.target)
+    spin_until(client, group, lambda: len(client.statuses) > n_status, timeout,
+               f"planner_status after the goal '{motion.name}'")
+    status = client.statuses[n_status]
+    t_begin = client.sim_time
+    if status.level != DiagnosticStatus.OK:
+        raise RunFailed(f"the planner refused '{motion.name}': {status.message}")
+    duration = status_duration(status)
+    if duration is None:  # the status carries no duration: take it from the plan itself
+        spin_until(client, group, lambda: len(client.trajectories) > n_traj, 10.0,
+                   f"joint_trajectory for '{motion.name}'")
+        duration = to_seconds(client.trajectories[-1].points[-1].time_from_start)
+    progress(f"planned: {status.message} (duration {duration:.4f} s, starting at t = {t_begin:.3f} s)")
+    wait_sim_time(client, group, t_begin + duration + settle, timeout, 15.0, progress)
+
+
+def wait_sim_time(client, group, t_end: float, timeout: float, stall: float, progress) -> None:
+    """Follow the simulator's clock until ``t_end`` [s], a progress line every 2 s of wall time;
+    RunFailed if it stalls for ``stall`` s of wall time or ``timeout`` passes."""
+    import time
+
+    from .demo_stack import RunFailed, check_alive, poll
+
+    deadline = time.monotonic() + timeout
+    last_t, last_change, last_print = client.sim_time, time.monotonic(), time.monotonic()
+    while client.sim_time is None or client.sim_time < t_end:
+        poll(client)
+        now = time.monotonic()
+        if client.sim_time != last_t:
+            last_t, last_change = client.sim_time, now
+        elif now - last_change > stall:
+            raise RunFailed(f"the simulator's clock stopped at t = {last_t} s for {stall:.0f} s of wall time")
+        if now > deadline:
+            raise RunFailed(f"timed out after {timeout:.0f} s waiting for simulated time {t_end:.3f} s "
+                            f"(now {client.sim_time} s)")
+        if now - last_print > 2.0:
+            last_print = now
+            progress(f"  simulated t = {client.sim_time:.3f} s / {t_end:.3f} s")
+        check_alive(group)

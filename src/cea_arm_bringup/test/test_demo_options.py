@@ -3,7 +3,8 @@
 import pytest
 import yaml
 
-from cea_arm_bringup.demo import SIM_NODE, build_parser, write_stack_parameters
+from cea_arm_bringup.demo import build_parser
+from cea_arm_bringup.demo_stack import SIM_NODE, write_stack_parameters
 from cea_arm_control.controller_node import parameter_spec as controller_spec
 from cea_arm_model import load_params
 from cea_arm_planner.planner_node import parameter_spec as planner_spec

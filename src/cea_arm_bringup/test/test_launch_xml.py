@@ -475,15 +475,15 @@ def test_required_attributes_are_checked_before_anything_runs(tmp_path):
 
 
 def test_the_demo_starts_the_file_with_the_simulator_last():
-    from cea_arm_bringup.demo import RunFailed, _stack_nodes
+    from cea_arm_bringup.demo_stack import RunFailed, stack_nodes
 
-    nodes = _stack_nodes({"mode": "realtime", "start_subscribers": "4"}, True)
+    nodes = stack_nodes({"mode": "realtime", "start_subscribers": "4"}, True)
     assert [n.name for n in nodes] == ["cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_markers",
                                        "cea_arm_sim"]
     assert nodes[-1].params == (("mode", "realtime"), ("start_subscribers", "4"))
     with pytest.raises(RunFailed, match=r"starts no node named cea_arm_recorder; the demo needs cea_arm_recorder, "):
-        _stack_nodes({"record": "false"})
+        stack_nodes({"record": "false"})
     with pytest.raises(RunFailed, match=r"starts no node named cea_arm_markers; the demo needs .*cea_arm_markers"):
-        _stack_nodes({"markers": "false"}, True)
-    assert [n.name for n in _stack_nodes({"markers": "false"})] == [
+        stack_nodes({"markers": "false"}, True)
+    assert [n.name for n in stack_nodes({"markers": "false"})] == [
         "cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", "cea_arm_sim"]

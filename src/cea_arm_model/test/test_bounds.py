@@ -126,3 +126,32 @@ def test_progress_bar_on_a_terminal_rewrites_one_line():
     text = out.getvalue()
     assert text.count("\n") == 1 and text.count("\r") >= 50
     assert "100.0%" in text.rsplit("\r", 1)[-1]
+
+
+def test_progress_lines_are_stamped_with_the_time_since_start(monkeypatch):
+    """The demo's progress lines: ``[label elapsed s] text``, the elapsed time of the clock."""
+    import cea_arm_model.progress as progress_module
+
+    now = [100.0]
+    monkeypatch.setattr(progress_module.time, "perf_counter", lambda: now[0])
+    out = io.StringIO()
+    progress = Progress(label="demo", stream=out)
+    now[0] += 12.25
+    progress("stack up")
+    now[0] += 0.5
+    Progress(stream=out)("no label")
+    assert out.getvalue().splitlines() == ["[demo   12.25 s] stack up", "[   0.00 s] no label"]
+    with pytest.raises(ValueError, match="no total"):
+        progress.update(1)
+
+
+def test_a_progress_line_on_a_terminal_ends_the_bar_and_the_bar_goes_on():
+    out = _Tty()
+    with Progress(4, "sweep", stream=out, min_interval=0.0) as bar:
+        bar.update(2)
+        bar("half way")
+        bar.update(4)
+    lines = out.getvalue().split("\n")
+    assert "50.0%" in lines[0].rsplit("\r", 1)[-1] and " 2/4 " in lines[0]
+    assert lines[1].startswith("[sweep ") and lines[1].endswith(" s] half way")
+    assert "100.0%" in lines[2].rsplit("\r", 1)[-1] and lines[3] == ""

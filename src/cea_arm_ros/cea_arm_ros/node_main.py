@@ -1,13 +1,16 @@
-"""Exit 0 on SIGINT and SIGTERM: rclpy without its signal handlers, and a spin loop that checks a flag.
+"""Node mains and the signal policy of every program: rclpy without its signal handlers.
 
-rclpy's own handlers (``rclpy.init``'s default) shut the context down from another thread,
-which can hit a message take in progress (``RuntimeError: Unable to convert call argument
-'0' to Python object`` from ``executors._take_subscription``, exit 1). A Python handler that
-raises ``KeyboardInterrupt`` is no cure either: it can fire inside ``take_message``'s
-conversion of the message (the same RuntimeError) or in the middle of a callback (half a bag
-write). So a signal here only records itself; ``spin`` looks between two callbacks and returns,
-and the caller's ``finally`` destroys the node (the recorder closes its bag there). A second
-signal raises ``KeyboardInterrupt``: the way out of a callback that hangs.
+rclpy's own handlers shut the context down from another thread, which can hit a message
+take in progress (a ``RuntimeError`` out of ``executors._take_subscription``, exit 1), and
+a handler that raises ``KeyboardInterrupt`` can fire inside the conversion of a message
+(the same RuntimeError) or in the middle of a callback (half a bag write). So, while ROS
+calls are in progress, SIGINT and SIGTERM only record themselves (``received``); the
+program looks between two ROS calls: ``spin`` returns, a program's wait loop calls
+``check_signals``. A second signal raises ``KeyboardInterrupt`` at once: the way out of a
+wait that hangs. A node defers them for its whole life (``init``); a program that also
+does long work without ROS (the demo's analysis) defers them only around its ROS calls
+(``init(defer_signals=False)`` and ``signals_deferred``), so that a signal outside them
+raises at once. SIGUSR1 writes every thread's Python stack to stderr.
 
 Usage, every node's ``main``: ``node_main.command_line(args, usage, description, spec)``
 (``-h`` / ``--help``: the usage and the parameters, exit 0; unexpected arguments: one line,
@@ -16,20 +19,19 @@ trailing ``-p``: one line, exit 1), ``node_main.init(args)`` instead of
 ``rclpy.init(args=args)``, then ``return node_main.run(MyNode, "my_node")``: a node that cannot start (a bad parameter:
 ``parameters.ParameterError``) is refused in one log line, exit status 1, no traceback.
 
-``events=True`` spins with rclpy's ``EventsExecutor`` (C++ dispatch, measured 107 us of CPU
-per 1 kHz message against 383 us for ``SingleThreadedExecutor``: ``bench/bench_executors.py``).
-The 1 kHz lockstep nodes (simulator, controller) use it. Its limits in rclpy 7.1: a
-subscription callback must take the message only (one taking message info raises
-``SystemError``), and discovery of a process started after it sometimes takes 2-3 s (measured:
-one publication matched late in 3 of 5 runs, never with ``SingleThreadedExecutor``), so a
-one-shot message to such a node must wait for its reader (the planner waits for the controller's,
-found by its node: its ``controller_name``).
+``events=True`` spins with rclpy's ``EventsExecutor`` (C++ dispatch, far less CPU per
+message than ``SingleThreadedExecutor``: doc/measurements.md); the 1 kHz lockstep nodes
+(simulator, controller) use it. Its limits in rclpy 7.1: a subscription callback must take
+the message only (one taking message info raises ``SystemError``), and discovery of a
+process started after it can take seconds, so a one-shot message to such a node must wait
+for its reader (the planner waits for the controller's, found by its node: its
+``controller_name``).
 
 Exit (``run``): once the node is destroyed and rclpy shut down (its DDS participant deleted,
 so peers see it leave at once) the process runs its ``atexit`` functions, flushes Python's
 and C's output streams and ends with ``os._exit``, skipping the interpreter's own
-finalization: garbage-collecting the numba, scipy and rclpy objects there took 1-3 s on a
-loaded machine and held a node's exit past 2 s (``exit_process``).
+finalization, which can take seconds on a loaded machine (garbage-collecting the numba,
+scipy and rclpy objects; ``exit_process``).
 Log lines: rcutils writes them to C's stderr (unbuffered), or with
 ``RCUTILS_LOGGING_USE_STDOUT=1`` to C's stdout, fully buffered into a file unless
 ``RCUTILS_LOGGING_BUFFERED_STREAM=1`` or ``PYTHONUNBUFFERED=1`` (CPython then makes C's
@@ -42,6 +44,7 @@ within ``EXIT_DEADLINE`` writes them and exits with status 1 by itself.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import faulthandler
 import os
@@ -63,19 +66,62 @@ from .parameters import ParameterError
 #: Longest wait between two looks at the flag [s]: a signal does not wake a wait for ROS events.
 POLL_PERIOD = 0.1
 
-#: Signals received since ``init`` (SIGINT, SIGTERM numbers).
+#: SIGINT and SIGTERM received while deferred (their numbers), since the handlers were installed.
 received: list[int] = []
+
+#: The signals that stop a program (``KeyboardInterrupt``, at once or at the next safe point).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 #: Wall time [s] from the first signal after which a node still running dumps every thread's
 #: stack into its log and exits with status 1 (a normal stop takes well under a second).
 EXIT_DEADLINE = 10.0
 
 
+class _Policy:
+    """Whether a stop signal only records itself now (``deferred``) and whether the first one
+    arms the exit deadline (``exit_deadline``, a node's; None for a program)."""
+
+    deferred = False
+    exit_deadline: float | None = None
+
+
 def _on_signal(signum, frame) -> None:
-    if received:
+    """SIGINT, SIGTERM: recorded while deferred (the first one), otherwise KeyboardInterrupt now."""
+    if received or not _Policy.deferred:
         raise KeyboardInterrupt
     received.append(signum)
-    faulthandler.dump_traceback_later(EXIT_DEADLINE, exit=True)
+    if _Policy.exit_deadline is not None:
+        faulthandler.dump_traceback_later(_Policy.exit_deadline, exit=True)
+
+
+def install_signal_handlers(exit_deadline: float | None = None) -> None:
+    """The policy's handlers: SIGINT and SIGTERM to ``_on_signal`` (the first one arms
+    ``exit_deadline`` [s], if given), SIGUSR1 writes every thread's stack to stderr."""
+    _Policy.exit_deadline = exit_deadline
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _on_signal)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+
+
+def check_signals() -> None:
+    """A safe point: KeyboardInterrupt if a stop signal was recorded (a program's wait loops
+    call it between two ROS calls)."""
+    if received:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """A program's ROS phase: inside, a stop signal only records itself (``check_signals``
+    raises it); one still recorded when the outermost phase ends raises KeyboardInterrupt there."""
+    before = _Policy.deferred
+    _Policy.deferred = True
+    try:
+        yield
+    finally:
+        _Policy.deferred = before
+    if received and not before:
+        raise KeyboardInterrupt
 
 
 #: Exit status of a command line that is not understood (argparse's).
@@ -144,13 +190,14 @@ def command_line(args, usage: str, description: str, spec=None, positional: int 
     return argv
 
 
-def init(args=None, **kwargs) -> None:
-    """``rclpy.init(args=args, **kwargs)`` without rclpy's handlers; SIGINT and SIGTERM set the flag,
-    SIGUSR1 writes every thread's stack to stderr."""
+def init(args=None, *, defer_signals: bool = True, **kwargs) -> None:
+    """``rclpy.init(args=args, **kwargs)`` without rclpy's handlers, and the signal policy
+    installed (see the module docstring). ``defer_signals``: a node's, for its whole life, with
+    the exit deadline; False for a program that defers them only in ``signals_deferred``."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _on_signal)
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    install_signal_handlers(EXIT_DEADLINE if defer_signals else None)
+    if defer_signals:
+        _Policy.deferred = True
 
 
 def exit_process(status: int) -> None:
