@@ -194,7 +194,7 @@ class Recorder(Node):
     def _read_clock_ourselves(self) -> None:
         """Under use_sim_time: a polled /clock gives the simulated log times (``drain_queues``),
         and rclpy's time source stops taking every /clock message through the executor
-        (383 us of CPU each at 1 kHz, bench/bench_executors.py); the node clock is then the system clock."""
+        (its CPU cost at 1 kHz: doc/measurements.md); the node clock is then the system clock."""
         self._clock_sub = passive_subscription(
             self, ClockMsg, CLOCK_TOPIC, qos.with_depth(qos.CLOCK, self._depth), raw=True)
         time_source = getattr(self, "_time_source", None)  # rclpy's TimeSource of this node

@@ -362,7 +362,7 @@ def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder
     # Published from a participant of its own, as the planner's process does in the stack. From
     # the feeder's participant the 18 MB would fill its shared-memory segment, and the next
     # state could not go out until Fast DDS's reliable repair: answers stalled 2.4-2.6 s in
-    # about 1 run in 3 (src/cea_arm_control/README.md, "Trajectory intake").
+    # about 1 run in 3 (doc/measurements.md, "The controller's trajectory intake").
     planner = TestNode(ros_domain_id, "cea_arm_test_planner")
     try:
         pub = planner.node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)

@@ -29,13 +29,9 @@ With a ramp the null-space task is scaled by the current speed over the cruise s
 so the arm is at rest (qdot = 0) at both ends.
 
 Default ``alpha`` (``DEFAULT_ALPHA = 10`` [rad^2/s]), from a sweep on the report's line
-(``python bench/bench_cartesian_line.py --sweep``): joint 5 starts ON its lower limit at
-q_i; without avoidance it goes 0.33 rad past it, with alpha = 1 still 0.006 rad; from
-alpha = 2 every joint stays inside. The margin after the first 0.2 s grows with alpha
-(0.05 rad at 2, 0.13 at 5, 0.17 at 10, 0.18 at 20, then flat: joint 1 binds), while the
-peak joint speed is lowest near alpha = 5 (4.10 rad/s), 4.29 at 10, then grows fast
-(5.7 at 20, 8.8 at 30: joint 5 is flung off its limit at the start). 10 is twice the
-alpha >= 5 of doc/robot.md, keeps 0.17 rad of margin, and costs 5 % in peak joint speed.
+(``python bench/bench_cartesian_line.py --sweep``; its figures in doc/measurements.md): from
+alpha = 2 every joint stays inside its limits; 10 keeps a wide margin after the start for a
+small rise in peak joint speed, which grows fast beyond 20.
 """
 
 from __future__ import annotations

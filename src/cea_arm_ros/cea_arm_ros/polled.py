@@ -2,8 +2,8 @@
 
 A node that needs the 1 kHz ``joint_states`` or ``/clock`` only now and then (the newest
 state when a goal comes, a batch of messages to write) would otherwise pay rclpy's executor
-for every message: 383 us of CPU each with ``SingleThreadedExecutor`` against 99 us when
-taken in batches every 10 ms (1 kHz, receiver process CPU, ``bench/bench_executors.py``).
+for every message, several times the CPU of taking them in batches (doc/measurements.md,
+``bench/bench_executors.py``).
 A subscription in a ``PassiveGroup`` is left out of every wait set (the executor asks
 ``can_execute`` first), so its messages wait in the DDS reader's queue (``depth`` of its
 QoS) until ``take_all`` or ``take_newest``; under ``EventsExecutor``, which runs every
@@ -65,7 +65,7 @@ class SideSubscription:
     Fast DDS reassembles a large sample from its fragments on the receive thread of the
     participant it arrives at, and the participant's other samples wait behind them: a
     100,000-point trajectory (18 MB) arriving at the controller's own participant held its
-    1 kHz ``joint_states`` back for 20-50 ms (``bench/bench_trajectory_intake.py``). Here the
+    1 kHz ``joint_states`` back for tens of ms (doc/measurements.md). Here the
     topic gets its own rclpy context, participant and node, ``<owner's name>_<suffix>`` in the
     owner's namespace, subscribed to the owner's resolved name of ``topic`` (so the owner's
     remappings hold), all created on a helper thread that first raises its own niceness:

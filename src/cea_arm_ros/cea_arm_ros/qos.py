@@ -1,54 +1,9 @@
 """The QoS profile of each stream, written once; publishers and subscribers use these names.
 
 Unless said otherwise a profile is rclpy's default for a depth: keep last, reliable,
-volatile (what ``create_publisher(type, topic, 10)`` gives).
-
-* ``JOINT_STATES``: the reader of the G(q) responder (cea_arm_control.gravity_responder)
-  and of tests (depth 10). The simulator's publisher is ``JOINT_STATES_WRITER`` (see
-  ``RECORDED_HISTORY``). The other readers want less:
-  the controller ``JOINT_STATES_NEWEST`` (depth 1: it answers the newest
-  state, an older one queued behind it only adds delay), the planner
-  ``JOINT_STATES_POLLED`` (depth 1, best effort: it takes the newest state when a goal
-  comes, and a reliable reader would cost the simulator acknowledgements at 1 kHz).
-* ``EFFORT_COMMANDS``, ``TRACKING_ERROR``, ``JOINT_TRAJECTORY``, ``JOINT_GOAL``,
-  ``CARTESIAN_GOAL``: depth 10, both ends. The planner reads both goal topics with
-  ``GOAL_INTAKE`` (depth 1000): goals wait there while its executor thread is held (the
-  planning thread holds the interpreter), so a flood is answered, never dropped unsaid.
-* ``JOINT_TRAJECTORY_WRITER``: the planner's publisher of ``joint_trajectory``, depth 1. The
-  planner reports a plan sent only once every matched reader acknowledged it
-  (``Publisher.wait_for_all_acked``), and sends the next one after that, so one sample of
-  history is all it repairs from. With a full history Fast DDS sends a heartbeat with each
-  sample, and readers acknowledge at once; with room left in it, only at the periodic
-  heartbeat (every 3 s by default).
-* ``PLANNER_STATUS``: depth 100, reliable, transient local: a subscriber that joins late
-  receives the last 100 statuses, the newest last (with ``with_depth(PLANNER_STATUS, 1)``
-  only the newest, as a latched topic). 100, not 10: under a flood of goals the refusals
-  come at the goals' rate, and a reader that stalls for longer than the writer's history
-  lasts loses statuses (the planner README).
-* ``DIAGNOSTICS``: ``/diagnostics`` (cea_arm_ros.diagnostics), depth 10, reliable, volatile,
-  what diagnostic_updater and the monitors use.
-* ``EFFORT_COMMANDS_SIM``: the lockstep simulator's reader of ``effort_commands``, depth
-  10000: it waits for the one command answering its state, and a keep-last queue of 10
-  let a flood of other messages on the topic (5 kHz of bad commands) push that answer out
-  before the simulator's callback took it (then a lockstep timeout); 10000 holds 2 s of
-  such a flood, through a stall of the simulator on a loaded machine.
-* ``EFFORT_COMMANDS_WRITER``, ``TRACKING_ERROR_WRITER``, ``JOINT_STATES_WRITER``: the 1 kHz
-  publishers' side, with ``RECORDED_HISTORY``, transient local. A recorder asks for transient
-  local when every publisher of a topic offers it (rosbag2's rule), so one whose reader
-  matches a writer after that writer's first messages went out still receives them, up to
-  the history: under load the recorder's tracking_error reader matched the controller 47 ms
-  after its effort_commands reader did, and the bag missed the first 47 tracking_error
-  messages, silently (``bench/bench_recorder.py 60 --stress``). A volatile reader (the
-  controller, the planner, tests) is compatible and gets only what comes after it matched.
-* ``RECORDED_HISTORY`` (5000 samples, 5 s at 1 kHz): the writer history of the 1 kHz
-  reliable streams (``*_WRITER``). A reliable keep-last writer repairs a reader only from
-  its history, and a Fast DDS reader asks for a repair when a heartbeat comes (the writer's
-  default heartbeat period is 3 s): the history must outlast a reader's stall (the
-  measurements, and why a deep history costs nothing more when a reader is SIGKILLed:
-  src/cea_arm_bag/doc/recorder.md, "Losses"; bench/bench_recorder.py, bench_dead_reader.py).
-* ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
-  TimeSource subscribes with).
-
+volatile (what ``create_publisher(type, topic, 10)`` gives). Each profile's comment below
+says who uses it and why it differs from the default; the measurements behind the depths
+are in doc/measurements.md and src/cea_arm_bag/doc/recorder.md ("Losses").
 ``with_depth(profile, depth)`` is the same profile with another history depth (a recorder
 or a test that keeps every message).
 """
@@ -59,26 +14,52 @@ import copy
 
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-#: Writer history of the 1 kHz reliable streams a recorder must get whole (see above).
+#: Writer history of the 1 kHz reliable streams a recorder must get whole (5 s at 1 kHz): a
+#: reliable keep-last writer repairs a reader only from its history, and a Fast DDS reader asks
+#: for a repair when a heartbeat comes (every 3 s by default), so the history must outlast a
+#: reader's stall.
 RECORDED_HISTORY = 5000
 
+#: The G(q) responder's and the tests' reader of joint_states.
 JOINT_STATES = QoSProfile(depth=10)
+#: The 1 kHz publishers (simulator: joint_states; controller: effort_commands, tracking_error):
+#: RECORDED_HISTORY, transient local. A recorder asks for transient local when every publisher
+#: of a topic offers it (rosbag2's rule), so a reader that matches a writer after its first
+#: messages went out still receives them; a volatile reader gets only what comes after it matched.
 JOINT_STATES_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The controller's reader: it answers the newest state; an older one queued behind it only adds delay.
 JOINT_STATES_NEWEST = QoSProfile(depth=1)
+#: The planner's reader: the newest state when a goal comes; a reliable reader would cost the
+#: simulator acknowledgements at 1 kHz.
 JOINT_STATES_POLLED = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 EFFORT_COMMANDS = QoSProfile(depth=10)
+#: The lockstep simulator's reader: it waits for the one command answering its state, which a
+#: keep-last queue of 10 lets a flood of other messages on the topic push out (then a lockstep
+#: timeout); 10000 holds 2 s of a 5 kHz flood, through a stall of the simulator.
 EFFORT_COMMANDS_SIM = QoSProfile(depth=10000)
 EFFORT_COMMANDS_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TRACKING_ERROR = QoSProfile(depth=10)
 TRACKING_ERROR_WRITER = QoSProfile(depth=RECORDED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JOINT_TRAJECTORY = QoSProfile(depth=10)
+#: The planner's publisher of joint_trajectory: it reports a plan sent only once every matched
+#: reader acknowledged it (``Publisher.wait_for_all_acked``) and sends the next one after that,
+#: so one sample is all it repairs from; with its history full, Fast DDS sends a heartbeat with
+#: each sample and readers acknowledge at once (with room left, only at the periodic heartbeat).
 JOINT_TRAJECTORY_WRITER = QoSProfile(depth=1)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)
+#: The planner's readers of both goal topics: goals wait there while its executor thread is held
+#: (the planning thread holds the interpreter), so a flood is answered, never dropped unsaid.
 GOAL_INTAKE = QoSProfile(depth=1000)
+#: planner_status: a subscriber that joins late receives the last 100 statuses, the newest last
+#: (``with_depth(PLANNER_STATUS, 1)``: only the newest, as a latched topic). 100, not 10: under a
+#: flood of goals the refusals come at the goals' rate, and a reader that stalls for longer than
+#: the writer's history lasts loses statuses (the planner README).
 PLANNER_STATUS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: /diagnostics (cea_arm_ros.diagnostics), as diagnostic_updater and the monitors use it.
 DIAGNOSTICS = QoSProfile(depth=10)
+#: /clock: rclcpp's ClockQoS, what rclpy's TimeSource subscribes with.
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 #: robot_description as robot_state_publisher offers it: a late subscriber still gets the URDF.
 ROBOT_DESCRIPTION = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
