@@ -23,7 +23,7 @@ import argparse
 import json
 import os
 import sys
-import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from .demo_stack import PART_NODES, RunFailed, write_stack_parameters
@@ -84,24 +84,71 @@ def _payload_mass(text: str) -> float:
     return value
 
 
+@dataclass
+class _Setup:
+    """What the parts of one run share: its files, its stack and where it runs."""
+
+    bag: Path  # the run's MCAP bag (none is written by the robot part)
+    out_dir: Path  # the run's folder: parameters, logs, plots, summary.json
+    mode: str  # lockstep | realtime
+    namespace: str
+    markers: bool
+    stack: list  # launch_xml nodes, in start order
+    domain_id: int
+    lock: object  # the domain's lock file, or None (the caller's ROS_DOMAIN_ID)
+    group: object  # cea_arm_ros.processes.ProcessGroup
+
+
 def run(args, ros_args) -> int:
     """The demo: start the stack, play the scenario, judge the run; the exit status."""
-    from cea_arm_model import load_params
     from cea_arm_model.progress import Progress
     from cea_arm_ros.node_main import signals_deferred
-    from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
 
-    from . import demo_analysis, demo_stack
+    from . import demo_stack
     from .demo_client import ScenarioClient
     from .demo_scenario import play, report_scenario
-    from .launch_xml import LaunchFileError
 
     progress = Progress(label="demo", stream=sys.stdout)
-    wall0 = time.monotonic()
+    setup = _set_up(args, ros_args, progress)
+    if setup is None:
+        return EXIT_RUN_FAILED
+    if args.part == "robot":
+        try:
+            done = demo_stack.serve_robot(ros_args, setup.stack, setup.group, setup.domain_id, args.timeout, progress)
+            return EXIT_PASS if done else EXIT_RUN_FAILED
+        finally:
+            if setup.lock is not None:
+                setup.lock.close()
+
+    # Start the stack and play the scenario: the demo's node first, then every process but
+    # the simulator, the simulator once they have all found each other (demo_stack).
+    client = None
+    with signals_deferred():
+        try:
+            demo_stack.init_ros(ros_args, setup.domain_id)
+            client = ScenarioClient()
+            demo_stack.bring_up(client, setup.group, setup.stack, ros_args, setup.markers, args.timeout, progress)
+            sim_span, wall_span = play(client, setup.group, report_scenario(), args.settle, args.timeout, progress)
+            demo_stack.stop_recorder(setup.group, setup.bag, progress)
+        except RunFailed as err:
+            print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
+            return EXIT_RUN_FAILED
+        finally:
+            demo_stack.end_ros_phase(client, setup.group, setup.lock)
+    return _judge(args, setup, sim_span, wall_span, progress)
+
+
+def _set_up(args, ros_args, progress) -> _Setup | None:
+    """The run's folder and parameter file, its stack from the launch file, its domain and
+    process group; None (the reason on stderr) if the launch file cannot give the stack."""
+    from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
+
+    from . import demo_stack
+    from .launch_xml import LaunchFileError
+
     bag, out_dir = demo_stack.run_paths(args.bag_dir, "robot" if args.part == "robot" else "demo")  # robot: no bag
     mode = "realtime" if args.realtime else "lockstep"
     namespace = demo_stack.namespace_of(ros_args)
-    scenario = report_scenario()
     params_file = write_stack_parameters(out_dir / "stack.yaml", args.law, args.payload, args.payload_position)
     markers = not args.no_markers
     try:
@@ -109,7 +156,7 @@ def run(args, ros_args) -> int:
             demo_stack.launch_arguments(params_file, bag, namespace, args.part, mode, markers), markers)
     except (LaunchFileError, RunFailed) as err:
         print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
-        return EXIT_RUN_FAILED
+        return None
     domain_id, lock = domain_id_from_environment()
     env = ros_environment(domain_id, discovery_range=args.discovery_range)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = args.discovery_range
@@ -117,53 +164,39 @@ def run(args, ros_args) -> int:
              f"ROS_AUTOMATIC_DISCOVERY_RANGE={args.discovery_range}; "
              + (f"logs in {out_dir}" if args.part == "robot" else f"bag {bag}; output folder {out_dir}")
              + f"; {_law_and_payload(args)}; parameters {params_file}")
-    group = ProcessGroup(env=env, log_dir=out_dir / "logs")
-    if args.part == "robot":
-        try:
-            done = demo_stack.serve_robot(ros_args, stack, group, domain_id, args.timeout, progress)
-            return EXIT_PASS if done else EXIT_RUN_FAILED
-        finally:
-            if lock is not None:
-                lock.close()
+    return _Setup(bag, out_dir, mode, namespace, markers, stack, domain_id, lock,
+                  ProcessGroup(env=env, log_dir=out_dir / "logs"))
 
-    # Start the stack and play the scenario: the demo's node first, then every process but
-    # the simulator, the simulator once they have all found each other (demo_stack).
-    client = None
-    with signals_deferred():
-        try:
-            demo_stack.init_ros(ros_args, domain_id)
-            client = ScenarioClient()
-            demo_stack.bring_up(client, group, stack, ros_args, markers, args.timeout, progress)
-            sim_span, wall_span = play(client, group, scenario, args.settle, args.timeout, progress)
-            demo_stack.stop_recorder(group, bag, progress)
-        except RunFailed as err:
-            print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
-            return EXIT_RUN_FAILED
-        finally:
-            demo_stack.end_ros_phase(client, group, lock)
 
-    # Judge the run from its bag.
+def _judge(args, setup: _Setup, sim_span: float, wall_span: float, progress) -> int:
+    """Judge the run from its bag: print the summary and the verdict, write the figures and
+    ``summary.json``; the exit status."""
+    from cea_arm_model import load_params
+
+    from . import demo_analysis
+
     params = load_params()
     try:
-        run_data, summary = demo_analysis.judge(bag, params, namespace)
+        run_data, summary = demo_analysis.judge(setup.bag, params, setup.namespace)
     except (RuntimeError, ValueError) as err:
-        print(f"demo FAILED: cannot evaluate the run from {bag}: {err}", file=sys.stderr, flush=True)
+        print(f"demo FAILED: cannot evaluate the run from {setup.bag}: {err}", file=sys.stderr, flush=True)
         return EXIT_RUN_FAILED
-    wall_total = time.monotonic() - wall0
+    wall_total = progress.elapsed
     print(f"\n{_law_and_payload(args)}", flush=True)
     print(demo_analysis.format_summary(summary, sim_span, wall_span), flush=True)
     print(f"whole demo: {wall_total:.2f} s wall (start-up, scenario, analysis)", flush=True)
-    plots = [] if args.no_plots else demo_analysis.write_figures(run_data, bag, out_dir / "plots", params,
-                                                                  namespace, progress)
-    facts = {"bag": str(bag), "part": args.part, "mode": mode, "domain_id": domain_id, "law": args.law,
-             "payload_mass": args.payload, "payload_position": list(args.payload_position)}
+    plots = [] if args.no_plots else demo_analysis.write_figures(run_data, setup.bag, setup.out_dir / "plots", params,
+                                                                  setup.namespace, progress)
+    facts = {"bag": str(setup.bag), "part": args.part, "mode": setup.mode, "domain_id": setup.domain_id,
+             "law": args.law, "payload_mass": args.payload, "payload_position": list(args.payload_position)}
     record = demo_analysis.summary_record(summary, facts, sim_span, wall_span, wall_total, plots)
-    (out_dir / "summary.json").write_text(json.dumps(record, indent=2))
+    (setup.out_dir / "summary.json").write_text(json.dumps(record, indent=2))
     if summary.passed:
-        print(f"demo PASSED: every check holds; bag {bag}, summary and plots in {out_dir}", flush=True)
+        print(f"demo PASSED: every check holds; bag {setup.bag}, summary and plots in {setup.out_dir}", flush=True)
         return EXIT_PASS
     failed = ", ".join(c.name for c in summary.checks if not c.passed)
-    print(f"demo FAILED: checks not met: {failed}; bag {bag}, details in {out_dir}", file=sys.stderr, flush=True)
+    print(f"demo FAILED: checks not met: {failed}; bag {setup.bag}, details in {setup.out_dir}", file=sys.stderr,
+          flush=True)
     return EXIT_CHECKS_FAILED
 
 

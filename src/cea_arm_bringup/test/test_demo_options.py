@@ -53,3 +53,29 @@ def test_the_parameter_file_names_its_source_without_the_install_path(tmp_path):
     assert get_package_share_directory("cea_arm_bringup") not in text
     assert text.splitlines()[0] == ("# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law "
                                     "and --payload")
+
+
+def test_two_runs_of_one_second_get_a_bag_and_a_folder_each(tmp_path, monkeypatch):
+    import datetime as real
+
+    from cea_arm_bringup import demo_stack
+
+    class _Frozen(real.datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return cls(2026, 12, 23, 22, 30, 5)
+
+    monkeypatch.setattr(demo_stack, "datetime", _Frozen)
+    first = demo_stack.run_paths(tmp_path / "bags", "demo")
+    second = demo_stack.run_paths(tmp_path / "bags", "demo")
+    assert first == (tmp_path / "bags" / "demo_20261223_223005.mcap", tmp_path / "bags" / "demo_20261223_223005")
+    assert second == (tmp_path / "bags" / "demo_20261223_223005_1.mcap", tmp_path / "bags" / "demo_20261223_223005_1")
+    assert first[1].is_dir() and second[1].is_dir() and not first[0].exists()
+
+
+def test_the_namespace_is_the_one_the_ros_arguments_give():
+    from cea_arm_bringup.demo_stack import namespace_of
+
+    assert namespace_of([]) == "/"
+    assert namespace_of(["-r", "__ns:=/arm1", "-p", "x:=1"]) == "/arm1"
+    assert namespace_of(["-r", "__ns:="]) == "/"
