@@ -2,17 +2,19 @@
 
 Subscribes ``joint_states`` (the measured start), ``joint_goal``
 (trajectory_msgs/JointTrajectoryPoint) and ``cartesian_goal`` (geometry_msgs/PointStamped);
-publishes ``joint_trajectory`` (trajectory_msgs/JointTrajectory, zero stamp = start on
-receipt) and ``planner_status`` (diagnostic_msgs/DiagnosticStatus: OK with the plan's
-numbers, ERROR with the reason a goal was refused; transient local, so a late subscriber
-gets the last ones) and its health on ``/diagnostics`` (cea_arm_ros.diagnostics).
+sends each plan (trajectory_msgs/JointTrajectory, zero stamp = start on receipt) to the
+controller as a goal of its ``<controller_name>/follow_joint_trajectory`` action
+(``command_interface`` action, the default: ``controller_action``) or on ``joint_trajectory``
+(``topic``); publishes ``planner_status`` (diagnostic_msgs/DiagnosticStatus: OK with the plan's
+numbers, ERROR with the reason a goal was refused, then the goal's result; transient local, so
+a late subscriber gets the last ones) and its health on ``/diagnostics`` (cea_arm_ros.diagnostics).
 
-Every goal received is answered by one status. The executor thread only takes goals and
-queues them (up to ``goal_queue_size``; a goal beyond is refused at once as ``busy``); a
-planning thread plans them in order of arrival. A plan is reported OK only once the
-controller's ``joint_trajectory`` reader (``controller_name``, found by its node in the
-graph) was matched and every matched reader acknowledged it; else the goal is answered
-ERROR with the reason (``_publish_trajectory``). See the package README.
+Every goal received is answered. The executor thread only takes goals and queues them (up to
+``goal_queue_size``; a goal beyond is refused at once as ``busy``); a planning thread plans
+them in order of arrival. A plan is reported OK only once the controller accepted its goal
+(action) or its ``joint_trajectory`` reader (``controller_name``, found by its node in the
+graph) was matched and every matched reader acknowledged it (topic); else the goal is
+answered ERROR with the reason. See the package README.
 """
 
 from __future__ import annotations
@@ -37,12 +39,13 @@ from cea_arm_model import TRACKING_TOLERANCE, JointOrderError, load_params, tool
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
 from cea_arm_ros import node_main
 from cea_arm_ros.diagnostics import Diagnostics, Threshold, ThrottledLog, threshold_parameters
-from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, positive
+from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_ros.polled import passive_subscription, take_newest
 
 from cea_arm_ros import qos
 from cea_arm_ros.messages import JointStateDecoder, to_seconds
 
+from .controller_action import GoalSender, PlannedGoal
 from .goals import GoalError, near_limit_warning, validate_cartesian_goal, validate_joint_goal, validate_start
 from .inertia_bound import inertia_bound
 from .joint_plan import plan_joint_move
@@ -59,6 +62,8 @@ ACK_POLL = 0.002
 MOVING_SPEED = 0.05
 #: Wall time [s] between two log lines of one kind of refusal (the others are counted).
 REFUSAL_LOG_PERIOD = 2.0
+#: How a plan reaches the controller (parameter command_interface).
+COMMAND_INTERFACES = ("action", "topic")
 #: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error).
 THRESHOLDS = (
     Threshold("refusals", 1, 0, "the number of goals refused in the last period"),
@@ -118,16 +123,24 @@ def parameter_spec() -> ParameterSpec:
               validator=non_negative),
         gains.kp,
         gains.law,
+        Param("command_interface", str, "action", "How a plan reaches the controller: 'action' (a goal of "
+              "<controller_name>/follow_joint_trajectory, control_msgs/action/FollowJointTrajectory; planner_status "
+              "then also gives each goal's result) or 'topic' (joint_trajectory); read at start-up.",
+              validator=one_of(COMMAND_INTERFACES), read_only=True),
         Param("controller_name", str, controller_names.NODE_NAME, "Node name of the controller in the planner's "
-              "namespace: a plan is sent only once the controller's joint_trajectory reader (on its node "
+              "namespace: a plan is sent only once its action server <controller_name>/follow_joint_trajectory is "
+              "ready (command_interface action) or its joint_trajectory reader (on its node "
               f"<controller_name>_{controller_names.TRAJECTORY_INTAKE_SUFFIX}, or on <controller_name> itself) "
-              "is matched; otherwise the goal is refused ('no_controller').", validator=_check_node_name),
-        Param("controller_wait", float, 5.0, "Wall time [s] a plan waits for the controller's reader (and "
-              "wait_for_subscribers readers) to be matched, then again at most this for every matched reader to "
-              "acknowledge it; past either the goal is refused, saying what was missing.", range=(0.1, 600.0)),
-        Param("wait_for_subscribers", int, 1, "A plan is sent once joint_trajectory has at least this many matched "
-              "readers, the controller's among them (e.g. 2 with a recorder, so every plan is recorded); waited "
-              "for up to controller_wait; fewer: the goal is refused, saying so.", range=(1, 100)),
+              "is matched (topic); otherwise the goal is refused ('no_controller').", validator=_check_node_name),
+        Param("controller_wait", float, 5.0, "Wall time [s] a plan waits for the controller (its action server; "
+              "with topic: its reader and wait_for_subscribers readers matched), then again at most this for the "
+              "controller's answer (with topic: every matched reader's acknowledgement); past either the goal is "
+              "refused, saying what was missing; an accepted goal whose server leaves for this long is "
+              "answered 'lost'.", range=(0.1, 600.0)),
+        Param("wait_for_subscribers", int, 1, "command_interface topic: a plan is sent once joint_trajectory has at "
+              "least this many matched readers, the controller's among them (e.g. 2 with a recorder, so every plan is "
+              "recorded); waited for up to controller_wait; fewer: the goal is refused, saying so. Not used with "
+              "action.", range=(1, 100)),
         Param("inertia_bound_samples", int, 4, "Grid samples per joint for the inertia bound mu2 that seeds the "
               "minimum time (read at start-up).", range=(2, 12), read_only=True),
         Param("goal_queue_size", int, 10, "Goals waiting to be planned at most; a goal arriving while this many "
@@ -175,16 +188,23 @@ class PlannerNode(Node):
         self._start_speed = 0.0  # max |qdot| of the newest state [rad/s]
         self._joint_names = list(self._params.joint_names)
         self._states = JointStateDecoder(self._joint_names)
-        self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY_WRITER)
-        self._writer_qos = None  # the trajectory writer's QoS as the graph shows it (_trajectory_readers)
         self._status_pub = self.create_publisher(DiagnosticStatus, "planner_status", qos.PLANNER_STATUS)
-        self._status_lock = threading.Lock()  # statuses come from the executor (busy) and the planning thread
+        self._status_lock = threading.Lock()  # statuses come from the executor (busy, action) and the planning thread
+        self._writer_qos = None  # the trajectory writer's QoS as the graph shows it (_trajectory_readers)
+        self._trajectory_pub = self._goals = None
+        if self._value("command_interface") == "topic":
+            self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory",
+                                                         qos.JOINT_TRAJECTORY_WRITER)
+        else:  # the controller is named once (a running goal's result comes from the server it went to)
+            self._goals = GoalSender(self, self._value("controller_name"), self._on_goal_accepted,
+                                     self._on_goal_refused, self._on_goal_result)
         self._queue: collections.deque = collections.deque()  # (goal topic, goal number, plan_goal)
         self._queue_ready = threading.Condition()
         self._running = True
         self.goals_received = 0
         self.plans = 0
         self.last_planning_time = float("nan")  # [s]
+        self.results: dict = {}  # goal results by kind (succeeded, aborted, ...), command_interface action
         self.refusals = ThrottledLog(lambda text: self.get_logger().error(text), REFUSAL_LOG_PERIOD)
         # joint_states comes at 1 kHz but only the newest matters, and only when a goal comes:
         # the executor never wakes for it (383 us of CPU per message otherwise, see
@@ -259,6 +279,8 @@ class PlannerNode(Node):
             with self._queue_ready:
                 while self._running and not self._queue:
                     self._queue_ready.wait(0.5)
+                    if self._goals is not None and self._running and not self._queue:
+                        self._goals.check_server(self._value("controller_wait"))
                 if not self._running:
                     return
                 goal, number, plan_goal = self._queue.popleft()
@@ -290,18 +312,48 @@ class PlannerNode(Node):
             return
         planning_time = time.perf_counter() - started
         self.last_planning_time = planning_time
+        values.update(goal=number, planning_time=planning_time, start_speed=self._start_speed)
+        message += self._moving_note()
+        warn = warn or bool(self._moving_note())
+        if self._goals is not None:
+            planned = PlannedGoal(number, goal, trajectory_message(self._joint_names, arrays),
+                                  f"accepted: {message}", dict(values, phase="accepted"), warn)
+            unsent = self._goals.send(planned, self._value("controller_wait"))
+            if unsent is not None:
+                self._refuse(goal, number, unsent)
+            return
         unsent = self._publish_trajectory(arrays)
         if unsent is not None:
             self._refuse(goal, number, unsent)
             return
+        self._accepted(message, dict(values, phase="sent"), warn)
+
+    def _accepted(self, message: str, values: dict, warn: bool) -> None:
+        """The OK status of a plan the controller has (logged as a warning if ``warn``)."""
         self.plans += 1
-        values.update(goal=number, planning_time=planning_time, start_speed=self._start_speed)
-        message += self._moving_note()
-        if warn or self._moving_note():
+        if warn:
             self.get_logger().warn(message)
         else:
             self.get_logger().info(message)
         self._publish_status(DiagnosticStatus.OK, message, values)
+
+    # ----- the action's answers (executor thread, controller_action.GoalSender) -----------
+    def _on_goal_accepted(self, planned: PlannedGoal) -> None:
+        self._accepted(planned.message, planned.values, planned.warn)
+
+    def _on_goal_refused(self, planned: PlannedGoal, err: GoalError) -> None:
+        self._refuse(planned.goal, planned.number, err)
+
+    def _on_goal_result(self, level, message: str, values: dict) -> None:
+        line = f"goal {values['goal']} ({values['kind']}): {message}"
+        if level == DiagnosticStatus.OK:
+            self.get_logger().info(line)
+        elif level == DiagnosticStatus.ERROR:  # aborted, lost
+            self.get_logger().error(line)
+        else:  # canceled, preempted
+            self.get_logger().warn(line)
+        self.results[values["result"]] = self.results.get(values["result"], 0) + 1
+        self._publish_status(level, message, values)
 
     def _plan_joint_goal(self, msg: JointTrajectoryPoint):
         """Validate and plan a joint goal: (trajectory arrays, message, values, warn), see ``_serve_goal``."""
@@ -368,8 +420,8 @@ class PlannerNode(Node):
             reason = f"{goal}: {reason}"
         kind = getattr(err, "kind", "invalid_goal")
         self.refusals(kind, f"goal {number} refused: {reason}")
-        self._publish_status(DiagnosticStatus.ERROR, reason,
-                             {"kind": goal.split("_")[0], "goal": number, "refusal": kind, "reason": reason})
+        self._publish_status(DiagnosticStatus.ERROR, reason, {"kind": goal.split("_")[0], "goal": number,
+                                                              "phase": "refused", "refusal": kind, "reason": reason})
 
     def _publish_trajectory(self, arrays: TrajectoryArrays) -> GoalError | None:
         """Send the plan to the controller and see it acknowledged: None when done, else the
@@ -478,6 +530,10 @@ class PlannerNode(Node):
         status.add("last_planning_time", self.last_planning_time, "planning_time")
         status.add("queued_goals", len(self._queue), "queued_goals")
         status.add("goal_queue_size", self._value("goal_queue_size"))
+        if self._goals is not None:
+            status.add("running_goals", self._goals.running())
+            for result, count in sorted(self.results.items()):
+                status.add(f"results.{result}", count)
 
     def destroy_node(self):
         with self._queue_ready:
@@ -485,7 +541,8 @@ class PlannerNode(Node):
             self._queue_ready.notify_all()
         self._planning_thread.join(timeout=2 * self._value("controller_wait") + 1.0)
         self.get_logger().info(f"goals received {self.goals_received}, plans sent {self.plans}, "
-                               f"refused {self.refusals.counts}")
+                               f"refused {self.refusals.counts}"
+                               + (f", results {self.results}" if self._goals is not None else ""))
         return super().destroy_node()
 
 

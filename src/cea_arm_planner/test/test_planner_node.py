@@ -1,10 +1,11 @@
 """The planner node over its topics, in its own process, on the test's ROS_DOMAIN_ID.
 
 The test node plays the arm: it publishes ``joint_states`` at a fixed configuration,
-sends goals and checks what comes back on ``joint_trajectory`` and ``planner_status``
-by recomputing it with the model (forward kinematics, inverse dynamics). It also plays
-the controller: the planner is told its node is the controller (``controller_name``), so
-the test's ``joint_trajectory`` reader is the one a plan waits for.
+sends goals and checks what comes back as plans and on ``planner_status`` by recomputing it
+with the model (forward kinematics, inverse dynamics). It also plays the controller: the
+planner is told its node is the controller (``controller_name``), so the test's
+``follow_joint_trajectory`` action server (``FakeController``; or, with
+``command_interface:=topic``, its ``joint_trajectory`` reader) is the one a plan goes to.
 """
 
 import math
@@ -31,10 +32,59 @@ PROBE_NODE = TEST_NODE_NAME
 REPLY_TIMEOUT = 20.0
 
 
-class ArmProbe:
-    """Test-side topics: a fake joint_states source, goal publishers, reply recorders."""
+class FakeController:
+    """The test node's ``~/follow_joint_trajectory`` server (the planner's controller_name names the
+    test node): keeps each goal's trajectory in ``trajectories`` and answers as ``mode`` says:
+    ``succeed`` at once, ``reject``, ``abort`` with ``abort_with`` (error code, string), or ``hold``
+    (the goal runs until ``release``)."""
 
-    def __init__(self, ros_node, q_state=None):
+    def __init__(self, node, trajectories):
+        from control_msgs.action import FollowJointTrajectory
+        from rclpy.action import ActionServer
+
+        self.trajectories = trajectories
+        self.mode = "succeed"
+        self.abort_with = (FollowJointTrajectory.Result.INVALID_GOAL, "")
+        self.held: list = []  # (goal handle, rclpy Future) of the held goals
+        self._action = FollowJointTrajectory
+        self.server = ActionServer(node, FollowJointTrajectory, "~/follow_joint_trajectory",
+                                   execute_callback=self._execute, goal_callback=self._goal)
+
+    def _goal(self, request):
+        from rclpy.action import GoalResponse
+
+        if self.mode == "reject":
+            return GoalResponse.REJECT
+        self.trajectories.append(request.trajectory)
+        return GoalResponse.ACCEPT
+
+    async def _execute(self, handle):
+        from rclpy.task import Future
+
+        result = self._action.Result()
+        mode, (code, text) = self.mode, self.abort_with
+        if mode == "hold":
+            released = Future()
+            self.held.append((handle, released))
+            mode, (code, text) = await released
+        if mode == "abort":
+            result.error_code, result.error_string = code, text
+            handle.abort()
+        else:
+            handle.succeed()
+        return result
+
+    def release(self, mode="succeed", code=0, text=""):
+        """End the oldest held goal: ``succeed`` or ``abort`` with (code, text)."""
+        _, released = self.held.pop(0)
+        released.set_result((mode, (code, text)))
+
+
+class ArmProbe:
+    """Test-side topics: a fake joint_states source, goal publishers, reply recorders and (``serve``)
+    the fake controller's action server; with ``serve=False`` a ``joint_trajectory`` reader instead."""
+
+    def __init__(self, ros_node, q_state=None, serve=True):
         from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import PointStamped
         from sensor_msgs.msg import JointState
@@ -43,7 +93,10 @@ class ArmProbe:
         self.ros = ros_node
         node = ros_node.node
         self.trajectories, self.statuses = [], []
-        node.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, qos.JOINT_TRAJECTORY)
+        self.controller = FakeController(node, self.trajectories) if serve else None
+        if not serve:
+            node.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append,
+                                     qos.JOINT_TRAJECTORY)
         node.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, qos.PLANNER_STATUS)
         self.joint_goal_pub = node.create_publisher(JointTrajectoryPoint, "joint_goal", qos.JOINT_GOAL)
         self.cartesian_goal_pub = node.create_publisher(PointStamped, "cartesian_goal", qos.CARTESIAN_GOAL)
@@ -84,10 +137,26 @@ class ArmProbe:
         return self._send(self.cartesian_goal_pub, msg)
 
     def _send(self, pub, msg):
+        """Publish a goal; its answer: the first status after it that is not a goal's result."""
         n = len(self.statuses)
         pub.publish(msg)
-        assert self.ros.spin_until(lambda: len(self.statuses) > n, REPLY_TIMEOUT), "no planner_status reply"
-        return self.statuses[n]
+        assert self.ros.spin_until(lambda: answers(self.statuses[n:]), REPLY_TIMEOUT), "no planner_status reply"
+        return answers(self.statuses[n:])[0]
+
+    def result_of(self, status):
+        """The result status of the goal ``status`` answered (waited for)."""
+        goal = status_values(status)["goal"]
+
+        def found():
+            return [s for s in self.statuses if status_values(s).get("phase") == "result"
+                    and status_values(s)["goal"] == goal]
+        assert self.ros.spin_until(found, REPLY_TIMEOUT), f"no result for goal {goal}"
+        return found()[0]
+
+
+def answers(statuses):
+    """The statuses that answer a goal (accepted, sent or refused), not goals' results."""
+    return [s for s in statuses if status_values(s).get("phase") != "result"]
 
 
 def trajectory_arrays(msg):
@@ -370,14 +439,15 @@ def test_the_tracking_bound_uses_the_kp_parameter(processes, ros_node):
 
 @pytest.mark.slow
 def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_node):
-    """wait_for_subscribers:=2 with one joint_trajectory reader (the controller's): refused after
+    """command_interface topic, wait_for_subscribers:=2 with one joint_trajectory reader (the controller's): refused after
     controller_wait, naming the count, nothing sent; with a second reader the same goal is planned
     and both readers get it."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from trajectory_msgs.msg import JointTrajectory
 
-    probe = ArmProbe(ros_node, q_state=Q_I)
-    proc = _start_planner(processes, "-p", "wait_for_subscribers:=2", "-p", "controller_wait:=2.0")
+    probe = ArmProbe(ros_node, q_state=Q_I, serve=False)
+    proc = _start_planner(processes, "-p", "command_interface:=topic", "-p", "wait_for_subscribers:=2",
+                          "-p", "controller_wait:=2.0")
     probe.wait_for_planner()
     started = time.monotonic()
     status = probe.joint_goal(Q_F, duration=1.0)
@@ -397,7 +467,7 @@ def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_no
 
 @pytest.mark.slow
 def test_a_plan_goes_only_to_a_matched_controller_that_acknowledges_it(processes, ros_node):
-    """Another joint_trajectory reader (the test's) is not the controller: refused 'no_controller' after
+    """command_interface topic: another joint_trajectory reader (the test's) is not the controller: refused 'no_controller' after
     controller_wait, naming the reader waited for and the readers seen, nothing sent. Once the
     controller runs, the plan is OK and the controller accepted it. A controller that stopped
     answering (SIGSTOP) leaves the plan unacknowledged: refused 'not_acknowledged'."""
@@ -406,8 +476,9 @@ def test_a_plan_goes_only_to_a_matched_controller_that_acknowledges_it(processes
 
     from diagnostic_msgs.msg import DiagnosticStatus
 
-    probe = ArmProbe(ros_node, q_state=Q_I)
-    planner = _start_planner(processes, "-p", "controller_wait:=1.0", controller="cea_arm_controller")
+    probe = ArmProbe(ros_node, q_state=Q_I, serve=False)
+    planner = _start_planner(processes, "-p", "command_interface:=topic", "-p", "controller_wait:=1.0",
+                             controller="cea_arm_controller")
     probe.wait_for_planner()
     assert ros_node.spin_until(lambda: ros_node.node.count_subscribers("joint_trajectory") == 1, START_TIMEOUT)
     started = time.monotonic()
@@ -445,6 +516,85 @@ def test_a_plan_goes_only_to_a_matched_controller_that_acknowledges_it(processes
     assert planner.running and controller.running
 
 
+@pytest.mark.slow
+def test_through_the_action_each_goal_is_answered_then_given_its_result(processes, ros_node):
+    """command_interface action (the default), the test node's server as the controller: no server
+    within controller_wait -> no_controller; a goal accepted -> OK 'accepted' with the plan's numbers,
+    then its result with the same goal number: succeeded; rejected -> ERROR 'rejected', no result;
+    aborted -> ERROR with the controller's code and string; a goal running when the next is accepted
+    -> 'preempted by goal N'; a server that leaves with a goal running -> ERROR 'lost'."""
+    from control_msgs.action import FollowJointTrajectory
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    codes = FollowJointTrajectory.Result
+    probe = ArmProbe(ros_node, q_state=Q_I, serve=False)
+    planner = _start_planner(processes, "-p", "controller_wait:=2.0")
+    probe.wait_for_planner()
+    started = time.monotonic()
+    status = probe.joint_goal(Q_F, 1.0)
+    waited = time.monotonic() - started
+    values = status_values(status)
+    assert status.level == DiagnosticStatus.ERROR and values["refusal"] == "no_controller", status.message
+    assert values["phase"] == "refused"
+    assert (f"no controller: no action server /{PROBE_NODE}/follow_joint_trajectory within 2 s "
+            "(controller_wait): goal not sent") in status.message, status.message
+    assert waited >= 1.9, f"refused after {waited:.2f} s, without waiting for the controller"
+
+    server = probe.controller = FakeController(ros_node.node, probe.trajectories)
+    status = probe.joint_goal(Q_F, 1.0)
+    values = status_values(status)
+    assert status.level == DiagnosticStatus.OK and values["phase"] == "accepted", status.message
+    assert status.message.startswith("accepted: joint move planned: 1.0000 s"), status.message
+    assert float(values["duration"]) == 1.0 and values["goal"] == "2"
+    result = probe.result_of(status)
+    assert result.level == DiagnosticStatus.OK and result.message == "succeeded"
+    assert status_values(result)["result"] == "succeeded" and status_values(result)["kind"] == "joint"
+    assert probe.statuses.index(result) > probe.statuses.index(status)
+    (sent,) = probe.trajectories  # the goal's trajectory is the plan
+    t, q, _, _ = trajectory_arrays(sent)
+    assert list(sent.joint_names) == JOINTS and sent.header.stamp.sec == 0 and sent.header.stamp.nanosec == 0
+    assert len(t) == int(values["samples"]) and t[-1] == pytest.approx(1.0)
+    np.testing.assert_allclose(q[0], Q_I, atol=1e-9)
+    np.testing.assert_allclose(q[-1], Q_F, atol=1e-9)
+
+    server.mode = "reject"
+    status = probe.joint_goal(Q_INSIDE, 1.0)
+    assert status.level == DiagnosticStatus.ERROR and status_values(status)["refusal"] == "rejected", status.message
+    assert f"the controller rejected the goal (/{PROBE_NODE}/follow_joint_trajectory)" in status.message
+
+    server.mode, server.abort_with = "abort", (codes.PATH_TOLERANCE_VIOLATED, "joint2 off its path by 0.2 rad")
+    status = probe.joint_goal(Q_INSIDE, 1.0)
+    assert status.level == DiagnosticStatus.OK and status_values(status)["goal"] == "4", status.message
+    result = probe.result_of(status)
+    assert result.level == DiagnosticStatus.ERROR
+    assert result.message == "aborted: PATH_TOLERANCE_VIOLATED: joint2 off its path by 0.2 rad"
+    values = status_values(result)
+    assert (values["result"], values["error_code"], values["error_string"]) == (
+        "aborted", "PATH_TOLERANCE_VIOLATED", "joint2 off its path by 0.2 rad")
+    assert not [s for s in probe.statuses if status_values(s)["goal"] == "3" and status_values(s)["phase"] == "result"]
+
+    server.mode = "hold"
+    first = probe.joint_goal(Q_F, 1.0)
+    second = probe.cartesian_goal(X_GOAL)
+    assert first.level == second.level == DiagnosticStatus.OK, (first.message, second.message)
+    assert ros_node.spin_until(lambda: len(server.held) == 2, REPLY_TIMEOUT)
+    server.release("abort", codes.INVALID_GOAL, "replaced by a new goal")
+    result = probe.result_of(first)
+    assert result.level == DiagnosticStatus.WARN and status_values(result)["result"] == "preempted"
+    assert result.message == "preempted by goal 6: INVALID_GOAL: replaced by a new goal"
+    server.release()
+    result = probe.result_of(second)
+    assert result.message == "succeeded" and status_values(result)["kind"] == "cartesian"
+
+    running = probe.joint_goal(Q_F, 1.0)
+    assert running.level == DiagnosticStatus.OK and len(server.held) == 1, running.message
+    server.server.destroy()
+    result = probe.result_of(running)
+    assert result.level == DiagnosticStatus.ERROR and status_values(result)["result"] == "lost"
+    assert result.message == f"lost: the action server /{PROBE_NODE}/follow_joint_trajectory left before the goal's result"
+    assert planner.running
+
+
 def _diagnostics_of(ros_node, name):
     """A list that fills with the DiagnosticStatus named ``name`` of every /diagnostics array received."""
     from diagnostic_msgs.msg import DiagnosticArray
@@ -459,9 +609,9 @@ def _diagnostics_of(ros_node, name):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_flood_of_goals_gets_one_status_per_goal(processes, ros_node):
-    """1,000 goals at about 200/s (joint goals, every tenth a Cartesian line): 1,000 statuses, one per goal
-    number, each a plan or a refusal saying why ('busy' when goal_queue_size goals wait); /diagnostics
-    counts the same."""
+    """1,000 goals at about 200/s (joint goals, every tenth a Cartesian line): 1,000 answers, one per goal
+    number, each a plan accepted by the controller or a refusal saying why ('busy' when goal_queue_size
+    goals wait), and one result per accepted goal; /diagnostics counts the same."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from geometry_msgs.msg import PointStamped
     from trajectory_msgs.msg import JointTrajectoryPoint
@@ -485,18 +635,26 @@ def test_a_flood_of_goals_gets_one_status_per_goal(processes, ros_node):
             probe.joint_goal_pub.publish(joint)
         ros_node.spin(max(0.0, started + (k + 1) / rate - time.monotonic()))
     sent_rate = n_goals / (time.monotonic() - started)
-    answered = ros_node.spin_until(lambda: len(flood) >= n_goals, 120.0)
+    answered = ros_node.spin_until(lambda: len(answers(flood)) >= n_goals, 120.0)
+    accepted = [s for s in flood if status_values(s)["phase"] == "accepted"]
+    results = lambda: [s for s in flood if status_values(s)["phase"] == "result"]  # noqa: E731
+    ros_node.spin_until(lambda: len(results()) >= len(accepted), 20.0)
     ros_node.spin(0.5)
-    numbers = sorted(int(status_values(s)["goal"]) for s in flood)
+    numbers = sorted(int(status_values(s)["goal"]) for s in answers(flood))
     assert answered, (f"{len(flood)} statuses for {n_goals} goals, missing goal numbers "
                       f"{sorted(set(range(1, n_goals + 1)) - set(numbers))[:20]}; {planner.log_text()[-1500:]}")
     assert numbers == list(range(1, n_goals + 1)), "a goal answered twice or never"
-    refused = [s for s in flood if s.level == DiagnosticStatus.ERROR]
+    refused = [s for s in answers(flood) if s.level == DiagnosticStatus.ERROR]
     kinds = {status_values(s)["refusal"] for s in refused}
     assert kinds <= {"busy"}, [s.message for s in refused if status_values(s)["refusal"] != "busy"][:3]
     assert all("goal_queue_size" in s.message for s in refused)
-    plans = [s for s in flood if s.level != DiagnosticStatus.ERROR]
-    assert plans and int(status_values(plans[0])["goal"]) == 1
+    plans = [s for s in answers(flood) if s.level != DiagnosticStatus.ERROR]
+    assert plans == accepted and int(status_values(plans[0])["goal"]) == 1
+    # one result per accepted goal, after it: succeeded (the fake controller ends each goal at once)
+    got = {int(status_values(s)["goal"]): s for s in results()}
+    assert len(results()) == len(got) and sorted(got) == sorted(int(status_values(s)["goal"]) for s in plans)
+    assert {status_values(s)["result"] for s in got.values()} == {"succeeded"}
+    assert all(flood.index(got[int(status_values(s)["goal"])]) > flood.index(s) for s in plans)
     print(f"flood: {n_goals} goals at {sent_rate:.0f}/s: {len(plans)} planned, {len(refused)} refused busy")
 
     def final():
@@ -508,28 +666,35 @@ def test_a_flood_of_goals_gets_one_status_per_goal(processes, ros_node):
     values = status_values(final())
     assert int(values["plans"]) == len(plans) and int(values["refusals"]) == len(refused)
     assert int(values.get("refusals.busy", 0)) == len(refused)
+    assert int(values["results.succeeded"]) == len(plans) and values["running_goals"] == "0"
 
 
 @pytest.mark.slow
 def test_a_late_subscriber_gets_the_last_status(processes, ros_node):
-    """planner_status is transient local: a reader created after three goals were answered gets the
-    statuses kept (the newest last); one keeping a single message gets exactly the newest."""
+    """planner_status is transient local: a reader created after three goals were answered (and their
+    results given) gets the statuses kept (the newest last); one keeping a single message gets exactly
+    the newest."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
     _start_planner(processes)
     probe = ArmProbe(ros_node, Q_I)
     probe.wait_for_planner()
-    answered = [probe.joint_goal(Q_F, duration) for duration in (1.0, 2.0, 3.0)]
+    answered = []
+    for duration in (1.0, 2.0, 3.0):
+        answered.append(probe.joint_goal(Q_F, duration))
+        answered.append(probe.result_of(answered[-1]))
     assert all(s.level == DiagnosticStatus.OK for s in answered)
+    assert answered == probe.statuses
     late, newest = [], []
     ros_node.node.create_subscription(DiagnosticStatus, "planner_status", late.append, qos.PLANNER_STATUS)
     ros_node.node.create_subscription(DiagnosticStatus, "planner_status", newest.append,
                                       qos.with_depth(qos.PLANNER_STATUS, 1))
-    assert ros_node.spin_until(lambda: len(late) >= 3 and newest, REPLY_TIMEOUT), (len(late), len(newest))
+    assert ros_node.spin_until(lambda: len(late) >= 6 and newest, REPLY_TIMEOUT), (len(late), len(newest))
     ros_node.spin(0.3)
     assert [s.message for s in late] == [s.message for s in answered]
-    assert len(newest) == 1 and newest[0].message == answered[-1].message
-    assert float(status_values(newest[0])["duration"]) == pytest.approx(3.0)
+    assert len(newest) == 1 and newest[0].message == answered[-1].message == "succeeded"
+    assert float(status_values(late[-2])["duration"]) == pytest.approx(3.0)
+    assert status_values(newest[0])["goal"] == status_values(late[-2])["goal"] == "3"
 
 
 @pytest.mark.slow
