@@ -38,9 +38,11 @@ class FakeController:
     ``succeed`` at once, ``reject``, ``abort`` with ``abort_with`` (error code, string), or ``hold``
     (the goal runs until ``release``)."""
 
-    def __init__(self, node, trajectories):
+    def __init__(self, ros_node, trajectories):
         from control_msgs.action import FollowJointTrajectory
         from rclpy.action import ActionServer
+
+        node = ros_node.node
 
         self.trajectories = trajectories
         self.mode = "succeed"
@@ -49,6 +51,14 @@ class FakeController:
         self._action = FollowJointTrajectory
         self.server = ActionServer(node, FollowJointTrajectory, "~/follow_joint_trajectory",
                                    execute_callback=self._execute, goal_callback=self._goal)
+        self.destroyed = False
+        ros_node.add_cleanup(self.destroy)
+
+    def destroy(self):
+        """The server leaves the graph (once)."""
+        if not self.destroyed:
+            self.destroyed = True
+            self.server.destroy()
 
     def _goal(self, request):
         from rclpy.action import GoalResponse
@@ -93,7 +103,7 @@ class ArmProbe:
         self.ros = ros_node
         node = ros_node.node
         self.trajectories, self.statuses = [], []
-        self.controller = FakeController(node, self.trajectories) if serve else None
+        self.controller = FakeController(ros_node, self.trajectories) if serve else None
         if not serve:
             node.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append,
                                      qos.JOINT_TRAJECTORY)
@@ -540,7 +550,7 @@ def test_through_the_action_each_goal_is_answered_then_given_its_result(processe
             "(controller_wait): goal not sent") in status.message, status.message
     assert waited >= 1.9, f"refused after {waited:.2f} s, without waiting for the controller"
 
-    server = probe.controller = FakeController(ros_node.node, probe.trajectories)
+    server = probe.controller = FakeController(ros_node, probe.trajectories)
     status = probe.joint_goal(Q_F, 1.0)
     values = status_values(status)
     assert status.level == DiagnosticStatus.OK and values["phase"] == "accepted", status.message
@@ -588,7 +598,7 @@ def test_through_the_action_each_goal_is_answered_then_given_its_result(processe
 
     running = probe.joint_goal(Q_F, 1.0)
     assert running.level == DiagnosticStatus.OK and len(server.held) == 1, running.message
-    server.server.destroy()
+    server.destroy()
     result = probe.result_of(running)
     assert result.level == DiagnosticStatus.ERROR and status_values(result)["result"] == "lost"
     assert result.message == f"lost: the action server /{PROBE_NODE}/follow_joint_trajectory left before the goal's result"

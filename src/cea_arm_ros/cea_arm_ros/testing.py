@@ -80,6 +80,13 @@ class TestNode:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._cleanups: list = []
+
+    def add_cleanup(self, destroy) -> None:
+        """Call ``destroy()`` on close, before the node goes: for what ``destroy_node`` leaves (an
+        rclpy action server or client), whose endpoints would otherwise stay in the graph, served
+        by nobody, for the next test on the same domain."""
+        self._cleanups.append(destroy)
 
     def spin(self, seconds: float) -> None:
         """Process callbacks for ``seconds`` of wall time."""
@@ -109,6 +116,8 @@ class TestNode:
         import rclpy
 
         self.executor.shutdown()
+        for destroy in reversed(self._cleanups):
+            destroy()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
