@@ -114,7 +114,9 @@ def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_ar
     """Start sim, controller and (optionally) planner, each its own process, in namespace ``ns``.
 
     ``clock``: remap the simulator's ``/clock`` (and the planner's) to this topic, so that
-    several simulated arms do not share one global clock.
+    several simulated arms do not share one global clock. The planner sends its plans on
+    ``joint_trajectory`` (``command_interface:=topic``), as in the stack (config/stack.yaml), since
+    these tests read the plans there.
     """
     common = ["--ros-args"]
     if ns:
@@ -127,7 +129,8 @@ def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_ar
     }
     if with_planner:
         procs["planner"] = processes.start("cea_arm_planner", "planner",
-                                           common + ["-p", "use_sim_time:=true", *planner_args] + remap,
+                                           common + ["-p", "use_sim_time:=true", "-p", "command_interface:=topic",
+                                                    *planner_args] + remap,
                                            name=name("planner"))
     procs["sim"] = processes.start("cea_arm_sim", "sim", common + ["-p", f"mode:={mode}", *sim_args] + remap,
                                    name=name("sim"))

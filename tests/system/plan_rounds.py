@@ -1,6 +1,7 @@
 """Rounds of "start the stack in a random order, send a goal at once": each plan is executed or refused.
 
-    python plan_rounds.py --rounds N --seed S --log-dir DIR [--robot-prefix CMD] [--workstation-prefix CMD]
+    python plan_rounds.py --rounds N --seed S --log-dir DIR [--command-interface action|topic]
+                          [--robot-prefix CMD] [--workstation-prefix CMD]
 
 Run by test_plan_reaches_controller.py, on one host or inside the workstation of two
 (``--robot-prefix 'ip netns exec <robot namespace>'`` in front of the simulator's and the
@@ -11,8 +12,11 @@ simulator without the controller: the controller's time is the simulator's, whic
 at 0) and starts it again in a random order, the simulator where the arm was. The goal goes
 out the moment the planner's ``joint_goal`` subscription matches this node's writer: a
 small joint move away from where the arm is; refused because the planner has no
-joint_states yet (nothing planned, nothing sent), it is sent again at once. Each round is
-then one of
+joint_states yet (nothing planned, nothing sent), it is sent again at once. The planner sends
+its plans as ``--command-interface`` says: goals of the controller's follow_joint_trajectory
+action, or on ``joint_trajectory`` (its parameter ``command_interface``); the round's answer is
+the first status that is not a goal's result (a result of the previous round's goal may come
+after). Each round is then one of
 
 * ``executed``: OK, and joint_states come within ``SETTLED`` rad of the goal;
 * ``error``: ERROR (the planner's reason, e.g. no controller within controller_wait);
@@ -66,12 +70,22 @@ STATUS_TIMEOUT = 40.0
 TIMEOUT = 90.0
 
 
+def status_values(status) -> dict:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def answers(statuses) -> list:
+    """The statuses that answer a goal (accepted, sent, refused), not the results of accepted goals."""
+    return [s for s in statuses if status_values(s).get("phase") != "result"]
+
+
 class Rounds:
     def __init__(self, args):
         self.rng = random.Random(args.seed)
         self.group = ProcessGroup(env=dict(os.environ), log_dir=Path(args.log_dir))
         self.prefix = {"sim": shlex.split(args.robot_prefix), "controller": shlex.split(args.robot_prefix),
                        "planner": shlex.split(args.workstation_prefix)}
+        self.command_interface = args.command_interface
         self.node = rclpy.create_node("plan_rounds")
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -127,6 +141,8 @@ class Rounds:
         if name == "sim":
             q = "[" + ", ".join(repr(float(v)) for v in self.q_last) + "]"
             args += ["-p", "mode:=lockstep", "-p", f"initial_positions:={q}"]
+        if name == "planner":
+            args += ["-p", f"command_interface:={self.command_interface}"]
         self.procs[name] = self.group.start_command(
             [*self.prefix[name], str(resolve_executable(package, name)), *args], name=name)
 
@@ -182,9 +198,9 @@ class Rounds:
             n = len(self.statuses)
             self.goal_pub.publish(JointTrajectoryPoint(positions=goal.tolist(),
                                                        time_from_start=duration_from_seconds(0.0)))
-            self.spin_until(lambda: len(self.statuses) > n, STATUS_TIMEOUT, "the planner's status")
-            status = self.statuses[n]
-            values = {kv.key: kv.value for kv in status.values}
+            self.spin_until(lambda: answers(self.statuses[n:]), STATUS_TIMEOUT, "the planner's status")
+            status = answers(self.statuses[n:])[0]
+            values = status_values(status)
             # No state yet (the planner's joint_states reader has not matched the simulator's
             # writer): refused before planning, nothing sent; sent again at once.
             if values.get("refusal") != "no_state" or time.monotonic() - sent > TIMEOUT:
@@ -227,6 +243,8 @@ def main(argv=None) -> int:
     parser.add_argument("--rounds", type=int, required=True)
     parser.add_argument("--seed", type=int, required=True)
     parser.add_argument("--log-dir", required=True)
+    parser.add_argument("--command-interface", choices=("action", "topic"), default="action",
+                        help="the planner's command_interface")
     parser.add_argument("--robot-prefix", default="", help="command put in front of the simulator's and controller's")
     parser.add_argument("--workstation-prefix", default="", help="command put in front of the planner's")
     args = parser.parse_args(argv)

@@ -3,10 +3,12 @@
 The stack (simulator, controller, planner) and a ``joint_trajectory`` reader of the test's
 own are started in a random order (seeded), a goal sent the moment the planner's goal
 subscription matches; later rounds restart a random part of them (plan_rounds.py says how).
-Another reader matching ``joint_trajectory`` before the controller's must not let a plan go
-out unheard: every round's plan is executed (the arm reaches the goal on joint_states) or
-its goal refused; none is reported OK and left unexecuted. Then the same with the stack split
-over two hosts (network namespaces, ``part:=robot`` / ``part:=workstation``'s placement).
+Every round's plan is executed (the arm reaches the goal on joint_states) or its goal
+refused; none is reported OK and left unexecuted: with the planner's ``command_interface``
+``topic`` (another reader matching ``joint_trajectory`` before the controller's must not let a
+plan go out unheard) and ``action`` (a goal of the controller's follow_joint_trajectory
+action), half the rounds each. Then the same with the stack split over two hosts (network
+namespaces, ``part:=robot`` / ``part:=workstation``'s placement).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import pytest
 
 ROUNDS_SCRIPT = Path(__file__).with_name("plan_rounds.py")
 ROUNDS, SEED = 20, 20261223
+#: The planner's two ways of sending a plan, ROUNDS // 2 rounds each (a round costs the same in both).
+COMMAND_INTERFACES = ("topic", "action")
 
 
 def run_rounds(group, command_prefix, rounds: int, seed: int, log_dir: Path, timeout: float, extra=()) -> dict:
@@ -51,9 +55,11 @@ def check_rounds(result: dict, rounds: int, where: str) -> None:
 
 @pytest.mark.slow
 @pytest.mark.timeout(900)
-def test_every_plan_is_executed_or_refused_whatever_the_start_order(processes, tmp_path):
-    result = run_rounds(processes, (), ROUNDS, SEED, tmp_path / "stack", timeout=850)
-    check_rounds(result, ROUNDS, "one host")
+@pytest.mark.parametrize("command_interface", COMMAND_INTERFACES)
+def test_every_plan_is_executed_or_refused_whatever_the_start_order(processes, tmp_path, command_interface):
+    result = run_rounds(processes, (), ROUNDS // 2, SEED, tmp_path / "stack", timeout=850,
+                        extra=("--command-interface", command_interface))
+    check_rounds(result, ROUNDS // 2, f"one host, {command_interface}")
 
 
 #: Rounds over two hosts: as many as on one host (each costs about as much: process starts dominate).
@@ -62,13 +68,15 @@ TWO_HOST_ROUNDS = ROUNDS
 
 @pytest.mark.slow
 @pytest.mark.timeout(900)
-def test_every_plan_is_executed_or_refused_across_two_hosts(on_hosts, tmp_path):
+@pytest.mark.parametrize("command_interface", COMMAND_INTERFACES)
+def test_every_plan_is_executed_or_refused_across_two_hosts(on_hosts, tmp_path, command_interface):
     """The robot (simulator, controller) and the workstation (planner, the test's reader and goals)
     on two network namespaces, talking over the veth only (conftest.hosts_env)."""
     from cea_arm_ros.netns import TwoHosts
 
     hosts, group = on_hosts
     robot = " ".join(hosts.exec_prefix(TwoHosts.ROBOT))
-    result = run_rounds(group, hosts.exec_prefix(TwoHosts.WORKSTATION), TWO_HOST_ROUNDS, SEED, tmp_path / "stack",
-                        timeout=850, extra=("--robot-prefix", robot))
-    check_rounds(result, TWO_HOST_ROUNDS, "two hosts")
+    result = run_rounds(group, hosts.exec_prefix(TwoHosts.WORKSTATION), TWO_HOST_ROUNDS // 2, SEED,
+                        tmp_path / "stack", timeout=850,
+                        extra=("--robot-prefix", robot, "--command-interface", command_interface))
+    check_rounds(result, TWO_HOST_ROUNDS // 2, f"two hosts, {command_interface}")

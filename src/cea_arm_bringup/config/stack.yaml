@@ -19,6 +19,11 @@
 #   planner's tracking bound depends on it (none under computed torque), so it is set here,
 #   for both. `demo --law` writes its own copy of this file with another value.
 #
+# cea_arm_planner: command_interface topic: the planner sends its plans on joint_trajectory
+#   (its default is the controller's follow_joint_trajectory action), because the stack's own
+#   readers of the plan take it from that topic: the recorder (the demo's analysis splits the run
+#   into motions by the recorded plans), arm_markers (the planned tool path) and `bag animate`.
+#
 # What a launch chooses (mode, use_sim_time, the bag, start_subscribers, wait_for_subscribers,
 # record) is an argument of launch/stack.launch.xml, not a value here: the launch file's
 # parameters come after this file on each node's command line and would override it.
@@ -33,7 +38,8 @@ cea_arm_controller:
   ros__parameters: {}
 
 cea_arm_planner:
-  ros__parameters: {}
+  ros__parameters:
+    command_interface: topic
 
 cea_arm_recorder:
   ros__parameters: {}
