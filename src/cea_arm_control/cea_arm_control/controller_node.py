@@ -68,8 +68,10 @@ from cea_arm_ros.parameters import Param, ParameterSpec, one_of
 from .gains_files import gain_parameters
 from .names import NODE_NAME, TRAJECTORY_INTAKE_SUFFIX
 from .pd_gravity_law import check_limits, make_law
+from .trajectory_action import ABORTED, CANCELED, Result, TrajectoryAction, action_parameters
 from .trajectory_sampler import (
     DesiredState,
+    StaleTrajectory,
     TrajectoryError,
     TrajectorySampler,
     check_late_start,
@@ -139,6 +141,7 @@ def parameter_spec(arm) -> ParameterSpec:
               "lies further than this from the current one on a joint: the part of the motion it would skip, "
               "which the law would have to catch up at once [rad]. Default: the 0.05 rad tracking criterion",
               range=(0.0, 10.0)),
+        *action_parameters(arm.joint_names),
     )
 
 
@@ -164,7 +167,10 @@ class ControllerNode(Node):
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
         self._out = np.zeros((4, 6))  # torque, q_d - q, qdot_d - qdot, saturated
         self._sampler: TrajectorySampler | None = None
-        self._pending = None  # (ValidatedTrajectory, start_ns or 0), set by the intake thread
+        # (ValidatedTrajectory or STOP, start_ns or 0, its ActiveGoal or None), set by the intake
+        # and action threads (_queue), claimed by the control thread
+        self._pending = None
+        self._goal = None  # the ActiveGoal whose trajectory is followed (control thread only)
         self._pending_lock = threading.Lock()  # held only to swap _pending
         # Samplers replaced on the control thread, freed by the intake thread: releasing a long
         # trajectory's arrays (tens of MB) is not work for the 1 kHz loop.
@@ -204,6 +210,10 @@ class ControllerNode(Node):
                                                  suffix=TRAJECTORY_INTAKE_SUFFIX, niceness=INTAKE_DDS_NICENESS)
         self._trajectory_sub = self._trajectory_side.subscription
         self.get_logger().info(self._trajectory_side.report)
+        # ~/follow_joint_trajectory on the same side node, served by a thread of its own.
+        self.action = TrajectoryAction(self, self._trajectory_side.node, values)
+        self.get_logger().info(f"{self.action.name} (control_msgs/action/FollowJointTrajectory) is served by "
+                               f"{self._trajectory_side.node_name} on its own thread")
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         model = ("A, C, G, friction from cea_arm_model (nominal), qddot_d fed forward"
                  if self.law.name == "computed_torque" else "G(q) from cea_arm_model.gravity_torque")
@@ -234,6 +244,7 @@ class ControllerNode(Node):
         self.max_trajectory_points = values.get("max_trajectory_points", self.max_trajectory_points)
         self.max_trajectory_bytes = values.get("max_trajectory_bytes", self.max_trajectory_bytes)
         self.late_start_tolerance = values.get("late_start_tolerance", self.late_start_tolerance)
+        self.action.set_parameters(values)
         return ""
 
     # --- trajectories -------------------------------------------------------------------------
@@ -276,8 +287,8 @@ class ControllerNode(Node):
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             return
-        with self._pending_lock:
-            self._pending = (traj, start_ns)
+        self._queue((traj, start_ns, None), "an empty joint_trajectory message" if traj is STOP
+                    else "a joint_trajectory message")
         if traj is STOP:  # logged when it takes effect, with the position held
             return
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
@@ -285,6 +296,25 @@ class ControllerNode(Node):
             f"accepted trajectory: {len(traj.times)} point{'s' if len(traj.times) != 1 else ''} over {traj.duration:.4f} s, "
             f"{traj.interpolation} interpolation, starting {when} (read, checked and built in "
             f"{(time.perf_counter() - t0) * 1e3:.1f} ms off the control thread)")
+
+    def _queue(self, entry, by: str) -> None:
+        """Make ``entry`` (see ``_pending``) the pending trajectory (intake and action threads);
+        a goal it displaces before that one took over is aborted, saying ``by`` what."""
+        with self._pending_lock:
+            displaced, self._pending = self._pending, entry
+        if displaced is not None and displaced[2] is not None:
+            displaced[2].finish(ABORTED, Result.INVALID_GOAL, f"preempted by {by} before it took over")
+
+    def _cancel(self, goal) -> None:
+        """Cancel ``goal`` (action thread): dropped if still pending, else the control thread
+        holds the measured position at its next state (``_on_state``)."""
+        with self._pending_lock:
+            if self._pending is not None and self._pending[2] is goal:
+                self._pending = None
+                goal.finish(CANCELED, Result.SUCCESSFUL, "canceled before it took over; the current motion continues")
+                return
+        goal.finish(CANCELED, Result.SUCCESSFUL, "canceled; the arm holds the position measured at the next state",
+                    hold=True)
 
     def _read_trajectory(self, data):
         """(ValidatedTrajectory, start stamp [ns], 0 = on receipt) from the CDR bytes, or TrajectoryError."""
@@ -310,7 +340,7 @@ class ControllerNode(Node):
         start_ns = msg.stamp_ns
         now_ns = self._last_state_ns
         if start_ns != 0 and now_ns is not None and start_ns + int(msg.times_ns[-1]) < now_ns:
-            raise TrajectoryError(
+            raise StaleTrajectory(
                 f"it ended before it arrived: start {start_ns * 1e-9:.6f} s + last time_from_start "
                 f"{msg.times_ns[-1] * 1e-9:.6f} s = {(start_ns + int(msg.times_ns[-1])) * 1e-9:.6f} s is before "
                 f"the controller's time {now_ns * 1e-9:.6f} s (the newest joint_states stamp)")
@@ -325,10 +355,11 @@ class ControllerNode(Node):
         """The empty trajectory ``pending`` (the ``_pending`` entry read by the caller) taking
         effect at the state (``q``, ``t_ns``): drop the motion, hold ``q``."""
         with self._pending_lock:
-            self._retired.append(self._sampler)
-            self._sampler, self._hold_coeffs = None, hold_coefficients(q)
-            if self._pending is pending:  # else a newer one came meanwhile: it goes next
-                self._pending = None
+            if self._pending is not pending:  # a newer one came meanwhile: it goes next
+                return
+            self._pending = None
+        self._hold(q)
+        self._end_goal("stopped by an empty joint_trajectory message; the arm holds its position")
         self.stops += 1
         self.get_logger().info(
             f"empty trajectory: stopped at t = {t_ns * 1e-9:.6f} s, holding the measured position "
@@ -338,11 +369,15 @@ class ControllerNode(Node):
         """The pending trajectory ``pending`` (the ``_pending`` entry read by the caller) takes over
         at ``t_ns`` if its start has come; refused (logged) if it starts late with a set-point jump
         past ``late_start_tolerance``."""
-        traj, start_ns = pending
+        traj, start_ns, goal = pending
         if start_ns == 0:
             start_ns = t_ns
         if t_ns < start_ns:
             return
+        with self._pending_lock:
+            if self._pending is not pending:  # a newer one came meanwhile: it goes next
+                return
+            self._pending = None
         current = self._desired(t_ns)
         try:
             at_start = self._desired(start_ns) if start_ns < t_ns else current
@@ -350,12 +385,27 @@ class ControllerNode(Node):
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             self._retired.append(traj)
+            if goal is not None:
+                goal.finish(ABORTED, Result.OLD_HEADER_TIMESTAMP, f"refused when it would take over: {err}")
         else:
             self._retired.append(self._sampler)
             self._sampler = TrajectorySampler(traj, start_ns, t_ns, current)
-        with self._pending_lock:
-            if self._pending is pending:  # else a newer one came meanwhile: it goes next
-                self._pending = None
+            self._end_goal(f"preempted by goal {goal.name}" if goal is not None
+                           else "preempted by a joint_trajectory message")
+            if goal is not None:
+                goal.end_ns = self._sampler.end_ns
+                self._goal = goal
+
+    def _hold(self, q: np.ndarray) -> None:
+        """Drop the motion and hold ``q`` from the next update (control thread)."""
+        self._retired.append(self._sampler)
+        self._sampler, self._hold_coeffs = None, hold_coefficients(q)
+
+    def _end_goal(self, why: str) -> None:
+        """The goal being followed (if any) ends, aborted, because ``why`` (control thread)."""
+        goal, self._goal = self._goal, None
+        if goal is not None:
+            goal.finish(ABORTED, Result.INVALID_GOAL, why)
 
     # --- states ---------------------------------------------------------------------------------
 
@@ -387,8 +437,13 @@ class ControllerNode(Node):
                 f"state time went back from {self._last_state_ns * 1e-9:.6f} s to {t_ns * 1e-9:.6f} s; "
                 "dropping the trajectory and holding the measured position")
             with self._pending_lock:
-                self._retired.append((self._sampler, self._pending))
-                self._sampler, self._pending, self._hold_coeffs = None, None, None
+                pending, self._pending = self._pending, None
+            self._retired.append((self._sampler, pending))
+            self._sampler, self._hold_coeffs = None, None
+            why = "the state time went back; the arm holds its measured position"
+            self._end_goal(why)
+            if pending is not None and pending[2] is not None:
+                pending[2].finish(ABORTED, Result.INVALID_GOAL, why)
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
@@ -421,6 +476,17 @@ class ControllerNode(Node):
         if self.controller_state_pub is not None:
             self._publish_controller_state(msg.header.stamp, t_ns, state, out, coeffs, t_segment)
         t_published = time.perf_counter_ns()
+        goal = self._goal
+        if goal is not None:  # after publishing: a cheap check, the action thread reports
+            if goal.outcome is not None:  # decided elsewhere (a cancel)
+                self._goal = None
+                if goal.hold:
+                    self._hold(state[0])
+            elif goal.check(t_ns, state, out[1:3], self.joint_names):
+                self._goal = None
+                self._hold(state[0])
+            elif goal.outcome is not None:  # succeeded: the last point is held by the sampler
+                self._goal = None
         self.realtime.after_deadline_work(time.monotonic())  # a GC pass, if due, once both are out
         self.compute_times.add(t_computed - t_start)
         self.compute_cpu_times.add(cpu_computed - cpu_start)
@@ -501,6 +567,7 @@ class ControllerNode(Node):
                         f"no joint_states for {age:.3f} s (state_timeout {self.state_timeout} s)")
         status.add("active_trajectory", self._sampler is not None)
         status.add("pending_trajectory", self._pending is not None)
+        status.add("active_goal", self._goal is not None)
         status.counter("stops", self.stops)
         status.add("max_tracking_error", self.max_error, "tracking_error")
         self.max_error = 0.0
@@ -514,6 +581,7 @@ class ControllerNode(Node):
 
     def destroy_node(self):
         self.realtime.close()
+        self.action.close()
         self._intake_running = False
         self._intake.join(timeout=2.0)
         if not self._intake.is_alive():

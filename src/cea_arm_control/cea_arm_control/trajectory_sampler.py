@@ -51,6 +51,15 @@ class TrajectoryError(ValueError):
     """A trajectory that cannot be followed; the message says which field and why."""
 
 
+class JointNamesError(TrajectoryError):
+    """Unknown, missing or repeated joint names (FollowJointTrajectory's INVALID_JOINTS)."""
+
+
+class StaleTrajectory(TrajectoryError):
+    """A trajectory whose time is past: ended before it arrived, or started too long before it
+    took over (FollowJointTrajectory's OLD_HEADER_TIMESTAMP)."""
+
+
 @dataclass(frozen=True)
 class ValidatedTrajectory:
     """A validated trajectory in the arm's joint order.
@@ -149,7 +158,7 @@ def _joint_order(joint_names, arm_joint_names):
     try:
         return names, joint_order(names, list(arm_joint_names))
     except JointOrderError as err:
-        raise TrajectoryError(str(err)) from err
+        raise JointNamesError(str(err)) from err
 
 
 def _check_times(times, n_points: int) -> np.ndarray:
@@ -375,7 +384,7 @@ def check_late_start(traj: ValidatedTrajectory, start_ns: int, activation_ns: in
     jump = late_start_jump(traj, start_ns, activation_ns, at_start, current)
     worst = int(np.argmax(np.abs(jump)))
     if abs(jump[worst]) > tolerance:
-        raise TrajectoryError(
+        raise StaleTrajectory(
             f"it took over {(activation_ns - start_ns) * 1e-6:.1f} ms after its start (stamp "
             f"{start_ns * 1e-9:.6f} s, controller's time {activation_ns * 1e-9:.6f} s), where its set-point "
             f"is {jump[worst]:+.4f} rad from the current one on {joint_names[worst]} (more than "

@@ -104,6 +104,12 @@ class SideSubscription:
         self.node_name = self._node.get_fully_qualified_name()
         self.report = f"{resolved} is received by {self.node_name} on a participant of its own ({made['report']})"
 
+    @property
+    def node(self):
+        """The side node (None once closed): other entities of the topic's side (an action
+        server) may be created on it, run by an executor of ``node.context``."""
+        return self._node
+
     def close(self) -> None:
         """Destroy the subscription, its node and its context (idempotent)."""
         subscription, self.subscription = getattr(self, "subscription", None), None
