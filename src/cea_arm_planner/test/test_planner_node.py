@@ -324,21 +324,24 @@ def test_a_line_that_needs_a_joint_outside_its_limits_is_refused(processes, ros_
 
 @pytest.mark.slow
 def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_asked(processes, ros_node):
-    """Sim (lockstep, starting at q_i) + controller + planner: the report's line, then q_f."""
+    """Sim (lockstep, starting at q_i) + controller + planner (through the controller's action): the
+    report's line, then q_f; each goal accepted, then its result 'succeeded' (the controller's default
+    tolerances)."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from sensor_msgs.msg import JointState
 
     q_i = "[" + ", ".join(repr(float(v)) for v in Q_I) + "]"
     processes.start("cea_arm_control", "controller")
     _start_planner(processes, controller="cea_arm_controller")
-    probe = ArmProbe(ros_node, None)  # the simulator publishes the state
+    probe = ArmProbe(ros_node, None, serve=False)  # the simulator publishes the state
     states = []
     ros_node.node.create_subscription(JointState, "joint_states", states.append, qos.with_depth(qos.JOINT_STATES, 100))
     probe.wait_for_planner()
     # Start the simulator once the controller listens, so its first lockstep state is answered.
+    send_goal = "/cea_arm_controller/follow_joint_trajectory/_action/send_goal"
     assert ros_node.spin_until(lambda: ros_node.node.count_subscribers("joint_states") >= 3
-                               and ros_node.node.count_subscribers("joint_trajectory") >= 2, START_TIMEOUT), \
-        "the controller did not come up"
+                               and send_goal in dict(ros_node.node.get_service_names_and_types()),
+                               START_TIMEOUT), "the controller did not come up"
     processes.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep", "-p", f"initial_positions:={q_i}"])
     assert ros_node.spin_until(lambda: len(states) > 10, START_TIMEOUT), "no joint_states from the simulator"
 
@@ -356,9 +359,11 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
         while "no joint_states received yet" in status.message and time.monotonic() < deadline:
             ros_node.spin(0.2)
             status = send(*args)
-        assert status.level == DiagnosticStatus.OK, status.message
+        assert status.level == DiagnosticStatus.OK and status_values(status)["phase"] == "accepted", status.message
         end = sim_time(states[-1]) + float(status_values(status)["duration"]) + 0.5
         assert ros_node.spin_until(lambda: sim_time(states[-1]) >= end, 120.0), "the simulation stalled"
+        result = probe.result_of(status)
+        assert result.level == DiagnosticStatus.OK and result.message == "succeeded", result.message
         return np.array(states[-1].position)
 
     q_end = run(probe.cartesian_goal, X_GOAL)
