@@ -312,7 +312,11 @@ class TrajectoryAction:
             goal_handle.canceled()
         else:
             goal_handle.abort()
-        (self.logger.info if status != ABORTED else self.logger.warning)(f"goal {name} {status} ({CODE_NAMES[code]}): {text}")
+        line = f"goal {name} {status} ({CODE_NAMES[code]}): {text}"
+        if status == ABORTED:  # one call site per severity: rclpy refuses a second severity at a call site
+            self.logger.warning(line)
+        else:
+            self.logger.info(line)
         return Result(error_code=code, error_string=text)
 
     def _monitor(self) -> None:
