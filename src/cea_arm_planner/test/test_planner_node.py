@@ -326,7 +326,9 @@ def test_a_line_that_needs_a_joint_outside_its_limits_is_refused(processes, ros_
 def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_asked(processes, ros_node):
     """Sim (lockstep, starting at q_i) + controller + planner (through the controller's action): the
     report's line, then q_f; each goal accepted, then its result 'succeeded' (the controller's default
-    tolerances)."""
+    tolerances). With a path tolerance on joint 2 set in the controller far below its tracking error, the
+    next move is accepted, then aborted: the status relays the controller's code and string."""
+    from rclpy.parameter_client import AsyncParameterClient
     from diagnostic_msgs.msg import DiagnosticStatus
     from sensor_msgs.msg import JointState
 
@@ -348,7 +350,7 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     def sim_time(msg):
         return to_seconds(msg.header.stamp)
 
-    def run(send, *args):
+    def run(send, *args, result="succeeded"):
         """Send a goal, then wait (in simulated time) for its duration plus 0.5 s to settle.
 
         The planner may match the simulator's publisher a little after this test node:
@@ -362,14 +364,25 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
         assert status.level == DiagnosticStatus.OK and status_values(status)["phase"] == "accepted", status.message
         end = sim_time(states[-1]) + float(status_values(status)["duration"]) + 0.5
         assert ros_node.spin_until(lambda: sim_time(states[-1]) >= end, 120.0), "the simulation stalled"
-        result = probe.result_of(status)
-        assert result.level == DiagnosticStatus.OK and result.message == "succeeded", result.message
-        return np.array(states[-1].position)
+        outcome = probe.result_of(status)
+        assert status_values(outcome)["result"] == result, outcome.message
+        return outcome, np.array(states[-1].position)
 
-    q_end = run(probe.cartesian_goal, X_GOAL)
+    outcome, q_end = run(probe.cartesian_goal, X_GOAL)
+    assert outcome.level == DiagnosticStatus.OK and outcome.message == "succeeded"
     np.testing.assert_allclose(tool_position(PARAMS, q_end), X_GOAL, atol=1e-3)
-    q_end = run(probe.joint_goal, Q_F, 0.0)
+    outcome, q_end = run(probe.joint_goal, Q_F, 0.0)
+    assert outcome.level == DiagnosticStatus.OK and outcome.message == "succeeded"
     np.testing.assert_allclose(q_end, Q_F, atol=1e-3)
+
+    client = AsyncParameterClient(ros_node.node, "cea_arm_controller")
+    assert ros_node.spin_until(client.services_are_ready, START_TIMEOUT), "no controller parameter services"
+    assert ros_node.set_parameter(client, "constraints.joint2.trajectory", 1e-4).successful
+    outcome, _ = run(probe.joint_goal, Q_INSIDE, 0.0, result="aborted")
+    values = status_values(outcome)
+    assert outcome.level == DiagnosticStatus.ERROR and values["error_code"] == "PATH_TOLERANCE_VIOLATED"
+    assert values["error_string"].startswith("path tolerance violated on joint2: position error q_d - q ")
+    assert outcome.message == f"aborted: PATH_TOLERANCE_VIOLATED: {values['error_string']}"
 
 
 @pytest.mark.timeout(90)
