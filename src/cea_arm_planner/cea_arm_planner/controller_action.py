@@ -214,7 +214,8 @@ class GoalSender:
         elif response.status == GoalStatus.STATUS_CANCELED:
             level, result, message = DiagnosticStatus.WARN, "canceled", f"canceled: {said}"
         else:
-            level, result, message = DiagnosticStatus.ERROR, "unknown", f"ended with goal status {response.status}: {said}"
+            level, result = DiagnosticStatus.ERROR, "unknown"
+            message = f"ended with goal status {response.status}: {said}"
         self._result(level, message, _result_values(running.planned, result, code, text))
 
 

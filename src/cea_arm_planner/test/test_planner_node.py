@@ -414,14 +414,14 @@ def test_parameters_are_described_and_validated(processes, ros_node):
     assert "unknown parameter 'ramp_tme' given with -p" in planner.log_text()
     names = ["base_frame", "cartesian_speed", "sample_period", "joint_sample_period", "avoidance_gain", "ramp_time",
              "path_tolerance", "torque_fraction", "start_tolerance", "inertia_bound_samples", "tracking_tolerance",
-             "kp", "wait_for_subscribers", "controller_name", "controller_wait"]
+             "kp", "wait_for_subscribers", "controller_name", "controller_wait", "command_interface"]
     for descriptor in call(client.describe_parameters(names)).descriptors:
         assert descriptor.description, f"{descriptor.name} has no description"
     refused = {
         "sample_period": 0.0, "cartesian_speed": -0.5, "avoidance_gain": -1.0, "ramp_time": math.inf,
         "torque_fraction": 1.5, "base_frame": "", "joint_sample_period": "fast", "tracking_tolerance": -0.01,
         "wait_for_subscribers": 0, "kp": [1.0] * 5, "inertia_bound_samples": 5,
-        "controller_name": "/arm1/cea_arm_controller", "controller_wait": 0.0,
+        "controller_name": "/arm1/cea_arm_controller", "controller_wait": 0.0, "command_interface": "topic",
     }
     for name, value in refused.items():
         result = call(client.set_parameters([Parameter(name, value=value)])).results[0]
@@ -467,8 +467,8 @@ def test_the_tracking_bound_uses_the_kp_parameter(processes, ros_node):
 
 @pytest.mark.slow
 def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_node):
-    """command_interface topic, wait_for_subscribers:=2 with one joint_trajectory reader (the controller's): refused after
-    controller_wait, naming the count, nothing sent; with a second reader the same goal is planned
+    """command_interface topic, wait_for_subscribers:=2 with one joint_trajectory reader (the controller's):
+    refused after controller_wait, naming the count, nothing sent; with a second reader the same goal is planned
     and both readers get it."""
     from diagnostic_msgs.msg import DiagnosticStatus
     from trajectory_msgs.msg import JointTrajectory
@@ -495,8 +495,8 @@ def test_a_plan_waits_for_wait_for_subscribers_matched_readers(processes, ros_no
 
 @pytest.mark.slow
 def test_a_plan_goes_only_to_a_matched_controller_that_acknowledges_it(processes, ros_node):
-    """command_interface topic: another joint_trajectory reader (the test's) is not the controller: refused 'no_controller' after
-    controller_wait, naming the reader waited for and the readers seen, nothing sent. Once the
+    """command_interface topic: another joint_trajectory reader (the test's) is not the controller: refused
+    'no_controller' after controller_wait, naming the reader waited for and the readers seen, nothing sent. Once the
     controller runs, the plan is OK and the controller accepted it. A controller that stopped
     answering (SIGSTOP) leaves the plan unacknowledged: refused 'not_acknowledged'."""
     import os
@@ -619,7 +619,8 @@ def test_through_the_action_each_goal_is_answered_then_given_its_result(processe
     server.destroy()
     result = probe.result_of(running)
     assert result.level == DiagnosticStatus.ERROR and status_values(result)["result"] == "lost"
-    assert result.message == f"lost: the action server /{PROBE_NODE}/follow_joint_trajectory left before the goal's result"
+    assert result.message == (f"lost: the action server /{PROBE_NODE}/follow_joint_trajectory left before the "
+                              "goal's result")
     assert planner.running
 
 
