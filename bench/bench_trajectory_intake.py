@@ -1,5 +1,13 @@
 """Does a long trajectory arriving delay the controller's answers? Largest gap in effort_commands.
 
+Each trajectory arrives twice per round: on the ``joint_trajectory`` topic and as a goal of
+the controller's ``~/follow_joint_trajectory`` action (sent by an rclpy ActionClient of
+this process, each goal preempting the previous one); for each size it also prints the
+action's largest gap as a ratio to the topic's (goal: at most 1.5x). The topic's messages are
+serialized beforehand, but an ActionClient converts and serializes each goal when it sends it
+(for 100,000 points about a second of CPU): that is done on a thread at niceness 19, so this
+process's own work does not take the CPU from the simulator and the controller.
+
 Runs ``sim`` (``--mode realtime``, ``lockstep`` or both, one after the other) and
 ``controller`` as processes; this process records the DDS source timestamp (the
 controller's wall clock when it published) of every ``effort_commands`` message from a
@@ -28,9 +36,12 @@ import argparse
 import os
 import re
 import sys
+import threading
 import time
 
 import numpy as np
+from control_msgs.action import FollowJointTrajectory
+from rclpy.action import ActionClient
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -48,17 +59,23 @@ from sim_processes import bench_processes  # noqa: E402
 SIZES = (10, 1471, 10_000, 100_000)
 GOAL = 1.5
 ACCEPTED = re.compile(r"accepted trajectory: (\d+) points? .* built in ([\d.]+) ms")
+GOAL_ACCEPTED = re.compile(r"accepted goal \S+ \(\w+\): (\d+) points? .* checked in ([\d.]+) ms")
 
 
-def trajectory_bytes(names, q_start, q_goal, n_points: int, duration: float) -> bytes:
-    """A serialized JointTrajectory: the rest-to-rest quintic q_start -> q_goal in ``duration`` s, ``n_points``."""
+def trajectory_message(names, q_start, q_goal, n_points: int, duration: float) -> JointTrajectory:
+    """A JointTrajectory: the rest-to-rest quintic q_start -> q_goal in ``duration`` s, ``n_points``."""
     t_ns = np.round(np.linspace(0.0, duration, n_points) * 1e9).astype(np.int64)
     q, qd, qdd = quintic(q_start, q_goal, duration, t_ns / 1e9)
     msg = JointTrajectory(joint_names=list(names))
     msg.points = [JointTrajectoryPoint(positions=q[k].tolist(), velocities=qd[k].tolist(),
                                        accelerations=qdd[k].tolist(), time_from_start=duration_from_ns(int(t_ns[k])))
                   for k in range(n_points)]
-    return serialize_message(msg)
+    return msg
+
+
+def trajectory_bytes(names, q_start, q_goal, n_points: int, duration: float) -> bytes:
+    """``trajectory_message`` serialized."""
+    return serialize_message(trajectory_message(names, q_start, q_goal, n_points, duration))
 
 
 class CommandGaps:
@@ -124,23 +141,39 @@ def watch(probe, gaps: CommandGaps, seconds: float) -> tuple[float, float, int, 
     return (*gaps.largest_gap(t0, t1), gaps.split_of_largest_gap(t0, t1))
 
 
-def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
-    """{size (0 = none arriving): [(largest gap [s], p99 gap [s], commands, intake [ms] or None,
-    (simulator, controller) share of the largest gap [s] or None) per round]}."""
-    rows: dict = {0: [], **{n: [] for n in messages}}
+def send_goal_niced(client, goal) -> threading.Thread:
+    """``client.send_goal_async(goal)`` on a new thread at niceness 19 (its response is not
+    awaited: the next goal preempts this one)."""
+    def send():
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        except (AttributeError, OSError):
+            pass
+        client.send_goal_async(goal)
+    thread = threading.Thread(target=send, name="send_goal", daemon=True)
+    thread.start()
+    return thread
+
+
+def run_mode(mode: str, messages: dict, goals: dict, window: float, repeats: int) -> dict:
+    """{size (0 = none arriving; negative: the size sent as an action goal): [(largest gap [s],
+    p99 gap [s], commands, intake [ms] or None, (simulator, controller) share of the largest gap
+    [s] or None) per round]}."""
+    rows: dict = {0: [], **{n: [] for n in messages}, **{-n: [] for n in goals}}
     with bench_processes(f"bench_trajectory_intake_{mode}") as (domain, group):
         probe = TestNode(domain, "bench_trajectory_intake_probe")
         try:
             gaps = CommandGaps(probe, split=mode == "lockstep")
             pub = probe.node.create_publisher(JointTrajectory, "joint_trajectory", qos.JOINT_TRAJECTORY)
+            client = ActionClient(probe.node, FollowJointTrajectory, "/cea_arm_controller/follow_joint_trajectory")
             ctl = group.start("cea_arm_control", "controller", [])
             group.start("cea_arm_sim", "sim", ["--ros-args", "-p", f"mode:={mode}"])
             deadline = time.monotonic() + 90.0
             while time.monotonic() < deadline and (len(gaps.stamps) < 2000 or pub.get_subscription_count() < 1):
                 time.sleep(0.05)
                 gaps.drain()
-            if len(gaps.stamps) < 2000:
-                raise RuntimeError(f"{mode}: the loop did not start within 90 s")
+            if len(gaps.stamps) < 2000 or not client.wait_for_server(timeout_sec=10.0):
+                raise RuntimeError(f"{mode}: the loop or the action did not start within 90 s")
             k = 0
             for _ in range(repeats):
                 gap, p99, n, split = watch(probe, gaps, window)
@@ -151,6 +184,13 @@ def run_mode(mode: str, messages: dict, window: float, repeats: int) -> dict:
                     gap, p99, n, split = watch(probe, gaps, window)
                     built = [float(ms) for count, ms in ACCEPTED.findall(ctl.log_text()) if int(count) == n_points]
                     rows[n_points].append((gap, p99, n, built[-1] if built else None, split))
+                for n_points, goal in goals.items():
+                    sender = send_goal_niced(client, goal[k % 2])
+                    k += 1
+                    gap, p99, n, split = watch(probe, gaps, window)
+                    sender.join()
+                    built = [float(ms) for count, ms in GOAL_ACCEPTED.findall(ctl.log_text()) if int(count) == n_points]
+                    rows[-n_points].append((gap, p99, n, built[-1] if built else None, split))
         finally:
             probe.close()
     return rows
@@ -178,27 +218,35 @@ def main(argv=None) -> int:
     # Two of each size, alternating the direction: each starts where the previous one ended.
     messages = {n: (trajectory_bytes(params.joint_names, sc.q_di, sc.q_df, n, args.duration),
                     trajectory_bytes(params.joint_names, sc.q_df, sc.q_di, n, args.duration)) for n in SIZES}
+    goals = {n: tuple(FollowJointTrajectory.Goal(trajectory=trajectory_message(params.joint_names, a, b, n, args.duration))
+                      for a, b in ((sc.q_di, sc.q_df), (sc.q_df, sc.q_di))) for n in SIZES}
     print(f"trajectories serialized in {time.monotonic() - t0:.1f} s: "
           + ", ".join(f"{n} points {len(m[0]) / 1e6:.2f} MB" for n, m in messages.items()))
     modes = ("realtime", "lockstep") if args.mode == "both" else (args.mode,)
     failed = False
     for mode in modes:
-        rows = run_mode(mode, messages, args.window, args.repeats)
+        rows = run_mode(mode, messages, goals, args.window, args.repeats)
         base_rounds = [r[0] for r in rows[0]]
         base = float(np.median(base_rounds))
         print(f"{mode}: no trajectory arriving: largest effort_commands gap, median of {args.repeats} windows of "
               f"{args.window:g} s: {base * 1e3:.2f} ms (rounds: {', '.join(f'{g * 1e3:.1f}' for g in base_rounds)} ms; "
               f"p99 {np.median([r[1] for r in rows[0]]) * 1e3:.2f} ms){_split(mode, rows[0])}")
-        for n_points in messages:
-            rounds = rows[n_points]
+        for key in (*messages, *(-n for n in goals)):
+            rounds = rows[key]
             gap = float(np.median([r[0] for r in rounds]))
             ratio = gap / base
             failed |= not ratio <= GOAL
             built = [r[3] for r in rounds if r[3] is not None]
             took = (f"read, checked and built in {np.median(built):.1f} ms (median)" if built
                     else "no 'accepted' line")
-            print(f"{mode}: {n_points:6d} points arriving: largest gap {gap * 1e3:7.2f} ms, ratio {ratio:5.2f}x "
-                  f"(goal <= {GOAL}x) (rounds: {', '.join(f'{r[0] * 1e3:.1f}' for r in rounds)} ms), "
+            how = "topic " if key > 0 else "action"
+            vs_topic = ""
+            if key < 0:
+                topic_gap = float(np.median([r[0] for r in rows[-key]]))
+                failed |= not gap <= GOAL * topic_gap
+                vs_topic = f", action / topic {gap / topic_gap:4.2f}x (goal <= {GOAL}x)"
+            print(f"{mode}: {abs(key):6d} points arriving ({how}): largest gap {gap * 1e3:7.2f} ms, ratio {ratio:5.2f}x "
+                  f"(goal <= {GOAL}x){vs_topic} (rounds: {', '.join(f'{r[0] * 1e3:.1f}' for r in rounds)} ms), "
                   f"p99 {np.median([r[1] for r in rounds]) * 1e3:.2f} ms; controller: {took}{_split(mode, rounds)}")
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 1 if failed else 0

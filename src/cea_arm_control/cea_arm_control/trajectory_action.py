@@ -25,6 +25,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.task import Future
 
+from cea_arm_ros import qos
 from cea_arm_ros.messages import time_from_ns, to_ns
 from cea_arm_ros.parameters import Param
 from cea_arm_ros.trajectory_goal import TrajectoryGoalServer
@@ -180,7 +181,7 @@ class ActiveGoal:
 def _violation(kind: str, row: int, joint: str, value: float, tolerance: float, t_ns: int, end_ns: int) -> str:
     unit = "rad" if row == 0 else "rad/s"
     what = "position error q_d - q" if row == 0 else "velocity error qdot_d - qdot"
-    return (f"{kind} tolerance violated on {joint}: {what} {value:+.6f} {unit}, tolerance {tolerance:g} {unit}, "
+    return (f"{kind} tolerance violated on {joint}: {what} {value:+.6g} {unit}, tolerance {tolerance:.6g} {unit}, "
             f"at t = {t_ns * 1e-9:.6f} s (trajectory end {end_ns * 1e-9:.6f} s); the arm holds its position")
 
 
@@ -200,7 +201,9 @@ class TrajectoryAction:
         self.executor = SingleThreadedExecutor(context=side_node.context)
         self.server = TrajectoryGoalServer(
             side_node, FollowJointTrajectory, self.name, max_points=controller.max_trajectory_points,
-            goal_callback=self._on_goal, cancel_callback=self._on_cancel, execute_callback=self._execute)
+            goal_callback=self._on_goal, cancel_callback=self._on_cancel, execute_callback=self._execute,
+            goal_service_qos_profile=qos.ACTION_REQUESTS, result_service_qos_profile=qos.ACTION_REQUESTS,
+            cancel_service_qos_profile=qos.ACTION_REQUESTS)
         side_node.create_timer(1.0 / values["action_monitor_rate"], self._monitor,
                                clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.executor.add_node(side_node)
@@ -306,13 +309,16 @@ class TrajectoryAction:
         finally:
             self._live.pop(key, None)
         status, code, text = goal.outcome
+        line = f"goal {name} {status} ({CODE_NAMES[code]}): {text}"
         if status == SUCCEEDED:
+            self.logger.info(line)
             goal_handle.succeed()
         elif status == CANCELED:
+            self.logger.info(line)
             goal_handle.canceled()
         else:
+            self.logger.warning(line)
             goal_handle.abort()
-        (self.logger.info if status != ABORTED else self.logger.warning)(f"goal {name} {status} ({CODE_NAMES[code]}): {text}")
         return Result(error_code=code, error_string=text)
 
     def _monitor(self) -> None:

@@ -46,6 +46,12 @@ volatile (what ``create_publisher(type, topic, 10)`` gives).
   default heartbeat period is 3 s): the history must outlast a reader's stall (the
   measurements, and why a deep history costs nothing more when a reader is SIGKILLed:
   src/cea_arm_bag/doc/recorder.md, "Losses"; bench/bench_recorder.py, bench_dead_reader.py).
+* ``ACTION_REQUESTS``: the request readers of the controller's ``follow_joint_trajectory``
+  action server (send_goal, cancel_goal, get_result): rclpy's services default (reliable,
+  volatile) with depth 1000 instead of 10, so that goals (and their clients' result
+  requests) arriving faster than the server takes them (100 goals/s) wait instead of being
+  pushed out of a keep-last queue, never answered. A client's own profile does not matter
+  (reliable, volatile: compatible).
 * ``CLOCK``: ``/clock``, best effort, depth 1 (rclcpp's ClockQoS, what rclpy's
   TimeSource subscribes with).
 
@@ -57,7 +63,7 @@ from __future__ import annotations
 
 import copy
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_services_default
 
 #: Writer history of the 1 kHz reliable streams a recorder must get whole (see above).
 RECORDED_HISTORY = 5000
@@ -90,6 +96,9 @@ CONTROLLER_STATE = QoSProfile(depth=10)
 #: /tf and /tf_static as tf2_ros's broadcasters offer them (what every TF listener asks for).
 TF = QoSProfile(depth=100)
 TF_STATIC = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The action server's request readers (see above).
+ACTION_REQUESTS = copy.copy(qos_profile_services_default)
+ACTION_REQUESTS.depth = 1000
 
 
 def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:
