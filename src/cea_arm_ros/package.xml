@@ -15,11 +15,12 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
   <!-- cea_arm_ros.testing is the pytest plugin of the workspace's tests -->
   <exec_depend>python3-pytest</exec_depend>
 
   <test_depend>std_msgs</test_depend>
-  <test_depend>trajectory_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
