@@ -231,8 +231,13 @@ class TrajectoryAction:
             self.logger.error(f"follow_joint_trajectory executor stopped: {type(err).__name__}: {err}")
 
     def close(self) -> None:
+        """Stop the action thread and destroy the server: rclpy's destroy_node leaves an action
+        server's endpoints, so without this its clients see it ready until the participant's lease
+        ends (20 s) and send goals nobody answers."""
         self.executor.shutdown(timeout_sec=1.0)
         self._thread.join(timeout=2.0)
+        if not self._thread.is_alive():
+            self.server.destroy()
 
     # --- goals (the action thread) ----------------------------------------------------------
 
