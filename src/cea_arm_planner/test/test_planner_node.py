@@ -327,14 +327,20 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     """Sim (lockstep, starting at q_i) + controller + planner (through the controller's action): the
     report's line, then q_f; each goal accepted, then its result 'succeeded' (the controller's default
     tolerances). With a path tolerance on joint 2 set in the controller far below its tracking error, the
-    next move is accepted, then aborted: the status relays the controller's code and string."""
+    next move is accepted, then aborted: the status relays the controller's code and string. A controller
+    that stops (SIGINT) with a goal running takes its action server out of the graph: the running goal
+    is answered 'lost' and the next goal 'no_controller', each after controller_wait (not sent to a
+    server that is gone)."""
+    import os
+    import signal
+
     from rclpy.parameter_client import AsyncParameterClient
     from diagnostic_msgs.msg import DiagnosticStatus
     from sensor_msgs.msg import JointState
 
     q_i = "[" + ", ".join(repr(float(v)) for v in Q_I) + "]"
-    processes.start("cea_arm_control", "controller")
-    _start_planner(processes, controller="cea_arm_controller")
+    controller = processes.start("cea_arm_control", "controller")
+    _start_planner(processes, "-p", "controller_wait:=3.0", controller="cea_arm_controller")
     probe = ArmProbe(ros_node, None, serve=False)  # the simulator publishes the state
     states = []
     ros_node.node.create_subscription(JointState, "joint_states", states.append, qos.with_depth(qos.JOINT_STATES, 100))
@@ -383,6 +389,16 @@ def test_with_simulator_and_controller_both_goals_are_executed_and_end_where_ask
     assert outcome.level == DiagnosticStatus.ERROR and values["error_code"] == "PATH_TOLERANCE_VIOLATED"
     assert values["error_string"].startswith("path tolerance violated on joint2: position error q_d - q ")
     assert outcome.message == f"aborted: PATH_TOLERANCE_VIOLATED: {values['error_string']}"
+
+    assert ros_node.set_parameter(client, "constraints.joint2.trajectory", 0.0).successful
+    running = probe.joint_goal(Q_F, 10.0)
+    assert running.level == DiagnosticStatus.OK, running.message
+    os.killpg(controller.popen.pid, signal.SIGINT)
+    assert controller.popen.wait(timeout=30) == 0
+    outcome = probe.result_of(running)
+    assert outcome.level == DiagnosticStatus.ERROR and status_values(outcome)["result"] == "lost", outcome.message
+    status = probe.joint_goal(Q_INSIDE, 1.0)
+    assert status_values(status)["refusal"] == "no_controller", status.message
 
 
 @pytest.mark.timeout(90)
