@@ -21,6 +21,8 @@
   <exec_depend>python3-pytest</exec_depend>
 
   <test_depend>std_msgs</test_depend>
+  <test_depend>control_msgs</test_depend>
+  <test_depend>unique_identifier_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

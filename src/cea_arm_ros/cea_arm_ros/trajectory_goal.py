@@ -88,16 +88,16 @@ class _MessageType:
         return ptr
 
 
-def _rmw_serialize():
-    """rmw_serialize of the rmw in use: rmw_implementation's (a ROS install), or the one rmw
-    rclpy was linked with (the PyPI wheels: rmw_fastrtps_cpp)."""
+def _rmw_function(symbol: str):
+    """``symbol`` (rmw_serialize, rmw_deserialize) of the rmw in use: rmw_implementation's (a
+    ROS install), or the one rmw rclpy was linked with (the PyPI wheels: rmw_fastrtps_cpp)."""
     errors = []
     for name in ("librmw_implementation.so", "librmw_fastrtps_cpp.so", "librmw_cyclonedds_cpp.so"):
         try:
-            return _loaded_library(name).rmw_serialize
+            return getattr(_loaded_library(name), symbol)
         except (OSError, AttributeError) as err:
             errors.append(f"{name}: {err}")
-    raise OSError("no loaded rmw library provides rmw_serialize: " + "; ".join(errors))
+    raise OSError(f"no loaded rmw library provides {symbol}: " + "; ".join(errors))
 
 
 def _size_at(ptr: int, offset: int) -> int:
@@ -121,7 +121,10 @@ class GoalTaker:
         self._send = rcl_action.rcl_action_send_goal_response
         self._send.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
         self._send.restype = ctypes.c_int
-        self._serialize = _rmw_serialize()
+        self._serialize = _rmw_function("rmw_serialize")
+        self._deserialize = _rmw_function("rmw_deserialize")
+        self._deserialize.argtypes = [ctypes.POINTER(_Uint8Array), ctypes.c_void_p, ctypes.c_void_p]
+        self._deserialize.restype = ctypes.c_int
         self._serialize.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Uint8Array)]
         self._serialize.restype = ctypes.c_int
         rcutils = _loaded_library("librcutils.so")
@@ -164,17 +167,37 @@ class GoalTaker:
             if ret != 0:
                 self._reset_error()
                 raise RuntimeError(f"rcl_action_take_goal_request failed (rcl_ret_t {ret})")
-            n_points = _size_at(ptr, _POINTS_SIZE_OFFSET)
-            data = self._serialized_trajectory(ptr) if n_points <= max_points else None
-            points_size = ctypes.c_size_t.from_address(ptr + _POINTS_SIZE_OFFSET)
-            points_size.value = 0  # converted without its points, restored for destroy
-            try:
-                request = self.request.to_py(ptr)
-            finally:
-                points_size.value = n_points
+            return header, self._taken(ptr, max_points)
         finally:
             self.request.destroy(ptr)  # frees every point: a ctypes call, the GIL released
-        return header, TakenGoal(request.goal, request.goal_id, n_points, data)
+
+    def decode(self, data, max_points: int) -> TakenGoal:
+        """The ``TakenGoal`` of a serialized goal request ``data`` (bytes): what ``take`` gives
+        for it, by the same steps after rmw's deserialization (for tests and benchmarks)."""
+        view = np.frombuffer(data, dtype=np.uint8)  # no copy: read in place by rmw
+        array = _Uint8Array(view.ctypes.data, view.size, view.size, self._allocator)
+        ptr = self.request.create()
+        try:
+            ret = self._deserialize(ctypes.byref(array), self.request.type_support, ptr)
+            if ret != 0:
+                self._reset_error()
+                raise RuntimeError(f"rmw_deserialize of a goal request failed (rmw_ret_t {ret})")
+            return self._taken(ptr, max_points)
+        finally:
+            self.request.destroy(ptr)
+
+    def _taken(self, ptr: int, max_points: int) -> TakenGoal:
+        """The C request at ``ptr`` as a TakenGoal: its trajectory serialized (unless it has more
+        than ``max_points`` points), the rest converted to Python without the points."""
+        n_points = _size_at(ptr, _POINTS_SIZE_OFFSET)
+        data = self._serialized_trajectory(ptr) if n_points <= max_points else None
+        points_size = ctypes.c_size_t.from_address(ptr + _POINTS_SIZE_OFFSET)
+        points_size.value = 0  # converted without its points, restored for destroy
+        try:
+            request = self.request.to_py(ptr)
+        finally:
+            points_size.value = n_points
+        return TakenGoal(request.goal, request.goal_id, n_points, data)
 
     def _serialized_trajectory(self, ptr: int) -> np.ndarray:
         array = _Uint8Array()
