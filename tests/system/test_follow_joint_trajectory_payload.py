@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from action_client import ABORTED, assert_held, quintic_goal, start  # noqa: E402
+from action_client import ABORTED, SUCCEEDED, assert_held, quintic_goal, start  # noqa: E402
 
 from cea_arm_model import gravity_torque, load_params  # noqa: E402
 from cea_arm_model.params import with_payload  # noqa: E402
@@ -88,3 +88,34 @@ def test_goal_tolerance_violated_by_an_unmodelled_payload(loaded_arm):
     arm.spin_until(lambda: max(arm.errors) > t_ns + 1_500_000_000, 60.0)
     t_last = max(t for t in arm.errors if t in arm.states)
     np.testing.assert_allclose(arm.errors[t_last][0], static_offset(arm.states[t_last][0]), rtol=0, atol=1e-5)
+
+
+@pytest.mark.slow
+def test_default_tolerances_come_from_the_constraints_parameters(loaded_arm):
+    """constraints.<joint>.trajectory set at run time is the path tolerance of a goal that gives
+    none (aborted, the tolerance reported is the parameter's), and a goal's -1 erases it
+    (the same motion succeeds)."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    arm = loaded_arm
+    tol = 0.5 * np.abs(static_offset(REPORT.q_df)).max()
+    client = arm.tn.node.create_client(SetParameters, "/cea_arm_controller/set_parameters")
+    assert client.wait_for_service(timeout_sec=20.0)
+
+    def set_all(value):
+        request = SetParameters.Request(parameters=[Parameter(f"constraints.joint{k}.trajectory", value=value)
+                                                    .to_parameter_msg() for k in range(1, 7)])
+        future = client.call_async(request)
+        assert arm.spin_until(future.done, 20.0)
+        assert all(r.successful for r in future.result().results), future.result()
+
+    set_all(tol)
+    try:
+        status, result, _ = arm.run(quintic_goal(arm, REPORT.q_di, 1.0))
+        assert (status, result.error_code) == (ABORTED, arm.FJT.Result.PATH_TOLERANCE_VIOLATED), result
+        assert reported(arm, result)[2] == pytest.approx(tol, rel=1e-5)
+        status, result, _ = arm.run(quintic_goal(arm, REPORT.q_df, 1.0, path=-1.0))
+        assert status == SUCCEEDED, result
+    finally:
+        set_all(0.0)

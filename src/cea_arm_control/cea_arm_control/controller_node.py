@@ -36,6 +36,10 @@ per-point Python objects (``cea_arm_ros.trajectory_cdr``) and validates it
 the loop builds each segment from its two points when it reaches it. So however long a
 trajectory (up to ``max_trajectory_points`` / ``max_trajectory_bytes``, beyond which it is
 refused), the executor's thread keeps answering ``joint_states``.
+
+``~/follow_joint_trajectory`` (control_msgs FollowJointTrajectory, JTC's action) is served on
+the intake node by a thread of its own (``trajectory_action``): its goals take the same path
+(``_read_trajectory``, ``_queue``), and each update checks the active goal's tolerances.
 """
 
 from __future__ import annotations
