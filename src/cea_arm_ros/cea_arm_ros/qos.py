@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import copy
 
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_services_default
 
 #: Writer history of the 1 kHz reliable streams a recorder must get whole (5 s at 1 kHz): a
 #: reliable keep-last writer repairs a reader only from its history, and a Fast DDS reader asks
@@ -71,6 +71,12 @@ CONTROLLER_STATE = QoSProfile(depth=10)
 #: /tf and /tf_static as tf2_ros's broadcasters offer them (what every TF listener asks for).
 TF = QoSProfile(depth=100)
 TF_STATIC = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The request readers of the controller's follow_joint_trajectory action server (send_goal,
+#: cancel_goal, get_result): rclpy's services default with depth 1000, not 10, so that goals
+#: and result requests arriving faster than the server takes them (100 goals/s) wait instead of
+#: being pushed out of a keep-last queue unanswered. Any reliable, volatile client matches.
+ACTION_REQUESTS = copy.copy(qos_profile_services_default)
+ACTION_REQUESTS.depth = 1000
 
 
 def with_depth(profile: QoSProfile, depth: int) -> QoSProfile:
