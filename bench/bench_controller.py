@@ -44,7 +44,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from cea_arm_control.pd_gravity_law import make_law
 from cea_arm_control.trajectory_sampler import DesiredState, TrajectorySampler, validate_trajectory
 from cea_arm_model import load_params, quintic
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment
 from cea_arm_ros.testing import TestNode
 

@@ -24,7 +24,7 @@ import numpy as np
 from cea_arm_control.controller_node import SWITCH_INTERVAL
 from cea_arm_control.trajectory_sampler import validate_arrays
 from cea_arm_model import load_params
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros.trajectory_cdr import decode_joint_trajectory
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -12,13 +12,13 @@ import numpy as np
 
 from cea_arm_model import gravity_torque, load_params
 from cea_arm_model.simulation import ArmSimulation
-from cea_arm_sim.sim_node import report_q_di
+from cea_arm_sim.sim_node import ready_positions
 
 
 def main():
     sim_seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 2.0
     params = load_params()
-    sim = ArmSimulation(params, 1e-4, 1000.0, report_q_di())
+    sim = ArmSimulation(params, 1e-4, 1000.0, ready_positions(params))
     tau = gravity_torque(params, sim.q)
     for _ in range(20):                      # warm-up (JIT compilation, caches)
         sim.advance(tau)

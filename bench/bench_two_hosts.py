@@ -39,7 +39,7 @@ from cea_arm_control.gains_files import designed_gains
 from cea_arm_model import gravity_torque, load_params, quintic
 from cea_arm_model.constants import TRACKING_TOLERANCE
 from cea_arm_model.control_law import pd_gravity_torque
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_model.simulation import ArmSimulation
 from cea_arm_ros.netns import TwoHosts, unavailable_reason
 from cea_arm_ros.processes import ProcessGroup, acquire_domain_id, resolve_executable, ros_environment

@@ -22,6 +22,7 @@
   <!-- exec_depend without a rosdep key: mcap (PyPI mcap; see README.md) -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>cea_arm_report</test_depend>
   <test_depend>diagnostic_msgs</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>trajectory_msgs</test_depend>

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>cea_arm_model</exec_depend>
+  <exec_depend>cea_arm_report</exec_depend>
   <exec_depend>cea_arm_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>

@@ -3,14 +3,16 @@
 <package format="3">
   <name>cea_arm_model</name>
   <version>0.1.0</version>
-  <description>The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, gain design and the reproduction of the tutorial report. Pure numpy/scipy, no ROS import.</description>
+  <description>The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, control laws, gain design and the simulator's core. Pure numpy/scipy/numba, no ROS import.</description>
   <maintainer email="cea-arm-dev@example.com">cea-arm developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <!-- The old command names `reproduce` and `beyond` (moved_commands.py) forward to
+       cea_arm_report, imported only when they run: no exec_depend, since cea_arm_report
+       depends on this package. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_index_python</test_depend>

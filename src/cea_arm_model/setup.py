@@ -19,13 +19,14 @@ setup(
     zip_safe=True,
     maintainer="cea-arm developers",
     maintainer_email="cea-arm-dev@example.com",
-    description="The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, gain design and the reproduction of the tutorial report. Pure numpy/scipy, no ROS import.",
+    description="The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics, trajectories, control laws, gain design and the simulator's core. Pure numpy/scipy/numba, no ROS import.",
     license="Apache-2.0",
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "beyond = cea_arm_model.beyond:main",
-            "reproduce = cea_arm_model.reproduce:main",
+            # moved to cea_arm_report; the old names forward there with a deprecation line
+            "beyond = cea_arm_model.moved_commands:beyond",
+            "reproduce = cea_arm_model.moved_commands:reproduce",
             "urdf = cea_arm_model.urdf:main",
         ],
     },

@@ -19,6 +19,7 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>cea_arm_report</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>cea_arm_sim</test_depend>
 

@@ -44,7 +44,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cea_arm_control.names import NODE_NAME as CONTROLLER, trajectory_reader
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
 from cea_arm_ros.polled import passive_subscription, take_newest

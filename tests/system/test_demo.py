@@ -2,7 +2,7 @@
 
 The bag is read here with the ``rosbags`` library, independently of the demo's own
 reader (``mcap`` + rclpy); the numbers come from the report's scenario
-(cea_arm_model.scenario), the model (forward kinematics, torque limits) and identities.
+(cea_arm_report.scenario), the model (forward kinematics, torque limits) and identities.
 """
 
 import json
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cea_arm_model import link_frames, load_params, quintic, tool_position
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 
 PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (src/cea_arm_bringup/doc/demo.md)
 

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cea_arm_model import load_params
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, seconds_to_ns, time_from_ns, to_seconds
 

@@ -53,6 +53,10 @@ PLUGIN_MARKERS = {"timeout": "pytest_timeout", "flaky": "pytest_rerunfailures"}
 # (package, import) that the package's code imports inside the one function that needs
 # it, for its tests and benchmarks only: a test_depend is enough.
 TEST_ONLY_IMPORTS = {("cea_arm_model", "pinocchio")}
+# (package, import) of an old command name forwarding, inside the function that runs it, to the
+# package the command moved to, which depends on this one: declaring it would be a cycle. The
+# package.xml says so in a comment naming the import.
+FORWARDED_COMMANDS = {("cea_arm_model", "cea_arm_report")}
 # ROS 2 Jazzy packages that a Jazzy install has and this repository's PyPI set-up does not
 # (so neither its ament index nor src/ knows them): declared by name all the same, as
 # rosdep keys. cea_arm_bringup's launch file is read by launch_xml/launch_ros and may start
@@ -140,6 +144,10 @@ def manifest_problems(package_dir: Path, packages: frozenset, fixtures: frozense
             else:
                 problems.append(f"{where} has no rosdep key in ROSDEP_KEYS of {Path(__file__).name} "
                                 f"and is not a ROS package: add its key there, then declare it in {manifest}")
+                continue
+            if part == "code" and (pkg.name, module) in FORWARDED_COMMANDS:
+                if module not in text:
+                    problems.append(f"{where} forwards an old command name; {manifest} must say so in a comment")
                 continue
             test_ok = part == "test" or (pkg.name, module) in TEST_ONLY_IMPORTS
             kinds = ("exec", "test") if test_ok else ("exec",)

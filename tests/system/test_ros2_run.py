@@ -21,7 +21,7 @@ from sensor_msgs.msg import JointState
 from cea_arm_ros.processes import ProcessGroup, resolve_executable, ros_environment
 
 REPO = Path(__file__).resolve().parents[2]
-PACKAGES = ("cea_arm_model", "cea_arm_ros", "cea_arm_sim", "cea_arm_control", "cea_arm_planner", "cea_arm_bag",
+PACKAGES = ("cea_arm_model", "cea_arm_report", "cea_arm_ros", "cea_arm_sim", "cea_arm_control", "cea_arm_planner", "cea_arm_bag",
             "cea_arm_bringup")
 #: The executables users and launch files start by name (the README's package table lists them).
 EXECUTABLES = {
@@ -30,11 +30,15 @@ EXECUTABLES = {
     "cea_arm_bringup": ("demo",),
     "cea_arm_control": ("controller",),
     "cea_arm_planner": ("planner",),
-    "cea_arm_model": ("reproduce",),
+    "cea_arm_report": ("reproduce", "beyond"),
+    "cea_arm_model": ("reproduce", "beyond"),  # the old names, forwarding to cea_arm_report
 }
 NODES = {("cea_arm_sim", "sim"): "cea_arm_sim", ("cea_arm_bag", "recorder"): "cea_arm_recorder",
          ("cea_arm_control", "controller"): "cea_arm_controller", ("cea_arm_planner", "planner"): "cea_arm_planner"}
-CLIS = (("cea_arm_bag", "bag"), ("cea_arm_model", "reproduce"), ("cea_arm_bringup", "demo"))
+CLIS = (("cea_arm_bag", "bag"), ("cea_arm_report", "reproduce"), ("cea_arm_report", "beyond"), ("cea_arm_bringup", "demo"))
+#: Old command names: they still answer, with one deprecation line naming the new command.
+MOVED_CLIS = {("cea_arm_model", "reproduce"): "ros2 run cea_arm_report reproduce",
+              ("cea_arm_model", "beyond"): "ros2 run cea_arm_report beyond"}
 PYVER = f"python{sys.version_info.major}.{sys.version_info.minor}"
 
 
@@ -107,10 +111,14 @@ def test_every_executable_runs_from_a_fresh_colcon_install(fresh_install, monkey
     env = ros_environment(ros_domain_id, base=run_env)
     helps = {key: subprocess.Popen([str(paths[key]), "--help"], env=env, stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True) for key in CLIS}  # all at once
+    helps.update({key: subprocess.Popen([str(paths[key]), "--help"], env=env, stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE, text=True) for key in MOVED_CLIS})
     for key, proc in helps.items():
         out, err = proc.communicate(timeout=120)
         assert proc.returncode == 0, f"{key} --help exited {proc.returncode}: {err[-2000:]}"
         assert "usage" in out.lower(), f"{key} --help printed no usage:\n{out[:500]}"
+        if key in MOVED_CLIS:
+            assert "deprecated" in err and MOVED_CLIS[key] in err, f"{key}: no deprecation line:\n{err[-500:]}"
 
     # Nodes: all four at once (recording a tiny bag), up in the graph, then SIGINT -> exit 0.
     bag = tmp_path / "tiny.mcap"

@@ -38,7 +38,7 @@ from sensor_msgs.msg import JointState
 
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
 from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, installed_config, read_gains
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts
 from cea_arm_ros.processes import resolve_executable
 

@@ -15,7 +15,7 @@ from bag_helpers import JOINTS, reliable_qos_yaml, run_bag, write_run  # noqa: E
 from cea_arm_bag import BagReader, BagWriter  # noqa: E402
 from cea_arm_bag.animate import FIGSIZE, DPI, frame_times, read_run_view  # noqa: E402
 from cea_arm_model import load_params, tool_position  # noqa: E402
-from cea_arm_model.scenario import load_report_scenario  # noqa: E402
+from cea_arm_report.scenario import load_report_scenario  # noqa: E402
 
 SAMPLE = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
 PARAMS = load_params()

@@ -8,7 +8,7 @@
    null-space joint-limit avoidance.
 
 Angles [rad], positions [m] in the base frame 0, durations [s]. The numbers are those of
-the report's, read from the model's parameter file (``cea_arm_model.scenario``).
+the report's, read from its scenario file (``cea_arm_report.scenario``).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class Scenario:
 
 
 def report_scenario() -> Scenario:
-    """The report's scenario, numbers from ``cea_arm_model.scenario.load_report_scenario``."""
+    """The report's scenario, numbers from ``cea_arm_report.scenario.load_report_scenario``."""
     rep = load_report_scenario()
     end = ", ".join(f"{v:.2f}" for v in rep.line_end)
     return Scenario(

@@ -152,8 +152,11 @@ def _bad_command_lines(tmp_path):
          f"bag info: error: {tmp_path / 'missing.mcap'}: no such file"),
     ]
     for package, exe, argv in (("cea_arm_bag", "bag", ["info", bag]), ("cea_arm_model", "urdf", []),
-                               ("cea_arm_model", "reproduce", []), ("cea_arm_model", "beyond", [])):
+                               ("cea_arm_report", "reproduce", []), ("cea_arm_report", "beyond", [])):
         cases.append((f"{exe} unknown option", package, exe, [*argv, "--bogus"], 2, 2,
+                      "error: unrecognized arguments: --bogus"))
+    for exe in ("reproduce", "beyond"):  # the old names: one deprecation line first
+        cases.append((f"cea_arm_model {exe} unknown option", "cea_arm_model", exe, ["--bogus"], 2, 3,
                       "error: unrecognized arguments: --bogus"))
     return cases
 

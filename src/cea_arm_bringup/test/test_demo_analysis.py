@@ -7,7 +7,7 @@ the model (forward kinematics, torque limits, joint limits).
 import numpy as np
 
 from cea_arm_model import gravity_torque, load_params, tool_position
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_bringup.demo_analysis import RecordedMotion, Run, evaluate
 
 

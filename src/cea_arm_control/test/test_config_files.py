@@ -9,7 +9,7 @@ from cea_arm_control import generate_config
 from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, REPORT_GAINS_FILE, installed_config, read_gains
 from cea_arm_model import CONTROL_PERIOD, load_params
 from cea_arm_model.control_design import design_pd_gains
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 

@@ -1,6 +1,6 @@
 """Closed loop over DDS: simulator (lockstep) + controller, separate processes.
 
-The report's quintic (q_di to q_df, t_f = 0.5 s, from cea_arm_model's report scenario)
+The report's quintic (q_di to q_df, t_f = 0.5 s, from cea_arm_report's scenario)
 is sent as a joint_trajectory sampled every 10 ms with positions, velocities and
 accelerations (quintic interpolation between samples reproduces it exactly). Bounds:
 0.05 rad (the report's criterion) and the joint torque limits tau_max * r_red.
@@ -11,7 +11,7 @@ import pytest
 
 from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, REPORT_GAINS_FILE, installed_config
 from cea_arm_model import load_params, quintic
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 
 ARM = load_params()
 SC = load_report_scenario()

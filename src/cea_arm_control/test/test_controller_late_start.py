@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from cea_arm_model import TRACKING_TOLERANCE, load_params, quintic
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_model.simulation import ArmSimulation
 
 ARM = load_params()

@@ -4,7 +4,7 @@ Simulator (lockstep, a payload the controller does not know: ``payload_mass``,
 ``payload_position``) and controller (``law``) run as separate processes. After the hold
 before the move has settled, the report's quintic (q_di -> q_df in t_f) is sent with a
 non-zero stamp, so it starts at a known state; the same run in-process
-(``cea_arm_model.beyond.scenario_run``: ``simulate_tracking`` with the law on the nominal
+(``cea_arm_report.beyond.scenario_run``: ``simulate_tracking`` with the law on the nominal
 model, the payload on the simulated arm, the simulator's hard stops) from that measured
 state must give the same tracking error and torques at every 1 ms stamp:
 
@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 
 from cea_arm_model import load_params, quintic
-from cea_arm_model.beyond import designed_gains, hold_equilibrium, scenario_run
-from cea_arm_model.params import with_payload
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.beyond import designed_gains, hold_equilibrium, scenario_run
+from cea_arm_model.payload import with_payload
+from cea_arm_report.scenario import load_report_scenario
 
 ARM = load_params()
 SC = load_report_scenario()

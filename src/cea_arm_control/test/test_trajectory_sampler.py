@@ -13,7 +13,7 @@ from cea_arm_control.trajectory_sampler import (
 )
 from cea_arm_model import load_params, quintic
 from cea_arm_model.polynomial import evaluate_polynomial
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 
 ARM = load_params()
 NAMES = list(ARM.joint_names)

@@ -1,5 +1,5 @@
 """The CEA-LIST 6R arm's model: parameters, kinematics, inverse kinematics, dynamics,
-trajectories, gain design and the reproduction of the tutorial report.
+trajectories, control laws, gain design and the simulator's core.
 
 Pure numpy/scipy: nothing here imports ROS. Units SI, angles in radians, ``q`` the
 report's joint coordinate. See ``load_params`` for the parameter conventions.
@@ -9,18 +9,14 @@ from .bounds import BoxBounds, grid_bounds, joint_grid, refine_bounds
 from .cartesian import (
     DEFAULT_ALPHA,
     CartesianPlan,
-    OpenLoopLine,
     line_samples,
     plan_cartesian_line,
-    plan_line_open_loop,
 )
 from .constants import CONTROL_PERIOD, TRACKING_TOLERANCE
 from .control_design import (
     PDGains,
     StabilityReport,
-    TrackingRun,
     design_pd_gains,
-    simulate_tracking,
     stability_report,
 )
 from .dynamics import (
@@ -49,8 +45,8 @@ from .kinematics import (
     velocity_manipulability,
 )
 from .joints import JOINT_NAMES, N_JOINTS, JointOrderError, joint_order, reorder
-from .params import ArmParams, ParamsError, load_params
-from .scenario import ReportScenario, load_report_scenario
+from .params import READY, ArmParams, ParamsError, load_params
+from .payload import with_payload
 from .trajectory import (
     TorqueCheck,
     acceleration_bound,
@@ -61,7 +57,7 @@ from .trajectory import (
 )
 
 __all__ = [
-    "ArmParams", "ParamsError", "load_params",
+    "ArmParams", "ParamsError", "load_params", "READY", "with_payload",
     "JOINT_NAMES", "N_JOINTS", "JointOrderError", "joint_order", "reorder", "CONTROL_PERIOD", "TRACKING_TOLERANCE",
     "mdh_transform", "link_frames", "forward_kinematics", "tool_position", "jacobian", "com_jacobians",
     "rotation_to_axis_angle", "axis_angle_to_rotation", "rotation_to_euler_zxz", "euler_zxz_to_rotation",
@@ -69,8 +65,7 @@ __all__ = [
     "inertia_matrix", "gravity_torque", "inertia_and_gravity", "inverse_dynamics", "coriolis_torque",
     "friction_torque", "forward_dynamics", "rk4_step", "solve_ik_position", "IKResult",
     "quintic", "acceleration_bound", "minimum_time_per_joint", "minimum_time", "TorqueCheck", "check_torques",
-    "line_samples", "plan_line_open_loop", "OpenLoopLine", "plan_cartesian_line", "CartesianPlan", "DEFAULT_ALPHA",
+    "line_samples", "plan_cartesian_line", "CartesianPlan", "DEFAULT_ALPHA",
     "joint_grid", "grid_bounds", "refine_bounds", "BoxBounds",
-    "design_pd_gains", "PDGains", "stability_report", "StabilityReport", "simulate_tracking", "TrackingRun",
-    "load_report_scenario", "ReportScenario",
+    "design_pd_gains", "PDGains", "stability_report", "StabilityReport",
 ]

@@ -12,13 +12,10 @@ end at rest; the duration ``L / V + T_r`` is rounded to the period grid the same
 
 Joint-limit cost (report Q11): ``H(q) = sum_j ((q_j - qbar_j) / (q_max_j - q_min_j))^2``,
 the secondary task ``qdot_0 = -alpha grad H(q)`` projected into the null space of the
-linear Jacobian Jv (3 x 6), with the pseudo-inverse ``J# = Jv^T (Jv Jv^T)^-1``.
+linear Jacobian Jv (3 x 6), with the pseudo-inverse ``J# = Jv^T (Jv Jv^T)^-1``. (The
+report's own open-loop method, J and grad H along the unconstrained IK samples, is
+``cea_arm_report.open_loop``.)
 
-* ``plan_line_open_loop`` reproduces the report: q_d,k by Newton IK at every sample
-  from the previous one (Q9, 1 mm tolerance), then
-  ``qdot_k = J#(q_d,k) xdot_d + (I - J# Jv)(q_d,k) (-alpha grad H(q_d,k))`` integrated
-  open loop (trapezoidal rule) from q_start. Measured on the report's line with
-  alpha = 1: joint 5 still 0.0498 rad past its limit, the path up to 77.9 mm off the line.
 * ``plan_cartesian_line`` evaluates everything at the CURRENT configuration q_k:
   ``qdot_k = J#(q_k) (xdot_d,k + K e_k) + (I - J# Jv)(q_k) (-alpha grad H(q_k))``,
   ``e_k = x_d,k - p_0E(q_k)``, ``q_k+1 = q_k + T_s qdot_k``, then refines q_k+1 with
@@ -45,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import backend, line_kernel
-from .checks import joint_array, vector3
+from .checks import joint_array, positive_number, vector3
 from .inverse_kinematics import (  # limit_margins, workspace_shell: also importable from here
     limit_margins,
     limit_problem,
@@ -67,17 +64,6 @@ DEFAULT_MAX_REFINE_ITER = 20
 
 
 # ----------------------------------------------------------------------------- sampling
-def _positive(value, name: str, *, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name}: expected a number, got {value!r}") from err
-    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        kind = "non-negative" if allow_zero else "positive"
-        raise ValueError(f"{name}: must be a {kind} finite number, got {value!r}")
-    return v
-
-
 def _time_scaling(length: float, speed: float, sample_period: float, ramp_time: float):
     """Arc length s(t_k) [m] and its rate [m/s] on t_k = k T_s, ending at s = length."""
     if length == 0.0:
@@ -108,13 +94,14 @@ def _time_scaling(length: float, speed: float, sample_period: float, ramp_time: 
     return t, s, sdot
 
 
-def _line_profile(x_start, x_goal, speed, sample_period, ramp_time):
-    """Validated (t (M,), x (M, 3), xdot (M, 3), x_start, x_goal) of a straight line."""
+def line_profile(x_start, x_goal, speed, sample_period, ramp_time):
+    """Validated (t (M,), x (M, 3), xdot (M, 3), x_start, x_goal) of a straight line (the
+    samples of ``line_samples`` and their rates [m/s])."""
     xs = vector3(x_start, "x_start")
     xg = vector3(x_goal, "x_goal")
-    speed = _positive(speed, "speed")
-    sample_period = _positive(sample_period, "sample_period")
-    ramp_time = _positive(ramp_time, "ramp_time", allow_zero=True)
+    speed = positive_number(speed, "speed")
+    sample_period = positive_number(sample_period, "sample_period")
+    ramp_time = positive_number(ramp_time, "ramp_time", allow_zero=True)
     length = float(np.linalg.norm(xg - xs))
     t, s, sdot = _time_scaling(length, speed, sample_period, ramp_time)
     if length == 0.0:
@@ -133,7 +120,7 @@ def line_samples(x_start, x_goal, speed: float = 1.0, sample_period: float = 1e-
     rule). ``ramp_time`` [s] > 0 accelerates from rest and decelerates to rest with
     quintic blends. Raises ValueError on NaN, wrong shapes or a non-positive speed/period.
     """
-    t, x, _, _, _ = _line_profile(x_start, x_goal, speed, sample_period, ramp_time)
+    t, x, _, _, _ = line_profile(x_start, x_goal, speed, sample_period, ramp_time)
     return t, x
 
 
@@ -171,93 +158,6 @@ def reachability_problem(params: ArmParams, x_start, x_goal) -> str:
         return (f"line passes {nearest:.4f} m from O_2, inside the unreachable inner ball "
                 f"of radius {inner:.4f} m")
     return ""
-
-
-# ----------------------------------------------------------------------------- open loop (report)
-@dataclass(frozen=True)
-class OpenLoopLine:
-    """The report's Q9-Q11 computation on a line of M samples.
-
-    t (M,) [s]; x_des, xdot_des (M, 3) [m, m/s]; q_ik (M, 6) [rad] Newton IK per sample,
-    no limits (Q9/Q10); q (M, 6) [rad] the open-loop integration with null-space avoidance
-    of gain alpha [rad^2/s] (Q11); qdot (M, 6) [rad/s] the integrated rates; x (M, 3) [m]
-    p_0E(q); path_error (M,) [m] distance of x from the segment; ik_converged: every
-    Newton solve met its tolerance.
-    """
-
-    t: np.ndarray
-    x_des: np.ndarray
-    q_ik: np.ndarray
-    q: np.ndarray
-    qdot: np.ndarray
-    x: np.ndarray
-    path_error: np.ndarray
-    ik_converged: bool
-    xdot_des: np.ndarray
-    alpha: float
-
-    @property
-    def max_path_error(self) -> float:
-        return float(self.path_error.max())
-
-
-def plan_line_open_loop(
-    params: ArmParams,
-    x_start,
-    x_goal,
-    q_start,
-    *,
-    speed: float = 1.0,
-    sample_period: float = 1e-3,
-    alpha: float = 1.0,
-    ik_tol: float = 1e-3,
-) -> OpenLoopLine:
-    """The report's Q11 method (open loop, J and grad H along the unconstrained q_d,k).
-
-    ``ik_tol`` [m] is the Newton tolerance of Q8/Q9 (the report's 1 mm). Returns an
-    ``OpenLoopLine``; it does not check limits or reachability (it reproduces the report).
-    """
-    t, x_des, xdot_des, xs, xg = _line_profile(x_start, x_goal, speed, sample_period, 0.0)
-    q0, _ = joint_array(q_start, "q_start", allow_batch=False)
-    alpha = _positive(alpha, "alpha", allow_zero=True)
-    n = t.shape[0]
-    q_ik = np.empty((n, 6))
-    q = q0[0]
-    converged = True
-    for k in range(n):
-        res = solve_ik_position(params, x_des[k], q, tol=ik_tol)
-        converged &= res.converged
-        q = res.q
-        q_ik[k] = q
-    return _integrate_open_loop(params, t, x_des, xdot_des, q_ik, q0[0], alpha, bool(converged))
-
-
-def open_loop_with_alpha(params: ArmParams, line: OpenLoopLine, alpha: float) -> OpenLoopLine:
-    """``line`` integrated again with the null-space gain ``alpha`` [rad^2/s]: the same
-    IK samples q_ik (they do not depend on alpha), the same start; equal to
-    ``plan_line_open_loop`` with that alpha, without solving the IK again."""
-    alpha = _positive(alpha, "alpha", allow_zero=True)
-    return _integrate_open_loop(params, line.t, line.x_des, line.xdot_des, line.q_ik, line.q[0], alpha,
-                                line.ik_converged)
-
-
-def _integrate_open_loop(params, t, x_des, xdot_des, q_ik, q0, alpha, converged) -> OpenLoopLine:
-    """The report's qdot_k along q_ik (M, 6) integrated by the trapezoidal rule from q0 (6,)."""
-    n = t.shape[0]
-    qdot = np.empty((n, 6))
-    grad = joint_limit_gradient(params, q_ik)
-    for k in range(n):
-        _, jv = position_and_jacobian(params, q_ik[k])
-        pinv = jv.T @ np.linalg.inv(jv @ jv.T)
-        z = -alpha * grad[k]
-        qdot[k] = pinv @ xdot_des[k] + z - pinv @ (jv @ z)
-    q_int = np.empty((n, 6))
-    q_int[0] = q0
-    q_int[1:] = q0 + np.cumsum(0.5 * (qdot[1:] + qdot[:-1]) * np.diff(t)[:, None], axis=0)
-    x = tool_position(params, q_int)
-    return OpenLoopLine(t=t, x_des=x_des, q_ik=q_ik, q=q_int, qdot=qdot, x=x,
-                        path_error=segment_distance(x, x_des[0], x_des[-1]), ik_converged=converged,
-                        xdot_des=xdot_des, alpha=float(alpha))
 
 
 # ----------------------------------------------------------------------------- closed loop
@@ -368,16 +268,16 @@ def plan_cartesian_line(
     q0, _ = joint_array(q_start, "q_start", allow_batch=False)
     q0 = q0[0]
     x_start = tool_position(params, q0)
-    t, x_des, xdot_des, xs, xg = _line_profile(x_start, x_goal, speed, sample_period, ramp_time)
+    t, x_des, xdot_des, xs, xg = line_profile(x_start, x_goal, speed, sample_period, ramp_time)
     sample_period = float(sample_period)
-    alpha = _positive(alpha, "alpha", allow_zero=True)
-    refine_tol = _positive(refine_tol, "refine_tol")
+    alpha = positive_number(alpha, "alpha", allow_zero=True)
+    refine_tol = positive_number(refine_tol, "refine_tol")
     if int(max_refine_iter) != max_refine_iter or max_refine_iter < 0:
         raise ValueError(f"max_refine_iter: must be a non-negative integer, got {max_refine_iter!r}")
     max_refine_iter = int(max_refine_iter)
     if feedback_gain is None:
         feedback_gain = DEFAULT_FEEDBACK_PER_SAMPLE / sample_period
-    feedback_gain = _positive(feedback_gain, "feedback_gain", allow_zero=True)
+    feedback_gain = positive_number(feedback_gain, "feedback_gain", allow_zero=True)
     if feedback_gain * sample_period >= 2.0:
         raise ValueError(f"feedback_gain: K * sample_period must be < 2 for a stable loop, "
                          f"got {feedback_gain * sample_period:.3g}")

@@ -78,3 +78,15 @@ def rotation_matrix(value, name: str = "R") -> np.ndarray:
         raise ValueError(f"{name}: expected shape (3, 3) or (N, 3, 3), got {arr.shape}")
     _check_finite(arr, name)
     return arr
+
+
+def positive_number(value, name: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a finite float > 0 (>= 0 with ``allow_zero``), or ValueError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name}: expected a number, got {value!r}") from err
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        kind = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name}: must be a {kind} finite number, got {value!r}")
+    return v

@@ -6,8 +6,8 @@ PD + gravity, ``Gamma = Kp (q_d - q) + Kd (qdot_d - qdot) + G(q)``:
 Kd [N m s/rad], G(q) [N m] given by the caller (``cea_arm_model.gravity_torque``), the
 result clipped to +-``torque_limit``. It is written with numpy ufuncs only, so it takes
 arrays (6,) or (N, 6) and, compiled, scalars: the controller's per-update kernel
-(``update_kernel``) applies this same function joint by joint. The gain design's tracking
-runs (``control_design.simulate_tracking``) and the controller node both use it.
+(``update_kernel``) applies this same function joint by joint. The closed-loop runs
+(``control_design.law_torque``) and the controller node both use it.
 
 Computed torque, ``Gamma = A(q) (qddot_d + Kp e + Kd edot) + C(q, qdot) + G(q) + Fv qdot``
 with e = q_d - q, edot = qdot_d - qdot: ``computed_torque`` is the reference (A(q) with the

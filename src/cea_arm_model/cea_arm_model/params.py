@@ -16,10 +16,10 @@ Convention notes (see doc/robot.md):
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 import tomllib
+import types
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +28,8 @@ import numpy as np
 from .joints import N_JOINTS
 
 DEFAULT_PARAMS_PATH = Path(__file__).with_name("data") / "cea_arm.toml"
+#: The named configuration the simulator starts from by default (the report's q_di).
+READY = "ready"
 
 _ANGLE_RE = re.compile(r"^\s*(-)?\s*(\d+(?:\.\d*)?)?\s*\*?\s*(pi)?\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
 
@@ -94,6 +96,8 @@ class ArmParams:
     Actuators: rotor_inertia, gear_ratio, viscous_friction [N m s/rad],
       motor_torque_max [N m], torque_limit = motor_torque_max * gear_ratio [N m],
       reflected_inertia = rotor_inertia * gear_ratio^2 [kg m^2], all (6,).
+    configurations: named joint configurations (6,) [rad] of ``[configurations]``, inside
+      the limits (``configuration(name)``; ``READY`` is the simulator's default start).
     """
 
     name: str
@@ -113,6 +117,7 @@ class ArmParams:
     viscous_friction: np.ndarray
     motor_torque_max: np.ndarray
     source: str = ""
+    configurations: types.MappingProxyType = field(default_factory=lambda: types.MappingProxyType({}))
     inertia_com: np.ndarray = field(init=False)
     torque_limit: np.ndarray = field(init=False)
     reflected_inertia: np.ndarray = field(init=False)
@@ -133,6 +138,15 @@ class ArmParams:
     def q_mid(self) -> np.ndarray:
         """Middle of each joint's range, qbar [rad], (6,)."""
         return (self.q_min + self.q_max) / 2.0
+
+    def configuration(self, name: str) -> np.ndarray:
+        """The named configuration ``name`` (6,) [rad] (read-only); ``ParamsError`` naming the
+        names the file has when it has none of that name."""
+        try:
+            return self.configurations[name]
+        except KeyError:
+            raise ParamsError(f"{self.source}: no configuration named {name!r} in [configurations] "
+                              f"(it has {sorted(self.configurations)})") from None
 
     def inertia_com_physical(self) -> np.ndarray:
         """Tensors about G_i (6, 3, 3) made physically valid where the data is not.
@@ -218,45 +232,21 @@ def load_params(path: str | Path | None = None) -> ArmParams:
     sym = p["inertia_origin"] - np.swapaxes(p["inertia_origin"], 1, 2)
     if np.any(np.abs(sym) > 1e-12):
         raise ParamsError("[inertia] inertia_origin: every tensor must be symmetric")
-    return ArmParams(source=str(path), **p)
+    return ArmParams(source=str(path), configurations=_configurations(doc, p["q_min"], p["q_max"]), **p)
 
 
-def with_payload(params: ArmParams, mass: float, position=(0.0, 0.0, 0.0)) -> ArmParams:
-    """The arm carrying a point mass ``mass`` [kg] at ``position`` (3,) [m] in the tool frame E.
+def _configurations(doc: dict, q_min: np.ndarray, q_max: np.ndarray) -> types.MappingProxyType:
+    """``[configurations]`` (optional): name -> read-only (6,) [rad], each inside the limits."""
+    table = doc.get("configurations", {})
+    if not isinstance(table, dict):
+        raise ParamsError("[configurations]: expected a table of name = [6 angles]")
+    out = {}
+    for name in table:
+        q = _array(table, name, (N_JOINTS,), "configurations", angles=True)
+        outside = np.nonzero((q < q_min) | (q > q_max))[0]
+        if outside.size:
+            raise ParamsError(f"[configurations] {name}: joints {[int(j) + 1 for j in outside]} are outside "
+                              f"the joint limits")
+        out[name] = q
+    return types.MappingProxyType(out)
 
-    The point mass becomes part of body 6 (E is fixed to it): body 6's mass becomes
-    m6 + mass, its centre of mass the mass-weighted mean of G_6 and the point, and its tensor
-    about O_6 gains ``mass (|p|^2 I3 - p p^T)`` (parallel axes; p the point in R_6), from which
-    ``ArmParams`` derives the tensor about the new G_6 by Huygens. ``mass`` 0 returns
-    ``params`` itself. Raises ValueError for a negative or non-finite mass or a position that
-    is not 3 finite values.
-    """
-    try:
-        m = float(mass)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"payload mass: expected a number of kg, got {mass!r}") from err
-    if not (math.isfinite(m) and m >= 0.0):
-        raise ValueError(f"payload mass: must be a finite mass >= 0 kg, got {mass!r}")
-    try:
-        p_tool = np.asarray(position, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"payload position: expected 3 numbers [m], got {position!r}") from err
-    if p_tool.shape != (3,):
-        raise ValueError(f"payload position: expected 3 values (x, y, z) [m] in the tool frame, got shape {p_tool.shape}")
-    if not np.all(np.isfinite(p_tool)):
-        raise ValueError(f"payload position: holds NaN or infinite values: {p_tool.tolist()}")
-    if m == 0.0:
-        return params
-    from .kinematics import mdh_transform  # kinematics imports this module
-
-    g_6e = mdh_transform(params.alpha[6], params.d[6], params.theta_offset[6], params.r[6])
-    p = g_6e[:3, :3] @ p_tool + g_6e[:3, 3]  # the point in R_6 [m]
-    mass_all = np.array(params.mass)
-    com = np.array(params.com)
-    inertia = np.array(params.inertia_origin)
-    m6 = mass_all[5]
-    com[5] = (m6 * com[5] + m * p) / (m6 + m)
-    mass_all[5] = m6 + m
-    inertia[5] += m * (p @ p * np.eye(3) - np.outer(p, p))
-    return dataclasses.replace(params, mass=_frozen(mass_all), com=_frozen(com), inertia_origin=_frozen(inertia),
-                               source=f"{params.source} + payload {m:g} kg at {p_tool.tolist()} m (tool frame)")

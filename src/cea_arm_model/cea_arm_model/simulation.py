@@ -97,12 +97,18 @@ class ArmSimulation:
 
     ``params``: the model; ``physics_step`` [s]; ``publish_rate`` [Hz];
     ``torque_limit`` (6,) [N m] (default ``params.torque_limit``, tau_max r_red);
-    ``q_init``, ``qdot_init`` (6,) the initial (and reset) state.
+    ``q_init``, ``qdot_init`` (6,) the initial (and reset) state; ``hard_stops``: stop the
+    joints at ``params.q_min``/``q_max`` (the default, as the simulator node does); False
+    for an arm without stops (the report's model), whose start may lie outside the limits.
     """
 
     def __init__(self, params: ArmParams, physics_step: float, publish_rate: float,
-                 q_init, qdot_init=None, torque_limit=None):
+                 q_init, qdot_init=None, torque_limit=None, hard_stops: bool = True):
         self.params = params
+        self.hard_stops = bool(hard_stops)
+        # Where the stops act: the joint limits, or nowhere (no finite angle is beyond +-inf).
+        self._stop_min = params.q_min if self.hard_stops else np.full(N_JOINTS, -np.inf)
+        self._stop_max = params.q_max if self.hard_stops else np.full(N_JOINTS, np.inf)
         self.physics_step = float(physics_step)
         self.substeps = steps_per_period(self.physics_step, float(publish_rate))
         self.period_ns = int(round(1e9 / float(publish_rate)))
@@ -127,7 +133,7 @@ class ArmSimulation:
     def set_initial_state(self, q_init, qdot_init) -> None:
         q0 = joint_vector(q_init, "initial_positions")
         v0 = joint_vector(qdot_init, "initial_velocities")
-        outside = np.nonzero((q0 < self.params.q_min) | (q0 > self.params.q_max))[0]
+        outside = np.nonzero((q0 < self._stop_min) | (q0 > self._stop_max))[0]
         if outside.size:
             raise ValueError(
                 f"initial_positions: joints {[int(j) + 1 for j in outside]} are outside the joint limits "
@@ -153,7 +159,7 @@ class ArmSimulation:
         rk4_step(self.params, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS), self.physics_step)
         if self._fast is not None:
             self._fast.rk4_period(self._packed, self.q.copy(), self.qdot.copy(), np.zeros(N_JOINTS),
-                                  self.physics_step, 1, self.params.q_min, self.params.q_max,
+                                  self.physics_step, 1, self._stop_min, self._stop_max,
                                   self.in_contact.copy(), self._q_buf, self._qdot_buf, self._contacts)
 
     def reset_step(self) -> None:
@@ -184,7 +190,7 @@ class ArmSimulation:
         tau = np.ascontiguousarray(self.saturate(np.asarray(tau, dtype=float)))
         self.applied = tau
         q, qdot = self.q, self.qdot
-        q_min, q_max = self.params.q_min, self.params.q_max
+        q_min, q_max = self._stop_min, self._stop_max
         in_contact = self.in_contact.copy()
         found = -1
         if self._fast is not None:

@@ -1,5 +1,5 @@
-"""Cartesian straight lines (report Q9-Q11, doc/robot.md item 3): sampling, the report's open-loop
-method, and the closed-loop planner. Numbers come from doc/reference.md; tolerances are a little
+"""Cartesian straight lines (report Q9-Q11, doc/robot.md item 3): sampling and the closed-loop
+planner (the report's open-loop method is tested in cea_arm_report). Numbers come from doc/reference.md; tolerances are a little
 under the last digit doc/reference.md prints unless stated."""
 
 import numpy as np
@@ -9,12 +9,10 @@ from cea_arm_model import (
     CartesianPlan,
     line_samples,
     plan_cartesian_line,
-    plan_line_open_loop,
     tool_position,
 )
 from cea_arm_model.cartesian import (
     limit_margins,
-    open_loop_with_alpha,
     reachability_problem,
     segment_distance,
     workspace_shell,
@@ -31,11 +29,6 @@ PERIOD = 1e-3
 @pytest.fixture(scope="module")
 def report_plan(params):
     return plan_cartesian_line(params, X_GOAL, Q_I)
-
-
-@pytest.fixture(scope="module")
-def open_loop(params):
-    return plan_line_open_loop(params, X_START, X_GOAL, Q_I, alpha=1.0)
 
 
 def test_line_samples_report_line():
@@ -66,34 +59,6 @@ def test_line_samples_ramp_starts_and_ends_at_rest():
     # quintic blend: peak acceleration 1.875 V / T_r; C2 means no jump in acceleration
     assert np.abs(acc).max() == pytest.approx(1.875 / ramp, rel=1e-2)
     assert np.abs(np.diff(acc)).max() < 1.0  # [m/s^2] per sample, smooth
-
-
-def test_q10_unconstrained_joint5_minimum(params, open_loop):
-    assert open_loop.ik_converged
-    assert open_loop.q_ik[:, 4].min() == pytest.approx(-1.9007, abs=0.8e-4)
-    # the IK itself follows the line within its 1 mm tolerance
-    assert np.max(np.linalg.norm(tool_position(params, open_loop.q_ik) - open_loop.x_des, axis=1)) < 1e-3
-
-
-def test_q11_report_open_loop_method(params, open_loop):
-    margins = limit_margins(params, open_loop.q)
-    worst_joint = int(np.argmin(margins.min(axis=0)))
-    assert worst_joint == 4  # joint 5 still leaves its range
-    assert -margins.min() == pytest.approx(0.050, abs=0.8e-3)  # doc/reference.md: 0.050 rad past
-    assert open_loop.max_path_error == pytest.approx(0.078, abs=0.8e-3)  # doc/reference.md: up to 78 mm
-
-
-def test_open_loop_with_alpha_equals_a_fresh_plan(params, open_loop):
-    """Re-integrating the same IK samples with another alpha is the report's method at that alpha."""
-    again = open_loop_with_alpha(params, open_loop, 5.0)
-    fresh = plan_line_open_loop(params, X_START, X_GOAL, Q_I, alpha=5.0)
-    assert again.alpha == fresh.alpha == 5.0
-    for name in ("t", "x_des", "xdot_des", "q_ik", "q", "qdot", "x", "path_error"):
-        np.testing.assert_allclose(getattr(again, name), getattr(fresh, name), rtol=0, atol=1e-12, err_msg=name)
-    same = open_loop_with_alpha(params, open_loop, 1.0)
-    np.testing.assert_allclose(same.q, open_loop.q, rtol=0, atol=1e-12)
-    with pytest.raises(ValueError, match="alpha"):
-        open_loop_with_alpha(params, open_loop, -1.0)
 
 
 def test_closed_loop_report_line_inside_limits_and_on_the_line(params, report_plan):

@@ -1,5 +1,5 @@
-"""Computed torque (reference law, compiled per-update kernel, gain design, closed loop) and a
-payload on the simulated arm (``params.with_payload``).
+"""Computed torque (reference law, compiled per-update kernel, gain design) and a payload on
+the simulated arm (``payload.with_payload``); its closed loop is tested in cea_arm_report.
 
 Expected numbers come from identities (the law with an exact model and zero error is the
 inverse dynamics plus friction; a zero payload is the nominal arm), from independent
@@ -7,38 +7,27 @@ computations (finite differences of the payload point's position for its Jacobia
 matrix exponential for the discrete poles) or from the criteria themselves.
 """
 
-import functools
-
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
 from cea_arm_model import (
     CONTROL_PERIOD,
-    TRACKING_TOLERANCE,
     forward_kinematics,
     gravity_torque,
     inertia_matrix,
     inverse_dynamics,
-    load_report_scenario,
-    quintic,
-    simulate_tracking,
 )
 from cea_arm_model import control_law
 from cea_arm_model.control_design import axis_inertia_range, design_pd_gains
 from cea_arm_model.control_law import computed_torque, computed_torque_kernel, computed_torque_update
-from cea_arm_model.params import with_payload
+from cea_arm_model.payload import with_payload
 from cea_arm_model.testing import check_update_against_reference
 
 
 @pytest.fixture(scope="module")
 def ct_gains(params):
     return design_pd_gains(params, CONTROL_PERIOD, law="computed_torque")
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return load_report_scenario()
 
 
 # ------------------------------------------------------------------------------ payload
@@ -153,44 +142,3 @@ def test_computed_torque_gains_meet_the_design_criteria(params, ct_gains):
 def test_unknown_law_is_refused(params):
     with pytest.raises(ValueError, match=r"law: must be one of \['pd_gravity', 'computed_torque'\], got 'pid'"):
         design_pd_gains(params, CONTROL_PERIOD, law="pid")
-
-
-# ------------------------------------------------------------------------------ closed loop
-def test_default_simulation_is_unchanged_by_the_new_options(params, scenario):
-    """law pd_gravity, plant = params, no hard stops: the defaults, bit for bit."""
-    ref = functools.partial(quintic, scenario.q_di, scenario.q_df, scenario.t_f)
-    kw = dict(t_final=0.1, control_period=CONTROL_PERIOD, physics_step=1e-4)
-    a = simulate_tracking(params, ref, scenario.kp, scenario.kd, **kw)
-    b = simulate_tracking(params, ref, scenario.kp, scenario.kd, law="pd_gravity", plant=params, **kw)
-    np.testing.assert_array_equal(a.q, b.q)
-    np.testing.assert_array_equal(a.tau, b.tau)
-
-
-def test_computed_torque_tracks_the_report_quintic_within_a_tenth_of_the_criterion(params, scenario, ct_gains):
-    """With its own model exact, computed torque leaves only the sampling error: well inside the
-    report's 0.05 rad, and inside the torque limits."""
-    ref = functools.partial(quintic, scenario.q_di, scenario.q_df, scenario.t_f)
-    run = simulate_tracking(params, ref, ct_gains.kp, ct_gains.kd, t_final=scenario.t_f, control_period=CONTROL_PERIOD,
-                            law="computed_torque")
-    assert run.within_error(TRACKING_TOLERANCE / 10), run.summary()
-    assert run.within_torque_limits(), run.summary()
-    assert run.law == "computed_torque"
-
-
-def test_hard_stops_in_the_tracking_run_are_the_simulators(params, scenario):
-    """A hold past joint 1's upper limit (0 rad): the run stops the joint on it and records the contact."""
-    target = np.array(scenario.q_di)
-    target[0] = 0.3
-
-    def hold(t):
-        t = np.atleast_1d(t)
-        z = np.zeros((t.size, 6))
-        return np.broadcast_to(target, (t.size, 6)), z, z
-
-    run = simulate_tracking(params, hold, np.full(6, 2000.0), np.full(6, 200.0), t_final=0.3,
-                            control_period=CONTROL_PERIOD, q0=scenario.q_di, hard_stops=True)
-    assert run.q[:, 0].max() <= params.q_max[0]
-    assert run.contacts and run.contacts[0][0] == 0
-    free = simulate_tracking(params, hold, np.full(6, 2000.0), np.full(6, 200.0), t_final=0.3,
-                             control_period=CONTROL_PERIOD, q0=scenario.q_di)
-    assert free.q[:, 0].max() > params.q_max[0] and not free.contacts

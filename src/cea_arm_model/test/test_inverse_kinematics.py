@@ -1,37 +1,18 @@
 """Inverse-kinematics results say when their q lies outside the joint limits and when the
-target lies outside the shell the tool can reach (doc/robot.md: limits; MDH lengths d3, r4, rE).
+target lies outside the shell the tool can reach (doc/robot.md: limits; MDH lengths d3, r4, rE;
+the report's two cases are tested in cea_arm_report).
 Expected values come from the joint limits and frames of the model, computed here."""
 
 import numpy as np
 import pytest
 
-from cea_arm_model import load_report_scenario, solve_ik_position, tool_position
+from cea_arm_model import READY, solve_ik_position, tool_position
 from cea_arm_model.inverse_kinematics import limit_margins, limit_problem, reach_problem, workspace_shell
 from cea_arm_model.kinematics import link_frames
 
 
-@pytest.fixture(scope="module")
-def scenario():
-    return load_report_scenario()
-
-
 def _outside(params, q):
     return [j for j in range(6) if not params.q_min[j] <= q[j] <= params.q_max[j]]
-
-
-@pytest.mark.parametrize("case", [1, 2])
-@pytest.mark.parametrize("method", ["newton", "gradient", "dls"])
-def test_report_cases_say_whether_the_solution_is_inside_the_limits(params, scenario, case, method):
-    res = solve_ik_position(params, scenario.ik_x_des[case - 1], scenario.ik_q0[case - 1], method=method,
-                            tol=scenario.ik_tol, max_iter=scenario.ik_max_iter, step=scenario.ik_gradient_step)
-    out = _outside(params, res.q)
-    assert res.within_limits == (not out)
-    for j in out:
-        side = "below its lower" if res.q[j] < params.q_min[j] else "above its upper"
-        by = params.q_min[j] - res.q[j] if res.q[j] < params.q_min[j] else res.q[j] - params.q_max[j]
-        assert f"joint {j + 1} = {res.q[j]:.4f} rad {side} limit" in res.outside_limits
-        assert f"(by {by:.4f} rad)" in res.outside_limits
-    assert res.target_reachable and res.outside_reach == ""  # the report's targets are reachable
 
 
 def test_random_configurations(params, rng):
@@ -62,12 +43,12 @@ def test_shell_from_the_frames(params, rng):
 
 @pytest.mark.parametrize("radius_factor, words", [(1.2, "outside the reachable workspace"),
                                                   (0.5, "inside the unreachable inner ball")])
-def test_target_outside_the_shell_is_said(params, scenario, radius_factor, words):
+def test_target_outside_the_shell_is_said(params, radius_factor, words):
     centre, inner, outer = workspace_shell(params)
     direction = np.array([0.6, -0.48, 0.64])  # a unit vector
     radius = outer * radius_factor if radius_factor > 1 else inner * radius_factor
     x = centre + radius * direction
-    res = solve_ik_position(params, x, scenario.ik_q0[0], method="dls", max_iter=50)
+    res = solve_ik_position(params, x, params.configuration(READY), method="dls", max_iter=50)
     assert not res.converged and not res.target_reachable
     assert words in res.outside_reach and f"|x_des - O_2| = {radius:.4f} m" in res.outside_reach
     assert res.outside_reach in res.reason  # the non-convergence says why

@@ -8,8 +8,9 @@ import tomllib
 import numpy as np
 import pytest
 
-from cea_arm_model import ArmParams, ParamsError, load_params
+from cea_arm_model import READY, ArmParams, ParamsError, load_params
 from cea_arm_model.params import DEFAULT_PARAMS_PATH, _angle
+from cea_arm_model.payload import with_payload
 
 
 def _toml_value(v):
@@ -159,3 +160,23 @@ def test_derived_quantities(params):
     assert np.all(np.linalg.eigvalsh(phys) > 0)  # every body physical for Pinocchio
     assert phys[0, 2, 2] == params.inertia_com[0, 2, 2]  # ZZ_1 kept
     np.testing.assert_array_equal(phys[1:], params.inertia_com[1:])
+
+
+def test_named_configurations(tmp_path, packaged):
+    """[configurations]: READY is the report's q_di (doc/robot.md), read-only; an unknown name,
+    a configuration outside the joint limits or of the wrong length is refused naming it."""
+    params = load_params()
+    ready = params.configuration(READY)
+    np.testing.assert_array_equal(ready, [-1.0, 0.0, -1.0, -1.0, -1.0, -1.0])
+    assert np.all((params.q_min <= ready) & (ready <= params.q_max))
+    with pytest.raises(ValueError):
+        ready[0] = 0.0
+    with pytest.raises(ParamsError, match=r"no configuration named 'home' in \[configurations\] \(it has \['ready'\]\)"):
+        params.configuration("home")
+    outside = _edit(packaged, "configurations", "stretched", ["0", "pi/2", "0", "0", "pi", "0"])
+    with pytest.raises(ParamsError, match=r"\[configurations\] stretched: joints \[5\] are outside the joint limits"):
+        load_params(_write(tmp_path, outside))
+    with pytest.raises(ParamsError, match=r"\[configurations\] short: expected shape \(6,\)"):
+        load_params(_write(tmp_path, _edit(packaged, "configurations", "short", [0.0] * 5)))
+    # with_payload keeps them (the arm is the same arm)
+    assert with_payload(params, 2.0).configuration(READY) is ready

@@ -188,3 +188,25 @@ def test_compiled_period_matches_step_by_step_path_bit_for_bit():
         assert np.array_equal(sim.q, reference.q) and np.array_equal(sim.qdot, reference.qdot)
         assert np.array_equal(sim.in_contact, reference.in_contact)
     assert contacts, "the torques must drive some joint into a hard stop"
+
+
+def test_an_arm_without_hard_stops_passes_its_limits():
+    """hard_stops=False (the report's model): the same push that stops joint 2 on its lower limit
+    carries it past, with no contact; a start outside the limits is accepted there and refused
+    where the stops act."""
+    q0 = Q_DI.copy()
+    q0[1] = PARAMS.q_min[1] + 1e-3
+    push = gravity_torque(PARAMS, q0)
+    push[1] = -PARAMS.torque_limit[1]
+    stopped, free = make_sim(q_init=q0), make_sim(q_init=q0, hard_stops=False)
+    contacts = []
+    for _ in range(100):
+        stopped.advance(push)
+        contacts += free.advance(push).contacts
+    assert stopped.q[1] == PARAMS.q_min[1]
+    assert free.q[1] < PARAMS.q_min[1] - 1e-2 and contacts == [] and not free.in_contact.any()
+    past = q0.copy()
+    past[1] = PARAMS.q_min[1] - 0.1
+    assert make_sim(q_init=past, hard_stops=False).q[1] == past[1]
+    with pytest.raises(ValueError, match=r"initial_positions: joints \[2\] are outside the joint limits"):
+        make_sim(q_init=past)

@@ -7,7 +7,7 @@ import pytest
 
 from cea_arm_model import load_params
 from cea_arm_model import TRACKING_TOLERANCE
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_planner.goals import (
     GoalError,
     near_limit_warning,

@@ -14,7 +14,6 @@ from cea_arm_model import (
     load_params,
     minimum_time,
     quintic,
-    simulate_tracking,
 )
 from cea_arm_planner.joint_plan import (
     TORQUE_CHECK_SAMPLES,
@@ -24,6 +23,7 @@ from cea_arm_planner.joint_plan import (
     torque_profile,
     tracking_minimum_time,
 )
+from cea_arm_report.tracking import simulate_tracking
 
 PARAMS = load_params()
 # doc/robot.md / doc/reference.md, Q14 and Q18: mu2, the quintic's end points, its minimum time.

@@ -32,9 +32,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from cea_arm_model import ArmParams, load_params
-from cea_arm_model.params import with_payload
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_model import READY, ArmParams, load_params
+from cea_arm_model.payload import with_payload
 
 from cea_arm_ros import node_main, qos, realtime
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
@@ -56,9 +55,9 @@ THRESHOLDS = (
 )
 
 
-def report_q_di() -> list:
-    """The report's initial configuration q_di [rad], from the model's scenario data."""
-    return [float(v) for v in load_report_scenario().q_di]
+def ready_positions(params: ArmParams) -> list:
+    """The model's named configuration READY [rad] (the report's q_di): the default start."""
+    return [float(v) for v in params.configuration(READY)]
 
 
 def _doubles(values: np.ndarray) -> array.array:
@@ -80,7 +79,7 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
               range=(0.0, 1e9), open_low=True, read_only=True),
         Param("publish_rate", float, 1000.0, "joint_states and /clock rate [Hz]; 1/publish_rate must be a whole "
               "multiple of physics_step", range=(0.0, 1e9), open_low=True, read_only=True),
-        Param("initial_positions", list[float], report_q_di(),
+        Param("initial_positions", list[float], ready_positions(params),
               "initial (and ~/reset) joint positions [rad], joint1..joint6, inside the joint limits"),
         Param("initial_velocities", list[float], [0.0] * 6,
               "initial (and ~/reset) joint velocities [rad/s], joint1..joint6"),
@@ -96,7 +95,7 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
         Param("payload_mass", float, 0.0, "mass [kg] of a point payload at the tool, >= 0 (0: none); part of the "
               "simulated arm only (the controller's model stays nominal), added to body 6 by "
-              "cea_arm_model.params.with_payload", read_only=True, validator=non_negative),
+              "cea_arm_model.payload.with_payload", read_only=True, validator=non_negative),
         Param("payload_position", list[float], [0.0, 0.0, 0.0], "position [m] of the payload in the tool frame E "
               "(x, y, z)", read_only=True, validator=_check_payload_position),
         *threshold_parameters(THRESHOLDS),

@@ -1,6 +1,6 @@
 """The simulator's payload parameters: a point mass at the tool in the simulated arm only.
 
-Expected states come from the model's own RK4 with ``cea_arm_model.params.with_payload``
+Expected states come from the model's own RK4 with ``cea_arm_model.payload.with_payload``
 (an independent path: the node reads the parameters, the test builds the model itself).
 """
 
@@ -8,15 +8,14 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from cea_arm_model import gravity_torque, load_params, rk4_step
-from cea_arm_model.params import with_payload
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_model import READY, gravity_torque, load_params, rk4_step
+from cea_arm_model.payload import with_payload
 from cea_arm_ros import qos
 from cea_arm_ros.messages import time_from_ns, to_ns
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
-Q_DI = load_report_scenario().q_di
+Q_DI = PARAMS.configuration(READY)  # the simulator's default start (the report's q_di)
 MS = 1_000_000
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 

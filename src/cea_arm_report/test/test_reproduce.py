@@ -1,7 +1,7 @@
 """The ``reproduce`` console script: the full Q4-Q20 table and the PNG figures.
 
 Runs the INSTALLED executable once (found like ``ros2 run``: package prefix from the
-ament index, then lib/cea_arm_model/reproduce) into a temporary folder; the values
+ament index, then lib/cea_arm_report/reproduce) into a temporary folder; the values
 checked in its output are doc/reference.md's "correct" column, or recomputed here with the
 model library.
 """
@@ -16,12 +16,14 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix
 
-from cea_arm_model import load_params, load_report_scenario
-from cea_arm_model.cartesian import DEFAULT_ALPHA, limit_margins, plan_cartesian_line, plan_line_open_loop
-from cea_arm_model.control_design import simulate_tracking
+from cea_arm_model import load_params
+from cea_arm_model.cartesian import DEFAULT_ALPHA, limit_margins, plan_cartesian_line
 from cea_arm_model.inverse_kinematics import solve_ik_position
-from cea_arm_model.reproduce import OPEN_LOOP_ALPHAS, Row, coinciding_joints, format_table, parse_table
 from cea_arm_model.trajectory import quintic
+from cea_arm_report.open_loop import plan_line_open_loop
+from cea_arm_report.reproduce import OPEN_LOOP_ALPHAS, Row, coinciding_joints, format_table, parse_table
+from cea_arm_report.scenario import load_report_scenario
+from cea_arm_report.tracking import simulate_tracking
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 EXPECTED_FIGURES = [
@@ -32,7 +34,7 @@ EXPECTED_FIGURES = [
 
 
 def _exe() -> Path:
-    exe = Path(get_package_prefix("cea_arm_model")) / "lib" / "cea_arm_model" / "reproduce"
+    exe = Path(get_package_prefix("cea_arm_report")) / "lib" / "cea_arm_report" / "reproduce"
     assert exe.is_file(), f"console script not installed: {exe}"
     return exe
 
@@ -220,7 +222,7 @@ def test_progress_goes_to_stderr(reproduce_run):
 
 
 def test_bad_fine_grid_refused():
-    proc = subprocess.run([sys.executable, "-m", "cea_arm_model.reproduce", "--fine-grid", "1"],
+    proc = subprocess.run([sys.executable, "-m", "cea_arm_report.reproduce", "--fine-grid", "1"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "--fine-grid" in proc.stderr
 
@@ -268,7 +270,7 @@ def test_unwritable_out_refused_before_the_work(tmp_path, where):
         out = blocker / "figures"
     else:
         out = Path("/proc/self")  # a folder nobody, root included, can create files in
-    proc = subprocess.run([sys.executable, "-m", "cea_arm_model.reproduce", "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "cea_arm_report.reproduce", "--out", str(out)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1
     assert proc.stdout == ""  # nothing computed

@@ -10,8 +10,9 @@ import json
 import numpy as np
 import pytest
 
-from cea_arm_model import CONTROL_PERIOD, load_report_scenario, quintic, simulate_tracking
-from cea_arm_model.beyond import (
+from cea_arm_model import CONTROL_PERIOD, quintic
+from cea_arm_model.payload import with_payload
+from cea_arm_report.beyond import (
     designed_gains,
     format_table,
     hold_equilibrium,
@@ -19,12 +20,7 @@ from cea_arm_model.beyond import (
     scenario_run,
     sweep,
 )
-from cea_arm_model.params import with_payload
-
-
-@pytest.fixture(scope="module")
-def scenario():
-    return load_report_scenario()
+from cea_arm_report.tracking import simulate_tracking
 
 
 @pytest.fixture(scope="module")

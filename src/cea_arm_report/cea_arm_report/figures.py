@@ -11,10 +11,10 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .cartesian import DEFAULT_ALPHA
-from .constants import TRACKING_TOLERANCE
-from .kinematics import link_frames
-from .params import ArmParams
+from cea_arm_model.cartesian import DEFAULT_ALPHA
+from cea_arm_model.constants import TRACKING_TOLERANCE
+from cea_arm_model.kinematics import link_frames
+from cea_arm_model.params import ArmParams
 
 _JOINT_COLOURS = plt.get_cmap("tab10").colors[:6]
 

@@ -1,13 +1,13 @@
 """``beyond``: the report's scenario past the report: computed torque and a payload the controller does not know.
 
-    ros2 run cea_arm_model beyond [--payloads 0 1 2 3 4 5] [--payload-position X Y Z] [--out DIR]
+    ros2 run cea_arm_report beyond [--payloads 0 1 2 3 4 5] [--payload-position X Y Z] [--out DIR]
 
 For each control law (PD + gravity, computed torque; gains ``design_pd_gains`` at the 1 ms
 period, the controller's defaults) and each payload mass [kg] (a point mass at
-``--payload-position`` in the tool frame, ``params.with_payload``), the model's own closed
-loop (``control_design.simulate_tracking``: the law evaluated with the NOMINAL model every
-1 ms and held, the arm WITH the payload integrated by RK4 at 0.1 ms, the simulator's torque
-limits and hard stops) runs the report's Q20 scenario: holding q_di, then the quintic
+``--payload-position`` in the tool frame, ``payload.with_payload``), the model's own closed
+loop (``tracking.simulate_tracking``: the law evaluated with the NOMINAL model every
+1 ms and held, the arm WITH the payload on the simulator's core ``ArmSimulation``, RK4 at
+0.1 ms, with its torque limits and hard stops) runs the report's Q20 scenario: holding q_di, then the quintic
 q_di -> q_df in t_f = 0.5 s, then 0.5 s more holding q_df. The hold before the move is
 the arm at rest where the law's torque balances the payload's weight
 (``hold_equilibrium``): the controller does not know the payload, so the arm sags there
@@ -31,13 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
-from .constants import CONTROL_PERIOD, TRACKING_TOLERANCE
-from .control_design import TrackingRun, design_pd_gains, law_torque, simulate_tracking
-from .control_law import LAWS, check_law
-from .dynamics import gravity_torque
-from .params import ArmParams, load_params, with_payload
+from cea_arm_model.constants import CONTROL_PERIOD, TRACKING_TOLERANCE
+from cea_arm_model.control_design import design_pd_gains, law_torque
+from cea_arm_model.control_law import LAWS, check_law
+from cea_arm_model.dynamics import gravity_torque
+from cea_arm_model.params import ArmParams, load_params
+from cea_arm_model.payload import with_payload
+from cea_arm_model.trajectory import quintic
+
 from .scenario import load_report_scenario
-from .trajectory import quintic
+from .tracking import TrackingRun, simulate_tracking
 
 #: Simulated time [s] after the quintic's end that the sweep keeps watching (the demo's settle).
 SETTLE = 0.5

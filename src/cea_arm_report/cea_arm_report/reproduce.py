@@ -25,19 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .bounds import grid_bounds, refine_bounds
-from .cartesian import (
-    DEFAULT_ALPHA,
-    limit_margins,
-    open_loop_with_alpha,
-    plan_cartesian_line,
-    plan_line_open_loop,
-    segment_distance,
-)
-from .control_design import design_pd_gains, simulate_tracking, stability_report
-from .dynamics import forward_dynamics, gravity_torque, inertia_matrix, inverse_dynamics
-from .inverse_kinematics import solve_ik_position
-from .kinematics import (
+from cea_arm_model.bounds import grid_bounds, refine_bounds
+from cea_arm_model.cartesian import DEFAULT_ALPHA, limit_margins, plan_cartesian_line, segment_distance
+from cea_arm_model.constants import CONTROL_PERIOD, TRACKING_TOLERANCE
+from cea_arm_model.control_design import design_pd_gains, stability_report
+from cea_arm_model.dynamics import forward_dynamics, gravity_torque, inertia_matrix, inverse_dynamics
+from cea_arm_model.inverse_kinematics import solve_ik_position
+from cea_arm_model.kinematics import (
     com_jacobians,
     com_positions_from_frames,
     forward_kinematics,
@@ -47,10 +41,12 @@ from .kinematics import (
     tool_position,
     velocity_manipulability,
 )
-from .constants import CONTROL_PERIOD, TRACKING_TOLERANCE
-from .params import ArmParams, load_params
+from cea_arm_model.params import ArmParams, load_params
+from cea_arm_model.trajectory import check_torques, minimum_time, minimum_time_per_joint, quintic
+
+from .open_loop import open_loop_with_alpha, plan_line_open_loop
 from .scenario import ReportScenario, load_report_scenario
-from .trajectory import check_torques, minimum_time, minimum_time_per_joint, quintic
+from .tracking import simulate_tracking
 
 #: Q11: null-space gains [rad^2/s] of the report's open-loop method beyond its alpha = 1,
 #: to check its claim that a larger alpha pushes the joints past their limits again.
@@ -425,10 +421,10 @@ def write_figures(rep: Reproduction, params: ArmParams, sc: ReportScenario, out_
     import matplotlib
 
     matplotlib.use("Agg")
-    from . import report_figures
+    from . import figures
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    return report_figures.draw_all(rep.data, params, sc, out_dir)
+    return figures.draw_all(rep.data, params, sc, out_dir)
 
 
 def _unwritable(folder: Path) -> str:

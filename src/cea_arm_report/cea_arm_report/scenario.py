@@ -1,5 +1,6 @@
 """The tutorial report's scenarios: the inputs of its questions Q4-Q20, read from the
-``[report.*]`` tables of the packaged parameter file (never re-typed in code).
+``[report.*]`` tables of ``data/report.toml`` (never re-typed in code). The values are
+checked as the arm's parameter file is (``cea_arm_model.params``' readers).
 """
 
 from __future__ import annotations
@@ -9,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .joints import N_JOINTS
-from .params import ParamsError, _array, read_params_file
+from cea_arm_model.joints import N_JOINTS
+from cea_arm_model.params import ParamsError, _array, read_params_file
+
+DEFAULT_SCENARIO_PATH = Path(__file__).with_name("data") / "report.toml"
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,11 +78,11 @@ def _positive(table: dict, key: str, section: str, kind=float):
 
 
 def load_report_scenario(path: str | Path | None = None) -> ReportScenario:
-    """Read the ``[report.*]`` tables of the parameter file (the packaged one by default).
+    """Read the ``[report.*]`` tables of a scenario file (``DEFAULT_SCENARIO_PATH`` by default).
 
     Raises ``ParamsError`` (a ``ValueError``) naming the table, key and problem.
     """
-    path, doc = read_params_file(path)
+    path, doc = read_params_file(DEFAULT_SCENARIO_PATH if path is None else path)
 
     n = (N_JOINTS,)
     conf, ik, line, bounds, quin, ctrl = (
