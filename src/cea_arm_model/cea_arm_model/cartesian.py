@@ -48,7 +48,6 @@ from .inverse_kinematics import (  # limit_margins, workspace_shell: also import
     limit_problem,
     position_and_jacobian,
     reach_problem,
-    solve_ik_position,
     workspace_shell,
 )
 from .kinematics import tool_position

@@ -12,7 +12,6 @@ from cea_arm_model import (
     tool_position,
 )
 from cea_arm_model.cartesian import (
-    limit_margins,
     reachability_problem,
     segment_distance,
     workspace_shell,
