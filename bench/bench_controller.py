@@ -41,8 +41,8 @@ from builtin_interfaces.msg import Duration, Time
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cea_arm_control.pd_gravity_law import make_law
 from cea_arm_control.trajectory_sampler import DesiredState, TrajectorySampler, validate_trajectory
+from cea_arm_model.control_law import make_law
 from cea_arm_model import load_params, quintic
 from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros.processes import ProcessGroup, domain_id_from_environment, ros_environment

@@ -35,7 +35,7 @@ import numpy as np
 from ament_index_python.packages import get_package_share_directory
 
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
-from cea_arm_control.gains_files import designed_gains
+from cea_arm_model.gains import designed_gains
 from cea_arm_model import gravity_torque, load_params, quintic
 from cea_arm_model.constants import TRACKING_TOLERANCE
 from cea_arm_model.control_law import pd_gravity_torque

@@ -9,7 +9,6 @@
 
   <exec_depend>cea_arm_model</exec_depend>
   <exec_depend>cea_arm_ros</exec_depend>
-  <exec_depend>cea_arm_control</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -20,6 +19,8 @@
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>cea_arm_report</test_depend>
+  <!-- the tests start the controller; the planner's code imports no node package -->
+  <test_depend>cea_arm_control</test_depend>
   <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>cea_arm_sim</test_depend>
 

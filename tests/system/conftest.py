@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
-from cea_arm_control.names import trajectory_reader
+from cea_arm_ros.controller_names import trajectory_reader
 from cea_arm_ros.netns import TwoHosts, unavailable_reason
 from cea_arm_ros.processes import ros_environment
 from cea_arm_ros.testing import process_group

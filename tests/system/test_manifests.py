@@ -255,3 +255,27 @@ def test_a_library_without_rosdep_key_needs_the_comment_of_its_kind(tmp_path):
                                comments=["exec_depend without a rosdep key: mcap (PyPI mcap)",
                                          "test_depend without a rosdep key: pytest_rerunfailures"])
     assert manifest_problems(commented, PACKAGES_SEEN, FIXTURES) == []
+
+
+#: The layers of doc/architecture.md: a package's code may use only packages of a lower layer
+#: (the node packages of layer 3 use no other node package; cea_arm_ros and cea_arm_report,
+#: both on layer 2, use neither the other).
+LAYERS = {"cea_arm_model": 1, "cea_arm_ros": 2, "cea_arm_report": 2, "cea_arm_sim": 3, "cea_arm_control": 3,
+          "cea_arm_planner": 3, "cea_arm_bag": 3, "cea_arm_bringup": 4}
+
+
+def test_every_package_has_a_layer():
+    assert sorted(LAYERS) == sorted(p.name for p in PACKAGES), "add the package to LAYERS (and doc/architecture.md)"
+
+
+@pytest.mark.parametrize("package_dir", PACKAGES, ids=[p.name for p in PACKAGES])
+def test_code_uses_only_lower_layers(package_dir):
+    """Every package of src/ that the package's code (not its tests) imports, and every one its
+    package.xml runs with (exec_depend), lies on a lower layer than its own."""
+    pkg = parse_package(str(package_dir / "package.xml"))
+    used = {name for path in sorted((package_dir / pkg.name).rglob("*.py"))
+            for name in uses(path, frozenset(LAYERS), frozenset()) if name in LAYERS}
+    used |= {d.name for d in pkg.exec_depends if d.name in LAYERS}
+    used -= {pkg.name} | {module for name, module in FORWARDED_COMMANDS if name == pkg.name}
+    wrong = sorted(name for name in used if LAYERS[name] >= LAYERS[pkg.name])
+    assert not wrong, f"{pkg.name} (layer {LAYERS[pkg.name]}) uses {wrong}, not below it (doc/architecture.md)"

@@ -37,7 +37,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from cea_arm_bringup.launch_xml import load_launch, stack_launch_file
-from cea_arm_control.gains_files import DESIGNED_GAINS_FILE, installed_config, read_gains
+from cea_arm_model.gains import designed_gains
 from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros.netns import ROBOT_ADDRESS, WORKSTATION_ADDRESS, TwoHosts
 from cea_arm_ros.processes import resolve_executable
@@ -193,7 +193,7 @@ def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
     # the remote controller answer a fraction of the 1 kHz states (8 % in one run), and the
     # gains designed for answering every period then go unstable; what is tested here is the
     # braking and the resumption, not the tracking.
-    kp, kd = read_gains(installed_config(DESIGNED_GAINS_FILE))
+    kp, kd = designed_gains("pd_gravity")
     softer = ["-p", f"kp:={(kp / 16).tolist()}", "-p", f"kd:={(kd / 4).tolist()}"]
     procs = {name: _run_on(hosts, group, host, nodes[name].package, nodes[name].executable,
                            nodes[name].ros_arguments() + (softer if name == "cea_arm_controller" else []), name)

@@ -35,7 +35,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from cea_arm_control.names import trajectory_reader
+from cea_arm_ros.controller_names import trajectory_reader
 
 EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 

@@ -9,7 +9,7 @@
 # /** (every node): what several nodes must share.
 #   kp, kd: the controller's gains [N m/rad], [N m s/rad], joint1..joint6; kp is also the
 #   planner's tracking bound (its parameter of the same name must equal the controller's).
-#   Both nodes default them to the designed gains of share/cea_arm_control/config/controller.yaml
+#   Both nodes default them to the model's designed gains, cea_arm_model's data/designed_gains.toml
 #   (generated from cea_arm_model.control_design.design_pd_gains at the 1 ms period; a test
 #   regenerates it), so the stack runs with one set of gains without repeating them here. To run
 #   the stack with other gains, set kp (and kd) in this section, never in one node's section.

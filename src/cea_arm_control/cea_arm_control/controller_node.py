@@ -62,12 +62,12 @@ from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
 from cea_arm_ros import node_main
+from cea_arm_ros.control_parameters import gain_parameters
+from cea_arm_ros.controller_names import NODE_NAME, TRAJECTORY_INTAKE_SUFFIX
 from cea_arm_ros.diagnostics import ERROR, WARN, Diagnostics, Threshold, threshold_parameters
 from cea_arm_ros.parameters import Param, ParameterSpec, one_of
+from cea_arm_model.control_law import check_limits, make_law
 
-from .gains_files import gain_parameters
-from .names import NODE_NAME, TRAJECTORY_INTAKE_SUFFIX
-from .pd_gravity_law import check_limits, make_law
 from .trajectory_sampler import (
     DesiredState,
     TrajectoryError,

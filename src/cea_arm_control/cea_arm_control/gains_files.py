@@ -1,28 +1,21 @@
 """The controller's params files: where they are installed, how gains are read from them.
 
-``controller.yaml`` holds the gains designed for the 1 ms period
-(``cea_arm_model.control_design.design_pd_gains``, for PD + gravity and for computed
-torque) and ``controller_report_gains.yaml`` the report's gains; both are written by
-``python -m cea_arm_control.generate_config``. The controller's gain parameters
-(``gain_parameters``: ``kp``, ``kd``, ``computed_torque_kp``, ``computed_torque_kd``) take their
-defaults from the installed ``controller.yaml``, so that the default is the design without
-running the design (seconds) at every start; with them comes ``law``, the law the controller
-runs. The planner declares ``kp`` and ``law`` too, with the same defaults, for its tracking bound.
+``controller.yaml`` sets the controller's defaults (the law; its gains are the declared
+defaults, the model's designed gains, ``cea_arm_model.gains``); ``controller_report_gains.yaml``
+holds the report's gains, written by ``python -m cea_arm_control.generate_config``. The gain
+parameters themselves, declared by the controller and the planner, are
+``cea_arm_ros.control_parameters.gain_parameters``.
 """
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 import yaml
 
 from cea_arm_model.checks import joint_vector
-from cea_arm_model.control_law import LAWS
-from cea_arm_ros.parameters import Param, one_of
-
-from .pd_gravity_law import check_gains
 
 PACKAGE = "cea_arm_control"
 DESIGNED_GAINS_FILE = "controller.yaml"
@@ -39,7 +32,7 @@ def installed_config(name: str) -> Path:
 
 
 def read_gains(path: str | Path, prefix: str = "") -> tuple[np.ndarray, np.ndarray]:
-    """(kp (6,), kd (6,)) from a ROS 2 params file written by generate_config; ``prefix``
+    """(kp (6,), kd (6,)) from a ROS 2 params file (e.g. the report's gains); ``prefix``
     "computed_torque_" reads the computed-torque gains.
 
     Raises ValueError naming the file and what is missing.
@@ -55,43 +48,19 @@ def read_gains(path: str | Path, prefix: str = "") -> tuple[np.ndarray, np.ndarr
 
 
 def designed_gains(prefix: str = "") -> tuple[np.ndarray, np.ndarray]:
-    """The default gains: those of the installed controller.yaml (``prefix`` as ``read_gains``)."""
-    return read_gains(installed_config(DESIGNED_GAINS_FILE), prefix)
+    """Deprecated: ``cea_arm_model.gains.designed_gains(law)`` (``prefix`` "computed_torque_"
+    for computed torque)."""
+    from cea_arm_model.gains import designed_gains as model_designed_gains
+
+    warnings.warn("cea_arm_control.gains_files.designed_gains is deprecated: use cea_arm_model.gains.designed_gains",
+                  DeprecationWarning, stacklevel=2)
+    return model_designed_gains("computed_torque" if prefix == "computed_torque_" else "pd_gravity")
 
 
-class GainParameters(NamedTuple):
-    """The controller's gain parameters and its law (see ``gain_parameters``)."""
+def gain_parameters(note: str = ""):
+    """Deprecated: ``cea_arm_ros.control_parameters.gain_parameters``."""
+    from cea_arm_ros.control_parameters import gain_parameters as shared
 
-    kp: Param
-    kd: Param
-    law: Param
-    computed_torque_kp: Param
-    computed_torque_kd: Param
-
-
-def gain_parameters(note: str = "") -> GainParameters:
-    """The ``kp``, ``kd``, ``law``, ``computed_torque_kp`` and ``computed_torque_kd`` parameters of
-    the controller (the planner's tracking bound uses ``kp`` and ``law``), gain defaults
-    ``designed_gains()``; ``note`` ends the descriptions of kp, kd and law."""
-    kp, kd = designed_gains()
-    ct_kp, ct_kd = designed_gains("computed_torque_")
-    return GainParameters(
-            Param("kp", list[float], kp.tolist(),
-                  "Proportional gains Kp, 6 values >= 0 [N m/rad], joint1..joint6. Default: those of "
-                  "share/cea_arm_control/config/controller.yaml, generated from "
-                  "cea_arm_model.control_design.design_pd_gains(params, 1 ms)." + note, validator=check_gains),
-            Param("kd", list[float], kd.tolist(),
-                  "Derivative gains Kd, 6 values >= 0 [N m s/rad], joint1..joint6. Default: the same gain "
-                  "design." + note, validator=check_gains),
-            Param("law", str, "pd_gravity",
-                  "The control law: 'pd_gravity' (the report's Kp e + Kd edot + G(q), gains kp, kd) or "
-                  "'computed_torque' (A(q) (qddot_d + Kp e + Kd edot) + C + G + Fv qdot with the controller's "
-                  "model, gains computed_torque_kp, computed_torque_kd). Read at start-up." + note,
-                  read_only=True, validator=one_of(LAWS)),
-            Param("computed_torque_kp", list[float], ct_kp.tolist(),
-                  "Computed-torque proportional gains, 6 values >= 0 [1/s^2] (they act on accelerations), "
-                  "joint1..joint6; used when law is computed_torque. Default: controller.yaml, from "
-                  "design_pd_gains(params, 1 ms, law='computed_torque').", validator=check_gains),
-            Param("computed_torque_kd", list[float], ct_kd.tolist(),
-                  "Computed-torque derivative gains, 6 values >= 0 [1/s], joint1..joint6; used when law is "
-                  "computed_torque. Default: the same design.", validator=check_gains))
+    warnings.warn("cea_arm_control.gains_files.gain_parameters is deprecated: use "
+                  "cea_arm_ros.control_parameters.gain_parameters", DeprecationWarning, stacklevel=2)
+    return shared(note)

@@ -1,20 +1,9 @@
-"""The controller's names in the ROS graph, for the nodes and tools that look it up there.
+"""Deprecated: the controller's names moved to ``cea_arm_ros.controller_names`` (below the node
+packages, so the planner and the demo need not import the controller's package)."""
 
-The controller runs as node ``NODE_NAME`` (or the name a launch gives it) and receives
-``joint_trajectory`` on a second node of its process, ``trajectory_reader(<its name>)``, in
-its namespace, on a DDS participant of its own (``controller_node``'s docstring). A planner
-that must know its plan reached the controller looks for that node among the topic's
-readers. No rclpy here: the planner imports it without the controller's code.
-"""
+import warnings
 
-from __future__ import annotations
+from cea_arm_ros.controller_names import NODE_NAME, TRAJECTORY_INTAKE_SUFFIX, trajectory_reader  # noqa: F401
 
-#: The controller's node name.
-NODE_NAME = "cea_arm_controller"
-#: The trajectory intake node's name is the controller's followed by ``_`` and this.
-TRAJECTORY_INTAKE_SUFFIX = "trajectory_intake"
-
-
-def trajectory_reader(controller_name: str = NODE_NAME) -> str:
-    """The name of the node on which controller ``controller_name`` reads ``joint_trajectory``."""
-    return f"{controller_name}_{TRAJECTORY_INTAKE_SUFFIX}"
+warnings.warn("cea_arm_control.names is deprecated: import cea_arm_ros.controller_names", DeprecationWarning,
+              stacklevel=2)

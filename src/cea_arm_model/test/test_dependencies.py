@@ -7,7 +7,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
-SOURCES = sorted((PACKAGE_DIR / "cea_arm_model").glob("*.py"))
+ROOT = PACKAGE_DIR / "cea_arm_model"
+SOURCES = sorted(ROOT.rglob("*.py"))
 RUNTIME = {"numpy", "scipy", "numba"}
 #: Imported inside the one function that needs them, never at run time of the library itself:
 #: Pinocchio by the cross-check used by tests and benchmarks, cea_arm_report by the old
@@ -15,15 +16,33 @@ RUNTIME = {"numpy", "scipy", "numba"}
 LAZY = {"pinocchio_model": {"pinocchio"}, "moved_commands": {"cea_arm_report"}}
 
 
+def _name(path: Path) -> str:
+    """The dotted module name of ``path`` inside the package ("control_law" for its __init__)."""
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _module(name: str) -> str:
+    """``name`` or its longest prefix that is a module of the package (an imported function's module)."""
+    modules = {_name(p) for p in SOURCES}
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name
+
+
 def _imports(path: Path) -> tuple[set, set]:
     """(modules of this package, other top-level modules) that ``path`` imports anywhere."""
     own, other = set(), set()
+    package = _name(path).split(".") if path.stem == "__init__" else _name(path).split(".")[:-1]
+    package = [p for p in package if p]
     for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
-            if node.module:
-                own.add(node.module.split(".")[0])
-            else:
-                own |= {alias.name for alias in node.names}
+        if isinstance(node, ast.ImportFrom) and node.level >= 1:
+            base = package[:len(package) - (node.level - 1)] if node.level > 1 else package
+            prefix = ".".join([*base, *([node.module] if node.module else [])])
+            for alias in node.names:
+                target = _module(f"{prefix}.{alias.name}".strip("."))
+                if target:
+                    own.add(target)
         elif isinstance(node, ast.ImportFrom) and node.level == 0:
             other.add(node.module.split(".")[0])
         elif isinstance(node, ast.Import):
@@ -35,7 +54,7 @@ def test_only_numpy_scipy_numba_at_run_time():
     wrong = {}
     for path in SOURCES:
         _own, other = _imports(path)
-        extra = other - RUNTIME - LAZY.get(path.stem, set())
+        extra = other - RUNTIME - LAZY.get(_name(path), set())
         if extra:
             wrong[path.name] = sorted(extra)
     assert not wrong, f"the model imports more than {sorted(RUNTIME)}: {wrong}"
@@ -46,7 +65,7 @@ def test_only_numpy_scipy_numba_at_run_time():
 
 
 def test_no_import_circle_among_the_model_modules():
-    graph = {path.stem: _imports(path)[0] - {"__init__"} for path in SOURCES if path.stem != "__init__"}
+    graph = {_name(path): _imports(path)[0] - {_name(path)} for path in SOURCES if _name(path)}
     circles = []
 
     def visit(module, stack):

@@ -31,11 +31,10 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from cea_arm_control import names as controller_names
-from cea_arm_control.gains_files import gain_parameters
 from cea_arm_model import TRACKING_TOLERANCE, JointOrderError, load_params, tool_position
 from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
-from cea_arm_ros import node_main
+from cea_arm_ros import controller_names, node_main
+from cea_arm_ros.control_parameters import gain_parameters
 from cea_arm_ros.diagnostics import Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, positive
 from cea_arm_ros.polled import passive_subscription, take_newest
@@ -418,7 +417,7 @@ class PlannerNode(Node):
 
     def _controller_readers(self, controller: str) -> tuple[str, ...]:
         """Fully qualified names of the nodes whose joint_trajectory reader is the controller's:
-        its trajectory intake node (cea_arm_control.names), or the controller's own node."""
+        its trajectory intake node (cea_arm_ros.controller_names), or the controller's own node."""
         namespace = self.get_namespace().rstrip("/")
         return (f"{namespace}/{controller_names.trajectory_reader(controller)}", f"{namespace}/{controller}")
 
