@@ -22,10 +22,12 @@ def _name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
+MODULES = frozenset(_name(p) for p in SOURCES)
+
+
 def _module(name: str) -> str:
     """``name`` or its longest prefix that is a module of the package (an imported function's module)."""
-    modules = {_name(p) for p in SOURCES}
-    while name and name not in modules:
+    while name and name not in MODULES:
         name = name.rpartition(".")[0]
     return name
 
