@@ -35,7 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 from cea_arm_control.controller_node import SWITCH_INTERVAL
 from cea_arm_control.trajectory_sampler import validate_arrays
 from cea_arm_model import load_params
-from cea_arm_model.scenario import load_report_scenario
+from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros.trajectory_cdr import decode_joint_trajectory
 from cea_arm_ros.trajectory_goal import GoalTaker
 

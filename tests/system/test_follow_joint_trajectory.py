@@ -24,7 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from action_client import ABORTED, ACTION, CANCELED, JOINTS, SUCCEEDED, assert_held, quintic_goal, start  # noqa: E402
 
 from cea_arm_model import TRACKING_TOLERANCE, load_params  # noqa: E402
-from cea_arm_model.scenario import load_report_scenario  # noqa: E402
+from cea_arm_report.scenario import load_report_scenario  # noqa: E402
 
 ARM = load_params()
 REPORT = load_report_scenario()

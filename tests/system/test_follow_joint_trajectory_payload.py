@@ -21,8 +21,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from action_client import ABORTED, SUCCEEDED, assert_held, quintic_goal, start  # noqa: E402
 
 from cea_arm_model import gravity_torque, load_params  # noqa: E402
-from cea_arm_model.params import with_payload  # noqa: E402
-from cea_arm_model.scenario import load_report_scenario  # noqa: E402
+from cea_arm_model.payload import with_payload  # noqa: E402
+from cea_arm_report.scenario import load_report_scenario  # noqa: E402
 
 ARM = load_params()
 REPORT = load_report_scenario()
@@ -40,7 +40,7 @@ def loaded_arm(tmp_path_factory):
 
 def static_offset(q) -> np.ndarray:
     """e = Kp^-1 (G_payload(q) - G(q)) [rad]: the settled q_d - q of PD + gravity with the payload."""
-    from cea_arm_control.gains_files import designed_gains
+    from cea_arm_model.gains import designed_gains
 
     kp, _ = designed_gains()
     return (gravity_torque(with_payload(ARM, PAYLOAD), q) - gravity_torque(ARM, q)) / kp

@@ -17,7 +17,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from cea_arm_control.names import trajectory_reader
+from cea_arm_ros.controller_names import trajectory_reader
 
 #: Node names the demo needs from the launch file; the simulator starts last (``start_stack``).
 SIM_NODE = "cea_arm_sim"
