@@ -75,6 +75,8 @@ def test_the_demo_motions_through_the_action(arm):
         log = arm.procs["controller"].log_text()[-2000:]
         assert status == SUCCEEDED and result.error_code == 0, (motion.name, status, result, log)
         assert feedback, f"{motion.name}: no feedback"
+        stamps = [fb.header.stamp.sec * 1_000_000_000 + fb.header.stamp.nanosec for fb in feedback]
+        assert arm.spin_until(lambda: all(t in arm.states and t in arm.errors for t in stamps), 30.0)
         for fb in feedback:
             assert list(fb.joint_names) == JOINTS
             stamp = fb.header.stamp.sec * 1_000_000_000 + fb.header.stamp.nanosec
@@ -176,15 +178,18 @@ def test_a_cancel_holds_the_measured_position_and_an_unknown_one_is_answered(arm
 def test_preemption_by_a_goal_by_a_topic_trajectory_and_by_a_stop(arm):
     from trajectory_msgs.msg import JointTrajectory
 
+    def log():
+        return arm.procs["controller"].log_text()[-3000:]
+
     q_here = arm.newest_state()[1][0]
     first, fb1 = arm.send(quintic_goal(arm, REPORT.q_di, 2.0))
     assert arm.spin_until(lambda: fb1, 60.0)
     second, fb2 = arm.send(quintic_goal(arm, q_here, 0.5))
     status, result = arm.result(first)
-    assert (status, result.error_code) == (ABORTED, arm.FJT.Result.INVALID_GOAL), result
-    assert "preempted by goal" in result.error_string, result.error_string
+    assert (status, result.error_code) == (ABORTED, arm.FJT.Result.INVALID_GOAL), (result, log())
+    assert "preempted by goal" in result.error_string, (result.error_string, log())
     status, result = arm.result(second)
-    assert status == SUCCEEDED, result
+    assert status == SUCCEEDED, (result, log())
     # A joint_trajectory message preempts a goal.
     third, fb3 = arm.send(quintic_goal(arm, REPORT.q_di, 2.0))
     assert arm.spin_until(lambda: fb3, 60.0)
@@ -193,15 +198,16 @@ def test_preemption_by_a_goal_by_a_topic_trajectory_and_by_a_stop(arm):
     msg.points = arm.goal([0.3], [q_now]).trajectory.points
     arm.topic_pub.publish(msg)
     status, result = arm.result(third)
-    assert (status, result.error_code) == (ABORTED, arm.FJT.Result.INVALID_GOAL), result
-    assert "preempted by a joint_trajectory message" in result.error_string, result.error_string
+    assert (status, result.error_code) == (ABORTED, arm.FJT.Result.INVALID_GOAL), (result, log())
+    assert "preempted by a joint_trajectory message" in result.error_string, (result.error_string, log())
     # An empty one stops the arm: the goal is aborted, saying so, and the measured position held.
     fourth, fb4 = arm.send(quintic_goal(arm, REPORT.q_df, 2.0))
     assert arm.spin_until(lambda: fb4, 60.0)
     t_stop = arm.newest_state()[0]
     arm.topic_pub.publish(JointTrajectory(joint_names=JOINTS))
     status, result = arm.result(fourth)
-    assert status == ABORTED and "stopped by an empty joint_trajectory message" in result.error_string, result
+    assert status == ABORTED and "stopped by an empty joint_trajectory message" in result.error_string, \
+        (result, log())
     assert_held(arm, t_stop, "after the stop", same_update=True)
 
 
@@ -263,7 +269,9 @@ def test_100_goals_a_second_keep_the_loop_answering(arm):
     between two effort_commands (the controller's own send times) while they come is within K
     times the largest in as long a window before (the criterion of the intake test)."""
     K = 10.0
-    q0 = arm.newest_state()[1][0]
+    q0 = 0.5 * (np.asarray(REPORT.q_di) + np.asarray(REPORT.q_df))  # inside the limits, 0.02 rad and more
+    status, result, _ = arm.run(quintic_goal(arm, q0, 0.5))
+    assert status == SUCCEEDED, result
     arm.drain()
     arm.spin_until(lambda: False, 1.0)
     base_from = time.time_ns() - 1_000_000_000
