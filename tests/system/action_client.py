@@ -178,11 +178,16 @@ class ActionProbe:
 
 
 def quintic_goal(probe, q_goal, duration, n=51, q_start=None, **kw):
-    """A rest-to-rest quintic from the measured position (or ``q_start``) to ``q_goal``."""
+    """A rest-to-rest quintic from the measured position (or ``q_start``) to ``q_goal``; the
+    start clipped into the joint limits (an arm held at a limit can measure a hair beyond it,
+    and a point there is refused)."""
+    from cea_arm_model import load_params
+
     if q_start is None:
         q_start = probe.newest_state()[1][0]
+    arm = load_params()
     t = np.linspace(0.0, duration, n)
-    q, qd, qdd = quintic(np.asarray(q_start), np.asarray(q_goal), duration, t)
+    q, qd, qdd = quintic(np.clip(q_start, arm.q_min, arm.q_max), np.asarray(q_goal), duration, t)
     return probe.goal(t, q, qd, qdd, **kw)
 
 

@@ -193,7 +193,7 @@ def test_preemption_by_a_goal_by_a_topic_trajectory_and_by_a_stop(arm):
     # A joint_trajectory message preempts a goal.
     third, fb3 = arm.send(quintic_goal(arm, REPORT.q_di, 2.0))
     assert arm.spin_until(lambda: fb3, 60.0)
-    q_now = arm.newest_state()[1][0]
+    q_now = np.clip(arm.newest_state()[1][0], ARM.q_min, ARM.q_max)
     msg = JointTrajectory(joint_names=JOINTS)
     msg.points = arm.goal([0.3], [q_now]).trajectory.points
     arm.topic_pub.publish(msg)
