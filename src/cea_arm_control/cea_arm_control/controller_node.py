@@ -596,8 +596,8 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    # EventsExecutor: C++ dispatch of the 1 kHz joint_states, 0.28x the CPU per message of
-    # SingleThreadedExecutor (bench/bench_executors.py).
+    # EventsExecutor: C++ dispatch of the 1 kHz joint_states, a fraction of the CPU per message
+    # of SingleThreadedExecutor (doc/measurements.md, "Executors").
     node_main.command_line(args, "controller [--ros-args -p kp:=[...] -p kd:=[...] ...]", __doc__,
                            parameter_spec(load_params()))
     node_main.init(args)

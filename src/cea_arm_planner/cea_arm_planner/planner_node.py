@@ -206,8 +206,8 @@ class PlannerNode(Node):
         self.results: dict = {}  # goal results by kind (succeeded, aborted, ...), command_interface action
         self.refusals = ThrottledLog(lambda text: self.get_logger().error(text), REFUSAL_LOG_PERIOD)
         # joint_states comes at 1 kHz but only the newest matters, and only when a goal comes:
-        # the executor never wakes for it (383 us of CPU per message otherwise, see
-        # bench/bench_executors.py); the DDS reader keeps the newest (depth 1), taken
+        # the executor never wakes for it (its CPU per message otherwise: doc/measurements.md,
+        # "Executors"); the DDS reader keeps the newest (depth 1), taken
         # serialised and decoded on a goal (_refresh_measured_state). Best effort: the newest
         # state is all it needs, and a reliable reader costs the simulator acknowledgements.
         self._state_sub = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED, raw=True)
