@@ -25,6 +25,14 @@ dropped and the position measured in that state is held (logged ``empty trajecto
 
 Health goes to ``/diagnostics`` every second (``cea_arm_ros.diagnostics``, ``_fill_diagnostics``).
 
+One commander per arm (as ros2_control's failed activation of a second controller claiming
+the same command interfaces): at its first ``joint_states`` the controller looks at the
+writers of its ``effort_commands`` in the graph; if another one is there (another controller,
+or any node) it does not command: it logs the reason and stays passive (no ``effort_commands``,
+no ``tracking_error``, trajectories refused, ERROR on ``/diagnostics``) until restarted, or
+with ``--exit-on-conflict`` it exits with status 1. A writer that appears later is warned
+about once: the simulator applies one writer's commands at a time, the first accepted.
+
 Trajectory intake is off the control path: ``joint_trajectory`` is received by a node of
 its own in this process, ``<name>_trajectory_intake``, on a DDS participant whose threads
 run at niceness 19 (``cea_arm_ros.polled.SideSubscription``: an 18 MB trajectory's
@@ -48,6 +56,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.task import Future
 from control_msgs.msg import JointTrajectoryControllerState
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -80,6 +89,8 @@ from .update_timing import UpdateTimer
 
 #: How often the state watchdog looks at the newest state's age [s] (wall time).
 WATCHDOG_PERIOD = 0.01
+#: Command-line option: exit with status 1 instead of staying passive when another writer commands the arm.
+EXIT_ON_CONFLICT = "--exit-on-conflict"
 #: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), over the last period;
 #: the update times' only in realtime mode (DEADLINE_KEYS): lockstep has no deadline.
 THRESHOLDS = (
@@ -145,8 +156,14 @@ def parameter_spec(arm) -> ParameterSpec:
 class ControllerNode(Node):
     """The joint controller; see the module docstring for topics and semantics."""
 
-    def __init__(self):
+    def __init__(self, exit_on_conflict: bool = False):
         super().__init__(NODE_NAME)
+        self.exit_on_conflict = exit_on_conflict
+        self.passive_reason: str | None = None  # why this controller does not command (another writer does)
+        self._writers_checked = False  # the graph looked at, at the first state
+        self._writers_seen = 1  # effort_commands writers counted by the watchdog (this one included)
+        self.stopped = Future()  # done: node_main.run ends the process with exit_status
+        self.exit_status = 0
         self.arm = load_params()
         self.joint_names = list(self.arm.joint_names)
         values = parameter_spec(self.arm).declare(self, self._on_set_parameters)
@@ -270,6 +287,9 @@ class ControllerNode(Node):
     def _on_trajectory(self, data) -> None:
         """Read, validate and queue one serialized JointTrajectory ``data`` (uint8 array);
         it takes over on the next state (or at its stamp). Refusals are logged with the reason."""
+        if self.passive_reason is not None:
+            self.get_logger().error(f"refused trajectory: this controller is passive: {self.passive_reason}")
+            return
         t0 = time.perf_counter()
         try:
             traj, start_ns = self._read_trajectory(data)
@@ -370,6 +390,8 @@ class ControllerNode(Node):
         return state
 
     def _on_state(self, msg: JointState) -> None:
+        if self.passive_reason is not None or (not self._writers_checked and self._another_commander()):
+            return
         t_start = time.perf_counter_ns()
         cpu_start = time.thread_time_ns()
         parsed = self._state_arrays(msg)
@@ -457,10 +479,53 @@ class ControllerNode(Node):
         msg.output.effort = out[0].tolist()
         self.controller_state_pub.publish(msg)
 
+    # --- one commander per arm ------------------------------------------------------------------
+
+    def _other_writers(self) -> list:
+        """The nodes besides this one (fully qualified names) with a writer on this controller's
+        effort_commands; a node of this one's name counted once per writer beyond its own."""
+        me = self.get_fully_qualified_name()
+        names = [(i.node_namespace.rstrip("/") + "/" + i.node_name)
+                 for i in self.get_publishers_info_by_topic(self.command_pub.topic_name)]
+        others = [n for n in names if n != me]
+        return others + [f"{me} (another node of this name)"] * max(0, names.count(me) - 1)
+
+    def _another_commander(self) -> bool:
+        """At the first state: does another writer command this arm? Then this controller does not
+        (logged; passive, or the process stops with status 1 under --exit-on-conflict)."""
+        self._writers_checked = True
+        others = self._other_writers()
+        self._writers_seen = 1 + len(others)
+        if not others:
+            return False
+        self.passive_reason = (f"another writer commands this arm: {', '.join(others)} publishes "
+                               f"{self.command_pub.topic_name} (one commander per arm)")
+        if self.exit_on_conflict:
+            self.get_logger().fatal(f"cannot command: {self.passive_reason}; exiting ({EXIT_ON_CONFLICT})")
+            self.exit_status = 1
+            self.stopped.set_result(True)
+        else:
+            self.get_logger().error(f"not commanding: {self.passive_reason}; passive (no effort_commands) until "
+                                    f"restarted once the other writer is gone, or run with {EXIT_ON_CONFLICT} to "
+                                    "exit instead")
+        return True
+
+    def _watch_writers(self) -> None:
+        """While commanding: one warning for each writer that appears on effort_commands later."""
+        count = self.count_publishers(self.command_pub.topic_name)
+        if count > self._writers_seen:
+            self.get_logger().warning(
+                f"another writer on {self.command_pub.topic_name}: {', '.join(self._other_writers())}; the "
+                "simulator applies one writer's commands at a time (the first accepted), the others are refused")
+        self._writers_seen = count
+
     def _watchdog(self) -> None:
         """Wall-time check of the newest state's age (none before the first state: waiting for the
         simulator is no fault). States lost while their publisher is there: an error; gone with
-        their publisher (the simulator stopped, e.g. at the end of a run): an info line."""
+        their publisher (the simulator stopped, e.g. at the end of a run): an info line. While
+        commanding, a writer appearing on effort_commands is warned about."""
+        if self._writers_checked and self.passive_reason is None:
+            self._watch_writers()
         if self._last_state_wall is None or self._stale:
             return
         age = time.monotonic() - self._last_state_wall
@@ -484,6 +549,9 @@ class ControllerNode(Node):
         timing = self.callback_times.summary(since=self._reported_updates)
         self._reported_updates = self.callback_times.count
         status.counter("updates", self.updates)
+        status.add("passive", self.passive_reason is not None)
+        if self.passive_reason is not None:
+            status.flag(ERROR, f"passive: {self.passive_reason}")
         status.add("update_time_p50", timing.p50 * 1e3)
         deadline = self.mode == "realtime"
         status.add("update_time_p99", timing.p99 * 1e3, "update_time_p99" if deadline else None)
@@ -526,10 +594,11 @@ class ControllerNode(Node):
 def main(args=None):
     # EventsExecutor: C++ dispatch of the 1 kHz joint_states, 0.28x the CPU per message of
     # SingleThreadedExecutor (bench/bench_executors.py).
-    node_main.command_line(args, "controller [--ros-args -p kp:=[...] -p kd:=[...] ...]", __doc__,
-                           parameter_spec(load_params()))
+    argv = node_main.command_line(args, f"controller [{EXIT_ON_CONFLICT}] [--ros-args -p kp:=[...] -p kd:=[...] ...]",
+                                  __doc__, parameter_spec(load_params()), flags=(EXIT_ON_CONFLICT,))
     node_main.init(args)
-    return node_main.run(ControllerNode, NODE_NAME, events=True)
+    return node_main.run(lambda: ControllerNode(EXIT_ON_CONFLICT in argv), NODE_NAME, events=True,
+                         until=lambda node: node.stopped)
 
 
 if __name__ == "__main__":

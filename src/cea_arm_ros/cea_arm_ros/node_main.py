@@ -125,19 +125,20 @@ def without_ros_args(args, prog: str) -> list:
         raise SystemExit(EXIT_ROS_ARGS) from None
 
 
-def command_line(args, usage: str, description: str, spec=None, positional: int = 0) -> list:
+def command_line(args, usage: str, description: str, spec=None, positional: int = 0, flags=()) -> list:
     """The arguments of ``args`` (default ``sys.argv``) outside ``--ros-args``, program name left out.
 
     ``-h`` / ``--help`` among them: ``help_text`` on stdout and SystemExit(0). Not exactly
-    ``positional`` of them, or one starting with ``-``: one line on stderr and SystemExit(2).
+    ``positional`` of them besides the options ``flags`` allows (e.g. ``("--exit-on-conflict",)``,
+    returned among them), or another one starting with ``-``: one line on stderr and SystemExit(2).
     ROS arguments rcl cannot parse: one line and SystemExit(1) (``without_ros_args``).
     """
     argv = without_ros_args(args, usage.split()[0])[1:]
     if "-h" in argv or "--help" in argv:
         print(help_text(usage, description, spec))
         raise SystemExit(0)
-    options = [a for a in argv if a.startswith("-")]
-    if options or len(argv) != positional:
+    options = [a for a in argv if a.startswith("-") and a not in flags]
+    if options or len([a for a in argv if a not in flags]) != positional:
         what = f"unknown option {options[0]}" if options else f"expected {positional} argument(s), got {argv}"
         print(f"usage: {usage} ({what}; --help for help)", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
@@ -196,8 +197,9 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
     An exception of a type in ``errors`` from ``make_node`` is logged in one line by the logger
     ``name`` (the node's name) and gives 1. Otherwise the node spins until a signal, the
     context's shutdown or ``until(node)`` (a future, if given) done, is destroyed, rclpy is
-    shut down and the process ends with status 0 (``exit_process``: this does not return).
-    ``events``: see ``spin``.
+    shut down and the process ends with status 0, or the node's ``exit_status`` if it set one
+    (a node that stops itself on a fault: ``until`` done, ``exit_status = 1``), through
+    ``exit_process``: this does not return. ``events``: see ``spin``.
     """
     try:
         node = make_node()
@@ -213,4 +215,4 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    exit_process(0)
+    exit_process(int(getattr(node, "exit_status", 0)))

@@ -23,6 +23,7 @@ import numpy as np
 import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.signals import SignalHandlerOptions
+from rclpy.waitable import NumberOfEntities, Waitable
 
 
 class PassiveGroup(CallbackGroup):
@@ -169,11 +170,17 @@ class _Uint8Array(ctypes.Structure):
                 ("buffer_capacity", ctypes.c_size_t), ("allocator", _Allocator)]
 
 
+#: rmw's RMW_GID_STORAGE_SIZE (rmw/types.h, Jazzy): the bytes of a writer's GID.
+GID_SIZE = 16
+
+
 class _MessageInfo(ctypes.Structure):
-    """rmw_message_info_t: the timestamps the take fills in [ns], then room for the rest."""
+    """rmw_message_info_t: the timestamps the take fills in [ns], the sequence numbers, the
+    writer's GID (rmw_gid_t: implementation identifier, then its bytes), then room for the rest."""
 
     _fields_ = [("source_timestamp", ctypes.c_int64), ("received_timestamp", ctypes.c_int64),
                 ("publication_sequence_number", ctypes.c_uint64), ("reception_sequence_number", ctypes.c_uint64),
+                ("gid_implementation", ctypes.c_void_p), ("publisher_gid", ctypes.c_uint8 * GID_SIZE),
                 ("rest", ctypes.c_uint8 * 64)]
 
 
@@ -230,7 +237,9 @@ class SerializedTaker:
 
     def take(self):
         """The next queued message as (numpy uint8 array of its CDR bytes, info dict with
-        ``source_timestamp`` and ``received_timestamp`` [ns]), or None when none is queued."""
+        ``source_timestamp`` and ``received_timestamp`` [ns], ``publication_sequence_number``
+        (the writer's count of its messages so far) and ``publisher_gid`` (bytes)), or None when
+        none is queued."""
         with self.subscription.handle:
             ret = self._take(self.subscription.handle.pointer, ctypes.byref(self._array), ctypes.byref(self._info),
                              None)
@@ -243,11 +252,93 @@ class SerializedTaker:
         n = self._array.buffer_length
         data = np.empty(n, dtype=np.uint8)
         ctypes.memmove(data.ctypes.data, self._array.buffer, n)
-        info = {"source_timestamp": self._info.source_timestamp, "received_timestamp": self._info.received_timestamp}
+        info = {"source_timestamp": self._info.source_timestamp, "received_timestamp": self._info.received_timestamp,
+                "publication_sequence_number": self._info.publication_sequence_number,
+                "publisher_gid": bytes(self._info.publisher_gid)}
         return data, info
+
+    def take_bytes(self):
+        """The next queued message as (its CDR bytes, the GID of its writer: ``GID_SIZE`` bytes,
+        the ``endpoint_gid`` of ``get_publishers_info_by_topic``), or None. For small messages
+        (the GIL is held to build the bytes, as rclpy's take would)."""
+        with self.subscription.handle:
+            ret = self._take(self.subscription.handle.pointer, ctypes.byref(self._array), ctypes.byref(self._info),
+                             None)
+        if ret != _RCL_RET_OK:
+            self._reset_error()
+            if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                return None
+            raise RuntimeError(f"rcl_take_serialized_message failed (rcl_ret_t {ret})")
+        return ctypes.string_at(self._array.buffer, self._array.buffer_length), bytes(self._info.publisher_gid)
 
     def close(self) -> None:
         """Free the take buffer (the subscription itself belongs to its node)."""
         if self._array is not None:
             self._fini(ctypes.byref(self._array))
             self._array = None
+
+
+# --- messages with their writer's GID, run by the executor -----------------------------------------
+
+class WriterSubscription(Waitable):
+    """A raw subscription of ``node`` whose callback gets each message with its writer's GID:
+    ``callback(data: bytes, writer: bytes)``, run by the node's executor (``EventsExecutor``
+    included, which refuses callbacks that take message info, and whose rclpy takes do not
+    carry the GID anyway).
+
+    The subscription is a ``detached_subscription`` (no executor takes it as a subscription);
+    this Waitable holds it, so the executor still wakes on each message (``EventsExecutor``:
+    the subscription's on-new-message callback, as for its own subscriptions) and calls
+    ``take_data``, which takes one message (``SerializedTaker.take_bytes``: rcl's take, with
+    the message info rclpy leaves out) and runs ``callback`` at once, so the answer to it is
+    not held behind the executor's task for ``execute`` (empty). ``writer`` equals the
+    ``endpoint_gid`` of ``node.get_publishers_info_by_topic`` for that writer (as bytes).
+    ``destroy()`` before the node is destroyed.
+    """
+
+    def __init__(self, node, msg_type, topic: str, qos, callback):
+        self.subscription = detached_subscription(node, msg_type, topic, qos, raw=True)
+        super().__init__(node.default_callback_group)
+        self.callback = callback
+        self._taker = SerializedTaker(self.subscription)
+        self._index = None
+        node.add_waitable(self)
+        self._node = node
+
+    def get_publisher_count(self) -> int:
+        return self.subscription.get_publisher_count()
+
+    # Waitable API
+    def get_num_entities(self):
+        return NumberOfEntities(1)  # one subscription
+
+    def add_to_wait_set(self, wait_set):
+        with self.subscription.handle:
+            self._index = wait_set.add_subscription(self.subscription.handle)
+
+    def is_ready(self, wait_set):
+        return self._index is not None and wait_set.is_ready("subscription", self._index)
+
+    def take_data(self):
+        taken = self._taker.take_bytes()
+        if taken is not None:
+            self.callback(*taken)
+        return None
+
+    async def execute(self, taken_data):
+        return None
+
+    def __enter__(self):
+        self.subscription.handle.__enter__()
+
+    def __exit__(self, t, v, tb):
+        self.subscription.handle.__exit__(t, v, tb)
+
+    def destroy(self) -> None:
+        """Leave the node's executor and destroy the subscription (idempotent)."""
+        node, self._node = self._node, None
+        if node is None:
+            return
+        node.remove_waitable(self)
+        self._taker.close()
+        self.subscription.destroy()

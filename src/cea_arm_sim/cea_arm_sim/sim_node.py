@@ -13,6 +13,15 @@ effort = torque applied over the last period [N m], stamp = simulated time) and
 * ``realtime``: a loop thread paced by the wall clock applies the newest command
   (zero-order hold); no command for ``command_timeout`` -> brakes until commands resume.
 
+One commander at a time: ``effort_commands`` is taken from one writer (by its GID, which
+``cea_arm_ros.polled.WriterSubscription`` gives with each message), the first whose command
+is accepted, or the node the ``commander`` parameter names. Every other writer's commands are
+refused before they are read, counted per writer on ``/diagnostics`` (its node's name once the
+graph knows it) and warned about, throttled. When the commander goes away (no command until
+the brakes engage: ``lockstep_timeout`` / ``command_timeout``, or its writer leaves the graph)
+the brakes hold the arm as before, and the next writer whose command is accepted takes over
+(logged).
+
 The physics lives in ``arm_simulation.ArmSimulation`` (no ROS there). Health goes to
 ``/diagnostics`` every second (``cea_arm_ros.diagnostics``; values in ``_fill_diagnostics``).
 """
@@ -21,6 +30,7 @@ from __future__ import annotations
 
 import array
 import collections
+import re
 import threading
 import time
 
@@ -40,11 +50,14 @@ from cea_arm_ros import node_main, qos, realtime
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of
+from cea_arm_ros.polled import WriterSubscription
 from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_command
 
 STARTUP_RESEND = 10.0                         # lockstep: re-send the first state after 10 s (wall) unanswered
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
+WRITERS_PERIOD = 0.1                          # s between looks at effort_commands' writers in the graph
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"          # rmw's node name of an endpoint whose node is not known yet
 #: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), counts per period.
 THRESHOLDS = (
     Threshold("refused_commands", 1, 0, "the number of effort_commands refused in the last period"),
@@ -71,6 +84,13 @@ def _check_payload_position(value, name: str) -> None:
         raise ValueError(f"{name}: expected 3 finite values (x, y, z) [m] in the tool frame, got {list(value)!r}")
 
 
+def _check_node_name(value, name: str) -> None:
+    """Validator: '' or a node name, relative or fully qualified (``cea_arm_controller``, ``/arm1/ctl``)."""
+    if value and not re.fullmatch(r"/?([A-Za-z_][A-Za-z0-9_]*/)*[A-Za-z_][A-Za-z0-9_]*", value):
+        raise ValueError(f"{name}: expected '' or a node name such as cea_arm_controller or /arm1/cea_arm_controller, "
+                         f"got {value!r}")
+
+
 def parameter_spec(params: ArmParams) -> ParameterSpec:
     """The simulator's parameters (defaults from the model ``params``)."""
     return ParameterSpec(
@@ -91,6 +111,11 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
               open_low=True),
         Param("command_timeout", float, 0.1, "realtime: wall time [s] without a command after which the brakes "
               "engage", range=(0.0, 1e9), open_low=True),
+        Param("commander", str, "", "the node whose effort_commands the arm takes (a relative name resolves in the "
+              "simulator's namespace); '' takes the first writer whose command is accepted. Commands of any other "
+              "writer are refused and counted per writer; a commander that goes away (the brakes engage for its "
+              "silence, or it leaves the graph) may be replaced by the next writer whose command is accepted",
+              read_only=True, validator=_check_node_name),
         Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
@@ -122,6 +147,9 @@ class SimNode(Node):
         self.lockstep_timeout = values["lockstep_timeout"]
         self.command_timeout = values["command_timeout"]
         self.start_subscribers = values["start_subscribers"]
+        named = values["commander"]
+        self.named_commander = (None if not named else named if named.startswith("/")
+                                else (self.get_namespace().rstrip("/") + "/" + named))
         self.realtime_settings = settings_from(values, whole_process=True)
         self.context.on_shutdown(self._stop_loop)
 
@@ -136,6 +164,11 @@ class SimNode(Node):
         self.refused = ThrottledLog(self.get_logger().warning, REFUSAL_THROTTLE)
         self.throttled_warning = ThrottledLog(self.get_logger().warning, REFUSAL_THROTTLE)
         self.hard_stop_contacts = np.zeros(6, dtype=np.int64)  # contacts per joint
+        self.commander = None                 # GID (bytes) of the writer whose commands are applied
+        self.commander_in_graph = False       # its writer was seen in the graph (so leaving it means gone)
+        self.commanders = 0                   # writers that took command so far
+        self.writer_names: dict = {}          # GID -> fully qualified node name (None: not known yet)
+        self.foreign = ThrottledLog(self.get_logger().warning, REFUSAL_THROTTLE)  # kind: a foreign GID
 
         self.state_msg = JointState()
         self.state_msg.name = self.joint_names
@@ -150,9 +183,11 @@ class SimNode(Node):
         # by its stamp, read from the bytes, before any other message on the topic costs a
         # deserialisation: a flood (5 kHz of bad commands) can neither push it out nor delay it
         # behind its own processing. Realtime applies the newest command only: depth 10.
-        self.command_sub = self.create_subscription(
-            JointState, "effort_commands", self._on_command,
-            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS, raw=True)
+        # Each message comes with its writer's GID (WriterSubscription), checked before anything else.
+        self.command_sub = WriterSubscription(
+            self, JointState, "effort_commands",
+            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS, self._on_command)
+        self.command_topic = self.resolve_topic_name("effort_commands")
         self.create_service(Trigger, "~/reset", self._on_reset)
 
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -174,12 +209,14 @@ class SimNode(Node):
         else:
             self.loop_thread = threading.Thread(target=self._realtime_loop, name="sim_realtime", daemon=True)
             self.loop_thread.start()
+        self.writers_timer = self.create_timer(WRITERS_PERIOD, self._watch_writers, clock=self.steady)
         self.health = Diagnostics(self, "simulation", self._fill_diagnostics, THRESHOLDS)
         self.get_logger().info(
             f"mode={self.mode}, physics_step={self.sim.physics_step} s x {self.sim.substeps} per period, "
             f"publish_rate={1e9 / self.sim.period_ns:g} Hz, integrator RK4 (cea_arm_model.rk4_step), "
             f"initial_positions={self.sim.q_init.tolist()}, payload {values['payload_mass']:g} kg at "
-            f"{values['payload_position']} m (tool frame)")
+            f"{values['payload_position']} m (tool frame); effort_commands from "
+            f"{self.named_commander or 'the first writer whose command is accepted'}, one writer at a time")
 
     # ---- parameters ----------------------------------------------------------------
     def _on_set_parameters(self, values: dict) -> str:
@@ -200,9 +237,13 @@ class SimNode(Node):
         return ""
 
     # ---- commands ------------------------------------------------------------------
-    def _on_command(self, data: bytes) -> None:
-        """One serialized effort_commands message. Lockstep: its stamp first (from the bytes),
-        then, for the one answering the waiting state, its content."""
+    def _on_command(self, data: bytes, writer: bytes) -> None:
+        """One serialized effort_commands message from the writer with GID ``writer``: refused
+        unless that writer commands the arm or, with none commanding, may take over. Lockstep:
+        its stamp first (from the bytes), then, for the one answering the waiting state, its content."""
+        if writer != self.commander and (self.commander is not None or not self._may_command(writer)):
+            self._refuse_foreign(writer)
+            return
         stamp = None
         if self.mode == "lockstep":
             if self.published_wall is None:
@@ -223,6 +264,11 @@ class SimNode(Node):
             return
         if self.mode == "realtime":
             with self.lock:
+                if writer != self.commander:
+                    if self.commander is not None:    # another writer took over meanwhile
+                        self._refuse_foreign(writer)
+                        return
+                    self._take_command(writer)
                 self.command = tau
                 self.command_wall = time.monotonic()
                 self.commands_accepted += 1
@@ -230,6 +276,8 @@ class SimNode(Node):
         if stamp is None and not self._answers_the_state(int(msg.header.stamp.sec) * 1_000_000_000
                                                          + int(msg.header.stamp.nanosec)):
             return
+        if writer != self.commander:
+            self._take_command(writer)
         if self.commands_accepted == 0:
             self.first_command = (time.monotonic(), self.sim.time_ns)
         self.command = tau
@@ -238,6 +286,82 @@ class SimNode(Node):
             self.braked = False
             self.get_logger().info("lockstep: effort_commands answer again: brakes released")
         self._step_and_publish()
+
+    # ---- the commander -----------------------------------------------------------
+    def _writer_name(self, writer: bytes, refresh: bool = False):
+        """The fully qualified node name of the writer with GID ``writer``, or None while the graph
+        does not know it (looked up once, again with ``refresh``)."""
+        if refresh or writer not in self.writer_names:
+            self._read_writers()
+            self.writer_names.setdefault(writer, None)
+        return self.writer_names[writer]
+
+    def _read_writers(self) -> set:
+        """Reads effort_commands' writers from the graph into ``writer_names``; their GIDs."""
+        present = set()
+        for info in self.get_publishers_info_by_topic(self.command_topic):
+            gid = bytes(info.endpoint_gid)
+            present.add(gid)
+            if info.node_name and info.node_name != UNKNOWN_NODE:
+                self.writer_names[gid] = (info.node_namespace.rstrip("/") + "/" + info.node_name)
+        return present
+
+    def _label(self, writer) -> str:
+        """The writer's node name, else its GID in hex."""
+        if writer is None:
+            return "none"
+        return self.writer_names.get(writer) or f"writer {writer.hex()} (node not known yet)"
+
+    def _may_command(self, writer: bytes) -> bool:
+        """With no commander: may this writer take over? Any, unless ``commander`` names a node."""
+        if self.named_commander is None:
+            return True
+        return self._writer_name(writer) == self.named_commander  # not known yet: refused (names refresh)
+
+    def _refuse_foreign(self, writer: bytes) -> None:
+        """Count (per writer) and warn, throttled, about a command of a writer that does not command."""
+        if writer not in self.writer_names:
+            self._writer_name(writer)
+        if self.commander is not None:
+            why = f"the arm is commanded by {self._label(self.commander)} (one writer at a time)"
+        elif self.named_commander is not None:
+            why = f"the commander parameter names {self.named_commander}"
+        else:
+            why = "another writer is taking over"
+        self.foreign(writer, f"effort_commands refused: not the commander: {self._label(writer)}: {why}")
+
+    def _take_command(self, writer: bytes) -> None:
+        """``writer`` commands the arm from its command being applied now (logged)."""
+        self.commander = writer
+        self.commanders += 1
+        self.commander_in_graph = writer in self._read_writers()
+        how = "named by the commander parameter" if self.named_commander else "its command was the first accepted"
+        if self.commanders == 1:
+            self.get_logger().info(f"effort_commands: {self._label(writer)} commands the arm ({how}); other "
+                                   "writers' commands are refused")
+        else:
+            self.get_logger().warning(f"effort_commands: {self._label(writer)} takes over the arm ({how}), after "
+                                      "the brakes held it")
+
+    def _release_command(self, why: str) -> None:
+        """The commander went away (``why``): the next writer whose command is accepted may take over."""
+        if self.commander is None:
+            return
+        self.get_logger().warning(f"effort_commands: {self._label(self.commander)} no longer commands the arm "
+                                  f"({why}); the brakes hold it until a writer's command is accepted")
+        self.commander = None
+
+    def _watch_writers(self) -> None:
+        """Every WRITERS_PERIOD: the commander leaving the graph releases the arm; names of writers
+        the graph did not know yet."""
+        present = self._read_writers()
+        with self.lock:
+            if self.commander is None:
+                return
+            if self.commander in present:
+                self.commander_in_graph = True
+            elif self.commander_in_graph:
+                self._release_command("its writer left the graph")
 
     def _answers_the_state(self, stamp: int) -> bool:
         """Lockstep: whether a command stamped ``stamp`` [ns] answers the state waiting for one;
@@ -326,7 +450,7 @@ class SimNode(Node):
         now = time.monotonic()
         readers = self.state_pub.get_subscription_count()
         if self.published_wall is None:
-            if not self._listeners_ready() or readers < 1 or self.command_sub.get_publisher_count() < 1:
+            if not self._listeners_ready() or readers < 1 or not self._commander_matched():
                 return
             self._publish()
             self.published_wall = self.resent_wall = now
@@ -349,11 +473,21 @@ class SimNode(Node):
             if not self.braked:
                 self.braked = True
                 self.brake_engagements += 1
+                self._release_command(f"no answer within lockstep_timeout {self.lockstep_timeout} s")
             self.throttled_warning(
                 "lockstep timeout",
                 f"lockstep: no effort_commands stamped {self.sim.time_ns} ns within {self.lockstep_timeout} s; "
                 f"brakes engaged for the period (joints held), advancing")
             self._step_and_publish(braked=True)
+
+    def _commander_matched(self) -> bool:
+        """Lockstep start-up: an effort_commands writer matched (the one ``commander`` names, if set)."""
+        if self.command_sub.get_publisher_count() < 1:
+            return False
+        if self.named_commander is None:
+            return True
+        self._read_writers()
+        return self.named_commander in self.writer_names.values()
 
     def _realtime_loop(self) -> None:
         """Loop thread of the realtime mode: one period per wall-clock tick (absolute deadlines)."""
@@ -388,6 +522,7 @@ class SimNode(Node):
                     self.brake_engagements += 1
                     self.get_logger().error(
                         f"no effort_commands for {self.command_timeout} s: brakes engaged (joints held)")
+                    self._release_command(f"no command for command_timeout {self.command_timeout} s")
                 else:
                     self.get_logger().info("effort_commands resumed: brakes released")
             self._advance(braked=self.braked)
@@ -399,7 +534,12 @@ class SimNode(Node):
         status.add("mode", self.mode)
         status.add("simulated_time", self.sim.time_ns * 1e-9)
         status.counter("commands_accepted", self.commands_accepted)
-        status.counters("refused_commands", dict(self.refused.counts), "refused_commands")
+        status.add("commander", self._label(self.commander))
+        status.counter("commanders", self.commanders)
+        foreign = self._foreign_counts()
+        status.counters("refused_commands", {**self.refused.counts, "not the commander": sum(foreign.values())},
+                        "refused_commands")
+        status.counters("foreign_commands", foreign)
         status.counter("saturations", self.sim.saturated_commands, "saturations")
         for name, count in zip(self.joint_names, self.sim.saturations.tolist()):
             status.add(f"saturations.{name}", count)
@@ -412,12 +552,22 @@ class SimNode(Node):
         if self.braked:
             status.flag(WARN, "brakes engaged: no effort_commands in time")
 
+    def _foreign_counts(self) -> dict:
+        """Refused commands of writers that did not command, per writer (node name or GID)."""
+        counts: dict = {}
+        for writer, n in list(self.foreign.counts.items()):
+            label = self._label(writer)
+            counts[label] = counts.get(label, 0) + n
+        return counts
+
     # ---- shutdown ------------------------------------------------------------------
     def diagnostics(self) -> str:
         """One line of counters (saturations, refusals, timeouts, realtime timing)."""
         text = (f"diagnostics: t={self.sim.time_ns * 1e-9:.4f} s simulated, commands accepted "
                 f"{self.commands_accepted}, saturated commands {self.sim.saturated_commands} "
                 f"(per joint {self.sim.saturations.tolist()}), refused {self.refused.counts}, "
+                f"refused from writers not commanding {self._foreign_counts()}, commander "
+                f"{self._label(self.commander)} ({self.commanders} so far), "
                 f"hard-stop contacts per joint {self.hard_stop_contacts.tolist()}, "
                 f"lockstep timeouts {self.lockstep_timeouts}, brake engagements {self.brake_engagements}")
         if self.first_command is not None:
@@ -442,6 +592,7 @@ class SimNode(Node):
             except KeyboardInterrupt:          # a second Ctrl-C while stopping
                 pass
         self.get_logger().info(self.diagnostics())
+        self.command_sub.destroy()
         return super().destroy_node()
 
 
