@@ -174,3 +174,9 @@ def cdr_writer():
 @pytest.fixture
 def feeder(ros_node):
     return ControllerProbe(ros_node, feeder=True)
+
+
+@pytest.fixture
+def trajectory_maker():
+    """``make_trajectory`` (the test modules cannot import this conftest: importlib mode)."""
+    return make_trajectory

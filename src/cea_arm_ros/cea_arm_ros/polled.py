@@ -18,12 +18,12 @@ from __future__ import annotations
 import ctypes
 import os
 import threading
+import time
 
 import numpy as np
 import rclpy
 from rclpy.callback_groups import CallbackGroup
 from rclpy.signals import SignalHandlerOptions
-from rclpy.waitable import NumberOfEntities, Waitable
 
 
 class PassiveGroup(CallbackGroup):
@@ -278,67 +278,70 @@ class SerializedTaker:
             self._array = None
 
 
-# --- messages with their writer's GID, run by the executor -----------------------------------------
+# --- messages with their writer's GID, on a thread of their own -----------------------------------
 
-class WriterSubscription(Waitable):
-    """A raw subscription of ``node`` whose callback gets each message with its writer's GID:
-    ``callback(data: bytes, writer: bytes)``, run by the node's executor (``EventsExecutor``
-    included, which refuses callbacks that take message info, and whose rclpy takes do not
-    carry the GID anyway).
+class WriterSubscription:
+    """A raw subscription of ``node`` whose messages come with their writer's GID:
+    ``callback(data: bytes, writer: bytes)`` for each, in arrival order, on a thread of its own.
 
-    The subscription is a ``detached_subscription`` (no executor takes it as a subscription);
-    this Waitable holds it, so the executor still wakes on each message (``EventsExecutor``:
-    the subscription's on-new-message callback, as for its own subscriptions) and calls
-    ``take_data``, which takes one message (``SerializedTaker.take_bytes``: rcl's take, with
-    the message info rclpy leaves out) and runs ``callback`` at once, so the answer to it is
-    not held behind the executor's task for ``execute`` (empty). ``writer`` equals the
-    ``endpoint_gid`` of ``node.get_publishers_info_by_topic`` for that writer (as bytes).
-    ``destroy()`` before the node is destroyed.
+    rclpy's takes leave the GID out of the message info, and its ``EventsExecutor`` refuses
+    callbacks that take message info; an rclpy Waitable would give each message a Task
+    (measured: 30 us more CPU per message than a subscription's callback, so a flood of
+    another writer's messages would delay the ones that matter behind them). Here the
+    subscription is a ``detached_subscription`` (no executor takes it) and the thread
+    ``<name>`` waits on it (rcl's wait, GIL released) and takes each message with rcl's take
+    (``SerializedTaker.take_bytes``: a few us). ``writer`` equals the ``endpoint_gid`` of
+    ``node.get_publishers_info_by_topic`` for that writer (as bytes). The callback shares the
+    node's state with the executor's callbacks: the owner locks what both touch. An exception
+    in it is logged and the thread goes on. ``close()`` (idempotent) ends the thread and
+    destroys the subscription, before the node is destroyed.
     """
 
-    def __init__(self, node, msg_type, topic: str, qos, callback):
+    #: Longest wait [s] between two looks at the stop flag (a context shut down ends the wait too).
+    WAIT = 0.1
+
+    def __init__(self, node, msg_type, topic: str, qos, callback, *, name: str = "writer_subscription"):
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
         self.subscription = detached_subscription(node, msg_type, topic, qos, raw=True)
-        super().__init__(node.default_callback_group)
         self.callback = callback
-        self._taker = SerializedTaker(self.subscription)
-        self._index = None
-        node.add_waitable(self)
         self._node = node
+        self._taker = SerializedTaker(self.subscription)
+        self._wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
 
     def get_publisher_count(self) -> int:
         return self.subscription.get_publisher_count()
 
-    # Waitable API
-    def get_num_entities(self):
-        return NumberOfEntities(1)  # one subscription
+    def _loop(self) -> None:
+        wait_ns = int(self.WAIT * 1e9)
+        context = self._node.context
+        while self._running and context.ok():
+            try:
+                with self.subscription.handle:
+                    self._wait_set.clear_entities()
+                    self._wait_set.add_subscription(self.subscription.handle)
+                self._wait_set.wait(wait_ns)
+                while self._running and (taken := self._taker.take_bytes()) is not None:
+                    try:
+                        self.callback(*taken)
+                    except Exception as err:  # noqa: BLE001 - one bad message must not end the intake
+                        self._node.get_logger().error(f"{self.subscription.topic_name}: callback failed: "
+                                                      f"{type(err).__name__}: {err}")
+            except Exception as err:  # noqa: BLE001 - the context shut down under the wait or take
+                if self._running and context.ok():
+                    self._node.get_logger().error(f"{self.subscription.topic_name}: wait or take failed: {err}")
+                    time.sleep(self.WAIT)
 
-    def add_to_wait_set(self, wait_set):
-        with self.subscription.handle:
-            self._index = wait_set.add_subscription(self.subscription.handle)
-
-    def is_ready(self, wait_set):
-        return self._index is not None and wait_set.is_ready("subscription", self._index)
-
-    def take_data(self):
-        taken = self._taker.take_bytes()
-        if taken is not None:
-            self.callback(*taken)
-        return None
-
-    async def execute(self, taken_data):
-        return None
-
-    def __enter__(self):
-        self.subscription.handle.__enter__()
-
-    def __exit__(self, t, v, tb):
-        self.subscription.handle.__exit__(t, v, tb)
-
-    def destroy(self) -> None:
-        """Leave the node's executor and destroy the subscription (idempotent)."""
-        node, self._node = self._node, None
-        if node is None:
+    def close(self) -> None:
+        """Stop the thread (within ``WAIT``) and destroy the subscription (idempotent)."""
+        if not self._running:
             return
-        node.remove_waitable(self)
+        self._running = False
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2 * self.WAIT + 1.0)
         self._taker.close()
+        self._wait_set.destroy_when_not_in_use()
         self.subscription.destroy()

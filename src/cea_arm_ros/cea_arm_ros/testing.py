@@ -7,6 +7,9 @@
   logs go to the test's tmp_path and are printed when a test fails.
 * ``ros_node``: an rclpy node of the test process in its own context on that domain,
   with ``spin(seconds)`` and ``spin_until(predicate, timeout)`` helpers.
+
+``WriterCounts``: what each writer of a topic published, counted from its own sequence
+numbers (so the count holds even for messages this probe missed).
 """
 
 from __future__ import annotations
@@ -120,3 +123,34 @@ def ros_node(ros_domain_id):
         yield probe
     finally:
         probe.close()
+
+
+class WriterCounts:
+    """Per writer of ``topic`` (by its node's fully qualified name): how many messages it has
+    published, from the publication sequence number of the newest one taken (a writer numbers
+    its messages 1, 2, ...), and how many this probe took. ``poll()`` takes what is queued
+    (a passive subscription of ``test_node``, depth ``depth``)."""
+
+    def __init__(self, test_node: TestNode, msg_type, topic: str, qos, depth: int = 10000):
+        from .polled import SerializedTaker, passive_subscription
+        from .qos import with_depth
+
+        self.node = test_node.node
+        self.topic = self.node.resolve_topic_name(topic)
+        self._taker = SerializedTaker(passive_subscription(self.node, msg_type, topic, with_depth(qos, depth)))
+        self.published: dict = {}   # GID -> newest publication sequence number
+        self.taken: dict = {}       # GID -> messages taken
+        self.names: dict = {}       # GID -> node name
+
+    def poll(self) -> None:
+        while (item := self._taker.take()) is not None:
+            gid = item[1]["publisher_gid"]
+            self.published[gid] = max(self.published.get(gid, 0), item[1]["publication_sequence_number"])
+            self.taken[gid] = self.taken.get(gid, 0) + 1
+        if any(gid not in self.names for gid in self.published):  # a graph query only for a new writer
+            for info in self.node.get_publishers_info_by_topic(self.topic):
+                self.names.setdefault(bytes(info.endpoint_gid), info.node_namespace.rstrip("/") + "/" + info.node_name)
+
+    def by_name(self, counts: dict) -> dict:
+        """``counts`` (published or taken) keyed by node name (GID in hex while unknown)."""
+        return {self.names.get(gid, gid.hex()): n for gid, n in counts.items()}

@@ -153,7 +153,7 @@ class SimNode(Node):
         self.realtime_settings = settings_from(values, whole_process=True)
         self.context.on_shutdown(self._stop_loop)
 
-        self.lock = threading.Lock()          # guards command / sim between the loop thread and callbacks
+        self.lock = threading.Lock()          # guards command / sim between the threads (loop, commands, executor)
         self.command = np.zeros(6)            # newest accepted command [N m]
         self.command_wall = time.monotonic()  # wall time it arrived
         self.commands_accepted = 0
@@ -183,10 +183,12 @@ class SimNode(Node):
         # by its stamp, read from the bytes, before any other message on the topic costs a
         # deserialisation: a flood (5 kHz of bad commands) can neither push it out nor delay it
         # behind its own processing. Realtime applies the newest command only: depth 10.
-        # Each message comes with its writer's GID (WriterSubscription), checked before anything else.
+        # Each message comes with its writer's GID (WriterSubscription, on the thread sim_commands),
+        # checked before anything else.
         self.command_sub = WriterSubscription(
             self, JointState, "effort_commands",
-            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS, self._on_command)
+            qos.EFFORT_COMMANDS_SIM if self.mode == "lockstep" else qos.EFFORT_COMMANDS, self._on_command,
+            name="sim_commands")
         self.command_topic = self.resolve_topic_name("effort_commands")
         self.create_service(Trigger, "~/reset", self._on_reset)
 
@@ -238,12 +240,21 @@ class SimNode(Node):
 
     # ---- commands ------------------------------------------------------------------
     def _on_command(self, data: bytes, writer: bytes) -> None:
-        """One serialized effort_commands message from the writer with GID ``writer``: refused
-        unless that writer commands the arm or, with none commanding, may take over. Lockstep:
-        its stamp first (from the bytes), then, for the one answering the waiting state, its content."""
+        """One serialized effort_commands message from the writer with GID ``writer`` (thread
+        sim_commands): refused unless that writer commands the arm or, with none commanding,
+        may take over; then applied (``_apply``; lockstep: under the lock, as the watchdog steps too)."""
         if writer != self.commander and (self.commander is not None or not self._may_command(writer)):
             self._refuse_foreign(writer)
             return
+        if self.mode == "lockstep":
+            with self.lock:
+                self._apply(data, writer)
+        else:
+            self._apply(data, writer)
+
+    def _apply(self, data: bytes, writer: bytes) -> None:
+        """A command of a writer that commands or may take over. Lockstep: its stamp first (from
+        the bytes), then, for the one answering the waiting state, its content."""
         stamp = None
         if self.mode == "lockstep":
             if self.published_wall is None:
@@ -438,6 +449,10 @@ class SimNode(Node):
         self.published_wall = time.monotonic()
 
     def _lockstep_watchdog(self) -> None:
+        with self.lock:
+            self._lockstep_check()
+
+    def _lockstep_check(self) -> None:
         """The first state's start-up, then the lockstep timeout (wall clock).
 
         The state at time 0 goes out once ``start_subscribers`` (at least one) joint_states
@@ -591,8 +606,8 @@ class SimNode(Node):
                 self.loop_thread.join(timeout=2.0)
             except KeyboardInterrupt:          # a second Ctrl-C while stopping
                 pass
+        self.command_sub.close()
         self.get_logger().info(self.diagnostics())
-        self.command_sub.destroy()
         return super().destroy_node()
 
 

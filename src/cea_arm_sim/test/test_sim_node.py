@@ -451,10 +451,10 @@ def test_lockstep_flood_of_bad_commands_causes_no_timeout(processes, ros_node):
     sent = int(re.search(r"sent (\d+)", flood.log_text()).group(1))
     ros_node.spin(0.5)
     line = diagnostics(sim, processes)
-    # Stamped 0, the flood is refused on its stamp, read from the bytes before the rest.
-    refused = int(re.search(r"'stale stamp': (\d+)", line).group(1))
+    # Not the commander's (the responder's), the flood is refused on its writer, before its bytes are read.
+    refused = int(re.search(r"not commanding \{[^}]*'/flood': (\d+)", line).group(1))
     assert refused > 0.9 * sent, f"{refused} of {sent} flood messages refused: {line}"
-    assert "lockstep timeouts 0" in line, line
+    assert "lockstep timeouts 0" in line and "refused {}" in line, line
 
 
 # On a loaded machine a reader can still match after state 0 went out (then it is sent again,
