@@ -235,6 +235,11 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     procs = sysh.start_stack(processes, mode="lockstep")
     obs = Observer(ros_node, with_states=False)
     node = ros_node.node
+    sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner"}, 60.0, processes)
+    assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.1, 90.0), "lockstep never ran"
+    # The flood's writers come once the controller commands: a writer on effort_commands before its
+    # first state would make it stay passive (one commander per arm); its commands are then refused
+    # as another writer's.
     pubs = {
         "effort_commands": node.create_publisher(JointState, "/effort_commands",
                                                  qos.with_depth(qos.EFFORT_COMMANDS, 100)),
@@ -249,8 +254,6 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     node.create_subscription(JointState, "/joint_states",
                              lambda m: states.append(m) if list(m.name) == JOINTS and len(m.position) == 6 else None,
                              10)
-    sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner"}, 60.0, processes)
-    assert ros_node.spin_until(lambda: obs.clock is not None and obs.clock > 0.1, 90.0), "lockstep never ran"
     sysh.wait_pipeline(ros_node)
 
     # A good, slow goal; then the flood while the arm moves.

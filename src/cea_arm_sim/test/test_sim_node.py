@@ -506,3 +506,34 @@ def test_lockstep_timeout_brakes_then_releases(processes, ros_node):
     assert "brakes released" in sim.log_text()
     line = diagnostics(sim, processes)
     assert re.search(r"brake engagements [1-9]", line), line
+
+
+def test_the_commander_parameter_names_the_one_writer_applied(processes, ros_node):
+    """commander:=responder_b: time 0 waits for that node's writer; the other responder (which
+    started first, 30 N m more on joint 2) is refused from the first state on, counted per writer
+    as many times as it published; every state's torque is responder_b's (G(q))."""
+    from cea_arm_ros.testing import WriterCounts
+
+    writers = WriterCounts(ros_node, JointState, "effort_commands", qos.EFFORT_COMMANDS)
+    watcher = Controller(ros_node)
+    sim = start_sim(processes, "mode:=lockstep", "commander:=responder_b")
+    responder = [sys.executable, "-m", "cea_arm_control.gravity_responder", "--ros-args"]
+    other = processes.start_command([*responder, "-r", "__node:=responder_a", "-p",
+                                     "effort_offset:=[0.0, 30.0, 0.0, 0.0, 0.0, 0.0]"], name="responder_a")
+    assert ros_node.spin_until(lambda: ros_node.node.count_publishers("effort_commands") >= 2, 30.0)
+    ros_node.spin(0.5)
+    assert watcher.latest() < 0, "time 0 went out before the named commander's writer was there"
+    processes.start_command([*responder, "-r", "__node:=responder_b"], name="responder_b")
+    watcher.wait_until(300 * MS, timeout=120.0)
+    writers.poll()                               # names from the graph while both run
+    processes.stop(other)
+    line = diagnostics(sim, processes)
+    writers.poll()
+    published = writers.by_name(writers.published)
+    assert f"refused from writers not commanding {{'/responder_a': {published['/responder_a']}}}" in line, \
+        (line, published)
+    assert "commander /responder_b (1 so far)" in line and "refused {}" in line, line
+    for t in range(MS, 300 * MS + 1, MS):        # the torque applied over each period: G(q) of the state before
+        q_before = watcher.states[t - MS][0]
+        np.testing.assert_allclose(watcher.states[t][2], gravity_torque(PARAMS, q_before), atol=1e-9)
+    assert "/responder_b commands the arm (named by the commander parameter)" in sim.log_text()
