@@ -37,6 +37,18 @@ def test_arguments_outside_ros_args_are_counted(capsys):
         assert len(err) == 1 and err[0].startswith("usage: prog BAG (") and words in err[0], err
 
 
+def test_options_a_node_allows_are_returned_and_others_refused(capsys):
+    flags = ("--exit-on-conflict",)
+    assert node_main.command_line(["prog", "--exit-on-conflict", "--ros-args", "-p", "rate:=2.0"], "prog", DOC,
+                                  SPEC, flags=flags) == ["--exit-on-conflict"]
+    assert node_main.command_line(["prog", "bag.mcap", "--exit-on-conflict"], "prog BAG", DOC, SPEC, positional=1,
+                                  flags=flags) == ["bag.mcap", "--exit-on-conflict"]
+    with pytest.raises(SystemExit) as done:
+        node_main.command_line(["prog", "--exit-on-conflicts"], "prog", DOC, SPEC, flags=flags)
+    assert done.value.code == node_main.EXIT_USAGE
+    assert "unknown option --exit-on-conflicts" in capsys.readouterr().err
+
+
 def test_ros_arguments_rcl_cannot_parse_are_one_line_and_exit_1(capsys, tmp_path):
     malformed = tmp_path / "malformed.yaml"
     malformed.write_text("a: [b\n")

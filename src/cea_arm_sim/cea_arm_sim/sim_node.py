@@ -166,7 +166,7 @@ class SimNode(Node):
         self.hard_stop_contacts = np.zeros(6, dtype=np.int64)  # contacts per joint
         self.commander = None                 # GID (bytes) of the writer whose commands are applied
         self.commander_in_graph = False       # its writer was seen in the graph (so leaving it means gone)
-        self.commanders = 0                   # writers that took command so far
+        self.commanders = 0                   # times a writer took command (a return included)
         self.writer_names: dict = {}          # GID -> fully qualified node name (None: not known yet)
         self.foreign = ThrottledLog(self.get_logger().warning, REFUSAL_THROTTLE)  # kind: a foreign GID
 
