@@ -205,10 +205,12 @@ def test_update_times_have_a_level_in_realtime_mode_only(processes, feeder, ros_
     ros_node.node.create_subscription(
         DiagnosticArray, "/diagnostics",
         lambda msg: [statuses[names[s.name]].append(s) for s in msg.status if s.name in names], 100)
-    # two controllers answer the same states (the feeder takes the first answer of each stamp)
+    # two controllers answer the same states, each on its own effort_commands (one commander per arm:
+    # beside the other's writer a controller would stay passive); the feeder reads the first's
     processes.start("cea_arm_control", "controller", ["--ros-args", *low], name="lockstep")
     processes.start("cea_arm_control", "controller",
-                    ["--ros-args", *low, "-p", "mode:=realtime", "-r", "__node:=cea_arm_controller_rt"], name="rt")
+                    ["--ros-args", *low, "-p", "mode:=realtime", "-r", "__node:=cea_arm_controller_rt",
+                     "-r", "effort_commands:=effort_commands_rt", "-r", "tracking_error:=tracking_error_rt"], name="rt")
     assert ros_node.spin_until(lambda: feeder.state_pub.get_subscription_count() >= 2
                                and feeder.trajectory_pub.get_subscription_count() >= 2, 30.0)
 
