@@ -299,6 +299,8 @@ class WriterSubscription:
 
     #: Longest wait [s] between two looks at the stop flag (a context shut down ends the wait too).
     WAIT = 0.1
+    #: Early wakes (before half of WAIT) in a row with nothing taken, after which each wake first sleeps 1 ms.
+    EMPTY_WAKES = 100
 
     def __init__(self, node, msg_type, topic: str, qos, callback, *, name: str = "writer_subscription"):
         from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -318,13 +320,20 @@ class WriterSubscription:
     def _loop(self) -> None:
         wait_ns = int(self.WAIT * 1e9)
         context = self._node.context
+        empty = 0  # early wakes in a row that took nothing
         while self._running and context.ok():
             try:
                 with self.subscription.handle:
                     self._wait_set.clear_entities()
                     self._wait_set.add_subscription(self.subscription.handle)
+                waited = time.monotonic()
                 self._wait_set.wait(wait_ns)
+                early = time.monotonic() - waited < self.WAIT / 2
+                if empty > self.EMPTY_WAKES:  # a wait that keeps returning with nothing to take must not
+                    time.sleep(1e-3)          # spin: this thread may run at a real-time priority
+                empty = empty + 1 if early else 0
                 while self._running and (taken := self._taker.take_bytes()) is not None:
+                    empty = 0
                     try:
                         self.callback(*taken)
                     except Exception as err:  # noqa: BLE001 - one bad message must not end the intake
