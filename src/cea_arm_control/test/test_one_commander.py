@@ -197,7 +197,8 @@ def test_a_stopped_controller_is_replaced_after_the_brakes(processes, ros_node):
     assert log.index("no longer commands") < log.index("brakes engaged") < log.index("takes over"), log[-3000:]
     assert "brakes released" in log
     line = _sim_line(sim, processes)
-    assert "(2 so far)" in line and "refused {}" in line, line
+    # (an answer the replacement sent while a braked period advanced past its state is refused as stale)
+    assert "(2 so far)" in line and "refused from writers not commanding {}" in line, line
 
 
 @pytest.mark.parametrize("exit_on_conflict", [False, True])
