@@ -256,6 +256,8 @@ class TrajectoryAction:
 
     def _check(self, taken):
         goal = taken.goal
+        if self.controller.passive_reason is not None:  # JTC refuses goals while it is not active
+            raise Refusal(Result.INVALID_GOAL, f"this controller is passive: {self.controller.passive_reason}")
         if taken.trajectory_cdr is None:
             raise Refusal(Result.INVALID_GOAL, f"{taken.n_points} points, more than max_trajectory_points "
                           f"({self.server.max_points})")

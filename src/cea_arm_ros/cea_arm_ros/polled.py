@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import os
 import threading
+import time
 
 import numpy as np
 import rclpy
@@ -175,11 +176,17 @@ class _Uint8Array(ctypes.Structure):
                 ("buffer_capacity", ctypes.c_size_t), ("allocator", _Allocator)]
 
 
+#: rmw's RMW_GID_STORAGE_SIZE (rmw/types.h, Jazzy): the bytes of a writer's GID.
+GID_SIZE = 16
+
+
 class _MessageInfo(ctypes.Structure):
-    """rmw_message_info_t: the timestamps the take fills in [ns], then room for the rest."""
+    """rmw_message_info_t: the timestamps the take fills in [ns], the sequence numbers, the
+    writer's GID (rmw_gid_t: implementation identifier, then its bytes), then room for the rest."""
 
     _fields_ = [("source_timestamp", ctypes.c_int64), ("received_timestamp", ctypes.c_int64),
                 ("publication_sequence_number", ctypes.c_uint64), ("reception_sequence_number", ctypes.c_uint64),
+                ("gid_implementation", ctypes.c_void_p), ("publisher_gid", ctypes.c_uint8 * GID_SIZE),
                 ("rest", ctypes.c_uint8 * 64)]
 
 
@@ -236,7 +243,9 @@ class SerializedTaker:
 
     def take(self):
         """The next queued message as (numpy uint8 array of its CDR bytes, info dict with
-        ``source_timestamp`` and ``received_timestamp`` [ns]), or None when none is queued."""
+        ``source_timestamp`` and ``received_timestamp`` [ns], ``publication_sequence_number``
+        (the writer's count of its messages so far) and ``publisher_gid`` (bytes)), or None when
+        none is queued."""
         with self.subscription.handle:
             ret = self._take(self.subscription.handle.pointer, ctypes.byref(self._array), ctypes.byref(self._info),
                              None)
@@ -249,11 +258,105 @@ class SerializedTaker:
         n = self._array.buffer_length
         data = np.empty(n, dtype=np.uint8)
         ctypes.memmove(data.ctypes.data, self._array.buffer, n)
-        info = {"source_timestamp": self._info.source_timestamp, "received_timestamp": self._info.received_timestamp}
+        info = {"source_timestamp": self._info.source_timestamp, "received_timestamp": self._info.received_timestamp,
+                "publication_sequence_number": self._info.publication_sequence_number,
+                "publisher_gid": bytes(self._info.publisher_gid)}
         return data, info
+
+    def take_bytes(self):
+        """The next queued message as (its CDR bytes, the GID of its writer: ``GID_SIZE`` bytes,
+        the ``endpoint_gid`` of ``get_publishers_info_by_topic``), or None. For small messages
+        (the GIL is held to build the bytes, as rclpy's take would)."""
+        with self.subscription.handle:
+            ret = self._take(self.subscription.handle.pointer, ctypes.byref(self._array), ctypes.byref(self._info),
+                             None)
+        if ret != _RCL_RET_OK:
+            self._reset_error()
+            if ret == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+                return None
+            raise RuntimeError(f"rcl_take_serialized_message failed (rcl_ret_t {ret})")
+        return ctypes.string_at(self._array.buffer, self._array.buffer_length), bytes(self._info.publisher_gid)
 
     def close(self) -> None:
         """Free the take buffer (the subscription itself belongs to its node)."""
         if self._array is not None:
             self._fini(ctypes.byref(self._array))
             self._array = None
+
+
+# --- messages with their writer's GID, on a thread of their own -----------------------------------
+
+class WriterSubscription:
+    """A raw subscription of ``node`` whose messages come with their writer's GID:
+    ``callback(data: bytes, writer: bytes)`` for each, in arrival order, on a thread of its own.
+
+    rclpy's takes leave the GID out of the message info, and its ``EventsExecutor`` refuses
+    callbacks that take message info; an rclpy Waitable would give each message a Task
+    (measured: 30 us more CPU per message than a subscription's callback, so a flood of
+    another writer's messages would delay the ones that matter behind them). Here the
+    subscription is a ``detached_subscription`` (no executor takes it) and the thread
+    ``<name>`` waits on it (rcl's wait, GIL released) and takes each message with rcl's take
+    (``SerializedTaker.take_bytes``: a few us). ``writer`` equals the ``endpoint_gid`` of
+    ``node.get_publishers_info_by_topic`` for that writer (as bytes). The callback shares the
+    node's state with the executor's callbacks: the owner locks what both touch. An exception
+    in it is logged and the thread goes on. ``close()`` (idempotent) ends the thread and
+    destroys the subscription, before the node is destroyed.
+    """
+
+    #: Longest wait [s] between two looks at the stop flag (a context shut down ends the wait too).
+    WAIT = 0.1
+    #: Early wakes (before half of WAIT) in a row with nothing taken, after which each wake first sleeps 1 ms.
+    EMPTY_WAKES = 100
+
+    def __init__(self, node, msg_type, topic: str, qos, callback, *, name: str = "writer_subscription"):
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        self.subscription = detached_subscription(node, msg_type, topic, qos, raw=True)
+        self.callback = callback
+        self._node = node
+        self._taker = SerializedTaker(self.subscription)
+        self._wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread.start()
+
+    def get_publisher_count(self) -> int:
+        return self.subscription.get_publisher_count()
+
+    def _loop(self) -> None:
+        wait_ns = int(self.WAIT * 1e9)
+        context = self._node.context
+        empty = 0  # early wakes in a row that took nothing
+        while self._running and context.ok():
+            try:
+                with self.subscription.handle:
+                    self._wait_set.clear_entities()
+                    self._wait_set.add_subscription(self.subscription.handle)
+                waited = time.monotonic()
+                self._wait_set.wait(wait_ns)
+                early = time.monotonic() - waited < self.WAIT / 2
+                if empty > self.EMPTY_WAKES:  # a wait that keeps returning with nothing to take must not
+                    time.sleep(1e-3)          # spin: this thread may run at a real-time priority
+                empty = empty + 1 if early else 0
+                while self._running and (taken := self._taker.take_bytes()) is not None:
+                    empty = 0
+                    try:
+                        self.callback(*taken)
+                    except Exception as err:  # noqa: BLE001 - one bad message must not end the intake
+                        self._node.get_logger().error(f"{self.subscription.topic_name}: callback failed: "
+                                                      f"{type(err).__name__}: {err}")
+            except Exception as err:  # noqa: BLE001 - the context shut down under the wait or take
+                if self._running and context.ok():
+                    self._node.get_logger().error(f"{self.subscription.topic_name}: wait or take failed: {err}")
+                    time.sleep(self.WAIT)
+
+    def close(self) -> None:
+        """Stop the thread (within ``WAIT``) and destroy the subscription (idempotent)."""
+        if not self._running:
+            return
+        self._running = False
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=2 * self.WAIT + 1.0)
+        self._taker.close()
+        self._wait_set.destroy_when_not_in_use()
+        self.subscription.destroy()
