@@ -203,7 +203,6 @@ def test_a_stopped_controller_is_replaced_after_the_brakes(processes, ros_node):
     assert "(2 so far)" in line and "refused from writers not commanding {}" in line, line
 
 
-@pytest.mark.parametrize("exit_on_conflict", [False, True])
 def _send_goal(tn):
     """A one-point FollowJointTrajectory goal to the controller's action: its (status, Result)."""
     from rclpy.action import ActionClient
@@ -226,6 +225,7 @@ def _send_goal(tn):
         client.destroy()
 
 
+@pytest.mark.parametrize("exit_on_conflict", [False, True])
 def test_a_controller_refuses_to_command_beside_another_writer(processes, feeder, exit_on_conflict):
     """Another writer on effort_commands at the first state: logged, no command (passive, ERROR on
     /diagnostics) or exit status 1 with --exit-on-conflict."""
