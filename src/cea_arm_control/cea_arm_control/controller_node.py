@@ -56,6 +56,7 @@ import os
 import sys
 import threading
 import time
+from typing import NamedTuple
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -112,6 +113,18 @@ DEADLINE_KEYS = ("update_time_p99", "update_time_max")
 INTAKE_POLL = 0.002
 #: What the intake queues for a joint_trajectory with no points: stop and hold (see _stop_and_hold).
 STOP = "stop"
+
+
+class Pending(NamedTuple):
+    """A trajectory read and checked off the control thread, waiting to take over (``_queue``)."""
+
+    trajectory: object  #: its ValidatedTrajectory, or STOP (a message with no points)
+    start_ns: int  #: its start stamp [ns]; 0: at the next state
+    goal: object = None  #: the ActiveGoal it follows (the action), None for a joint_trajectory message
+
+
+class UnusableState(ValueError):
+    """A joint_states message the law cannot use; the message says why."""
 #: The process's GIL switch interval [s] (Python's default 5 ms): while the intake thread
 #: works, the executor's thread gets the GIL back within this, not after up to 5 ms.
 SWITCH_INTERVAL = 1e-4
@@ -188,9 +201,8 @@ class ControllerNode(Node):
         self._hold_coeffs: np.ndarray | None = None  # (6, 6) hold polynomial: before any trajectory
         self._out = np.zeros((4, 6))  # torque, q_d - q, qdot_d - qdot, saturated
         self._sampler: TrajectorySampler | None = None
-        # (ValidatedTrajectory or STOP, start_ns or 0, its ActiveGoal or None), set by the intake
-        # and action threads (_queue), claimed by the control thread
-        self._pending = None
+        # Set by the intake and action threads (_queue), claimed by the control thread.
+        self._pending: Pending | None = None
         self._goal = None  # the ActiveGoal whose trajectory is followed (control thread only)
         self._pending_lock = threading.Lock()  # held only to swap _pending
         # Samplers replaced on the control thread, freed by the intake thread: releasing a long
@@ -307,12 +319,12 @@ class ControllerNode(Node):
             return
         t0 = time.perf_counter()
         try:
-            traj, start_ns = self._read_trajectory(data)
+            pending = self._read_trajectory(data)
         except TrajectoryError as err:
             self.get_logger().error(f"refused trajectory: {err}; the current motion continues")
             return
-        self._queue((traj, start_ns, None), "an empty joint_trajectory message" if traj is STOP
-                    else "a joint_trajectory message")
+        traj, start_ns = pending.trajectory, pending.start_ns
+        self._queue(pending, "an empty joint_trajectory message" if traj is STOP else "a joint_trajectory message")
         if traj is STOP:  # logged when it takes effect, with the position held
             return
         when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
@@ -321,27 +333,28 @@ class ControllerNode(Node):
             f"{traj.interpolation} interpolation, starting {when} (read, checked and built in "
             f"{(time.perf_counter() - t0) * 1e3:.1f} ms off the control thread)")
 
-    def _queue(self, entry, by: str) -> None:
-        """Make ``entry`` (see ``_pending``) the pending trajectory (intake and action threads);
-        a goal it displaces before that one took over is aborted, saying ``by`` what."""
+    def _queue(self, entry: Pending, by: str) -> None:
+        """Make ``entry`` the pending trajectory (intake and action threads); a goal it displaces
+        before that one took over is aborted, saying ``by`` what."""
         with self._pending_lock:
             displaced, self._pending = self._pending, entry
-        if displaced is not None and displaced[2] is not None:
-            displaced[2].finish(ABORTED, Result.INVALID_GOAL, f"preempted by {by} before it took over")
+        if displaced is not None and displaced.goal is not None:
+            displaced.goal.finish(ABORTED, Result.INVALID_GOAL, f"preempted by {by} before it took over")
 
     def _cancel(self, goal) -> None:
         """Cancel ``goal`` (action thread): dropped if still pending, else the control thread
         holds the measured position at its next state (``_on_state``)."""
         with self._pending_lock:
-            if self._pending is not None and self._pending[2] is goal:
+            if self._pending is not None and self._pending.goal is goal:
                 self._pending = None
                 goal.finish(CANCELED, Result.SUCCESSFUL, "canceled before it took over; the current motion continues")
                 return
         goal.finish(CANCELED, Result.SUCCESSFUL, "canceled; the arm holds the position measured at the next state",
                     hold=True)
 
-    def _read_trajectory(self, data):
-        """(ValidatedTrajectory, start stamp [ns], 0 = on receipt) from the CDR bytes, or TrajectoryError."""
+    def _read_trajectory(self, data) -> Pending:
+        """The trajectory of the CDR bytes ``data`` read and checked (no goal yet); TrajectoryError
+        saying why when it is refused."""
         if data.size > self.max_trajectory_bytes:
             raise TrajectoryError(f"{data.size} bytes serialized, more than max_trajectory_bytes "
                                   f"({self.max_trajectory_bytes})")
@@ -352,7 +365,7 @@ class ControllerNode(Node):
         except TrajectoryCdrError as err:
             raise TrajectoryError(f"unreadable message: {err}") from err
         if msg.n_points == 0:  # a stop, whatever its names and stamp (JTC's topic semantics in ROS 1)
-            return STOP, 0
+            return Pending(STOP, 0)
         times = msg.times_ns / 1e9
         if msg.uniform:
             f = msg.fields
@@ -368,14 +381,14 @@ class ControllerNode(Node):
                 f"it ended before it arrived: start {start_ns * 1e-9:.6f} s + last time_from_start "
                 f"{msg.times_ns[-1] * 1e-9:.6f} s = {(start_ns + int(msg.times_ns[-1])) * 1e-9:.6f} s is before "
                 f"the controller's time {now_ns * 1e-9:.6f} s (the newest joint_states stamp)")
-        return traj, start_ns
+        return Pending(traj, start_ns)
 
     def _desired(self, t_ns: int) -> DesiredState:
         if self._sampler is not None:
             return self._sampler.sample(t_ns)
         return DesiredState(*evaluate_polynomial(self._hold_coeffs, 0.0))
 
-    def _stop_and_hold(self, pending, q: np.ndarray, t_ns: int) -> None:
+    def _stop_and_hold(self, pending: Pending, q: np.ndarray, t_ns: int) -> None:
         """The empty trajectory ``pending`` (the ``_pending`` entry read by the caller) taking
         effect at the state (``q``, ``t_ns``): drop the motion, hold ``q``."""
         with self._pending_lock:
@@ -389,7 +402,7 @@ class ControllerNode(Node):
             f"empty trajectory: stopped at t = {t_ns * 1e-9:.6f} s, holding the measured position "
             f"{np.round(q, 6).tolist()} rad")
 
-    def _activate_pending(self, pending, t_ns: int) -> None:
+    def _activate_pending(self, pending: Pending, t_ns: int) -> None:
         """The pending trajectory ``pending`` (the ``_pending`` entry read by the caller) takes over
         at ``t_ns`` if its start has come; refused (logged) if it starts late with a set-point jump
         past ``late_start_tolerance``."""
@@ -433,14 +446,14 @@ class ControllerNode(Node):
 
     # --- states ---------------------------------------------------------------------------------
 
-    def _state_arrays(self, msg: JointState):
-        """(2, 6) array (q, qdot) in the arm's order, or a reason string when the message is unusable."""
+    def _state_arrays(self, msg: JointState) -> np.ndarray:
+        """(2, 6) array (q, qdot) in the arm's order; UnusableState saying why the message is unusable."""
         try:
             state = self._states.arrays(msg, ("position", "velocity"))  # (2, 6)
         except JointOrderError as err:
-            return str(err)
+            raise UnusableState(str(err)) from None
         if not np.isfinite(state).all():
-            return "position or velocity holds NaN or infinite values"
+            raise UnusableState("position or velocity holds NaN or infinite values")
         return state
 
     def _on_state(self, msg: JointState) -> None:
@@ -448,11 +461,11 @@ class ControllerNode(Node):
             return
         t_start = time.perf_counter_ns()
         cpu_start = time.thread_time_ns()
-        parsed = self._state_arrays(msg)
-        if isinstance(parsed, str):
-            self.get_logger().warn(f"ignored joint_states: {parsed}", throttle_duration_sec=1.0)
+        try:
+            state = self._state_arrays(msg)
+        except UnusableState as err:
+            self.get_logger().warn(f"ignored joint_states: {err}", throttle_duration_sec=1.0)
             return
-        state = parsed
         t_ns = to_ns(msg.header.stamp)
         self._last_state_wall = time.monotonic()
         if self._stale:
@@ -468,14 +481,14 @@ class ControllerNode(Node):
             self._sampler, self._hold_coeffs = None, None
             why = "the state time went back; the arm holds its measured position"
             self._end_goal(why)
-            if pending is not None and pending[2] is not None:
-                pending[2].finish(ABORTED, Result.INVALID_GOAL, why)
+            if pending is not None and pending.goal is not None:
+                pending.goal.finish(ABORTED, Result.INVALID_GOAL, why)
         self._last_state_ns = t_ns
         if self._hold_coeffs is None and self._sampler is None:
             self._hold_coeffs = hold_coefficients(state[0])
         pending = self._pending
         if pending is not None:
-            if pending[0] is STOP:
+            if pending.trajectory is STOP:
                 self._stop_and_hold(pending, state[0], t_ns)
             else:
                 self._activate_pending(pending, t_ns)
@@ -580,8 +593,8 @@ class ControllerNode(Node):
                                     "exit instead")
         with self._pending_lock:  # a goal queued before the first state will not be followed
             pending, self._pending = self._pending, None
-        if pending is not None and pending[2] is not None:
-            pending[2].finish(ABORTED, Result.INVALID_GOAL, f"this controller is passive: {self.passive_reason}")
+        if pending is not None and pending.goal is not None:
+            pending.goal.finish(ABORTED, Result.INVALID_GOAL, f"this controller is passive: {self.passive_reason}")
         return True
 
     def _watch_writers(self) -> None:

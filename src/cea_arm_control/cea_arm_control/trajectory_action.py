@@ -17,6 +17,7 @@ import math
 import os
 import threading
 import time
+from typing import NamedTuple
 
 import numpy as np
 from control_msgs.action import FollowJointTrajectory
@@ -126,6 +127,13 @@ def _resolve(default: float, value: float, what: str) -> float:
     if value < 0:
         raise Refusal(Result.INVALID_GOAL, f"{what} is {value:g}: negative (only -1, 'no tolerance', is allowed)")
     return default if math.isfinite(default) else 0.0
+
+
+class CheckedGoal(NamedTuple):
+    """A goal that passed the checks: its trajectory as the loop will take it, its tolerances."""
+
+    pending: object  #: ``controller_node.Pending`` (no goal attached yet)
+    tolerances: Tolerances
 
 
 class ActiveGoal:
@@ -270,7 +278,7 @@ class TrajectoryAction:
                           "only per-joint tolerances (path_tolerance, goal_tolerance) are supported")
         tolerances = self.defaults.with_goal(goal, self.joint_names)
         try:
-            traj, start_ns = self.controller._read_trajectory(taken.trajectory_cdr)
+            pending = self.controller._read_trajectory(taken.trajectory_cdr)
         except JointNamesError as err:
             raise Refusal(Result.INVALID_JOINTS, str(err)) from err
         except StaleTrajectory as err:
@@ -278,11 +286,11 @@ class TrajectoryAction:
         except TrajectoryError as err:
             raise Refusal(Result.INVALID_GOAL, str(err)) from err
         now_ns = self.controller._last_state_ns or 0
-        end_ns = (start_ns or now_ns) + int(round(traj.duration * 1e9))
+        end_ns = (pending.start_ns or now_ns) + int(round(pending.trajectory.duration * 1e9))
         if end_ns + int(tolerances.goal_time * 1e9) > MAX_TIME_NS:
             raise Refusal(Result.INVALID_GOAL, f"it ends at {end_ns * 1e-9:.9g} s (+ goal_time_tolerance "
                           f"{tolerances.goal_time:g} s), beyond the largest ROS time {MAX_TIME_NS * 1e-9:.0f} s")
-        return traj, start_ns, tolerances
+        return CheckedGoal(pending, tolerances)
 
     def _on_cancel(self, goal_handle) -> CancelResponse:
         """JTC accepts every cancel of a goal it has; the arm holds where it is (``ControllerNode._cancel``)."""
@@ -300,14 +308,14 @@ class TrajectoryAction:
             self.logger.error(f"refused goal {name}: {CODE_NAMES[checked.code]}: {checked.text}")
             goal_handle.abort()
             return Result(error_code=checked.code, error_string=checked.text)
-        traj, start_ns, tolerances = checked
-        goal = ActiveGoal(goal_handle, name, tolerances)
+        traj, start_ns = checked.pending.trajectory, checked.pending.start_ns
+        goal = ActiveGoal(goal_handle, name, checked.tolerances)
         key = bytes(goal_handle.goal_id.uuid)
         self._live[key] = goal
         if goal_handle.is_cancel_requested:
             goal.finish(CANCELED, Result.SUCCESSFUL, "canceled before it was queued")
         else:
-            self.controller._queue((traj, start_ns, goal), f"goal {name}")
+            self.controller._queue(checked.pending._replace(goal=goal), f"goal {name}")
             when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
             self.logger.info(f"accepted goal {name}: {len(traj.times)} points over {traj.duration:.4f} s, "
                              f"starting {when} (read and checked in {taken.check_ms:.1f} ms off the control thread)")
