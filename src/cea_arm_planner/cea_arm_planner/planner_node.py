@@ -5,7 +5,9 @@ Subscribes ``joint_states`` (the measured start), ``joint_goal``
 sends each plan (trajectory_msgs/JointTrajectory, zero stamp = start on receipt) to the
 controller as a goal of its ``<controller_name>/follow_joint_trajectory`` action
 (``command_interface`` action, the default: ``controller_action``) or on ``joint_trajectory``
-(``topic``); publishes ``planner_status`` (diagnostic_msgs/DiagnosticStatus: OK with the plan's
+(``topic``); publishes each plan the controller took on ``planned_trajectory`` (the same
+trajectory, stamped with the time it was accepted: for viewers and recorders, never read by the
+controller), ``planner_status`` (diagnostic_msgs/DiagnosticStatus: OK with the plan's
 numbers, ERROR with the reason a goal was refused, then the goal's result; transient local, so
 a late subscriber gets the last ones) and its health on ``/diagnostics`` (cea_arm_ros.diagnostics).
 
@@ -192,6 +194,9 @@ class PlannerNode(Node):
         self._status_lock = threading.Lock()  # statuses come from the executor (busy, action) and the planning thread
         self._writer_qos = None  # the trajectory writer's QoS as the graph shows it (_trajectory_readers)
         self._trajectory_pub = self._goals = None
+        # The observers' copy of every plan the controller took (MoveIt's display_planned_path):
+        # whatever the command interface, views and recorders read the plans here.
+        self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", qos.PLANNED_TRAJECTORY_WRITER)
         if self._value("command_interface") == "topic":
             self._trajectory_pub = self.create_publisher(JointTrajectory, "joint_trajectory",
                                                          qos.JOINT_TRAJECTORY_WRITER)
@@ -322,11 +327,20 @@ class PlannerNode(Node):
             if unsent is not None:
                 self._refuse(goal, number, unsent)
             return
-        unsent = self._publish_trajectory(arrays)
+        trajectory = trajectory_message(self._joint_names, arrays)
+        unsent = self._publish_trajectory(trajectory)
         if unsent is not None:
             self._refuse(goal, number, unsent)
             return
+        self._publish_planned(trajectory)
         self._accepted(message, dict(values, phase="sent"), warn)
+
+    def _publish_planned(self, trajectory: JointTrajectory) -> None:
+        """``planned_trajectory``: the plan as the controller has it (points, joint order), its
+        header.stamp the planner's clock now, when the controller took it (the controller's copy
+        has a zero stamp: start on receipt)."""
+        trajectory.header.stamp = self.get_clock().now().to_msg()  # after sending: the controller's copy is out
+        self._planned_pub.publish(trajectory)
 
     def _accepted(self, message: str, values: dict, warn: bool) -> None:
         """The OK status of a plan the controller has (logged as a warning if ``warn``)."""
@@ -339,6 +353,7 @@ class PlannerNode(Node):
 
     # ----- the action's answers (executor thread, controller_action.GoalSender) -----------
     def _on_goal_accepted(self, planned: PlannedGoal) -> None:
+        self._publish_planned(planned.trajectory)
         self._accepted(planned.message, planned.values, planned.warn)
 
     def _on_goal_refused(self, planned: PlannedGoal, err: GoalError) -> None:
@@ -423,8 +438,8 @@ class PlannerNode(Node):
         self._publish_status(DiagnosticStatus.ERROR, reason, {"kind": goal.split("_")[0], "goal": number,
                                                               "phase": "refused", "refusal": kind, "reason": reason})
 
-    def _publish_trajectory(self, arrays: TrajectoryArrays) -> GoalError | None:
-        """Send the plan to the controller and see it acknowledged: None when done, else the
+    def _publish_trajectory(self, trajectory: JointTrajectory) -> GoalError | None:
+        """Send the plan ``trajectory`` to the controller and see it acknowledged: None when done, else the
         refusal (a GoalError naming what was waited for).
 
         joint_trajectory is volatile: a plan published before the controller's reader matched
@@ -453,7 +468,7 @@ class PlannerNode(Node):
             if time.monotonic() >= deadline:
                 return self._unmatched(topic, controller, accepted, wait, wanted, seen, known, matched)
             time.sleep(READER_POLL)
-        pub.publish(trajectory_message(self._joint_names, arrays))
+        pub.publish(trajectory)
         deadline = time.monotonic() + wait
         while not pub.wait_for_all_acked(Duration(nanoseconds=0)):
             if time.monotonic() >= deadline:

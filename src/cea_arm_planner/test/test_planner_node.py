@@ -640,6 +640,78 @@ def test_through_the_action_each_goal_is_answered_then_given_its_result(processe
     assert planner.running
 
 
+def _planned_reader(ros_node):
+    """A list that fills with every planned_trajectory received (transient local: also those sent before)."""
+    from trajectory_msgs.msg import JointTrajectory
+
+    got = []
+    ros_node.node.create_subscription(JointTrajectory, "planned_trajectory", got.append, qos.PLANNED_TRAJECTORY)
+    return got
+
+
+def _assert_same_plan(observed, sent):
+    """``observed`` (planned_trajectory) holds exactly the points and joint order the controller got."""
+    assert list(observed.joint_names) == list(sent.joint_names)
+    for a, b in zip(trajectory_arrays(observed), trajectory_arrays(sent), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def _stamp_seconds(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+@pytest.mark.slow
+def test_planned_trajectory_carries_each_goal_the_controller_accepted(processes, ros_node):
+    """command_interface action: planned_trajectory gets the trajectory of each accepted goal, point for
+    point, stamped between the goal's sending and its accepted status; a goal refused (no server,
+    rejected) publishes nothing; a reader that comes later still gets the plans (transient local)."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    probe = ArmProbe(ros_node, q_state=Q_I, serve=False)
+    planned = _planned_reader(ros_node)
+    _start_planner(processes, "-p", "controller_wait:=1.0")
+    probe.wait_for_planner()
+    assert probe.joint_goal(Q_F, 1.0).level == DiagnosticStatus.ERROR  # no server: not sent
+    server = probe.controller = FakeController(ros_node, probe.trajectories)
+    for goal in (lambda: probe.joint_goal(Q_F, 1.0), lambda: probe.cartesian_goal(X_GOAL)):
+        before = time.time()
+        status = goal()
+        after = time.time()
+        assert status.level == DiagnosticStatus.OK, status.message
+        assert ros_node.spin_until(lambda: len(planned) == len(probe.trajectories), REPLY_TIMEOUT)
+        assert before <= _stamp_seconds(planned[-1]) <= after, (before, _stamp_seconds(planned[-1]), after)
+        _assert_same_plan(planned[-1], probe.trajectories[-1])
+    server.mode = "reject"
+    assert probe.joint_goal(Q_INSIDE, 1.0).level == DiagnosticStatus.ERROR
+    ros_node.spin(0.3)
+    assert len(planned) == 2, "a rejected goal's plan was published"
+    late = _planned_reader(ros_node)
+    assert ros_node.spin_until(lambda: len(late) == 2, REPLY_TIMEOUT), len(late)
+    for a, b in zip(late, probe.trajectories, strict=True):
+        _assert_same_plan(a, b)
+
+
+@pytest.mark.slow
+def test_planned_trajectory_carries_each_plan_sent_on_the_topic(processes, ros_node):
+    """command_interface topic: each plan sent on joint_trajectory (zero stamp) is on planned_trajectory too,
+    the same points, stamped between the goal's sending and its OK status."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    probe = ArmProbe(ros_node, q_state=Q_I, serve=False)
+    planned = _planned_reader(ros_node)
+    _start_planner(processes, "-p", "command_interface:=topic")
+    probe.wait_for_planner()
+    before = time.time()
+    status = probe.joint_goal(Q_F, 1.0)
+    after = time.time()
+    assert status.level == DiagnosticStatus.OK and status_values(status)["phase"] == "sent", status.message
+    assert ros_node.spin_until(lambda: planned and probe.trajectories, REPLY_TIMEOUT)
+    (sent,), (observed,) = probe.trajectories, planned
+    assert sent.header.stamp.sec == 0 and sent.header.stamp.nanosec == 0
+    assert before <= _stamp_seconds(observed) <= after
+    _assert_same_plan(observed, sent)
+
+
 def _diagnostics_of(ros_node, name):
     """A list that fills with the DiagnosticStatus named ``name`` of every /diagnostics array received."""
     from diagnostic_msgs.msg import DiagnosticArray

@@ -46,6 +46,15 @@ JOINT_TRAJECTORY = QoSProfile(depth=10)
 #: so one sample is all it repairs from; with its history full, Fast DDS sends a heartbeat with
 #: each sample and readers acknowledge at once (with room left, only at the periodic heartbeat).
 JOINT_TRAJECTORY_WRITER = QoSProfile(depth=1)
+#: planned_trajectory, the planner's observer copy of each plan the controller took (for viewers
+#: and recorders, as MoveIt's display_planned_path; the controller never reads it): transient
+#: local, so a recorder or a view that matches the writer after a plan went out still receives
+#: the last PLANNED_HISTORY plans, the newest last.
+PLANNED_HISTORY = 10
+PLANNED_TRAJECTORY_WRITER = QoSProfile(depth=PLANNED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A reader of planned_trajectory that wants the plans sent before it matched (a view: the newest
+#: plan; a test: every one). A volatile reader (JOINT_TRAJECTORY) matches it too.
+PLANNED_TRAJECTORY = QoSProfile(depth=PLANNED_HISTORY, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 JOINT_GOAL = QoSProfile(depth=10)
 CARTESIAN_GOAL = QoSProfile(depth=10)
 #: The planner's readers of both goal topics: goals wait there while its executor thread is held
