@@ -3,7 +3,8 @@
 Drawn from the bag's ``joint_states`` with the same geometry as the live markers
 (``cea_arm_model.arm_geometry``): the links along the MDH path, the joints coloured by
 their distance to the limits (green far, red at a limit) with their axes z_i, the tool
-O_E and its fading trail, the newest planned tool path (``joint_trajectory``) and goal
+O_E and its fading trail, the newest planned tool path (``planned_trajectory``, or
+``joint_trajectory`` in older bags: ``run_data.plan_topic``) and goal
 (``cartesian_goal``, or the tool position of a ``joint_goal``) when recorded, the run's
 time and the current motion (one per goal). Positions [m] in frame 0 (``base``).
 
@@ -32,7 +33,7 @@ from cea_arm_model.progress import Progress
 
 from .errors import BagError
 from .reader import BagReader
-from .run_data import load_joint_stream, stream_topic
+from .run_data import load_joint_stream, plan_topic, stream_topic
 
 #: Frame size [inches] and resolution [dpi]: 800 x 480 pixels.
 FIGSIZE, DPI = (8.0, 4.8), 100
@@ -81,8 +82,8 @@ def read_run_view(bag: BagReader, params, namespace: str = "/") -> RunView:
 
     view = RunView(t=js.t - t0, q=js.position)
     events = []
-    for name in ("joint_goal", "cartesian_goal", "joint_trajectory"):
-        ev_topic = stream_topic(bag, name, namespace)
+    for name in ("joint_goal", "cartesian_goal", "plan"):
+        ev_topic = plan_topic(bag, namespace) if name == "plan" else stream_topic(bag, name, namespace)
         if ev_topic is not None:
             events += [(log, name, msg) for log, msg in bag.deserialized(ev_topic)]
     names = list(params.joint_names)
@@ -96,7 +97,7 @@ def read_run_view(bag: BagReader, params, namespace: str = "/") -> RunView:
         elif name == "cartesian_goal":
             p = np.array([msg.point.x, msg.point.y, msg.point.z])
             view.goals.append((t, p, f"straight line to {_fmt(p)} m"))
-        elif name == "joint_trajectory" and msg.points and set(names) <= set(msg.joint_names):
+        elif name == "plan" and msg.points and set(names) <= set(msg.joint_names):
             order = [list(msg.joint_names).index(j) for j in names]
             rows = np.array([np.asarray(p.positions, dtype=float)[order] for p in msg.points])
             view.plans.append((t, tool_path(params, rows, MAX_PATH_POINTS)))

@@ -1,4 +1,5 @@
-"""A recorded arm run as arrays: joint states, tracking error and effort commands from one bag.
+"""A recorded arm run as arrays: joint states, tracking error and effort commands from one bag,
+and which of its topics holds the plans (``plan_topic``).
 
 Times are the messages' ``header.stamp`` [s] (ROS time, simulated under use_sim_time); joint
 columns follow ``joint1``..``joint6`` whatever order a message lists its names in.
@@ -17,6 +18,10 @@ from .errors import BagError
 from .reader import BagReader
 
 STREAMS = ("joint_states", "tracking_error", "effort_commands")
+#: Where a bag holds the plans, newest first: ``planned_trajectory`` (the planner's copy of each
+#: plan the controller took, whatever its command interface) or, in bags recorded before it
+#: existed, ``joint_trajectory`` (the plans as the planner sent them on the topic).
+PLAN_TOPICS = ("planned_trajectory", "joint_trajectory")
 
 
 @dataclass
@@ -35,6 +40,15 @@ def stream_topic(bag: BagReader, name: str, namespace: str = "/") -> str | None:
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     topic = f"{ns}/{name}"
     return topic if topic in bag.topics else None
+
+
+def plan_topic(bag: BagReader, namespace: str = "/") -> str | None:
+    """The bag's topic of plans under ``namespace``: the first of PLAN_TOPICS it has (None when neither)."""
+    for name in PLAN_TOPICS:
+        topic = stream_topic(bag, name, namespace)
+        if topic is not None:
+            return topic
+    return None
 
 
 def load_joint_stream(bag: BagReader, topic: str, joint_names) -> JointStream:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bag_helpers import JOINTS, reliable_qos_yaml, run_bag, write_run  # noqa: E402
+from bag_helpers import JOINTS, copy_bag, reliable_qos_yaml, run_bag, write_run  # noqa: E402
 
 from cea_arm_bag import BagReader, BagWriter  # noqa: E402
 from cea_arm_bag.animate import FIGSIZE, DPI, frame_times, read_run_view  # noqa: E402
@@ -42,6 +42,33 @@ def test_sample_run_goals_plans_and_states():
     for (t_goal, *_), (t_plan, path) in zip(view.goals, view.plans):
         assert t_goal <= t_plan < t_goal + 0.1          # each plan follows its goal
     np.testing.assert_allclose(view.plans[2][1][-1], rep.line_end, atol=1e-3)   # the line ends on its target
+
+
+def test_plans_come_from_planned_trajectory_and_from_joint_trajectory_in_older_bags(tmp_path):
+    """A bag of today's layout (the plans on planned_trajectory) gives the sample's plans, at the same
+    times; with both topics, planned_trajectory is the one read (here it holds the first two plans).
+    The three bags hold every 20th of the sample's states (enough to place the plans, and quick to read)."""
+    view = ("/joint_states", "/joint_goal", "/cartesian_goal", "/joint_trajectory")
+    bags = {name: tmp_path / f"{name}.mcap" for name in ("old", "renamed", "both")}
+
+    def states(topic, k):
+        return topic != "/joint_states" or k % 20 == 0
+
+    copy_bag(SAMPLE, bags["old"], {}, only=view, keep=states)
+    copy_bag(SAMPLE, bags["renamed"], {"/joint_trajectory": ("/planned_trajectory",)}, only=view, keep=states)
+    copy_bag(SAMPLE, bags["both"], {"/joint_trajectory": ("/joint_trajectory", "/planned_trajectory")},
+             only=view, keep=lambda topic, k: states(topic, k) and (topic != "/planned_trajectory" or k < 2))
+    views = {}
+    for name, path in bags.items():
+        with BagReader(path) as bag:
+            assert ("/joint_trajectory" in bag.topics) == (name != "renamed")
+            views[name] = read_run_view(bag, PARAMS)
+    old, new, preferred = views["old"], views["renamed"], views["both"]
+    assert len(old.plans) == len(new.plans) == 3 and len(preferred.plans) == 2
+    for other in (new, preferred):
+        for (t_old, path_old), (t_new, path_new) in zip(old.plans, other.plans):
+            assert t_old == t_new
+            np.testing.assert_array_equal(path_old, path_new)
 
 
 def test_animate_sample_window_writes_the_frames(tmp_path):

@@ -4,7 +4,8 @@
   along the MDH path), the joint axes (arrows along z_i) and joints (spheres at O_i), each
   joint coloured by its distance to its limits (green far, red at a limit), the tool (a
   sphere at O_E) and a fading trail of its path, the planned motion's tool path (FK of the
-  newest ``joint_trajectory``'s points) and the newest goal (``cartesian_goal``, or the FK
+  newest ``planned_trajectory``'s points: the planner's copy of each plan the controller took;
+  transient local, so a view started later draws the last plan) and the newest goal (``cartesian_goal``, or the FK
   tool position of a ``joint_goal``). RViz and Foxglove's 3D panel draw it in the fixed
   frame ``base`` with no TF. Every marker's stamp is the stamp of the ``joint_states`` it
   draws, so a recorded frame can be checked against forward kinematics of that state.
@@ -300,7 +301,7 @@ class ArmMarkers(Node):
             self._transforms = TransformPublisher(self, read_joints(urdf_text), values["frame_prefix"])
         self._markers_pub = self.create_publisher(MarkerArray, "arm_markers", qos.ARM_MARKERS)
         self._states = passive_subscription(self, JointState, "joint_states", qos.JOINT_STATES_POLLED)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, qos.JOINT_TRAJECTORY)
+        self.create_subscription(JointTrajectory, "planned_trajectory", self._on_trajectory, qos.PLANNED_TRAJECTORY)
         self.create_subscription(JointTrajectoryPoint, "joint_goal", self._on_joint_goal, qos.JOINT_GOAL)
         self.create_subscription(PointStamped, "cartesian_goal", self._on_cartesian_goal, qos.CARTESIAN_GOAL)
         self.create_timer(1.0 / self.rate, self.publish_frame, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -374,10 +375,10 @@ class ArmMarkers(Node):
         if not msg.points:
             self.builder.set_plan(np.zeros((0, 3)))
             return
-        order = self._joint_order(msg.joint_names, "joint_trajectory")
+        order = self._joint_order(msg.joint_names, "planned_trajectory")
         if order is None:
             return
-        rows = [self._positions(p.positions, order, len(msg.joint_names), "joint_trajectory") for p in msg.points]
+        rows = [self._positions(p.positions, order, len(msg.joint_names), "planned_trajectory") for p in msg.points]
         if any(r is None for r in rows):
             return
         self.builder.set_plan(tool_path(self.params, np.array(rows), self.plan_points))

@@ -1,7 +1,7 @@
 """The demo's verdicts, computed from a recorded run (an MCAP bag) and the arm's model.
 
 ``read_run(bag)`` reads the topics the verdicts need (``joint_states``,
-``tracking_error``, ``joint_trajectory``, ``cartesian_goal`` of one namespace) with the
+``tracking_error``, the plans, ``cartesian_goal`` of one namespace) with the
 bag tool's reader (``cea_arm_bag``); ``evaluate(run, params)`` turns them
 into a ``Summary``: per-joint maxima, the Cartesian path error during the line, and a
 list of ``Check`` verdicts with their thresholds; ``judge`` does both and adds the verdicts
@@ -43,7 +43,7 @@ from cea_arm_bag.run_check import Check, check_applied_torques, check_gaps, chec
 from cea_arm_model import TRACKING_TOLERANCE, ArmParams, jacobian, reorder, tool_position
 from cea_arm_model.cartesian import segment_distance
 
-TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal")
+TOPICS = ("joint_states", "tracking_error", "cartesian_goal")
 
 
 class BagReadError(RuntimeError):
@@ -64,7 +64,9 @@ class Thresholds:
 
 @dataclass
 class RecordedMotion:
-    """One received ``joint_trajectory``: receive time [s], point times [s] and positions (K, 6)."""
+    """One recorded plan (``cea_arm_bag.run_data.plan_topic``: ``planned_trajectory``, or
+    ``joint_trajectory`` in older bags): the time the recorder received it [s] (the motion's start,
+    on the bag's clock), point times [s] and positions (K, 6)."""
 
     t_receive: float
     times: np.ndarray
@@ -112,20 +114,22 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
     """Read the verdicts' topics of ``<namespace>/...`` from ``bag`` with the project's bag reader."""
     from cea_arm_bag.errors import BagError
     from cea_arm_bag.reader import BagReader
-    from cea_arm_bag.run_data import load_run, stream_topic
+    from cea_arm_bag.run_data import load_run, plan_topic, stream_topic
     from cea_arm_ros.messages import ns_to_seconds, to_seconds
 
+    plans = None
     try:
         with BagReader(bag) as reader:
             topics = {name: stream_topic(reader, name, namespace) for name in TOPICS}
+            plans = plan_topic(reader, namespace)
             missing = [name for name in ("joint_states", "tracking_error") if topics[name] is None]
             if missing:
                 raise BagReadError(f"{bag}: no {', '.join(missing)} topic under namespace '{namespace}'")
             streams = load_run(reader, joint_names, namespace)
             js, te = streams["joint_states"], streams["tracking_error"]
             trajs, goals = [], []
-            if topics["joint_trajectory"] is not None:
-                for log_ns, msg in reader.deserialized(topics["joint_trajectory"]):
+            if plans is not None:
+                for log_ns, msg in reader.deserialized(plans):
                     times = np.array([to_seconds(p.time_from_start) for p in msg.points])
                     given = np.array([p.positions for p in msg.points], dtype=float)  # (K, names)
                     pos = reorder(msg.joint_names, given.reshape(len(msg.points), len(msg.joint_names)),
@@ -137,7 +141,7 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
     except BagError as err:
         raise BagReadError(str(err)) from err
     except ValueError as err:  # a trajectory without our joint names (JointOrderError) or ragged points
-        raise BagReadError(f"{bag}: unusable joint_trajectory ({err})") from err
+        raise BagReadError(f"{bag}: unusable plan on {plans} ({err})") from err
     if not len(js.t):
         raise BagReadError(f"{bag}: no joint_states messages")
     js_order, te_order = np.argsort(js.t, kind="stable"), np.argsort(te.t, kind="stable")
@@ -156,7 +160,7 @@ def evaluate(run: Run, params: ArmParams, thresholds: Thresholds = Thresholds(),
              plan_tolerance: float = 1e-4) -> Summary:
     """The demo's summary and verdicts for the scenario's run (two joint moves, then a line).
 
-    The motions are the recorded ``joint_trajectory`` messages in order; the last one is
+    The motions are the recorded plans in order; the last one is
     the Cartesian line, from the tool position at its first point to the last recorded
     ``cartesian_goal``. ``plan_tolerance`` [m]: the planner's own path tolerance.
     """

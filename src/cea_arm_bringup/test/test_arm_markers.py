@@ -20,6 +20,7 @@ from visualization_msgs.msg import Marker
 from cea_arm_model import forward_kinematics, link_frames, load_params, tool_position
 from cea_arm_model.arm_geometry import arm_pose, limit_colour, reach, tool_path, trail_alpha
 from cea_arm_bringup.arm_markers import FRAME, MarkerBuilder
+from cea_arm_ros import qos
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
@@ -201,7 +202,7 @@ def test_node_markers_equal_forward_kinematics_of_the_states(processes, ros_node
 
     # A joint goal and a plan: the goal sphere at FK of the goal, the plan at FK of its points.
     goal_pub = ros_node.node.create_publisher(JointTrajectoryPoint, "joint_goal", 10)
-    plan_pub = ros_node.node.create_publisher(JointTrajectory, "joint_trajectory", 10)
+    plan_pub = ros_node.node.create_publisher(JointTrajectory, "planned_trajectory", qos.PLANNED_TRAJECTORY_WRITER)
     assert ros_node.spin_until(lambda: len(frames) >= 3, 120.0), "no arm_markers\n" + node.log_text()
     goal = PARAMS.q_mid
     plan = random_q(30, seed=4)

@@ -65,3 +65,49 @@ def test_each_check_flips_on_its_own_fault():
     run = _still_run(params, q, tool_position(params, q))
     run.trajectories = run.trajectories[:2]
     assert not _verdicts(evaluate(run, params))["trajectories executed"]
+
+
+def _write_plans_bag(path, plans: dict):
+    """A still arm, a state every 10 ms for 0.6 s (joint_states, tracking_error), and ``plans``: {topic: [(log time [ns],
+    positions (K, 6))]}, each plan's points 0.1 s apart, in joint order reversed (read_run reorders)."""
+    from rclpy.serialization import serialize_message
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    from cea_arm_bag import BagWriter
+    from cea_arm_ros.messages import duration_from_seconds, joint_state_message
+
+    names = list(load_params().joint_names)
+    with BagWriter(path) as bag:
+        streams = [bag.add_topic(f"/{n}", "sensor_msgs/msg/JointState") for n in ("joint_states", "tracking_error")]
+        for i in range(60):
+            data = serialize_message(joint_state_message(i * 10_000_000, np.zeros(6), np.zeros(6), np.zeros(6)))
+            for channel in streams:
+                bag.write(channel, data, i * 10_000_000, i * 10_000_000)
+        for topic, messages in plans.items():
+            channel = bag.add_topic(topic, "trajectory_msgs/msg/JointTrajectory")
+            for log_ns, positions in messages:
+                msg = JointTrajectory(joint_names=names[::-1], points=[
+                    JointTrajectoryPoint(positions=[float(v) for v in row[::-1]],
+                                         time_from_start=duration_from_seconds(0.1 * (k + 1)))
+                    for k, row in enumerate(positions)])
+                bag.write(channel, serialize_message(msg), log_ns, log_ns)
+
+
+def test_read_run_takes_the_plans_from_planned_trajectory_or_from_joint_trajectory_in_older_bags(tmp_path):
+    """The motions are the plans on planned_trajectory, at their log times, in joint1..joint6 order; a bag
+    recorded before it existed gives them from joint_trajectory; with both, planned_trajectory's count."""
+    from cea_arm_bringup.demo_analysis import read_run
+
+    rng = np.random.default_rng(7)
+    plans = [(t_ns, rng.uniform(-1, 1, (k, 6))) for t_ns, k in ((100_000_000, 3), (400_000_000, 2))]
+    decoy = [(250_000_000, rng.uniform(-1, 1, (4, 6)))]
+    names = load_params().joint_names
+    for name, topics in (("new", {"/planned_trajectory": plans}), ("old", {"/joint_trajectory": plans}),
+                         ("both", {"/planned_trajectory": plans, "/joint_trajectory": decoy})):
+        path = tmp_path / f"{name}.mcap"
+        _write_plans_bag(path, topics)
+        run = read_run(path, names)
+        assert [m.t_receive for m in run.trajectories] == [0.1, 0.4], name
+        for motion, (_, positions) in zip(run.trajectories, plans, strict=True):
+            np.testing.assert_array_equal(motion.positions, positions)
+            np.testing.assert_allclose(motion.times, 0.1 * np.arange(1, len(positions) + 1), rtol=1e-12)
