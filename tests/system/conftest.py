@@ -84,15 +84,24 @@ def wait_nodes(probe, names, timeout: float, processes=None) -> None:
 
 def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
     """Spin until the graph shows the goal -> plan -> command chain of arm ``ns`` subscribed
-    (planner on joint_goal and joint_states, the controller's intake node on joint_trajectory), then 0.5 s
-    more for the matching between the nodes themselves (volatile topics drop a message
-    published before its subscriber matched)."""
-    want = {f"{ns}/joint_goal": "cea_arm_planner", f"{ns}/joint_states": "cea_arm_planner",
-            f"{ns}/joint_trajectory": trajectory_reader()}
+    (planner on joint_goal and joint_states; the planner's action client on the controller's
+    follow_joint_trajectory, or with command_interface topic the controller's intake node on
+    joint_trajectory), then 0.5 s more for the matching between the nodes themselves (volatile
+    topics drop a message published before its subscriber matched)."""
+    want = {f"{ns}/joint_goal": "cea_arm_planner", f"{ns}/joint_states": "cea_arm_planner"}
+    status = f"{ns}/cea_arm_controller/follow_joint_trajectory/_action/status"
+
+    def readers(topic):
+        return {i.node_name for i in probe.node.get_subscriptions_info_by_topic(topic)}
+
+    def writers(topic):
+        return {i.node_name for i in probe.node.get_publishers_info_by_topic(topic)}
 
     def ready():
-        return all(node in {i.node_name for i in probe.node.get_subscriptions_info_by_topic(topic)}
-                   for topic, node in want.items())
+        action = "cea_arm_planner" in readers(status) and "cea_arm_controller" in writers(status)
+        topic = ("cea_arm_planner" in writers(f"{ns}/joint_trajectory")
+                 and trajectory_reader() in readers(f"{ns}/joint_trajectory"))
+        return (action or topic) and all(node in readers(topic) for topic, node in want.items())
 
     assert probe.spin_until(ready, timeout), f"pipeline of '{ns or '/'}' not subscribed: {want}"
     probe.spin(0.5)
@@ -110,13 +119,14 @@ def wait_recording(probe, topics, timeout: float = 60.0) -> None:
 
 
 def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_args=(), clock: str | None = None,
-                with_planner: bool = True, planner_args=()):
+                with_planner: bool = True, planner_args=(), command_interface: str = "action"):
     """Start sim, controller and (optionally) planner, each its own process, in namespace ``ns``.
 
     ``clock``: remap the simulator's ``/clock`` (and the planner's) to this topic, so that
-    several simulated arms do not share one global clock. The planner sends its plans on
-    ``joint_trajectory`` (``command_interface:=topic``), as in the stack (config/stack.yaml), since
-    these tests read the plans there.
+    several simulated arms do not share one global clock. The planner sends its plans as
+    ``command_interface`` says: goals of the controller's action (the default, as in the stack:
+    config/stack.yaml) or ``topic`` (joint_trajectory); either way each plan the controller took
+    is on ``planned_trajectory``.
     """
     common = ["--ros-args"]
     if ns:
@@ -129,7 +139,8 @@ def start_stack(processes, ns: str | None = None, mode: str = "lockstep", sim_ar
     }
     if with_planner:
         procs["planner"] = processes.start("cea_arm_planner", "planner",
-                                           common + ["-p", "use_sim_time:=true", "-p", "command_interface:=topic",
+                                           common + ["-p", "use_sim_time:=true",
+                                                    "-p", f"command_interface:={command_interface}",
                                                     *planner_args] + remap,
                                            name=name("planner"))
     procs["sim"] = processes.start("cea_arm_sim", "sim", common + ["-p", f"mode:={mode}", *sim_args] + remap,

@@ -50,7 +50,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     params = load_params()
     rep = load_report_scenario()
     bag = sysh.read_bag(bags[0])
-    assert {"/joint_states", "/tracking_error", "/joint_trajectory", "/cartesian_goal", "/clock",
+    assert {"/joint_states", "/tracking_error", "/planned_trajectory", "/planner_status", "/cartesian_goal", "/clock",
             "/arm_markers", "/robot_description", "/diagnostics", "/tf", "/tf_static",
             "/cea_arm_controller/controller_state"} <= set(bag)
     t, q = sysh.joint_rows(bag["/joint_states"])
@@ -73,8 +73,20 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     assert np.all(np.abs(tau).max(axis=0) < params.torque_limit)
     assert np.all(q >= params.q_min - 1e-9) and np.all(q <= params.q_max + 1e-9)
 
-    trajs = bag["/joint_trajectory"]
+    # The planner drove the controller through its action: each plan a goal, answered accepted,
+    # then succeeded (planner_status); the bag holds each goal's trajectory on planned_trajectory,
+    # stamped when the controller accepted it, and no plan on joint_trajectory.
+    assert "/joint_trajectory" not in bag or not bag["/joint_trajectory"]
+    statuses = [{kv.key: kv.value for kv in m.values} | {"message": m.message} for _, m in bag["/planner_status"]]
+    assert [(s["goal"], s["phase"]) for s in statuses if s["phase"] == "accepted"] == [("1", "accepted"),
+                                                                                       ("2", "accepted"),
+                                                                                       ("3", "accepted")]
+    assert [(s["goal"], s["result"]) for s in statuses if s["phase"] == "result"] == [
+        ("1", "succeeded"), ("2", "succeeded"), ("3", "succeeded")], statuses
+    trajs = bag["/planned_trajectory"]
     assert len(trajs) == 3
+    stamps = [sysh.stamp_s(m.header) for _, m in trajs]
+    assert stamps[0] > 0 and np.all(np.diff(stamps) > 0), stamps
     t_recv = [ns * 1e-9 for ns, _ in trajs]
     durations = [sysh.duration_s(m.points[-1].time_from_start) for _, m in trajs]
     assert durations[0] == pytest.approx(rep.t_f, abs=1e-9)

@@ -57,6 +57,10 @@ def _start_recorder(processes, path):
                            ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={path}"])
 
 
+def _values(status):
+    return {kv.key: kv.value for kv in status.values}
+
+
 def _wait_ok(probe, obs, n_before, timeout=30.0):
     assert probe.spin_until(lambda: len(obs.statuses) > n_before, timeout), "no planner_status"
     status = obs.statuses[n_before]
@@ -74,8 +78,7 @@ def test_controller_killed_mid_motion_realtime_brakes(processes, ros_node, tmp_p
     rep = load_report_scenario()
     bag_path = tmp_path / "killed.mcap"
     recorder = _start_recorder(processes, bag_path)
-    # plans wait for both readers of joint_trajectory, controller and recorder
-    procs = sysh.start_stack(processes, mode="realtime", planner_args=("-p", "wait_for_subscribers:=2"))
+    procs = sysh.start_stack(processes, mode="realtime")
     obs = Observer(ros_node)
     sysh.wait_nodes(ros_node, {"/cea_arm_sim", "/cea_arm_controller", "/cea_arm_planner", "/cea_arm_recorder"},
                     60.0, processes)
@@ -274,11 +277,15 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
         ros_node.spin(0.2)
     for name, proc in procs.items():
         assert proc.running, f"{name} died during the flood:\n{proc.log_text()[-3000:]}"
-    # Every bad goal gets an ERROR status with a reason; none is taken as a plan.
+    # Every bad goal gets an ERROR status with a reason; none is taken as a plan (the good goal's
+    # result, from the controller's action, is not an answer to a bad goal).
+    def answers():
+        return [s for s in obs.statuses[n_ok:] if _values(s).get("phase") != "result"]
+
     assert ros_node.spin_until(
-        lambda: len(obs.statuses) - n_ok >= 5 * (len(bad_goals) + len(bad_points)), 60.0), \
-        f"only {len(obs.statuses) - n_ok} statuses for {5 * (len(bad_goals) + len(bad_points))} bad goals"
-    flood_statuses = obs.statuses[n_ok:]
+        lambda: len(answers()) >= 5 * (len(bad_goals) + len(bad_points)), 60.0), \
+        f"only {len(answers())} statuses for {5 * (len(bad_goals) + len(bad_points))} bad goals"
+    flood_statuses = answers()
     assert all(s.level == DiagnosticStatus.ERROR and s.message for s in flood_statuses), \
         [s.message for s in flood_statuses if s.level != DiagnosticStatus.ERROR]
 
@@ -288,6 +295,10 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     assert ros_node.spin_until(lambda: len(states) > n, 10.0)
     q_end = np.array(states[-1].position)
     assert np.abs(q_end - rep.q_df).max() < 1e-3, f"arm at {q_end}, the last good goal was {rep.q_df}"
+    # The bad joint_trajectory messages were refused without preempting the good goal: it succeeded.
+    assert ros_node.spin_until(lambda: [s for s in obs.statuses if _values(s).get("phase") == "result"], 20.0)
+    (result,) = [s for s in obs.statuses if _values(s).get("phase") == "result"]
+    assert result.message == "succeeded" and _values(result)["goal"] == "1", result.message
     for name, proc in procs.items():
         assert proc.running, f"{name} died after the flood"
         assert processes.stop(proc, timeout=15.0) == 0, f"{name} did not exit cleanly"

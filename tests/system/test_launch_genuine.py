@@ -179,6 +179,9 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
 
         arrived = lambda: np.abs(position(states[-1]) - goal).max() < TRACKING_TOLERANCE  # noqa: E731
         assert ros_node.spin_until(arrived, 60.0), f"the arm at {position(states[-1])}, goal {goal}"
+        # The stack's planner drives the controller's action: the goal's result comes from it.
+        assert ros_node.spin_until(lambda: len(statuses) >= 2, 30.0), [s.message for s in statuses]
+        assert statuses[1].message == "succeeded", statuses[1].message
         assert all(_alive(proc) for proc in started), launch.log_text()[-3000:]
 
         # Ctrl-C in a terminal: SIGINT to launch's process group (launch and what it started).
@@ -195,7 +198,8 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
 
     if record:
         # The recorder ended on the SIGINT with its bag complete (rosbags reads its summary),
-        # holding the goal, its plan, and the arm arrived (its last state, as seen above).
+        # holding the goal, its plan (planned_trajectory, the goal the controller accepted), the
+        # planner's answer and the controller's result, and the arm arrived (its last state, as seen above).
         from rosbags.highlevel import AnyReader
 
         with AnyReader([tmp_path / "run.mcap"]) as reader:
@@ -203,7 +207,8 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
             (states_conn,) = [c for c in reader.connections if c.topic == f"{namespace}/joint_states"]
             *_, (_, _, last) = reader.messages(connections=[states_conn])
             last = reader.deserialize(last, states_conn.msgtype)
-        assert counts.get(f"{namespace}/joint_goal") == 1 and counts.get(f"{namespace}/joint_trajectory") == 1, counts
+        assert counts.get(f"{namespace}/joint_goal") == 1 and counts.get(f"{namespace}/planned_trajectory") == 1, counts
+        assert counts.get(f"{namespace}/planner_status") == 2 and not counts.get(f"{namespace}/joint_trajectory"), counts
         assert np.abs(position(last) - goal).max() < TRACKING_TOLERANCE, (position(last), goal)
 
 

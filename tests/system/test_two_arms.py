@@ -38,8 +38,8 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     goal_pubs = {}
     for ns in ARMS:
         node.create_subscription(DiagnosticStatus, f"{ns}/planner_status", statuses[ns].append, qos.PLANNER_STATUS)
-        node.create_subscription(JointTrajectory, f"{ns}/joint_trajectory", trajectories[ns].append,
-                                 qos.JOINT_TRAJECTORY)
+        node.create_subscription(JointTrajectory, f"{ns}/planned_trajectory", trajectories[ns].append,
+                                 qos.PLANNED_TRAJECTORY)
         node.create_subscription(
             Clock, f"{ns}/clock", lambda m, ns=ns: clocks.__setitem__(ns, to_seconds(m.clock)),
             CLOCK_QOS)
@@ -57,6 +57,9 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
         assert pubs == {ns}, f"{ns}/joint_states published from {pubs}"
         pubs = {i.node_namespace for i in node.get_publishers_info_by_topic(f"{ns}/effort_commands")}
         assert pubs == {ns}, f"{ns}/effort_commands published from {pubs}"
+        # Each planner drives its own arm's controller through the action.
+        status = f"{ns}/cea_arm_controller/follow_joint_trajectory/_action/status"
+        assert {i.node_namespace for i in node.get_subscriptions_info_by_topic(status)} == {ns}
 
     # Different goals, sent at once.
     for ns in ARMS:
@@ -66,6 +69,7 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     assert ros_node.spin_until(lambda: all(statuses[ns] for ns in ARMS), 60.0), "no planner_status"
     for ns in ARMS:
         assert statuses[ns][0].level == DiagnosticStatus.OK, f"{ns}: {statuses[ns][0].message}"
+        assert {kv.key: kv.value for kv in statuses[ns][0].values}["phase"] == "accepted", statuses[ns][0]
     assert ros_node.spin_until(lambda: all(trajectories[ns] for ns in ARMS), 30.0)
     durations = {ns: sysh.duration_s(trajectories[ns][-1].points[-1].time_from_start) for ns in ARMS}
     t_sent = dict(clocks)
@@ -84,6 +88,9 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     assert ros_node.spin_until(lambda: len(final) == 2, 20.0)
     for ns in ARMS:
         assert np.abs(final[ns] - goals[ns]).max() < 1e-3, f"{ns} at {final[ns]}, goal {goals[ns]}"
+        # The controller's result of each arm's goal: succeeded.
+        assert ros_node.spin_until(lambda ns=ns: len(statuses[ns]) == 2, 20.0), [s.message for s in statuses[ns]]
+        assert statuses[ns][1].message == "succeeded", f"{ns}: {statuses[ns][1].message}"
     assert np.abs(final["/arm1"] - final["/arm2"]).max() > 0.5
     assert not global_clock, "something published the global /clock"
     for sub in subs:

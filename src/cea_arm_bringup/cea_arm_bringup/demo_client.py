@@ -3,7 +3,7 @@
 Node ``cea_arm_demo`` (relative topics, so a namespace moves it with its arm):
 publishes ``joint_goal`` (trajectory_msgs/JointTrajectoryPoint) and ``cartesian_goal``
 (geometry_msgs/PointStamped); subscribes to ``planner_status``
-(diagnostic_msgs/DiagnosticStatus), ``joint_trajectory`` (to know each plan's
+(diagnostic_msgs/DiagnosticStatus), ``planned_trajectory`` (to know each plan's
 duration when the status does not carry it) and ``/clock`` (the simulator's time,
 polled: the executor never wakes for it). Callbacks only store what came; the demo's main
 loop reads it. ``GraphObserver``, its base, is all the demo's robot part needs (``--part robot``:
@@ -39,6 +39,11 @@ def status_duration(status: DiagnosticStatus) -> float | None:
     return None
 
 
+def status_values(status: DiagnosticStatus) -> dict:
+    """A planner_status's values by key (``phase``, ``goal``, ``result``...: the planner README)."""
+    return {kv.key: kv.value for kv in status.values}
+
+
 class GraphObserver(Node):
     """A node that reads the ROS graph only: who subscribes to a topic, which nodes are up."""
 
@@ -46,6 +51,11 @@ class GraphObserver(Node):
         """Node names subscribed to ``topic`` (relative names resolved in this node's namespace)."""
         name = self.resolve_topic_name(topic)
         return {info.node_name for info in self.get_subscriptions_info_by_topic(name)}
+
+    def publishers_of(self, topic: str) -> set:
+        """Node names publishing on ``topic`` (relative names resolved in this node's namespace)."""
+        name = self.resolve_topic_name(topic)
+        return {info.node_name for info in self.get_publishers_info_by_topic(name)}
 
     def node_names(self) -> set:
         """Names of the nodes in this node's namespace (this one included)."""
@@ -63,10 +73,11 @@ class ScenarioClient(GraphObserver):
         self.joint_goal_pub = self.create_publisher(JointTrajectoryPoint, "joint_goal", qos.JOINT_GOAL)
         self.cartesian_goal_pub = self.create_publisher(PointStamped, "cartesian_goal", qos.CARTESIAN_GOAL)
         self.statuses: list = []  # every planner_status received, in order
-        self.trajectories: list = []  # (count at receipt, JointTrajectory)
+        self.trajectories: list = []  # every planned_trajectory received, in order
         self._clock_raw: bytes | None = None  # newest /clock, still serialised (decoded when read)
         self.create_subscription(DiagnosticStatus, "planner_status", self.statuses.append, qos.PLANNER_STATUS)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self.trajectories.append, qos.JOINT_TRAJECTORY)
+        self.create_subscription(JointTrajectory, "planned_trajectory", self.trajectories.append,
+                                 qos.PLANNED_TRAJECTORY)
         # /clock comes at 1 kHz: polled (depth 1 keeps the newest), so that the demo's own CPU
         # use stays small and the two cores go to the simulator and the controller.
         self._clock_sub = passive_subscription(

@@ -72,13 +72,15 @@ def play(client, group, scenario: Scenario, settle: float, timeout: float, progr
 
 
 def execute(client, group, motion, settle: float, timeout: float, progress) -> None:
-    """Send one motion's goal, wait for the planner's status and for the motion's end plus
-    ``settle`` [s] of simulated time; ``demo_stack.RunFailed`` if the planner refuses it."""
+    """Send one motion's goal, wait for the planner's answer and for the motion's end plus
+    ``settle`` [s] of simulated time; ``demo_stack.RunFailed`` if the planner refuses it. A goal
+    the controller accepted through its action (phase ``accepted``) must then have succeeded:
+    its result is waited for, and any other is RunFailed with the controller's words."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from cea_arm_ros.messages import to_seconds
 
-    from .demo_client import status_duration
+    from .demo_client import status_duration, status_values
     from .demo_stack import RunFailed, spin_until
 
     n_status, n_traj = len(client.statuses), len(client.trajectories)
@@ -86,19 +88,35 @@ def execute(client, group, motion, settle: float, timeout: float, progress) -> N
         client.send_joint_goal(motion.goal, motion.duration)
     else:
         client.send_cartesian_goal(motion.target)
-    spin_until(client, group, lambda: len(client.statuses) > n_status, timeout,
-               f"planner_status after the goal '{motion.name}'")
-    status = client.statuses[n_status]
+
+    def answers():  # a goal's answer (accepted, sent or refused), not an earlier goal's result
+        return [s for s in client.statuses[n_status:] if status_values(s).get("phase") != "result"]
+
+    spin_until(client, group, answers, timeout, f"planner_status after the goal '{motion.name}'")
+    status = answers()[0]
     t_begin = client.sim_time
     if status.level != DiagnosticStatus.OK:
         raise RunFailed(f"the planner refused '{motion.name}': {status.message}")
     duration = status_duration(status)
     if duration is None:  # the status carries no duration: take it from the plan itself
         spin_until(client, group, lambda: len(client.trajectories) > n_traj, 10.0,
-                   f"joint_trajectory for '{motion.name}'")
+                   f"planned_trajectory for '{motion.name}'")
         duration = to_seconds(client.trajectories[-1].points[-1].time_from_start)
     progress(f"planned: {status.message} (duration {duration:.4f} s, starting at t = {t_begin:.3f} s)")
     wait_sim_time(client, group, t_begin + duration + settle, timeout, 15.0, progress)
+    if status_values(status).get("phase") != "accepted":  # sent on joint_trajectory: no result comes
+        return
+    goal = status_values(status).get("goal")
+
+    def result():
+        return [s for s in client.statuses if status_values(s).get("phase") == "result"
+                and status_values(s).get("goal") == goal]
+
+    spin_until(client, group, result, timeout, f"the controller's result of '{motion.name}' (goal {goal})")
+    outcome = result()[0]
+    if status_values(outcome).get("result") != "succeeded":
+        raise RunFailed(f"the controller did not complete '{motion.name}': {outcome.message}")
+    progress(f"the controller completed '{motion.name}' (goal {goal}: {outcome.message})")
 
 
 def wait_sim_time(client, group, t_end: float, timeout: float, stall: float, progress) -> None:

@@ -23,9 +23,12 @@ from cea_arm_control.names import trajectory_reader
 SIM_NODE = "cea_arm_sim"
 STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
 #: The controller's node that subscribes to joint_trajectory (on a participant of its own:
-#: cea_arm_control's README, "Trajectory intake").
+#: cea_arm_control's README, "Trajectory intake"): the planner's way in with command_interface topic.
 TRAJECTORY_READER = trajectory_reader()
-#: The 3D view (unless --no-markers): it reads joint_states, joint_trajectory and the goals.
+#: The status topic of the controller's follow_joint_trajectory action (its server publishes it,
+#: the planner's client reads it): the planner's way in with command_interface action (the stack's).
+ACTION_STATUS = "cea_arm_controller/follow_joint_trajectory/_action/status"
+#: The 3D view (unless --no-markers): it reads joint_states, planned_trajectory and the goals.
 MARKERS_NODE = "cea_arm_markers"
 #: What the view adds to the bag.
 MARKER_TOPICS = ("arm_markers", "robot_description")
@@ -33,7 +36,9 @@ MARKER_TOPICS = ("arm_markers", "robot_description")
 PART_NODES = {"all": STACK_NODES, "robot": ("cea_arm_controller", SIM_NODE),
               "workstation": ("cea_arm_recorder", "cea_arm_planner")}
 #: Topics the verdicts need in the bag: the recorder must be subscribed before motion starts.
-RECORDED_TOPICS = ("joint_states", "tracking_error", "joint_trajectory", "cartesian_goal",
+#: planned_trajectory holds each plan the controller took (the goals' trajectories), so the bag
+#: has goals, plans and their answers and results (planner_status) to re-simulate the run from.
+RECORDED_TOPICS = ("joint_states", "tracking_error", "planned_trajectory", "cartesian_goal",
                    "joint_goal", "planner_status")
 
 
@@ -94,9 +99,6 @@ def launch_arguments(params_file: Path, bag: Path, namespace: str, part: str, mo
         # joint_states (the recorder reads /clock from its start), so the bag holds the run
         # from time 0.
         "start_subscribers": str(3 + markers),
-        # A plan waits until the readers of joint_trajectory match: the controller, the
-        # recorder, the demo's own node (it reads each plan's duration) and arm_markers.
-        "wait_for_subscribers": str(3 + markers),
     }
 
 
@@ -193,11 +195,21 @@ def recorder_follows(client, topics) -> bool:
     return all("cea_arm_recorder" in client.subscribers_of(t) for t in topics)
 
 
+def planner_reaches_controller(client) -> bool:
+    """The planner can send the controller its plans: its action client and the controller's
+    server both on the action (command_interface action), or its joint_trajectory writer and
+    the controller's reader both on the topic (command_interface topic)."""
+    return (("cea_arm_planner" in client.subscribers_of(ACTION_STATUS)
+             and "cea_arm_controller" in client.publishers_of(ACTION_STATUS))
+            or ("cea_arm_planner" in client.publishers_of("joint_trajectory")
+                and TRAJECTORY_READER in client.subscribers_of("joint_trajectory")))
+
+
 def loop_may_start(client) -> bool:
     """The simulator may start: the recorder follows the controller's and the planner's
-    outputs, the controller takes the plans and the planner takes goals."""
-    return (recorder_follows(client, ("effort_commands", "tracking_error", "joint_trajectory", "planner_status"))
-            and TRAJECTORY_READER in client.subscribers_of("joint_trajectory")
+    outputs, the planner reaches the controller and takes goals."""
+    return (recorder_follows(client, ("effort_commands", "tracking_error", "planned_trajectory", "planner_status"))
+            and planner_reaches_controller(client)
             and "cea_arm_planner" in client.subscribers_of("joint_goal"))
 
 
@@ -231,11 +243,12 @@ def bring_up(client, group, stack, ros_args, markers: bool, timeout: float, prog
                and "cea_arm_planner" in client.subscribers_of("joint_states")
                and recorder_follows(client, recorded)
                and (not markers or all(MARKERS_NODE in client.subscribers_of(t)
-                                       for t in ("joint_goal", "cartesian_goal", "joint_trajectory"))),
+                                       for t in ("joint_goal", "cartesian_goal", "planned_trajectory"))),
                timeout, "the planner, the controller, the recorder (and arm_markers) to subscribe "
                         "to their topics")
-    # The graph shows the endpoints; give the nodes' own matching a moment too (the
-    # planner also waits for its readers: wait_for_subscribers).
+    # The graph shows the endpoints; give the nodes' own matching a moment too (the planner
+    # also waits for the controller's action server, and planned_trajectory is transient local:
+    # a reader that matches late still gets the plans).
     t_ready = time.monotonic()
     spin_until(client, group, lambda: time.monotonic() - t_ready > 0.5, timeout, "the nodes to match")
     progress(f"stack up: {', '.join(sorted(names))}; recorder subscribed to {', '.join(recorded)}")

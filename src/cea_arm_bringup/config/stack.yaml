@@ -19,10 +19,12 @@
 #   planner's tracking bound depends on it (none under computed torque), so it is set here,
 #   for both. `demo --law` writes its own copy of this file with another value.
 #
-# cea_arm_planner: command_interface topic: the planner sends its plans on joint_trajectory
-#   (its default is the controller's follow_joint_trajectory action), because the stack's own
-#   readers of the plan take it from that topic: the recorder (the demo's analysis splits the run
-#   into motions by the recorded plans), arm_markers (the planned tool path) and `bag animate`.
+# cea_arm_planner: command_interface action: each plan is a goal of the controller's
+#   follow_joint_trajectory action, as MoveIt drives a joint_trajectory_controller (also the
+#   planner's default; written here because the stack depends on it: the demo waits for the
+#   controller's answer and result of each goal). The stack's readers of the plans (the recorder,
+#   arm_markers, the demo's analysis, `bag animate`) read them on planned_trajectory, the planner's
+#   copy of each goal the controller accepted. `topic` (plans on joint_trajectory) works too.
 #
 # What a launch chooses (mode, use_sim_time, the bag, start_subscribers, wait_for_subscribers,
 # record) is an argument of launch/stack.launch.xml, not a value here: the launch file's
@@ -39,7 +41,7 @@ cea_arm_controller:
 
 cea_arm_planner:
   ros__parameters:
-    command_interface: topic
+    command_interface: action
 
 cea_arm_recorder:
   ros__parameters: {}

@@ -52,7 +52,7 @@
   <arg name="start_subscribers" default="0"
        description="The simulator holds time 0 until joint_states has this many subscribers (3: controller, planner and recorder, so the bag starts at time 0)"/>
   <arg name="wait_for_subscribers" default="1"
-       description="A plan is sent once joint_trajectory has at least this many matched readers, the controller's among them (1: the controller; 2 with the recorder)"/>
+       description="With the planner's command_interface topic (the stack's is action): a plan is sent once joint_trajectory has at least this many matched readers, the controller's among them (1: the controller; every plan is on planned_trajectory for the others)"/>
   <arg name="markers" default="true" description="Start the 3D view: arm_markers (MarkerArray on arm_markers, frame base)">
     <choice value="true"/>
     <choice value="false"/>
