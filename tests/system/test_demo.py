@@ -90,8 +90,9 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     t_recv = [ns * 1e-9 for ns, _ in trajs]
     durations = [sysh.duration_s(m.points[-1].time_from_start) for _, m in trajs]
     assert durations[0] == pytest.approx(rep.t_f, abs=1e-9)
-    planned = [ln for ln in log.splitlines() if "planned: joint move planned" in ln]
+    planned = [ln for ln in log.splitlines() if "planned: accepted: joint move planned" in ln]
     assert len(planned) == 2, planned
+    assert len([ln for ln in log.splitlines() if "the controller completed" in ln]) == 3, log[-3000:]
     if law == "computed_torque":  # the minimum-time move: no PD tracking bound stretches it
         assert "no PD tracking bound" in planned[1] and "stretched" not in planned[1], planned[1]
 

@@ -185,7 +185,7 @@ def test_link_down_brakes_then_the_stack_resumes(on_hosts, tmp_path):
     hosts, group = on_hosts
     bag = tmp_path / "link.mcap"
     nodes = {n.name: n for n in load_launch(stack_launch_file(), {
-        "mode": "realtime", "bag": str(bag), "start_subscribers": "3", "wait_for_subscribers": "2"})}
+        "mode": "realtime", "bag": str(bag), "start_subscribers": "3"})}
     # The controller on the workstation: the link is inside the loop, so losing it must brake.
     placement = {"cea_arm_recorder": TwoHosts.WORKSTATION, "cea_arm_controller": TwoHosts.WORKSTATION,
                  "cea_arm_planner": TwoHosts.WORKSTATION, "cea_arm_sim": TwoHosts.ROBOT}

@@ -23,10 +23,11 @@ from cea_arm_control.names import trajectory_reader
 SIM_NODE = "cea_arm_sim"
 STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
 #: The controller's node that subscribes to joint_trajectory (on a participant of its own:
-#: cea_arm_control's README, "Trajectory intake"): the planner's way in with command_interface topic.
+#: cea_arm_control's README, "Trajectory intake"), which also serves the controller's action.
 TRAJECTORY_READER = trajectory_reader()
-#: The status topic of the controller's follow_joint_trajectory action (its server publishes it,
-#: the planner's client reads it): the planner's way in with command_interface action (the stack's).
+#: The status topic of the controller's follow_joint_trajectory action (its server, on the intake
+#: node, publishes it; the planner's client reads it): the planner's way in with command_interface
+#: action (the stack's).
 ACTION_STATUS = "cea_arm_controller/follow_joint_trajectory/_action/status"
 #: The 3D view (unless --no-markers): it reads joint_states, planned_trajectory and the goals.
 MARKERS_NODE = "cea_arm_markers"
@@ -200,7 +201,7 @@ def planner_reaches_controller(client) -> bool:
     server both on the action (command_interface action), or its joint_trajectory writer and
     the controller's reader both on the topic (command_interface topic)."""
     return (("cea_arm_planner" in client.subscribers_of(ACTION_STATUS)
-             and "cea_arm_controller" in client.publishers_of(ACTION_STATUS))
+             and TRAJECTORY_READER in client.publishers_of(ACTION_STATUS))
             or ("cea_arm_planner" in client.publishers_of("joint_trajectory")
                 and TRAJECTORY_READER in client.subscribers_of("joint_trajectory")))
 
