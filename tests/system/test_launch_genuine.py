@@ -208,7 +208,8 @@ def test_the_stack_runs_and_stops_cleanly_under_ros2_launch(genuine_launch, ros_
             *_, (_, _, last) = reader.messages(connections=[states_conn])
             last = reader.deserialize(last, states_conn.msgtype)
         assert counts.get(f"{namespace}/joint_goal") == 1 and counts.get(f"{namespace}/planned_trajectory") == 1, counts
-        assert counts.get(f"{namespace}/planner_status") == 2 and not counts.get(f"{namespace}/joint_trajectory"), counts
+        assert counts.get(f"{namespace}/planner_status") == 2, counts
+        assert not counts.get(f"{namespace}/joint_trajectory"), counts
         assert np.abs(position(last) - goal).max() < TRACKING_TOLERANCE, (position(last), goal)
 
 

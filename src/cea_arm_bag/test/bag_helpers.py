@@ -66,11 +66,12 @@ def run_bag(*args, timeout: float = 60) -> subprocess.CompletedProcess:
 
 
 def copy_bag(source, path, topics: dict, keep=None, only=None) -> set:
-    """Write ``path`` from the bag ``source``: each topic under the name ``topics`` maps it to (itself when
-    absent; several names: one copy under each), of the source's topics ``only`` (all without it), the messages ``keep(topic, index)`` accepts (all
-    without ``keep``; index counts that topic's messages from 0). Log and publish times, channel
-    metadata and schemas are the source's: a bag of the new layout made from a recorded one. Returns
-    the names that got messages (every topic stays registered, empty when ``keep`` took none)."""
+    """Write ``path`` from the bag ``source``: each topic under the names ``topics`` maps it to
+    (itself when absent; several names: one copy under each), of the source's topics ``only`` (all
+    without it), the messages ``keep(name, index)`` accepts (all without ``keep``; index counts that
+    topic's messages from 0). Log and publish times, channel metadata and schemas are the source's:
+    a bag of the new layout made from a recorded one. Returns the names that got messages (every
+    topic stays registered, empty when ``keep`` took none)."""
     from cea_arm_bag.reader import BagReader
 
     with BagReader(source) as bag, BagWriter(path) as out:

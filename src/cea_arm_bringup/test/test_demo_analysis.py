@@ -68,8 +68,9 @@ def test_each_check_flips_on_its_own_fault():
 
 
 def _write_plans_bag(path, plans: dict):
-    """A still arm, a state every 10 ms for 0.6 s (joint_states, tracking_error), and ``plans``: {topic: [(log time [ns],
-    positions (K, 6))]}, each plan's points 0.1 s apart, in joint order reversed (read_run reorders)."""
+    """A still arm, a state every 10 ms for 0.6 s (joint_states, tracking_error), and ``plans``:
+    {topic: [(log time [ns], positions (K, 6))]}, each plan's points 0.1 s apart, in joint order
+    reversed (read_run reorders)."""
     from rclpy.serialization import serialize_message
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
