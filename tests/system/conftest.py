@@ -98,7 +98,9 @@ def wait_pipeline(probe, ns: str = "", timeout: float = 60.0) -> None:
         return {i.node_name for i in probe.node.get_publishers_info_by_topic(topic)}
 
     def ready():
-        action = "cea_arm_planner" in readers(status) and trajectory_reader() in writers(status)  # the intake serves it
+        # The controller serves its action from its intake node (or from its own).
+        servers = {trajectory_reader(), "cea_arm_controller"} & writers(status)
+        action = "cea_arm_planner" in readers(status) and bool(servers)
         topic = ("cea_arm_planner" in writers(f"{ns}/joint_trajectory")
                  and trajectory_reader() in readers(f"{ns}/joint_trajectory"))
         return (action or topic) and all(node in readers(topic) for topic, node in want.items())

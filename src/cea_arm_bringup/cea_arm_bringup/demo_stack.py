@@ -201,7 +201,7 @@ def planner_reaches_controller(client) -> bool:
     server both on the action (command_interface action), or its joint_trajectory writer and
     the controller's reader both on the topic (command_interface topic)."""
     return (("cea_arm_planner" in client.subscribers_of(ACTION_STATUS)
-             and TRAJECTORY_READER in client.publishers_of(ACTION_STATUS))
+             and bool({TRAJECTORY_READER, "cea_arm_controller"} & client.publishers_of(ACTION_STATUS)))
             or ("cea_arm_planner" in client.publishers_of("joint_trajectory")
                 and TRAJECTORY_READER in client.subscribers_of("joint_trajectory")))
 
