@@ -45,30 +45,30 @@ def test_sample_run_goals_plans_and_states():
 
 
 def test_plans_come_from_planned_trajectory_and_from_joint_trajectory_in_older_bags(tmp_path):
-    """A bag of today's layout (the plans on planned_trajectory) gives the sample's plans, at the same
+    """A bag of the older layout (the plans on joint_trajectory) gives the sample's plans, at the same
     times; with both topics, planned_trajectory is the one read (here it holds the first two plans).
     The three bags hold every 20th of the sample's states (enough to place the plans, and quick to read)."""
-    view = ("/joint_states", "/joint_goal", "/cartesian_goal", "/joint_trajectory")
-    bags = {name: tmp_path / f"{name}.mcap" for name in ("old", "renamed", "both")}
+    view = ("/joint_states", "/joint_goal", "/cartesian_goal", "/planned_trajectory")
+    bags = {name: tmp_path / f"{name}.mcap" for name in ("new", "old", "both")}
 
     def states(topic, k):
         return topic != "/joint_states" or k % 20 == 0
 
-    copy_bag(SAMPLE, bags["old"], {}, only=view, keep=states)
-    copy_bag(SAMPLE, bags["renamed"], {"/joint_trajectory": ("/planned_trajectory",)}, only=view, keep=states)
-    copy_bag(SAMPLE, bags["both"], {"/joint_trajectory": ("/joint_trajectory", "/planned_trajectory")},
+    copy_bag(SAMPLE, bags["new"], {}, only=view, keep=states)
+    copy_bag(SAMPLE, bags["old"], {"/planned_trajectory": ("/joint_trajectory",)}, only=view, keep=states)
+    copy_bag(SAMPLE, bags["both"], {"/planned_trajectory": ("/joint_trajectory", "/planned_trajectory")},
              only=view, keep=lambda topic, k: states(topic, k) and (topic != "/planned_trajectory" or k < 2))
     views = {}
     for name, path in bags.items():
         with BagReader(path) as bag:
-            assert ("/joint_trajectory" in bag.topics) == (name != "renamed")
+            assert ("/planned_trajectory" in bag.topics) == (name != "old")
             views[name] = read_run_view(bag, PARAMS)
-    old, new, preferred = views["old"], views["renamed"], views["both"]
-    assert len(old.plans) == len(new.plans) == 3 and len(preferred.plans) == 2
-    for other in (new, preferred):
-        for (t_old, path_old), (t_new, path_new) in zip(old.plans, other.plans):
-            assert t_old == t_new
-            np.testing.assert_array_equal(path_old, path_new)
+    new, old, preferred = views["new"], views["old"], views["both"]
+    assert len(new.plans) == len(old.plans) == 3 and len(preferred.plans) == 2
+    for other in (old, preferred):
+        for (t_new, path_new), (t_other, path_other) in zip(new.plans, other.plans):
+            assert t_new == t_other
+            np.testing.assert_array_equal(path_new, path_other)
 
 
 def test_animate_sample_window_writes_the_frames(tmp_path):
