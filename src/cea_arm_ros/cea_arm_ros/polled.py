@@ -292,8 +292,8 @@ class WriterSubscription:
 
     rclpy's takes leave the GID out of the message info, and its ``EventsExecutor`` refuses
     callbacks that take message info; an rclpy Waitable would give each message a Task
-    (measured: 30 us more CPU per message than a subscription's callback, so a flood of
-    another writer's messages would delay the ones that matter behind them). Here the
+    (more CPU per message than a subscription's callback, so a flood of another writer's
+    messages would delay the ones that matter behind them). Here the
     subscription is a ``detached_subscription`` (no executor takes it) and the thread
     ``<name>`` waits on it (rcl's wait, GIL released) and takes each message with rcl's take
     (``SerializedTaker.take_bytes``: a few us). ``writer`` equals the ``endpoint_gid`` of

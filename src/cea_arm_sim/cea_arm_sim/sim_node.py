@@ -22,7 +22,7 @@ the brakes engage: ``lockstep_timeout`` / ``command_timeout``, or its writer lea
 the brakes hold the arm as before, and the next writer whose command is accepted takes over
 (logged).
 
-The physics lives in ``arm_simulation.ArmSimulation`` (no ROS there). Health goes to
+The physics lives in ``cea_arm_model.simulation.ArmSimulation`` (no ROS there). Health goes to
 ``/diagnostics`` every second (``cea_arm_ros.diagnostics``; values in ``_fill_diagnostics``).
 """
 
@@ -175,7 +175,7 @@ class SimNode(Node):
         # joint_states keeps RECORDED_HISTORY samples for reliable repair (cea_arm_ros.qos).
         # /clock first: a recorder that sees joint_states (start_subscribers) has seen /clock too.
         # Best effort, depth 1: ROS's clock QoS, what rclpy's and rclcpp's time sources ask for;
-        # a reliable writer costs about 40 us more CPU per message (acknowledgements).
+        # a reliable writer costs more CPU per message (acknowledgements; doc/measurements.md).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES_WRITER)
         # Lockstep: EFFORT_COMMANDS_SIM (depth 10000), and raw, so that the answer it waits for is picked
