@@ -70,6 +70,7 @@ from cea_arm_model import CONTROL_PERIOD, TRACKING_TOLERANCE, JointOrderError, l
 from cea_arm_model.polynomial import evaluate_polynomial, hold_coefficients
 from cea_arm_model.simulation import MODES
 from cea_arm_ros import qos, realtime
+from cea_arm_ros.graph import endpoint_node
 from cea_arm_ros.messages import JointStateDecoder, to_ns
 from cea_arm_ros.polled import SerializedTaker, SideSubscription
 from cea_arm_ros.realtime import realtime_parameters, settings_from
@@ -98,6 +99,8 @@ from .update_timing import UpdateTimer
 WATCHDOG_PERIOD = 0.01
 #: Command-line option: exit with status 1 instead of staying passive when another writer commands the arm.
 EXIT_ON_CONFLICT = "--exit-on-conflict"
+#: How a writer on effort_commands whose node the graph does not know yet is named in the logs.
+UNKNOWN_WRITER = "a writer whose node is not known yet"
 #: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), over the last period;
 #: the update times' only in realtime mode (DEADLINE_KEYS): lockstep has no deadline.
 THRESHOLDS = (
@@ -181,6 +184,7 @@ class ControllerNode(Node):
         self.exit_on_conflict = exit_on_conflict
         self.passive_reason: str | None = None  # why this controller does not command (another writer does)
         self._writers_checked = False  # the graph looked at, at the first state
+        self._unknown_writers = False  # passive beside a writer whose node was not known yet
         self._writers_seen = 1  # effort_commands writers counted by the watchdog (this one included)
         self.stopped = Future()  # done: node_main.run ends the process with exit_status
         self.exit_status = 0
@@ -566,12 +570,22 @@ class ControllerNode(Node):
 
     def _other_writers(self) -> list:
         """The nodes besides this one (fully qualified names) with a writer on this controller's
-        effort_commands; a node of this one's name counted once per writer beyond its own."""
+        effort_commands; a node of this one's name counted once per writer beyond its own; a writer
+        whose node the graph does not know yet (discovery under way) as ``UNKNOWN_WRITER``."""
         me = self.get_fully_qualified_name()
-        names = [(i.node_namespace.rstrip("/") + "/" + i.node_name)
-                 for i in self.get_publishers_info_by_topic(self.command_pub.topic_name)]
+        names = [endpoint_node(i) or UNKNOWN_WRITER for i in self.get_publishers_info_by_topic(self.command_pub.topic_name)]
         others = [n for n in names if n != me]
         return others + [f"{me} (another node of this name)"] * max(0, names.count(me) - 1)
+
+    def _name_unknown_writers(self) -> None:
+        """While passive because of a writer whose node was not known yet: once the graph knows
+        every writer's node, say which they are (logged once)."""
+        others = self._other_writers()
+        if others and UNKNOWN_WRITER not in others:
+            self.passive_reason = (f"another writer commands this arm: {', '.join(others)} publishes "
+                                   f"{self.command_pub.topic_name} (one commander per arm)")
+            self.get_logger().error(f"not commanding: {self.passive_reason}")
+            self._unknown_writers = False
 
     def _another_commander(self) -> bool:
         """At the first state: does another writer command this arm? Then this controller does not
@@ -583,6 +597,7 @@ class ControllerNode(Node):
             return False
         self.passive_reason = (f"another writer commands this arm: {', '.join(others)} publishes "
                                f"{self.command_pub.topic_name} (one commander per arm)")
+        self._unknown_writers = UNKNOWN_WRITER in others
         if self.exit_on_conflict:
             self.get_logger().fatal(f"cannot command: {self.passive_reason}; exiting ({EXIT_ON_CONFLICT})")
             self.exit_status = 1
@@ -613,6 +628,8 @@ class ControllerNode(Node):
         commanding, a writer appearing on effort_commands is warned about."""
         if self._writers_checked and self.passive_reason is None:
             self._watch_writers()
+        elif self._unknown_writers and not self.exit_on_conflict:
+            self._name_unknown_writers()
         if self._last_state_wall is None or self._stale:
             return
         age = time.monotonic() - self._last_state_wall

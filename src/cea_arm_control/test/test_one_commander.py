@@ -33,6 +33,7 @@ FOREIGN = {"lockstep": "/gravity_responder", "realtime": "/foreign_writer"}
 #: Realtime: a writer of 250 commands a second (G(q_di) + 20 N m on joint 2): a responder answering
 #: every state beside three 1 kHz nodes would take the CPU the commanding controller needs.
 FOREIGN_WRITER = """
+import time
 import rclpy
 from sensor_msgs.msg import JointState
 from cea_arm_model import gravity_torque, load_params
@@ -45,6 +46,11 @@ arm = load_params()
 tau = gravity_torque(arm, load_report_scenario().q_di)
 tau[1] += 20.0
 msg = JointState(name=list(arm.joint_names), effort=[float(v) for v in tau])
+# Publish only once the simulator's reader and the test's have matched, so that every message
+# numbered (the publication sequence numbers the test counts) can reach the simulator.
+while pub.get_subscription_count() < 2:
+    rclpy.spin_once(node, timeout_sec=0.05)
+time.sleep(0.5)
 node.create_timer(0.004, lambda: pub.publish(msg))
 rclpy.spin(node)
 """
@@ -134,8 +140,9 @@ def test_a_second_controller_stays_passive_and_a_foreign_writer_is_refused(proce
     foreign = _foreign_writer(processes, mode)
     assert ros_node.spin_until(lambda: "not commanding: another writer" in second.log_text(), 60.0), \
         second.log_text()[-2000:]
-    refusal = next(x for x in second.log_text().splitlines() if "not commanding" in x)
-    assert re.search(FIRST + r"[ ,]", refusal), refusal
+    # The refusal names the commanding controller (at once, or once discovery has told its node).
+    assert ros_node.spin_until(lambda: any(re.search(FIRST + r"[ ,]", x) for x in second.log_text().splitlines()
+                                           if "not commanding" in x), 10.0), second.log_text()[-2000:]
     arm.wait(lambda: arm.published().get(FOREIGN[mode], 0) > 50, 60.0, "the foreign writer never published")
 
     # The two moves, one to each controller; the second is passive and refuses its own.

@@ -24,6 +24,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -40,6 +41,7 @@ from cea_arm_model.cartesian import DEFAULT_ALPHA, plan_cartesian_line
 from cea_arm_ros import controller_names, node_main
 from cea_arm_ros.control_parameters import gain_parameters
 from cea_arm_ros.diagnostics import Diagnostics, Threshold, ThrottledLog, threshold_parameters
+from cea_arm_ros.graph import endpoint_node
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of, positive
 from cea_arm_ros.polled import passive_subscription, take_newest
 
@@ -54,6 +56,28 @@ from .line_plan import plan_line
 from .trajectory_arrays import TrajectoryArrays, trajectory_arrays
 
 NODE_NAME = "cea_arm_planner"
+
+
+@dataclass
+class GoalPlan:
+    """One goal's plan as the node sends it: the trajectory's arrays, its status message and
+    values (``planner_status``), and whether the status is a warning (stretched, near a limit)."""
+
+    arrays: TrajectoryArrays
+    message: str
+    values: dict
+    warn: bool
+
+
+@dataclass
+class TrajectoryReaders:
+    """The readers of ``joint_trajectory`` the graph shows: ``controller``, the fully qualified
+    node of the controller's reader ('' if none), and ``matchable``, the node of every reader
+    the planner's writer can match (its type and QoS)."""
+
+    controller: str = ""
+    matchable: list = field(default_factory=list)
+
 #: Wall time [s] between two looks at the graph and the writer while a plan waits for its readers.
 READER_POLL = 0.01
 #: Wall time [s] between two looks at the writer's acknowledgements (a non-blocking check each:
@@ -299,14 +323,14 @@ class PlannerNode(Node):
         """Plan one goal and publish its trajectory and status, or refuse it with the reason.
 
         ``plan_goal()`` validates and plans against the freshly refreshed measured state and
-        returns (trajectory arrays, status message, status values, warn); a GoalError or
+        returns a ``GoalPlan``; a GoalError or
         ValueError it raises is the refusal's reason. Planning time and start speed are added
         to the values, the moving note to the message (which then is a warning).
         """
         started = time.perf_counter()
         self._refresh_measured_state()
         try:
-            arrays, message, values, warn = plan_goal()
+            plan = plan_goal()
         except (GoalError, ValueError) as err:
             self._refuse(goal, number, err)
             return
@@ -316,9 +340,11 @@ class PlannerNode(Node):
             return
         planning_time = time.perf_counter() - started
         self.last_planning_time = planning_time
-        values.update(goal=number, planning_time=planning_time, start_speed=self._start_speed)
-        message += self._moving_note()
-        warn = warn or bool(self._moving_note())
+        values = dict(plan.values, goal=number, planning_time=planning_time, start_speed=self._start_speed)
+        moving = self._moving_note()
+        message = plan.message + moving
+        warn = plan.warn or bool(moving)
+        arrays = plan.arrays
         if self._goals is not None:
             planned = PlannedGoal(number, goal, trajectory_message(self._joint_names, arrays),
                                   f"accepted: {message}", dict(values, phase="accepted"), warn)
@@ -370,7 +396,7 @@ class PlannerNode(Node):
         self._publish_status(level, message, values)
 
     def _plan_joint_goal(self, msg: JointTrajectoryPoint):
-        """Validate and plan a joint goal: (trajectory arrays, message, values, warn), see ``_serve_goal``."""
+        """Validate and plan a joint goal (``GoalPlan``), see ``_serve_goal``."""
         q_goal, duration = validate_joint_goal(
             self._params, msg.positions, to_seconds(msg.time_from_start),
             msg.velocities, msg.accelerations)
@@ -391,10 +417,10 @@ class PlannerNode(Node):
         }
         message = f"joint move planned: {plan.duration:.4f} s, {len(arrays)} samples; {plan.note}"
         near = self._near_limits(plan.q, values)
-        return arrays, message + near, values, plan.stretched or bool(near)
+        return GoalPlan(arrays, message + near, values, plan.stretched or bool(near))
 
     def _plan_cartesian_goal(self, msg: PointStamped):
-        """Validate and plan a Cartesian goal: (trajectory arrays, message, values, warn), see ``_serve_goal``."""
+        """Validate and plan a Cartesian goal (``GoalPlan``), see ``_serve_goal``."""
         x_goal = validate_cartesian_goal(self._params, (msg.point.x, msg.point.y, msg.point.z),
                                          msg.header.frame_id, self._value("base_frame"))
         q_start = validate_start(self._params, self._q_measured, self._value("start_tolerance"))
@@ -411,7 +437,7 @@ class PlannerNode(Node):
         message = (f"Cartesian line planned: {line.length:.4f} m in {line.duration:.4f} s, {len(arrays)} samples, "
                    f"path error {plan.max_path_error * 1e3:.4f} mm")
         near = self._near_limits(plan.q, values)
-        return arrays, message + near, values, bool(near)
+        return GoalPlan(arrays, message + near, values, bool(near))
 
     def _near_limits(self, q_path, values: dict) -> str:
         """The plan's joint-limit warning (``goals.near_limit_warning``) as a note for its status message
@@ -460,12 +486,12 @@ class PlannerNode(Node):
         accepted = self._controller_readers(controller)
         deadline = time.monotonic() + wait
         while True:
-            seen, known = self._trajectory_readers(accepted)
+            readers = self._trajectory_readers(accepted)
             matched = pub.get_subscription_count()
-            if seen and matched >= max(wanted, len(known)):
+            if readers.controller and matched >= max(wanted, len(readers.matchable)):
                 break
             if time.monotonic() >= deadline:
-                return self._unmatched(topic, controller, accepted, wait, wanted, seen, known, matched)
+                return self._unmatched(topic, controller, accepted, wait, wanted, readers, matched)
             time.sleep(READER_POLL)
         pub.publish(trajectory)
         deadline = time.monotonic() + wait
@@ -473,12 +499,12 @@ class PlannerNode(Node):
             if time.monotonic() >= deadline:
                 return GoalError(
                     f"plan sent on {topic} but not acknowledged by all of its {pub.get_subscription_count()} "
-                    f"matched readers (the controller's, {seen}, among them) within {wait:g} s (controller_wait): "
+                    f"matched readers (the controller's, {readers.controller}, among them) within {wait:g} s (controller_wait): "
                     "the controller may not have it; it may still arrive until the next plan replaces it",
                     "not_acknowledged")
             time.sleep(ACK_POLL)
-        if not self._trajectory_readers(accepted)[0]:
-            return GoalError(f"no controller: its reader {seen} left {topic} while the plan was being acknowledged: "
+        if not self._trajectory_readers(accepted).controller:
+            return GoalError(f"no controller: its reader {readers.controller} left {topic} while the plan was being acknowledged: "
                              "it may not have it", "no_controller")
         return None
 
@@ -488,9 +514,9 @@ class PlannerNode(Node):
         namespace = self.get_namespace().rstrip("/")
         return (f"{namespace}/{controller_names.trajectory_reader(controller)}", f"{namespace}/{controller}")
 
-    def _trajectory_readers(self, accepted) -> tuple[str, list]:
-        """(the fully qualified node of the controller's reader, '' if the graph shows none;
-        the nodes of every reader of joint_trajectory the graph shows that can match the writer).
+    def _trajectory_readers(self, accepted) -> TrajectoryReaders:
+        """The readers of joint_trajectory the graph shows; the controller's is the one whose node
+        is in ``accepted``.
 
         A reader of another type, or of a QoS the writer's cannot serve, never matches, so the
         writer's matched count is not expected to include it. The writer's QoS is taken as the
@@ -502,21 +528,23 @@ class PlannerNode(Node):
             own = [info.qos_profile for info in self.get_publishers_info_by_topic(pub.topic_name)
                    if info.node_name == self.get_name() and info.node_namespace == self.get_namespace()]
             self._writer_qos = own[0] if own else None
-        seen, known = "", []
+        readers = TrajectoryReaders()
         for info in self.get_subscriptions_info_by_topic(pub.topic_name):
             if info.topic_type != "trajectory_msgs/msg/JointTrajectory":
                 continue
             if (self._writer_qos is not None and
                     qos_check_compatible(self._writer_qos, info.qos_profile)[0] == QoSCompatibility.ERROR):
                 continue
-            node = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-            known.append(node)
+            node = endpoint_node(info) or "(a node not known yet)"
+            readers.matchable.append(node)
             if node in accepted:
-                seen = node
-        return seen, known
+                readers.controller = node
+        return readers
 
-    def _unmatched(self, topic, controller, accepted, wait, wanted, seen, known, matched) -> GoalError:
+    def _unmatched(self, topic, controller, accepted, wait, wanted, readers: TrajectoryReaders,
+                   matched: int) -> GoalError:
         """The refusal of a plan whose readers did not all match within ``wait`` s."""
+        seen, known = readers.controller, readers.matchable
         within = f"within {wait:g} s (controller_wait): plan not sent"
         if not seen:
             readers = ", ".join(sorted(set(known))) or "none"

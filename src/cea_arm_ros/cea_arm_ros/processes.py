@@ -24,22 +24,31 @@ _LOCK_DIR = Path(tempfile.gettempdir()) / "cea_arm_domains"
 
 
 def acquire_domain_id():
-    """Lock and return (domain_id, lock_file) for the first free id in DOMAIN_RANGE.
+    """Lock and return (domain_id, lock_file) for the free id in DOMAIN_RANGE used least recently.
 
     The id stays reserved (an exclusive file lock) until ``lock_file`` is closed, so tests
-    and demos running at the same time on this machine never share a domain.
+    and demos running at the same time on this machine never share a domain. The least
+    recently used one (its lock file's modification time, set when taken) is taken, so a
+    domain is not reused while the participants of its last user may still be in the graph
+    (a killed process's stays there until its DDS lease expires, 20 s by default).
     """
     _LOCK_DIR.mkdir(exist_ok=True)
-    start = os.getpid() % len(DOMAIN_RANGE)
-    ids = list(DOMAIN_RANGE)
-    for k in range(len(ids)):
-        did = ids[(start + k) % len(ids)]
-        fh = open(_LOCK_DIR / f"{did}.lock", "w")
+
+    def last_used(did: int) -> int:
+        try:
+            return (_LOCK_DIR / f"{did}.lock").stat().st_mtime_ns
+        except FileNotFoundError:
+            return 0
+
+    for did in sorted(DOMAIN_RANGE, key=last_used):
+        fh = open(_LOCK_DIR / f"{did}.lock", "a")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             fh.close()
             continue
+        now = time.time_ns()  # exact (a file system's own time stamps are coarser than 1 ms)
+        os.utime(fh.fileno(), ns=(now, now))
         return did, fh
     raise RuntimeError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
 

@@ -20,6 +20,7 @@ import time
 
 import pytest
 
+from .graph import endpoint_node
 from .processes import ProcessGroup, acquire_domain_id, ros_environment
 
 
@@ -158,7 +159,9 @@ class WriterCounts:
             self.taken[gid] = self.taken.get(gid, 0) + 1
         if any(gid not in self.names for gid in self.published):  # a graph query only for a new writer
             for info in self.node.get_publishers_info_by_topic(self.topic):
-                self.names.setdefault(bytes(info.endpoint_gid), info.node_namespace.rstrip("/") + "/" + info.node_name)
+                node = endpoint_node(info)
+                if node is not None:
+                    self.names.setdefault(bytes(info.endpoint_gid), node)
 
     def by_name(self, counts: dict) -> dict:
         """``counts`` (published or taken) keyed by node name (GID in hex while unknown)."""

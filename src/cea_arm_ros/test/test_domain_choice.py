@@ -22,3 +22,20 @@ def test_unset_or_empty_reserves_a_free_id(monkeypatch):
             assert other != domain
         finally:
             lock.close()
+
+
+def test_a_released_id_is_not_taken_again_at_once(monkeypatch, tmp_path):
+    """The least recently used free id is taken: consecutive tests of one process (whose killed
+    peers may linger in the graph until their lease expires) get different domains."""
+    from cea_arm_ros import processes
+
+    monkeypatch.setattr(processes, "_LOCK_DIR", tmp_path)
+    taken = []
+    for _ in range(len(DOMAIN_RANGE)):
+        domain, lock = processes.acquire_domain_id()
+        lock.close()
+        taken.append(domain)
+    assert sorted(taken) == list(DOMAIN_RANGE)  # every id once before any is taken again
+    domain, lock = processes.acquire_domain_id()
+    lock.close()
+    assert domain == taken[0]

@@ -47,6 +47,7 @@ from cea_arm_model.payload import with_payload
 
 from cea_arm_ros import node_main, qos, realtime
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
+from cea_arm_ros.graph import endpoint_node
 from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
 from cea_arm_ros.parameters import Param, ParameterSpec, non_negative, one_of
 from cea_arm_ros.polled import WriterSubscription
@@ -56,7 +57,6 @@ from cea_arm_model.simulation import MODES, ArmSimulation, CommandError, check_c
 STARTUP_RESEND = 10.0                         # lockstep: re-send the first state after 10 s (wall) unanswered
 REFUSAL_THROTTLE = 2.0                        # s between log lines of one kind of refusal
 WRITERS_PERIOD = 0.1                          # s between looks at effort_commands' writers in the graph
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"          # rmw's node name of an endpoint whose node is not known yet
 #: /diagnostics thresholds (parameters diagnostics.<key>.warn / .error), counts per period.
 THRESHOLDS = (
     Threshold("refused_commands", 1, 0, "the number of effort_commands refused in the last period"),
@@ -312,8 +312,9 @@ class SimNode(Node):
         for info in self.get_publishers_info_by_topic(self.command_topic):
             gid = bytes(info.endpoint_gid)
             present.add(gid)
-            if info.node_name and info.node_name != UNKNOWN_NODE:
-                self.writer_names[gid] = (info.node_namespace.rstrip("/") + "/" + info.node_name)
+            node = endpoint_node(info)
+            if node is not None:
+                self.writer_names[gid] = node
         return present
 
     def _label(self, writer) -> str:
