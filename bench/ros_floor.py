@@ -87,10 +87,9 @@ def measure_floor(group, seconds: float, executor: str, timeout: float = 60.0) -
 
 # ----- the two roles (each in a process of its own) -------------------------------------
 def _executor(name: str, context):
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.experimental import EventsExecutor
+    from cea_arm_ros.node_main import make_executor
 
-    return EventsExecutor(context=context) if name == "events" else SingleThreadedExecutor(context=context)
+    return make_executor(context, events=(name == "events"))
 
 
 def _joint_state(names, stamp_ns: int):
@@ -123,7 +122,8 @@ def _run_answerer(executor_name: str) -> int:
     executor = _executor(executor_name, node.context)
     executor.add_node(node)
     try:
-        executor.spin()
+        while node.context.ok():
+            executor.spin_once(timeout_sec=0.1)  # (EventsExecutor.spin() answered nothing here)
     except KeyboardInterrupt:
         pass
     return 0
@@ -131,6 +131,7 @@ def _run_answerer(executor_name: str) -> int:
 
 def _run_pinger(executor_name: str, seconds: float) -> int:
     import rclpy
+    from rclpy.task import Future
     from sensor_msgs.msg import JointState
 
     from cea_arm_ros import qos
@@ -143,7 +144,8 @@ def _run_pinger(executor_name: str, seconds: float) -> int:
     state.velocity = array.array("d", [0.0] * 6)
     state.effort = array.array("d", [0.0] * 6)
     pub = node.create_publisher(JointState, "joint_states", qos.JOINT_STATES_WRITER)
-    progress = {"stamp": 0, "trips": 0, "start": None, "cpu0": 0.0, "done": False}
+    progress = {"stamp": 0, "trips": 0, "start": None, "cpu0": 0.0}
+    done = Future()
 
     def publish(stamp_ns: int) -> None:
         state.header.stamp.sec, state.header.stamp.nanosec = divmod(stamp_ns, 10**9)
@@ -151,7 +153,7 @@ def _run_pinger(executor_name: str, seconds: float) -> int:
 
     def on_command(msg: JointState) -> None:
         stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        if stamp != progress["stamp"] or progress["done"]:
+        if stamp != progress["stamp"] or done.done():
             return
         now = time.monotonic()
         if progress["start"] is None:
@@ -160,23 +162,22 @@ def _run_pinger(executor_name: str, seconds: float) -> int:
         else:
             progress["trips"] += 1
         if now - progress["start"] >= seconds:
-            progress["done"] = True
+            done.set_result(True)
             return
         progress["stamp"] = stamp + 1_000_000
         publish(progress["stamp"])
 
+    def first_state() -> None:
+        """State 0 until it is answered (the answerer's reader may match after it was sent)."""
+        if progress["start"] is None and pub.get_subscription_count() > 0:
+            publish(0)
+
     node.create_subscription(JointState, "effort_commands", on_command, qos.EFFORT_COMMANDS_SIM)
+    node.create_timer(0.5, first_state)
     executor = _executor(executor_name, node.context)
     executor.add_node(node)
-    while pub.get_subscription_count() < 1 or node.count_publishers("effort_commands") < 1:
-        executor.spin_once(timeout_sec=0.05)
-    last_sent = time.monotonic()
-    publish(0)
-    while not progress["done"]:
+    while not done.done():
         executor.spin_once(timeout_sec=0.1)
-        if progress["start"] is None and time.monotonic() - last_sent > 1.0:
-            last_sent = time.monotonic()
-            publish(0)  # the answerer's reader may have matched after the first state
     wall = time.monotonic() - progress["start"]
     cpu = time.process_time() - progress["cpu0"]
     print(f"floor result: {progress['trips']} round trips in {wall:.6f} s wall, {cpu:.6f} s CPU", flush=True)

@@ -62,6 +62,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from .parameters import ParameterError
+from .processes import use_discovery_profile
 
 #: Longest wait between two looks at the flag [s]: a signal does not wake a wait for ROS events.
 POLL_PERIOD = 0.1
@@ -194,7 +195,10 @@ def command_line(args, usage: str, description: str, spec=None, positional: int 
 def init(args=None, *, defer_signals: bool = True, **kwargs) -> None:
     """``rclpy.init(args=args, **kwargs)`` without rclpy's handlers, and the signal policy
     installed (see the module docstring). ``defer_signals``: a node's, for its whole life, with
-    the exit deadline; False for a program that defers them only in ``signals_deferred``."""
+    the exit deadline; False for a program that defers them only in ``signals_deferred``.
+    The process's participants take the stack's Fast DDS profile unless the user names one
+    (``processes.use_discovery_profile``)."""
+    use_discovery_profile(os.environ)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO, **kwargs)
     install_signal_handlers(EXIT_DEADLINE if defer_signals else None)
     if defer_signals:

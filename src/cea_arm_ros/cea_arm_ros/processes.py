@@ -105,7 +105,34 @@ def ros_environment(domain_id: int | None = None, base: dict | None = None, *,
             raise ValueError(f"domain_id: must be in 0..232, got {domain_id}")
         env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env["PYTHONUNBUFFERED"] = "1"
+    use_discovery_profile(env)
     return env
+
+
+#: The environment variables Fast DDS reads its XML profile file from (2.x; 3.x).
+PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def discovery_profile() -> Path | None:
+    """The installed Fast DDS profile of the stack's participants (share/cea_arm_ros/config/
+    fast_discovery.xml: a participant re-announced every 0.25 s), None if not installed."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        path = Path(get_package_share_directory("cea_arm_ros")) / "config" / "fast_discovery.xml"
+    except PackageNotFoundError:
+        return None
+    return path if path.is_file() else None
+
+
+def use_discovery_profile(env) -> None:
+    """Point ``env`` (a dict, or ``os.environ`` before the process's first participant) at
+    ``discovery_profile()`` unless it already names a Fast DDS profile file of the user's."""
+    if any(env.get(name) for name in PROFILE_VARIABLES):
+        return
+    path = discovery_profile()
+    if path is not None:
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
 
 
 @dataclass

@@ -1,0 +1,125 @@
+"""How long a new process takes to match the readers already running: the stack's Fast DDS
+profile (``cea_arm_ros/config/fast_discovery.xml``: participants re-announced every 0.25 s)
+against the same profile with Fast DDS's default period (3 s), alternating in the same run.
+
+``readers`` processes each subscribe ``std_msgs/String`` on one topic; then, ``rounds`` times
+per profile (readers and writer with that profile, two blocks each, alternating), a new
+process creates a writer on it and waits until it has matched all of them (the demo's simulator, started last, waits so for its ``joint_states`` readers). Prints
+the median and largest wall time from the writer's creation to the last match, and their
+ratio stack / default (goal: well below 1).
+Usage: python bench/bench_discovery.py [--readers N] [--rounds N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from cea_arm_ros.processes import discovery_profile, domain_id_from_environment, ros_environment
+
+READER = """
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("reader_%d" % __import__("os").getpid())
+node.create_subscription(String, "bench_discovery", lambda m: None, 10)
+try:
+    while rclpy.ok():
+        rclpy.spin_once(node, timeout_sec=0.1)
+except Exception:  # the shutdown on SIGTERM
+    pass
+"""
+WRITER = """
+import sys, time
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("writer")
+pub = node.create_publisher(String, "bench_discovery", 10)
+t0 = time.monotonic()
+while pub.get_subscription_count() < int(sys.argv[1]) and time.monotonic() - t0 < 30.0:
+    time.sleep(0.002)
+print(f"matched {pub.get_subscription_count()} in {time.monotonic() - t0:.4f} s")
+"""
+#: Fast DDS's default announcement period [s], written into a copy of the stack's profile.
+DEFAULT_PERIOD = 3
+
+
+def match_time(env: dict, readers: int) -> float:
+    """Wall time [s] a new process's writer takes to match ``readers`` readers."""
+    out = subprocess.run([sys.executable, "-c", WRITER, str(readers)], env=env, capture_output=True, text=True,
+                         timeout=60).stdout
+    found = re.search(r"matched (\d+) in ([0-9.]+) s", out)
+    if found is None or int(found.group(1)) < readers:
+        raise RuntimeError(f"the writer did not match {readers} readers within 30 s: {out[-500:]}")
+    return float(found.group(2))
+
+
+def default_profile(stack_profile: Path, folder: Path) -> Path:
+    """A copy of the stack's profile with Fast DDS's default announcement period."""
+    text = re.sub(r"<leaseAnnouncement>.*?</leaseAnnouncement>",
+                  f"<leaseAnnouncement><sec>{DEFAULT_PERIOD}</sec><nanosec>0</nanosec></leaseAnnouncement>",
+                  stack_profile.read_text(), flags=re.S)
+    path = folder / "fast_dds_default_announcements.xml"
+    path.write_text(text)
+    return path
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--readers", type=int, default=5, help="reader processes already running (default 5)")
+    parser.add_argument("--rounds", type=int, default=8, help="new writers per profile, in two blocks (default 8)")
+    args = parser.parse_args()
+    stack_profile = discovery_profile()
+    if stack_profile is None:
+        print("discovery: cea_arm_ros's profile is not installed (build first)")
+        return 1
+    domain, lock = domain_id_from_environment()
+    with tempfile.TemporaryDirectory(prefix="bench_discovery_") as tmp:
+        envs = {}
+        for name, path in (("stack", stack_profile), ("default", default_profile(stack_profile, Path(tmp)))):
+            env = ros_environment(domain, base={k: v for k, v in os.environ.items()
+                                                if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                                             "FASTDDS_DEFAULT_PROFILES_FILE")})
+            env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
+            envs[name] = env
+        # Readers and writer with the same profile; blocks of rounds alternate between the two.
+        times = {"stack": [], "default": []}
+        blocks = [("stack", "default")[k % 2] for k in range(4)]
+        try:
+            for k, name in enumerate(blocks):
+                readers = [subprocess.Popen([sys.executable, "-c", READER], env=envs[name])
+                           for _ in range(args.readers)]
+                try:
+                    match_time(envs[name], args.readers)  # every reader up (not counted)
+                    for _ in range(args.rounds // 2):
+                        times[name].append(match_time(envs[name], args.readers))
+                finally:
+                    for proc in readers:
+                        proc.terminate()
+                    for proc in readers:
+                        proc.wait(10)
+                print(f"block {k + 1}/{len(blocks)} ({name}): " +
+                      ", ".join(f"{t:.3f}" for t in times[name][-(args.rounds // 2):]) + " s", flush=True)
+        finally:
+            if lock is not None:
+                lock.close()
+    med = {name: statistics.median(t) for name, t in times.items()}
+    top = {name: max(t) for name, t in times.items()}
+    for name in ("stack", "default"):
+        print(f"discovery ({name} profile): a new writer matched {args.readers} readers in median {med[name]:.3f} s, "
+              f"largest {top[name]:.3f} s over {args.rounds} rounds")
+    print(f"discovery: stack / default: median {med['stack'] / med['default']:.2f}x, "
+          f"largest {top['stack'] / top['default']:.2f}x (goal: well below 1)")
+    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
