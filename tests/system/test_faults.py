@@ -20,6 +20,7 @@ from cea_arm_model import load_params
 from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, seconds_to_ns, time_from_ns, to_seconds
+from cea_arm_ros.testing import status_values
 
 JOINTS = [f"joint{k}" for k in range(1, 7)]
 
@@ -55,10 +56,6 @@ class Observer:
 def _start_recorder(processes, path):
     return processes.start("cea_arm_bag", "recorder",
                            ["--ros-args", "-p", "use_sim_time:=true", "-p", f"output:={path}"])
-
-
-def _values(status):
-    return {kv.key: kv.value for kv in status.values}
 
 
 def _wait_ok(probe, obs, n_before, timeout=30.0):
@@ -283,7 +280,7 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     # Every bad goal gets an ERROR status with a reason; none is taken as a plan (the good goal's
     # result, from the controller's action, is not an answer to a bad goal).
     def answers():
-        return [s for s in obs.statuses[n_ok:] if _values(s).get("phase") != "result"]
+        return [s for s in obs.statuses[n_ok:] if status_values(s).get("phase") != "result"]
 
     assert ros_node.spin_until(
         lambda: len(answers()) >= 5 * (len(bad_goals) + len(bad_points)), 60.0), \
@@ -299,9 +296,9 @@ def test_malformed_flood_nodes_stay_up_and_keep_last_good_command(processes, ros
     q_end = np.array(states[-1].position)
     assert np.abs(q_end - rep.q_df).max() < 1e-3, f"arm at {q_end}, the last good goal was {rep.q_df}"
     # The bad joint_trajectory messages were refused without preempting the good goal: it succeeded.
-    assert ros_node.spin_until(lambda: [s for s in obs.statuses if _values(s).get("phase") == "result"], 20.0)
-    (result,) = [s for s in obs.statuses if _values(s).get("phase") == "result"]
-    assert result.message == "succeeded" and _values(result)["goal"] == "1", result.message
+    assert ros_node.spin_until(lambda: [s for s in obs.statuses if status_values(s).get("phase") == "result"], 20.0)
+    (result,) = [s for s in obs.statuses if status_values(s).get("phase") == "result"]
+    assert result.message == "succeeded" and status_values(result)["goal"] == "1", result.message
     for name, proc in procs.items():
         assert proc.running, f"{name} died after the flood"
         assert processes.stop(proc, timeout=15.0) == 0, f"{name} did not exit cleanly"

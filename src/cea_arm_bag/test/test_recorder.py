@@ -14,6 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bag_helpers import JOINTS, run_bag  # noqa: E402
 
 from cea_arm_ros.messages import time_from_ns  # noqa: E402
+from cea_arm_ros.testing import diagnostics_of, status_values  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -235,7 +236,7 @@ def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ro
     import re
 
     out = tmp_path / "stopped.mcap"
-    diagnostics = _diagnostics_of(ros_node)
+    diagnostics = diagnostics_of(ros_node, "/cea_arm_recorder: recording")
     proc, pub = _start_recorder(processes, ros_node, out)
     time.sleep(1.0)
     n = 4000
@@ -256,7 +257,7 @@ def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ro
     assert ros_node.spin_until(lambda: any(s.level == DiagnosticStatus.WARN for s in diagnostics), 10.0), \
         [s.message for s in diagnostics]
     warned = next(s for s in diagnostics if s.level == DiagnosticStatus.WARN)
-    assert warned.message.startswith("lost +") and int(_values(warned)["lost./joint_states"]) > 0
+    assert warned.message.startswith("lost +") and int(status_values(warned)["lost./joint_states"]) > 0
     os.killpg(proc.popen.pid, signal.SIGINT)
     assert proc.popen.wait(timeout=30) == 0, proc.log_text()
     recorded = len(_read_times(out, "/joint_states"))
@@ -267,19 +268,6 @@ def test_messages_lost_while_the_recorder_was_stopped_are_reported(processes, ro
     assert "published but never received (publication sequence numbers jumped)" in proc.log_text()
 
 
-def _diagnostics_of(ros_node, name="/cea_arm_recorder: recording"):
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    got = []
-    ros_node.node.create_subscription(
-        DiagnosticArray, "/diagnostics", lambda msg: got.extend(s for s in msg.status if s.name == name), 100)
-    return got
-
-
-def _values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
-
-
 def test_diagnostics_count_messages_and_bytes_per_topic_and_watch_the_disk(processes, ros_node, tmp_path):
     """/diagnostics: messages, bytes and losses per topic equal what was sent; free disk in GB; a free-disk
     threshold above the free space makes it WARN (thresholds are parameters)."""
@@ -287,7 +275,7 @@ def test_diagnostics_count_messages_and_bytes_per_topic_and_watch_the_disk(proce
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
-    diagnostics = _diagnostics_of(ros_node)
+    diagnostics = diagnostics_of(ros_node, "/cea_arm_recorder: recording")
     out = tmp_path / "diag.mcap"
     proc, pub = _start_recorder(processes, ros_node, out, ["-p", "diagnostics.period:=0.2"])
     n = 500
@@ -295,11 +283,11 @@ def test_diagnostics_count_messages_and_bytes_per_topic_and_watch_the_disk(proce
     size = len(serialize_message(JointState(name=JOINTS, position=[0.0] * 6, velocity=[0.5] * 6, effort=[1.0] * 6)))
 
     def done():
-        return [s for s in diagnostics if _values(s).get("messages./joint_states") == str(n)]
+        return [s for s in diagnostics if status_values(s).get("messages./joint_states") == str(n)]
 
-    assert ros_node.spin_until(done, 20.0), [_values(s) for s in diagnostics[-1:]]
+    assert ros_node.spin_until(done, 20.0), [status_values(s) for s in diagnostics[-1:]]
     status = done()[-1]
-    v = _values(status)
+    v = status_values(status)
     assert status.level == DiagnosticStatus.OK, status.message
     assert int(v["bytes./joint_states"]) == n * size  # every message has the same serialized size
     assert v["lost./joint_states"] == "0" and v["output"] == str(out)

@@ -12,6 +12,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bag_helpers import write_run  # noqa: E402
 
 from cea_arm_bag import BagReader  # noqa: E402
+from cea_arm_ros.testing import diagnostics_of, status_values  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -88,19 +89,6 @@ def test_replay_bad_input(processes, tmp_path):
     assert proc.popen.wait(timeout=30) != 0 and "rate" in proc.log_text()
 
 
-def _replay_statuses(ros_node):
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    got = []
-    ros_node.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: got.extend(
-        s for s in m.status if s.name == "/cea_arm_replay: replay"), 100)
-    return got
-
-
-def _values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
-
-
 def test_diagnostics_progress_counts_and_the_lag_threshold(processes, ros_node, tmp_path):
     """/diagnostics: messages per topic and in all equal the bag's, the position goes up to the bag's end
     (fraction done 1, finished, in the last status sent before exiting); a lag threshold set below any
@@ -117,23 +105,23 @@ def test_diagnostics_progress_counts_and_the_lag_threshold(processes, ros_node, 
         counts = {t: info.message_count for t, info in bag.topics.items() if t != "/clock"}
         duration = bag.duration_ns * 1e-9
     ros_node.node.create_subscription(JointState, "/joint_states", lambda m: None, qos.with_depth(qos.JOINT_STATES, 2000))
-    statuses = _replay_statuses(ros_node)
+    statuses = diagnostics_of(ros_node, "/cea_arm_replay: replay")
     args = ["--ros-args", "-p", "wait_for:=[/joint_states]", "-p", "diagnostics.period:=0.2"]
     proc = processes.start("cea_arm_bag", "replay", [bag_path, *args])
     assert ros_node.spin_until(lambda: not proc.running, timeout=60), proc.log_text()
     assert proc.popen.wait(timeout=5) == 0, proc.log_text()
     ros_node.spin(0.3)
     assert statuses, proc.log_text()
-    last = _values(statuses[-1])
+    last = status_values(statuses[-1])
     assert last["finished"] == "true" and last["passes"] == "1" and last["rate"] == "1", last
     assert {t: int(last[f"messages.{t}"]) for t in counts} == counts
     assert int(last["messages"]) == sum(counts.values())
     assert float(last["fraction_done"]) == 1.0 and float(last["bag_duration"]) == pytest.approx(duration, abs=1e-6)
     assert float(last["bag_time"]) == pytest.approx(duration, abs=1e-6)
-    fractions = [float(_values(s)["fraction_done"]) for s in statuses]
+    fractions = [float(status_values(s)["fraction_done"]) for s in statuses]
     assert fractions == sorted(fractions) and any(0.0 < f < 1.0 for f in fractions), fractions
     for s in statuses:
-        assert s.level == level_of(float(_values(s)["lag"]), 0.1, 1.0), (s.level, s.message)
+        assert s.level == level_of(float(status_values(s)["lag"]), 0.1, 1.0), (s.level, s.message)
 
     statuses.clear()
     proc = processes.start("cea_arm_bag", "replay", [bag_path, *args, "-p", "rate:=2.0", "-p", "diagnostics.lag.warn:=1e-6"],
@@ -141,8 +129,8 @@ def test_diagnostics_progress_counts_and_the_lag_threshold(processes, ros_node, 
     assert ros_node.spin_until(lambda: not proc.running, timeout=60), proc.log_text()
     assert proc.popen.wait(timeout=5) == 0, proc.log_text()
     ros_node.spin(0.3)
-    playing = [s for s in statuses if float(_values(s)["lag"]) > 0]
-    assert playing and _values(statuses[-1])["rate"] == "2", [_values(s) for s in statuses]
+    playing = [s for s in statuses if float(status_values(s)["lag"]) > 0]
+    assert playing and status_values(statuses[-1])["rate"] == "2", [status_values(s) for s in statuses]
     assert all(s.level == DiagnosticStatus.WARN and s.message.startswith("lag ") for s in playing), \
         [s.message for s in playing]
 
@@ -152,4 +140,4 @@ def test_diagnostics_progress_counts_and_the_lag_threshold(processes, ros_node, 
     assert ros_node.spin_until(lambda: not proc.running, timeout=60), proc.log_text()
     assert proc.popen.wait(timeout=5) == 0, proc.log_text()
     ros_node.spin(0.3)
-    assert len(statuses) == 1 and _values(statuses[0])["finished"] == "true", [_values(s) for s in statuses]
+    assert len(statuses) == 1 and status_values(statuses[0])["finished"] == "true", [status_values(s) for s in statuses]

@@ -21,6 +21,7 @@ from cea_arm_model import forward_kinematics, link_frames, load_params, tool_pos
 from cea_arm_model.arm_geometry import arm_pose, limit_colour, reach, tool_path, trail_alpha
 from cea_arm_bringup.arm_markers import FRAME, MarkerBuilder
 from cea_arm_ros import qos
+from cea_arm_ros.testing import diagnostics_of, status_values
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
@@ -267,15 +268,20 @@ def test_recorder_records_markers_and_the_latched_description(processes, ros_nod
                                and len(states) > 100, 120.0), node.log_text()
     time.sleep(1.0)                       # the description was published long before the recorder starts
     out = tmp_path / "view.mcap"
-    recorder = processes.start("cea_arm_bag", "recorder", ["--ros-args", "-p", f"output:={out}"])
+    statuses = diagnostics_of(ros_node, "/cea_arm_recorder: recording")
+    recorder = processes.start("cea_arm_bag", "recorder", ["--ros-args", "-p", f"output:={out}",
+                                                           "-p", "diagnostics.period:=0.2"])
 
-    def recording(topic):
-        return any(i.node_name == "cea_arm_recorder" for i in ros_node.node.get_subscriptions_info_by_topic(topic))
+    def recorded_enough() -> bool:
+        """The recorder's own counts: 30 frames (1 s at 30 Hz) of /arm_markers and /tf, the two latched topics."""
+        if not statuses:
+            return False
+        values = status_values(statuses[-1])
+        count = lambda topic: int(values.get(f"messages.{topic}", 0))  # noqa: E731
+        return (min(count("/arm_markers"), count("/tf")) >= 30 and count("/joint_states") > 100
+                and count("/robot_description") == 1 and count("/tf_static") == 1)
 
-    assert ros_node.spin_until(lambda: all(recording(t) for t in ("/arm_markers", "/robot_description",
-                                                                   "/joint_states", "/tf", "/tf_static")),
-                               60.0), recorder.log_text()
-    ros_node.spin(1.5)                    # 30 Hz: about 45 frames
+    assert ros_node.spin_until(recorded_enough, 60.0), (statuses[-1:], recorder.log_text()[-2000:])
     assert processes.stop(recorder, timeout=20.0) == 0, recorder.log_text()
     with BagReader(out) as bag:
         assert bag.topics["/robot_description"].message_count == 1

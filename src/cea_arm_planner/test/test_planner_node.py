@@ -17,7 +17,7 @@ import pytest
 from cea_arm_model import TRACKING_TOLERANCE, check_torques, load_params, tool_position
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
-from cea_arm_ros.testing import TEST_NODE_NAME
+from cea_arm_ros.testing import TEST_NODE_NAME, diagnostics_of, status_values
 
 PARAMS = load_params()
 JOINTS = [f"joint{i}" for i in range(1, 7)]
@@ -176,10 +176,6 @@ def trajectory_arrays(msg):
     qd = np.array([list(p.velocities) for p in msg.points])
     qdd = np.array([list(p.accelerations) for p in msg.points])
     return t, q, qd, qdd
-
-
-def status_values(status):
-    return {kv.key: kv.value for kv in status.values}
 
 
 def _start_planner(processes, *args, controller=PROBE_NODE):
@@ -712,17 +708,6 @@ def test_planned_trajectory_carries_each_plan_sent_on_the_topic(processes, ros_n
     _assert_same_plan(observed, sent)
 
 
-def _diagnostics_of(ros_node, name):
-    """A list that fills with the DiagnosticStatus named ``name`` of every /diagnostics array received."""
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    got = []
-    ros_node.node.create_subscription(
-        DiagnosticArray, "/diagnostics", lambda msg: got.extend(s for s in msg.status if s.name == name),
-        qos.DIAGNOSTICS)
-    return got
-
-
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_flood_of_goals_gets_one_status_per_goal(processes, ros_node):
@@ -739,7 +724,7 @@ def test_a_flood_of_goals_gets_one_status_per_goal(processes, ros_node):
     flood = []
     ros_node.node.create_subscription(DiagnosticStatus, "planner_status", flood.append,
                                       qos.with_depth(qos.PLANNER_STATUS, 2 * n_goals))
-    diagnostics = _diagnostics_of(ros_node, "/cea_arm_planner: planning")
+    diagnostics = diagnostics_of(ros_node, "/cea_arm_planner: planning")
     probe.wait_for_planner()
     joint = JointTrajectoryPoint(positions=[float(v) for v in Q_F], time_from_start=duration_from_seconds(2.0))
     line = PointStamped()
@@ -821,7 +806,7 @@ def test_planner_diagnostics_warn_for_a_period_after_a_refusal(processes, ros_no
     from diagnostic_msgs.msg import DiagnosticStatus
 
     _start_planner(processes, "-p", "diagnostics.period:=0.2")
-    diagnostics = _diagnostics_of(ros_node, "/cea_arm_planner: planning")
+    diagnostics = diagnostics_of(ros_node, "/cea_arm_planner: planning")
     probe = ArmProbe(ros_node, None)  # no joint_states: goals are refused
     probe.wait_for_planner()
     assert ros_node.spin_until(lambda: diagnostics, 10.0), "no /diagnostics from the planner"

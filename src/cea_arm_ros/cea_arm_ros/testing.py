@@ -166,3 +166,22 @@ class WriterCounts:
     def by_name(self, counts: dict) -> dict:
         """``counts`` (published or taken) keyed by node name (GID in hex while unknown)."""
         return {self.names.get(gid, gid.hex()): n for gid, n in counts.items()}
+
+
+def diagnostics_of(test_node: "TestNode", name: str) -> list:
+    """A list that fills with every DiagnosticStatus named ``name`` (e.g. ``/cea_arm_recorder:
+    recording``) of the /diagnostics arrays ``test_node`` receives while it spins."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from . import qos
+
+    got: list = []
+    test_node.node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda msg: got.extend(s for s in msg.status if s.name == name),
+        qos.DIAGNOSTICS)
+    return got
+
+
+def status_values(status) -> dict:
+    """A DiagnosticStatus's key-value pairs as a dict (values as the strings sent)."""
+    return {kv.key: kv.value for kv in status.values}

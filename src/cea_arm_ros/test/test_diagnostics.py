@@ -18,6 +18,7 @@ from cea_arm_ros.diagnostics import (
     threshold_parameters,
 )
 from cea_arm_ros.parameters import ParameterError, ParameterSpec
+from cea_arm_ros.testing import status_values
 
 THRESHOLDS = (Threshold("contacts", 1, 10, "new contacts per period"),
               Threshold("error", 0.05, 0.5, "the largest error [rad]"),
@@ -87,10 +88,6 @@ def _node(ros_node, name="diag_probe", namespace="/arm7", overrides=()):
                              parameter_overrides=[Parameter(n, value=v) for n, v in overrides])
 
 
-def _values(status):
-    return {kv.key: kv.value for kv in status.values}
-
-
 def test_status_levels_change_at_the_thresholds_and_follow_parameter_sets(ros_node):
     from rclpy.parameter import Parameter
 
@@ -113,13 +110,13 @@ def test_status_levels_change_at_the_thresholds_and_follow_parameter_sets(ros_no
         s = diag.status()
         assert s.name == "/arm7/diag_probe: test task" and s.hardware_id == "cea_arm"
         assert s.level == OK and s.message == "OK"
-        assert _values(s) == {"mode": "lockstep", "contacts": "0", "max_error": "0", "free_disk": "50",
+        assert status_values(s) == {"mode": "lockstep", "contacts": "0", "max_error": "0", "free_disk": "50",
                               "refused.names": "1", "refused.stale": "2", "refused": "3"}
         state["contacts"] = 3  # +3 since the previous status: WARN (>= 1)
         s = diag.status()
         assert s.level == WARN and "contacts +3 in the last period" in s.message
         s = diag.status()  # no new contact: OK again, the total stays
-        assert s.level == OK and _values(s)["contacts"] == "3"
+        assert s.level == OK and status_values(s)["contacts"] == "3"
         state["contacts"] = 20  # +17: ERROR
         assert diag.status().level == ERROR
         state["error"] = 0.06
@@ -162,7 +159,7 @@ def test_published_on_the_absolute_topic_at_the_period(ros_node):
         ros_node.executor.add_node(node)
         assert ros_node.spin_until(lambda: len(got) >= 3, 10.0), f"{len(got)} arrays in 10 s"
         status = got[-1].status[0]
-        assert status.name == "/arm7/diag_publisher: timer" and _values(status) == {"answer": "42"}
+        assert status.name == "/arm7/diag_publisher: timer" and status_values(status) == {"answer": "42"}
     finally:
         ros_node.executor.remove_node(node)
         node.destroy_node()

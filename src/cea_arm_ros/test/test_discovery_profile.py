@@ -23,6 +23,6 @@ def test_a_process_environment_gets_it_unless_the_user_names_a_profile_file():
     base = {k: v for k, v in {"PATH": "/bin"}.items()}
     assert ros_environment(base=base)["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(discovery_profile())
     for name in PROFILE_VARIABLES:
-        env = {name: "/home/user/my_profile.xml"}
+        env = {name: "my_profile.xml"}
         use_discovery_profile(env)
-        assert env == {name: "/home/user/my_profile.xml"}
+        assert env == {name: "my_profile.xml"}
