@@ -1,10 +1,13 @@
-"""The demo's speed: simulated / wall time of the scenario in lockstep (goal >= 1) and its
-whole wall time (start-up, scenario, analysis, plots), over a few runs.
+"""The demo's speed and size: simulated / wall time of the scenario in lockstep (goal >= 2.5),
+its start-up until "stack up" (goal <= 2.5 s) and whole wall time (start-up, scenario,
+analysis, plots, animation; goal <= 8 s), and the peak RSS of each process of the arm's stack
+(goal: <= 400 MB in all), over a few runs.
 
 Runs ``demo`` exactly as ``ros2 run cea_arm_bringup demo`` does (ament index, lib/<pkg>/<exe>),
 each run on a free ROS_DOMAIN_ID with LOCALHOST discovery, bag and output in a temporary
-folder, and reads the numbers the demo writes to its summary.json. The ratio compares
-simulated with wall time measured in the same run.
+folder, and reads the numbers the demo writes to its summary.json, the times of its start-up
+progress lines, and each child process's resident set size (``psutil``, every 0.2 s). The
+ratio compares simulated with wall time measured in the same run.
 
     source scripts/env.sh && python bench/bench_demo.py [--runs N] [--realtime] [--markers-off-too]
 
@@ -16,6 +19,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -23,25 +28,60 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 
 from cea_arm_ros.processes import acquire_domain_id, resolve_executable, ros_environment
 
 
+#: The demo's start-up progress lines: (key, text the line starts with after its time).
+START_UP = (("peers", "recorder, controller and planner up and connected"),
+            ("simulator", "simulator running"), ("stack_up", "stack up"))
+GOALS = {"ratio": 2.5, "stack_up": 2.5, "whole": 8.0, "rss": 400.0}
+
+
+def _node_name(proc) -> str | None:
+    """The stack executable a child process runs (lib/<package>/<executable>), else None."""
+    try:
+        match = re.search(r"/lib/(cea_arm_\w+)/(\w+)", " ".join(proc.cmdline()))
+    except psutil.Error:
+        return None
+    return match.group(2) if match else None
+
+
 def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True) -> dict:
     domain_id, lock = acquire_domain_id()
+    peak: dict = {}
     try:
         started = time.monotonic()
         args = [str(demo), "--bag-dir", str(folder)] + (["--realtime"] if realtime else [])
         args += [] if markers else ["--no-markers"]
-        done = subprocess.run(args, env=ros_environment(domain_id), capture_output=True, text=True, timeout=600)
+        log = folder / "demo_stdout.txt"
+        with open(log, "w") as out:
+            proc = subprocess.Popen(args, env=ros_environment(domain_id), stdout=out, stderr=subprocess.STDOUT)
+            parent = psutil.Process(proc.pid)
+            while proc.poll() is None and time.monotonic() - started < 600:
+                for child in parent.children(recursive=True):
+                    name = _node_name(child)
+                    if name is not None:
+                        try:
+                            peak[name] = max(peak.get(name, 0.0), child.memory_info().rss / 2**20)
+                        except psutil.Error:
+                            pass
+                time.sleep(0.2)
+            returncode = proc.wait(timeout=30)
         wall = time.monotonic() - started
     finally:
         lock.close()
-    if done.returncode not in (0, 1):
-        sys.exit(f"demo failed (exit {done.returncode}):\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}")
+    text = log.read_text()
+    if returncode not in (0, 1):
+        sys.exit(f"demo failed (exit {returncode}):\n{text[-3000:]}")
     summary = json.loads(next(folder.glob("demo_*/summary.json")).read_text())
     summary["process_wall"] = wall
-    summary["exit"] = done.returncode
+    summary["exit"] = returncode
+    summary["rss"] = peak
+    for key, line in START_UP:
+        found = re.search(r"\[demo +([0-9.]+) s\] " + re.escape(line), text)
+        summary[key] = float(found.group(1)) if found else float("nan")
     return summary
 
 
@@ -62,6 +102,10 @@ def main() -> None:
             print(f"run {k + 1}{'' if markers else ' (--no-markers)'}: exit {s['exit']}, scenario "
                   f"{s['scenario_sim_duration']:.3f} s simulated in {s['scenario_wall_duration']:.3f} s wall -> "
                   f"simulated/wall {s['sim_wall_ratio']:.3f}; whole demo {s['process_wall']:.2f} s wall", flush=True)
+            print(f"  start-up: recorder, controller and planner connected at {s['peers']:.2f} s, simulator running "
+                  f"at {s['simulator']:.2f} s, stack up at {s['stack_up']:.2f} s", flush=True)
+            print("  peak RSS: " + ", ".join(f"{n} {mb:.0f} MB" for n, mb in sorted(s["rss"].items()))
+                  + f"; in all {sum(s['rss'].values()):.0f} MB", flush=True)
     ratio = np.array([r["sim_wall_ratio"] for r in rows])
     whole = np.array([r["process_wall"] for r in rows])
     mode = "realtime" if args.realtime else "lockstep"
@@ -70,10 +114,22 @@ def main() -> None:
         print(f"\n{mode}: simulated/wall median with arm_markers {np.median(ratio):.3f}, without "
               f"{np.median(off):.3f}: with / without {np.median(ratio) / np.median(off):.3f} "
               f"over {len(rows)} pairs")
+    stack_up = np.array([r["stack_up"] for r in rows])
+    rss = np.array([sum(r["rss"].values()) for r in rows])
+
+    def verdict(ok: bool) -> str:
+        return "MET" if ok else "NOT MET"
+
     print(f"\n{mode}: simulated/wall ratio median {np.median(ratio):.3f} (min {ratio.min():.3f}, "
-          f"max {ratio.max():.3f}); goal >= 1 in lockstep: {'MET' if np.median(ratio) >= 1 else 'NOT MET'}")
+          f"max {ratio.max():.3f}); goal >= {GOALS['ratio']:g} in lockstep: {verdict(np.median(ratio) >= GOALS['ratio'])}")
+    print(f"{mode}: start until stack up median {np.median(stack_up):.2f} s (min {stack_up.min():.2f}, max "
+          f"{stack_up.max():.2f}); goal <= {GOALS['stack_up']:g} s: {verdict(np.median(stack_up) <= GOALS['stack_up'])}")
     print(f"{mode}: whole demo wall time median {np.median(whole):.2f} s (min {whole.min():.2f}, "
-          f"max {whole.max():.2f}) over {len(rows)} runs")
+          f"max {whole.max():.2f}) over {len(rows)} runs; goal <= {GOALS['whole']:g} s: "
+          f"{verdict(np.median(whole) <= GOALS['whole'])}")
+    print(f"{mode}: peak RSS of the stack's processes, in all, median {np.median(rss):.0f} MB; goal <= "
+          f"{GOALS['rss']:g} MB: {verdict(np.median(rss) <= GOALS['rss'])}")
+    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

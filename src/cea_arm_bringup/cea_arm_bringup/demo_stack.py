@@ -2,9 +2,10 @@
 
 ``stack_nodes`` reads ``stack.launch.xml`` (``launch_xml``) with the demo's arguments
 (``launch_arguments``) and puts the simulator last; ``start_stack`` starts each node as its
-own process (``cea_arm_ros.processes.ProcessGroup``) and the simulator only once the others
-have found each other (``loop_may_start``): discovery of a node on rclpy's EventsExecutor can
-take seconds, and what the 1 kHz streams carry meanwhile is at risk. ``wait_until_ready``
+own process (``cea_arm_ros.processes.ProcessGroup``), all at once on one host (the simulator
+holds time 0 until the others read ``joint_states``; the recorder gets the first messages of
+every other stream from its writer's transient-local history), and ``bring_up`` waits until
+they have found each other (``loop_may_start``) and listen to their topics. ``wait_until_ready``
 waits until every node listens to its topics; ``serve_robot`` is the robot part of a stack
 split over two hosts (``--part robot``). Every wait fails with ``RunFailed`` when a process
 exits or time runs out, and is a safe point of the signal policy (``check_alive``).
@@ -228,12 +229,13 @@ def bring_up(client, group, stack, ros_args, markers: bool, timeout: float, prog
     """Start the stack (all or workstation part) and wait until the simulator runs and every node
     listens to its topics, the recorder to every one the verdicts need."""
 
-    def wait_for_peers():
-        spin_until(client, group, lambda: loop_may_start(client),
-                   timeout, "the recorder, the controller and the planner to find each other")
-        progress("recorder, controller and planner up and connected; starting the simulator")
-
-    start_stack(group, stack, ros_args, wait_for_peers, progress)
+    # Every process starts at once: the simulator holds time 0 until the recorder, the
+    # controller, the planner (and arm_markers) read joint_states (start_subscribers), so the
+    # run is recorded from time 0 however discovery goes.
+    start_stack(group, stack, ros_args, lambda: None, progress)
+    spin_until(client, group, lambda: loop_may_start(client),
+               timeout, "the recorder, the controller and the planner to find each other")
+    progress("recorder, controller and planner up and connected")
     spin_until(client, group, lambda: client.sim_time is not None and client.sim_time > 0.0, timeout,
                "the simulator's /clock to advance (simulator and controller in the loop)")
     progress(f"simulator running, t = {client.sim_time:.3f} s")
