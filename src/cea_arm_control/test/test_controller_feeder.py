@@ -188,7 +188,9 @@ def test_state_timeout_and_parameter_validation(processes, feeder, ros_node):
     ros_node.node.destroy_publisher(feeder.state_pub)
     assert feeder.log_has(ctl, "no publisher of it any more (the simulator stopped)", timeout=10.0)
     stopped = [line for line in ctl.log_text().splitlines() if "no joint_states for" in line]
-    assert len(stopped) == 2 and stopped[1].startswith("[INFO]"), stopped
+    # (the parameter calls above may have left another gap of state_timeout: an error as well)
+    assert stopped[-1].startswith("[INFO]") and "no publisher of it any more" in stopped[-1], stopped
+    assert len(stopped) >= 2 and all(line.startswith("[ERROR]") for line in stopped[:-1]), stopped
 
 
 @pytest.mark.slow
