@@ -1,6 +1,8 @@
-"""How long a new process takes to match the readers already running: the stack's Fast DDS
-profile (``cea_arm_ros/config/fast_discovery.xml``: participants re-announced every 0.25 s)
-against the same profile with Fast DDS's default period (3 s), alternating in the same run.
+"""How long a new process takes to match the readers already running, and its first message
+to be acknowledged by all of them: the stack's Fast DDS profile
+(``cea_arm_ros/config/fastdds_profile.xml``: participants re-announced every 0.25 s, a
+reliable writer's heartbeat every 0.1 s) against the same profile with Fast DDS's default
+periods (3 s each), alternating in the same run.
 
 ``readers`` processes each subscribe ``std_msgs/String`` on one topic; then, ``rounds`` times
 per profile (readers and writer with that profile, two blocks each, alternating), a new
@@ -45,28 +47,37 @@ pub = node.create_publisher(String, "bench_discovery", 10)
 t0 = time.monotonic()
 while pub.get_subscription_count() < int(sys.argv[1]) and time.monotonic() - t0 < 30.0:
     time.sleep(0.002)
-print(f"matched {pub.get_subscription_count()} in {time.monotonic() - t0:.4f} s")
+matched = time.monotonic() - t0
+from rclpy.duration import Duration
+time.sleep(0.2)
+t1 = time.monotonic()
+pub.publish(String(data="x"))
+acked = pub.wait_for_all_acked(Duration(seconds=10))
+print(f"matched {pub.get_subscription_count()} in {matched:.4f} s; acknowledged {acked} in {time.monotonic() - t1:.4f} s")
 """
-#: Fast DDS's default announcement period [s], written into a copy of the stack's profile.
+#: Fast DDS's default announcement and heartbeat periods [s], written into a copy of the stack's profile.
 DEFAULT_PERIOD = 3
 
 
-def match_time(env: dict, readers: int) -> float:
-    """Wall time [s] a new process's writer takes to match ``readers`` readers."""
+def match_time(env: dict, readers: int) -> tuple[float, float]:
+    """Wall times [s] a new process's writer takes to match ``readers`` readers, and then
+    until every reader has acknowledged one message (``wait_for_all_acked``)."""
     out = subprocess.run([sys.executable, "-c", WRITER, str(readers)], env=env, capture_output=True, text=True,
                          timeout=60).stdout
-    found = re.search(r"matched (\d+) in ([0-9.]+) s", out)
-    if found is None or int(found.group(1)) < readers:
-        raise RuntimeError(f"the writer did not match {readers} readers within 30 s: {out[-500:]}")
-    return float(found.group(2))
+    found = re.search(r"matched (\d+) in ([0-9.]+) s; acknowledged (\w+) in ([0-9.]+) s", out)
+    if found is None or int(found.group(1)) < readers or found.group(3) != "True":
+        raise RuntimeError(f"the writer did not match {readers} readers within 30 s, or its message was "
+                           f"not acknowledged within 10 s: {out[-500:]}")
+    return float(found.group(2)), float(found.group(4))
 
 
 def default_profile(stack_profile: Path, folder: Path) -> Path:
-    """A copy of the stack's profile with Fast DDS's default announcement period."""
-    text = re.sub(r"<leaseAnnouncement>.*?</leaseAnnouncement>",
-                  f"<leaseAnnouncement><sec>{DEFAULT_PERIOD}</sec><nanosec>0</nanosec></leaseAnnouncement>",
-                  stack_profile.read_text(), flags=re.S)
-    path = folder / "fast_dds_default_announcements.xml"
+    """A copy of the stack's profile with Fast DDS's default periods (announcement, heartbeat)."""
+    text = stack_profile.read_text()
+    for element in ("leaseAnnouncement", "heartbeatPeriod"):
+        text = re.sub(rf"<{element}>.*?</{element}>",
+                      f"<{element}><sec>{DEFAULT_PERIOD}</sec><nanosec>0</nanosec></{element}>", text, flags=re.S)
+    path = folder / "fast_dds_default_periods.xml"
     path.write_text(text)
     return path
 
@@ -91,6 +102,7 @@ def main() -> int:
             envs[name] = env
         # Readers and writer with the same profile; blocks of rounds alternate between the two.
         times = {"stack": [], "default": []}
+        acks = {"stack": [], "default": []}
         blocks = [("stack", "default")[k % 2] for k in range(4)]
         try:
             for k, name in enumerate(blocks):
@@ -99,7 +111,9 @@ def main() -> int:
                 try:
                     match_time(envs[name], args.readers)  # every reader up (not counted)
                     for _ in range(args.rounds // 2):
-                        times[name].append(match_time(envs[name], args.readers))
+                        matched, acked = match_time(envs[name], args.readers)
+                        times[name].append(matched)
+                        acks[name].append(acked)
                 finally:
                     for proc in readers:
                         proc.terminate()
@@ -117,6 +131,11 @@ def main() -> int:
               f"largest {top[name]:.3f} s over {args.rounds} rounds")
     print(f"discovery: stack / default: median {med['stack'] / med['default']:.2f}x, "
           f"largest {top['stack'] / top['default']:.2f}x (goal: well below 1)")
+    ack = {name: statistics.median(t) for name, t in acks.items()}
+    for name in ("stack", "default"):
+        print(f"acknowledgement ({name} profile): one message acknowledged by {args.readers} readers in median "
+              f"{ack[name]:.3f} s, largest {max(acks[name]):.3f} s")
+    print(f"acknowledgement: stack / default: median {ack['stack'] / ack['default']:.2f}x (goal: well below 1)")
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 0
 

@@ -10,7 +10,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        ("share/" + PACKAGE + "/config", ["config/fast_discovery.xml"]),
+        ("share/" + PACKAGE + "/config", ["config/fastdds_profile.xml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -114,12 +114,13 @@ PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES
 
 
 def discovery_profile() -> Path | None:
-    """The installed Fast DDS profile of the stack's participants (share/cea_arm_ros/config/
-    fast_discovery.xml: a participant re-announced every 0.25 s), None if not installed."""
+    """The installed Fast DDS profile of the stack's processes (share/cea_arm_ros/config/
+    fastdds_profile.xml: a participant re-announced every 0.25 s, a reliable writer's
+    heartbeat every 0.1 s), None if not installed."""
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
     try:
-        path = Path(get_package_share_directory("cea_arm_ros")) / "config" / "fast_discovery.xml"
+        path = Path(get_package_share_directory("cea_arm_ros")) / "config" / "fastdds_profile.xml"
     except PackageNotFoundError:
         return None
     return path if path.is_file() else None
