@@ -158,14 +158,11 @@ def test_a_second_controller_stays_passive_and_a_foreign_writer_is_refused(proce
     end = t0 + int(1.3 * NS)
     arm.wait(lambda: arm.time() >= end and max(arm.errors) >= end, 90.0, f"simulated time at {arm.time()} ns")
 
-    # Lockstep: the first controller's move completes within its tracking bound. (Realtime tracking
-    # needs every state answered within its 1 ms period, which a shared 2-core machine does not
-    # give: at load 7-8 the controller alone, before this rule existed, answered 1,082 to 3,058 of
-    # 6,800 to 8,700 periods; there the rule is checked by the counts below.)
-    if mode == "lockstep":
-        err = np.array([e for s, e in sorted(arm.errors.items()) if t0 < s <= end])
-        assert len(err) > 1000 and np.abs(err).max() < TRACKING_TOLERANCE, np.abs(err).max(axis=0)
-        assert abs(arm.newest[1][1] - up[1]) < TRACKING_TOLERANCE, (arm.newest, up)
+    # The first controller's move completes within its tracking bound (realtime: with its states
+    # answered on time, which a heavily loaded machine does not give; the rerun above covers that).
+    err = np.array([e for s, e in sorted(arm.errors.items()) if t0 < s <= end])
+    assert len(err) > 1000 and np.abs(err).max() < TRACKING_TOLERANCE, (len(err), np.abs(err).max(axis=0))
+    assert abs(arm.newest[1][1] - up[1]) < TRACKING_TOLERANCE, (arm.newest, up)
 
     # Counts: the foreign writer's commands all refused, the first controller's all accepted, the
     # second published none.
