@@ -1,8 +1,9 @@
 """How long a new process takes to match the readers already running, and its first message
 to be acknowledged by all of them: the stack's Fast DDS profile
-(``cea_arm_ros/config/fastdds_profile.xml``: participants re-announced every 0.25 s, a
-reliable writer's heartbeat every 0.1 s) against the same profile with Fast DDS's default
-periods (3 s each), alternating in the same run.
+(``cea_arm_ros/config/fastdds_profile.xml``: participants re-announced every 0.25 s) against
+the same profile with Fast DDS's default announcement period (3 s), alternating in the same
+run. ``--heartbeat S`` also gives the stack's side a reliable writer heartbeat of S seconds
+(Fast DDS's default, 3 s, on both sides otherwise: readers acknowledge on a heartbeat).
 
 ``readers`` processes each subscribe ``std_msgs/String`` on one topic; then, ``rounds`` times
 per profile (readers and writer with that profile, two blocks each, alternating), a new
@@ -55,7 +56,7 @@ pub.publish(String(data="x"))
 acked = pub.wait_for_all_acked(Duration(seconds=10))
 print(f"matched {pub.get_subscription_count()} in {matched:.4f} s; acknowledged {acked} in {time.monotonic() - t1:.4f} s")
 """
-#: Fast DDS's default announcement and heartbeat periods [s], written into a copy of the stack's profile.
+#: Fast DDS's default announcement period [s], written into a copy of the stack's profile.
 DEFAULT_PERIOD = 3
 
 
@@ -72,13 +73,22 @@ def match_time(env: dict, readers: int) -> tuple[float, float]:
 
 
 def default_profile(stack_profile: Path, folder: Path) -> Path:
-    """A copy of the stack's profile with Fast DDS's default periods (announcement, heartbeat)."""
-    text = stack_profile.read_text()
-    for element in ("leaseAnnouncement", "heartbeatPeriod"):
-        text = re.sub(rf"<{element}>.*?</{element}>",
-                      f"<{element}><sec>{DEFAULT_PERIOD}</sec><nanosec>0</nanosec></{element}>", text, flags=re.S)
-    path = folder / "fast_dds_default_periods.xml"
+    """A copy of the stack's profile with Fast DDS's default announcement period."""
+    text = re.sub(r"<leaseAnnouncement>.*?</leaseAnnouncement>",
+                  f"<leaseAnnouncement><sec>{DEFAULT_PERIOD}</sec><nanosec>0</nanosec></leaseAnnouncement>",
+                  stack_profile.read_text(), flags=re.S)
+    path = folder / "fast_dds_default_announcements.xml"
     path.write_text(text)
+    return path
+
+
+def with_heartbeat(stack_profile: Path, folder: Path, seconds: float) -> Path:
+    """A copy of the stack's profile whose default data writer has a heartbeat of ``seconds``."""
+    sec, nanosec = int(seconds), int(round((seconds - int(seconds)) * 1e9))
+    writer = (f'<data_writer profile_name="bench_writer" is_default_profile="true"><times><heartbeatPeriod>'
+              f'<sec>{sec}</sec><nanosec>{nanosec}</nanosec></heartbeatPeriod></times></data_writer>')
+    path = folder / "stack_with_heartbeat.xml"
+    path.write_text(stack_profile.read_text().replace("</profiles>", writer + "\n  </profiles>"))
     return path
 
 
@@ -86,6 +96,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--readers", type=int, default=5, help="reader processes already running (default 5)")
     parser.add_argument("--rounds", type=int, default=8, help="new writers per profile, in two blocks (default 8)")
+    parser.add_argument("--heartbeat", type=float, default=None,
+                        help="a reliable writer heartbeat [s] for the stack's side (default: Fast DDS's, 3 s)")
     args = parser.parse_args()
     stack_profile = discovery_profile()
     if stack_profile is None:
@@ -94,7 +106,8 @@ def main() -> int:
     domain, lock = domain_id_from_environment()
     with tempfile.TemporaryDirectory(prefix="bench_discovery_") as tmp:
         envs = {}
-        for name, path in (("stack", stack_profile), ("default", default_profile(stack_profile, Path(tmp)))):
+        stack = stack_profile if args.heartbeat is None else with_heartbeat(stack_profile, Path(tmp), args.heartbeat)
+        for name, path in (("stack", stack), ("default", default_profile(stack_profile, Path(tmp)))):
             env = ros_environment(domain, base={k: v for k, v in os.environ.items()
                                                 if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE",
                                                              "FASTDDS_DEFAULT_PROFILES_FILE")})
@@ -135,7 +148,9 @@ def main() -> int:
     for name in ("stack", "default"):
         print(f"acknowledgement ({name} profile): one message acknowledged by {args.readers} readers in median "
               f"{ack[name]:.3f} s, largest {max(acks[name]):.3f} s")
-    print(f"acknowledgement: stack / default: median {ack['stack'] / ack['default']:.2f}x (goal: well below 1)")
+    print(f"acknowledgement: stack / default: median {ack['stack'] / ack['default']:.2f}x"
+          + (f" (the stack's side with a {args.heartbeat:g} s heartbeat)" if args.heartbeat is not None else
+             " (both sides with Fast DDS's heartbeat)"))
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 0
 

@@ -22,8 +22,7 @@ if [ -d "$_cea_root/install/interfaces/share" ]; then
 fi
 # Keep DDS discovery on this machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-# The stack's Fast DDS profile (participants re-announced every 0.25 s, reliable writers' heartbeats
-# every 0.1 s: peers found and messages acknowledged within a
+# The stack's Fast DDS profile (participants re-announced every 0.25 s: peers found within a
 # fraction of a second), for this shell's own participants (tests, benches) too; a profile
 # file of the user's is kept.
 _cea_profile="$_cea_root/install/cea_arm_ros/share/cea_arm_ros/config/fastdds_profile.xml"

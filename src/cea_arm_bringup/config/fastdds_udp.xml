@@ -11,9 +11,9 @@
   last 10 samples to repair them. The kernel caps the size at net.core.rmem_max /
   wmem_max: raise those on real hosts.
 
-  The two periods of the stack's own profile (cea_arm_ros/config/fastdds_profile.xml, which
-  this file replaces on such hosts): participants re-announced every 0.25 s and reliable
-  writers' heartbeats every 0.1 s instead of Fast DDS's 3 s each.
+  The announcement period of the stack's own profile (cea_arm_ros/config/fastdds_profile.xml,
+  which this file replaces on such hosts): participants re-announced every 0.25 s instead of
+  Fast DDS's 3 s.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -41,13 +41,5 @@
         </builtin>
       </rtps>
     </participant>
-    <data_writer profile_name="cea_arm_writer" is_default_profile="true">
-      <times>
-        <heartbeatPeriod>
-          <sec>0</sec>
-          <nanosec>100000000</nanosec>
-        </heartbeatPeriod>
-      </times>
-    </data_writer>
   </profiles>
 </dds>

@@ -115,8 +115,7 @@ PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES
 
 def discovery_profile() -> Path | None:
     """The installed Fast DDS profile of the stack's processes (share/cea_arm_ros/config/
-    fastdds_profile.xml: a participant re-announced every 0.25 s, a reliable writer's
-    heartbeat every 0.1 s), None if not installed."""
+    fastdds_profile.xml: a participant re-announced every 0.25 s), None if not installed."""
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
     try:

@@ -7,7 +7,7 @@ from cea_arm_ros.processes import PROFILE_VARIABLES, discovery_profile, ros_envi
 NS = {"f": "http://www.eprosima.com"}
 
 
-def test_the_installed_profile_shortens_the_announcement_and_heartbeat_periods_only():
+def test_the_installed_profile_shortens_the_announcement_period_only():
     path = discovery_profile()
     assert path is not None and path.is_file()
     participant = ET.parse(path).getroot().find("f:profiles/f:participant", NS)
@@ -17,10 +17,9 @@ def test_the_installed_profile_shortens_the_announcement_and_heartbeat_periods_o
     assert 0 < period < 3.0  # Fast DDS's default is 3 s
     # the lease itself stays Fast DDS's default (the docs' 20 s for a killed peer)
     assert participant.find("f:rtps/f:builtin/f:discovery_config/f:leaseDuration", NS) is None
-    writer = ET.parse(path).getroot().find("f:profiles/f:data_writer", NS)
-    assert writer.get("is_default_profile") == "true"
-    heartbeat = writer.find("f:times/f:heartbeatPeriod", NS)
-    assert 0 < int(heartbeat.find("f:sec", NS).text) + int(heartbeat.find("f:nanosec", NS).text) * 1e-9 < 3.0
+    # writers keep Fast DDS's defaults (a shorter heartbeat delayed the controller's answers
+    # while a long trajectory arrived: doc/measurements.md)
+    assert ET.parse(path).getroot().find("f:profiles/f:data_writer", NS) is None
 
 
 def test_a_process_environment_gets_it_unless_the_user_names_a_profile_file():
