@@ -32,6 +32,10 @@ from .qos_parse import parse_offered_qos
 from .types import message_class
 
 SPIN_WAIT_S = 0.0005  # below this remaining time, busy-wait instead of sleeping
+#: Longest wall time [s] the replay waits, after its last message, for its readers' acknowledgements.
+ACK_WAIT_S = 2.0
+#: Wall time [s] between two looks at the publishers' acknowledgements.
+ACK_POLL_S = 0.005
 
 
 def publisher_qos(offered_qos_yaml: str, depth: int = 1000) -> QoSProfile:
@@ -109,6 +113,19 @@ class Replay(Node):
                                f"{', looping' if self.loop else ''}")
         self._thread.start()
 
+    @staticmethod
+    def _wait_acknowledged(publishers, timeout: float) -> bool:
+        """Wait until every publisher's samples are acknowledged by all its readers, ``timeout`` [s]
+        at most for all of them together (non-blocking checks: rclpy holds the interpreter for the
+        whole of a blocking ``wait_for_all_acked``); True if they all were."""
+        pending = list(publishers)
+        deadline = time.monotonic() + timeout
+        while True:
+            pending = [pub for pub in pending if not pub.wait_for_all_acked(Duration(nanoseconds=0))]
+            if not pending or time.monotonic() >= deadline:
+                return not pending
+            time.sleep(ACK_POLL_S)
+
     def _run(self) -> None:
         try:
             time.sleep(self.start_delay)
@@ -129,9 +146,10 @@ class Replay(Node):
             if self.finished:
                 self.health.publish_now()   # the last status (finished true) before the node exits
             # Exiting right after the last publish would drop samples a reliable reader has
-            # not received yet: wait (bounded) until every subscriber acknowledged them.
-            for pub in [*self._outputs.values(), *([self._clock_pub] if self.clock else []), self.health.publisher]:
-                pub.wait_for_all_acked(Duration(seconds=2.0))
+            # not received yet: wait (bounded, one deadline for all) until every subscriber
+            # acknowledged them.
+            self._wait_acknowledged([*self._outputs.values(), *([self._clock_pub] if self.clock else []),
+                                     self.health.publisher], ACK_WAIT_S)
             self.get_logger().info("replay finished: " + ", ".join(f"{t} {n}" for t, n in self.published.items()))
         except Exception as err:  # noqa: BLE001 - reported, node then exits
             self.error = f"replay stopped: {err}"
