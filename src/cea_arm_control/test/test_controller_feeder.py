@@ -332,7 +332,8 @@ def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, fee
 def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder, cdr_writer, ros_domain_id):
     """Lockstep with the test as the simulator: while a 100,000-point trajectory is taken,
     read, checked and built, every state is still answered, and the slowest answer is within
-    K times the slowest of as many states fed before (same test, same machine)."""
+    K times the slowest of the states fed before (same test, same machine; about 1,000 before,
+    more than are fed while it arrives, so that a scheduler hiccup has no better chance during)."""
     import time
 
     from rclpy.serialization import deserialize_message
@@ -362,7 +363,7 @@ def test_a_long_trajectory_arriving_does_not_delay_the_answers(processes, feeder
                 break
         return np.array(out)
 
-    baseline = answer_times(1, 400)
+    baseline = answer_times(1, 998)
     # Published from a participant of its own, as the planner's process does in the stack. From
     # the feeder's participant the 18 MB would fill its shared-memory segment, and the next
     # state could not go out until Fast DDS's reliable repair: answers stalled 2.4-2.6 s in
