@@ -10,7 +10,6 @@ that the file still equals the design's output.
 from __future__ import annotations
 
 import argparse
-import tomllib
 from functools import lru_cache
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from .constants import CONTROL_PERIOD
 from .control_law import LAWS, check_gains, check_law
-from .params import ParamsError
+from .params import ParamsError, read_toml
 
 DESIGNED_GAINS_PATH = Path(__file__).with_name("data") / "designed_gains.toml"
 #: Where the command writes the file by default: the source tree, from the workspace root.
@@ -36,13 +35,7 @@ def designed_gains(law: str = "pd_gravity", path: str | Path | None = None) -> t
 
 @lru_cache(maxsize=4)
 def _read(path: str) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError as err:
-        raise ParamsError(f"gains file not found: {path}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ParamsError(f"{path}: not valid TOML ({err})") from err
+    doc = read_toml(path, "gains file")
     out = {}
     for law in LAWS:
         table = doc.get(law)

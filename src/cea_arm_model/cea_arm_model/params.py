@@ -162,20 +162,25 @@ class ArmParams:
         return out
 
 
+def read_toml(path: str | Path, what: str) -> dict:
+    """The parsed TOML document at ``path``; ``ParamsError`` when it is missing ("``what`` not
+    found: path", e.g. what = "gains file") or not valid TOML."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as err:
+        raise ParamsError(f"{what} not found: {path}") from err
+    except tomllib.TOMLDecodeError as err:
+        raise ParamsError(f"{path}: not valid TOML ({err})") from err
+
+
 def read_params_file(path: str | Path | None = None) -> tuple[Path, dict]:
     """(path, parsed TOML document) of the parameter file (the packaged one when None).
 
     Raises ``ParamsError`` when the file is missing or not valid TOML.
     """
     path = Path(path) if path is not None else DEFAULT_PARAMS_PATH
-    try:
-        with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError as err:
-        raise ParamsError(f"parameter file not found: {path}") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ParamsError(f"{path}: not valid TOML ({err})") from err
-    return path, doc
+    return path, read_toml(path, "parameter file")
 
 
 def load_params(path: str | Path | None = None) -> ArmParams:
