@@ -50,6 +50,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from cea_arm_ros.controller_names import NODE_NAME as CONTROLLER, trajectory_reader
 from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros import qos
+from cea_arm_ros.diagnostics import status_values
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
 from cea_arm_ros.polled import passive_subscription, take_newest
 from cea_arm_ros.processes import ProcessGroup, resolve_executable
@@ -68,10 +69,6 @@ SETTLE_TIME = 2.0
 STATUS_TIMEOUT = 40.0
 #: Wall time [s] for anything else a round waits for (processes up or gone, the simulated time).
 TIMEOUT = 90.0
-
-
-def status_values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
 
 
 def answers(statuses) -> list:

@@ -16,6 +16,7 @@ import pytest
 
 from cea_arm_model import link_frames, load_params, quintic, tool_position
 from cea_arm_report.scenario import load_report_scenario
+from cea_arm_ros.diagnostics import status_values
 
 PATH_THRESHOLD = 5e-3  # m; the demo's documented Cartesian path threshold (src/cea_arm_bringup/doc/demo.md)
 
@@ -77,7 +78,7 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     # then succeeded (planner_status); the bag holds each goal's trajectory on planned_trajectory,
     # stamped when the controller accepted it, and no plan on joint_trajectory.
     assert "/joint_trajectory" not in bag or not bag["/joint_trajectory"]
-    statuses = [{kv.key: kv.value for kv in m.values} | {"message": m.message} for _, m in bag["/planner_status"]]
+    statuses = [status_values(m) | {"message": m.message} for _, m in bag["/planner_status"]]
     assert [(s["goal"], s["phase"]) for s in statuses if s["phase"] == "accepted"] == [("1", "accepted"),
                                                                                        ("2", "accepted"),
                                                                                        ("3", "accepted")]

@@ -20,7 +20,7 @@ from cea_arm_model import load_params
 from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, seconds_to_ns, time_from_ns, to_seconds
-from cea_arm_ros.testing import status_values
+from cea_arm_ros.diagnostics import status_values
 
 JOINTS = [f"joint{k}" for k in range(1, 7)]
 
@@ -146,7 +146,7 @@ def test_controller_killed_lockstep_brakes_and_advances(processes, ros_node, tmp
     # (The bag's last command is not that count: a recorder that matched the controller late
     # is still receiving its transient-local history when the SIGKILL comes, and a dead
     # writer cannot send the rest; src/cea_arm_bag/doc/recorder.md, "Losses".)
-    sim_values = [{kv.key: kv.value for kv in status.values}
+    sim_values = [status_values(status)
                   for _, msg in bag["/diagnostics"] for status in msg.status
                   if status.name == "/cea_arm_sim: simulation"]
     timed_out = [v for v in sim_values if int(v["lockstep_timeouts"]) > 0]

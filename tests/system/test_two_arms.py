@@ -16,6 +16,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from cea_arm_report.scenario import load_report_scenario
 from cea_arm_ros import qos
+from cea_arm_ros.diagnostics import status_values
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
 
 #: The simulators publish /clock best effort (ROS's clock QoS): a reliable reader would not match.
@@ -69,7 +70,7 @@ def test_two_namespaced_arms_reach_their_own_goals(processes, ros_node, sysh):
     assert ros_node.spin_until(lambda: all(statuses[ns] for ns in ARMS), 60.0), "no planner_status"
     for ns in ARMS:
         assert statuses[ns][0].level == DiagnosticStatus.OK, f"{ns}: {statuses[ns][0].message}"
-        assert {kv.key: kv.value for kv in statuses[ns][0].values}["phase"] == "accepted", statuses[ns][0]
+        assert status_values(statuses[ns][0])["phase"] == "accepted", statuses[ns][0]
     assert ros_node.spin_until(lambda: all(trajectories[ns] for ns in ARMS), 30.0)
     durations = {ns: sysh.duration_s(trajectories[ns][-1].points[-1].time_from_start) for ns in ARMS}
     t_sent = dict(clocks)

@@ -14,7 +14,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bag_helpers import JOINTS, run_bag  # noqa: E402
 
 from cea_arm_ros.messages import time_from_ns  # noqa: E402
-from cea_arm_ros.testing import diagnostics_of, status_values  # noqa: E402
+from cea_arm_ros.diagnostics import status_values  # noqa: E402
+from cea_arm_ros.testing import diagnostics_of  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

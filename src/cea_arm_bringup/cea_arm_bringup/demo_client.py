@@ -39,11 +39,6 @@ def status_duration(status: DiagnosticStatus) -> float | None:
     return None
 
 
-def status_values(status: DiagnosticStatus) -> dict:
-    """A planner_status's values by key (``phase``, ``goal``, ``result``...: the planner README)."""
-    return {kv.key: kv.value for kv in status.values}
-
-
 class GraphObserver(Node):
     """A node that reads the ROS graph only: who subscribes to a topic, which nodes are up."""
 

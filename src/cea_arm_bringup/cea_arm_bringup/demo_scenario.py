@@ -80,7 +80,9 @@ def execute(client, group, motion, settle: float, timeout: float, progress) -> N
 
     from cea_arm_ros.messages import to_seconds
 
-    from .demo_client import status_duration, status_values
+    from cea_arm_ros.diagnostics import status_values
+
+    from .demo_client import status_duration
     from .demo_stack import RunFailed, spin_until
 
     n_status, n_traj = len(client.statuses), len(client.trajectories)

@@ -21,7 +21,8 @@ from cea_arm_model import forward_kinematics, link_frames, load_params, tool_pos
 from cea_arm_model.arm_geometry import arm_pose, limit_colour, reach, tool_path, trail_alpha
 from cea_arm_bringup.arm_markers import FRAME, MarkerBuilder
 from cea_arm_ros import qos
-from cea_arm_ros.testing import diagnostics_of, status_values
+from cea_arm_ros.diagnostics import status_values
+from cea_arm_ros.testing import diagnostics_of
 
 PARAMS = load_params()
 NAMES = list(PARAMS.joint_names)
@@ -402,20 +403,17 @@ def test_diagnostics_frames_states_and_the_frame_rate_threshold(processes, ros_n
     node = processes.start("cea_arm_bringup", "arm_markers", ["--ros-args", "-p", "rate:=10.0",
                                                               "-p", "diagnostics.period:=0.5"])
 
-    def values(s):
-        return {kv.key: kv.value for kv in s.values}
-
     def next_status(pred, timeout=60.0):
         start = len(statuses)
         assert ros_node.spin_until(lambda: any(pred(s) for s in statuses[start:]), timeout), \
-            [values(s) for s in statuses[-2:]] + [node.log_text()]
+            [status_values(s) for s in statuses[-2:]] + [node.log_text()]
         return [s for s in statuses[start:] if pred(s)][-1]
 
     def judged(s):
-        return values(s)["states_keep_coming"] == "true"
+        return status_values(s)["states_keep_coming"] == "true"
 
-    s = next_status(lambda s: judged(s) and int(values(s)["frames_published"]) > 0)
-    v = values(s)
+    s = next_status(lambda s: judged(s) and int(status_values(s)["frames_published"]) > 0)
+    v = status_values(s)
     assert v["rate"] == "10" and v["robot_description"] == "true" and v["states_ignored"] == "0"
     assert 0 < int(v["frames_published"]) <= int(v["states_seen"])
     assert float(v["frame_rate_fraction"]) == pytest.approx(float(v["frame_rate"]) / 10.0, rel=1e-4)
@@ -423,19 +421,19 @@ def test_diagnostics_frames_states_and_the_frame_rate_threshold(processes, ros_n
     assert (s.level == DiagnosticStatus.WARN) == (float(v["frame_rate_fraction"]) <= 0.5), s.message
 
     feed["names"] = [f"x{i}" for i in range(6)]                 # refused: states come, frames stop
-    s = next_status(lambda s: judged(s) and values(s)["frame_rate"] == "0")
+    s = next_status(lambda s: judged(s) and status_values(s)["frame_rate"] == "0")
     assert s.level == DiagnosticStatus.WARN and s.message.startswith("frame_rate_fraction 0 "), s.message
-    assert int(values(s)["states_ignored"]) > 0
+    assert int(status_values(s)["states_ignored"]) > 0
 
     feed["on"] = False                                           # no states: not judged
-    s = next_status(lambda s: not judged(s) and values(s)["frame_rate"] == "0")
+    s = next_status(lambda s: not judged(s) and status_values(s)["frame_rate"] == "0")
     assert s.level == DiagnosticStatus.OK, s.message
 
     client = AsyncParameterClient(ros_node.node, "cea_arm_markers")
     assert ros_node.spin_until(client.services_are_ready, 60.0), "no parameter services"
     assert ros_node.set_parameter(client, "diagnostics.frame_rate_fraction.warn", 5.0).successful
     feed["names"], feed["on"] = NAMES, True
-    s = next_status(lambda s: judged(s) and int(values(s)["frames_published"]) > 0
-                    and float(values(s)["frame_rate"]) > 0)
+    s = next_status(lambda s: judged(s) and int(status_values(s)["frames_published"]) > 0
+                    and float(status_values(s)["frame_rate"]) > 0)
     assert s.level == DiagnosticStatus.WARN and s.message.startswith("frame_rate_fraction"), s.message
     assert "<= WARN 5" in s.message and node.running

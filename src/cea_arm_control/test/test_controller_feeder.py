@@ -12,6 +12,7 @@ import pytest
 from cea_arm_model import gravity_torque, load_params
 from cea_arm_ros import qos
 from cea_arm_ros.testing import TestNode
+from cea_arm_ros.diagnostics import status_values
 
 ARM = load_params()
 NAMES = list(ARM.joint_names)
@@ -216,17 +217,15 @@ def test_update_times_have_a_level_in_realtime_mode_only(processes, feeder, ros_
     assert ros_node.spin_until(lambda: feeder.state_pub.get_subscription_count() >= 2
                                and feeder.trajectory_pub.get_subscription_count() >= 2, 30.0)
 
-    def judged(status):
-        return {kv.key: kv.value for kv in status.values}
-
     t, deadline = 0, 30.0 + ros_node.node.get_clock().now().nanoseconds * 1e-9
-    while not all(any(int(judged(s)["updates"]) > 1 for s in found) for found in statuses.values()):
+    while not all(any(int(status_values(s)["updates"]) > 1 for s in found) for found in statuses.values()):
         assert ros_node.node.get_clock().now().nanoseconds * 1e-9 < deadline, statuses
         feeder.feed(t * MS, Q0, timeout=0.5)
         t += 1
-    lockstep = next(s for s in statuses["lockstep"] if int(judged(s)["updates"]) > 1)
-    realtime = next(s for s in statuses["realtime"] if int(judged(s)["updates"]) > 1)
-    assert float(judged(lockstep)["update_time_p99"]) > 1e-9 and float(judged(realtime)["update_time_p99"]) > 1e-9
+    lockstep = next(s for s in statuses["lockstep"] if int(status_values(s)["updates"]) > 1)
+    realtime = next(s for s in statuses["realtime"] if int(status_values(s)["updates"]) > 1)
+    assert float(status_values(lockstep)["update_time_p99"]) > 1e-9
+    assert float(status_values(realtime)["update_time_p99"]) > 1e-9
     assert lockstep.level == DiagnosticStatus.OK, lockstep.message
     assert realtime.level == DiagnosticStatus.ERROR and "update_time_p99" in realtime.message, realtime.message
 
@@ -261,9 +260,6 @@ def test_diagnostics_values_and_levels(processes, feeder, ros_node):
     _first_answer(feeder, Q0)
     clock = {"t": 1}
 
-    def values(s):
-        return {kv.key: kv.value for kv in s.values}
-
     def feed_until(predicate, what, timeout=30.0):
         n, deadline = len(statuses), time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -274,8 +270,9 @@ def test_diagnostics_values_and_levels(processes, feeder, ros_node):
                 return found[0]
         raise AssertionError(f"{what}; last: {statuses[-1].message if statuses else None}")
 
-    held = feed_until(lambda s: s.level == DiagnosticStatus.OK and int(values(s)["updates"]) > 1, "no OK status")
-    v = values(held)
+    held = feed_until(lambda s: s.level == DiagnosticStatus.OK and int(status_values(s)["updates"]) > 1,
+                      "no OK status")
+    v = status_values(held)
     for key in ("updates", "update_time_p50", "update_time_p99", "update_time_max", "saturations",
                 "saturations.joint1", "state_age", "stale_state", "active_trajectory", "max_tracking_error",
                 "stops"):
@@ -285,12 +282,13 @@ def test_diagnostics_values_and_levels(processes, feeder, ros_node):
     d = np.array([0.0, 0.1, 0.0, 0.0, 0.0, 0.0])  # a step of 0.1 rad on joint 2: error 0.1 rad
     feeder.send(feeder.trajectory(NAMES, [0.0], [Q0 + d]))
     warned = feed_until(lambda s: s.level == DiagnosticStatus.WARN, "a 0.1 rad error did not make it WARN")
-    assert warned.message.startswith("max_tracking_error 0.1") and values(warned)["active_trajectory"] == "true"
-    assert float(values(warned)["max_tracking_error"]) == pytest.approx(0.1, abs=1e-9)
+    assert (warned.message.startswith("max_tracking_error 0.1")
+            and status_values(warned)["active_trajectory"] == "true")
+    assert float(status_values(warned)["max_tracking_error"]) == pytest.approx(0.1, abs=1e-9)
     n = len(statuses)  # states stop: stale after state_timeout
     assert ros_node.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses[n:]), 10.0)
     stale = next(s for s in statuses[n:] if s.level == DiagnosticStatus.ERROR)
-    assert "no joint_states for" in stale.message and values(stale)["stale_state"] == "true"
+    assert "no joint_states for" in stale.message and status_values(stale)["stale_state"] == "true"
 @pytest.mark.timeout(180)
 def test_trajectory_refusals_ended_before_arrival_and_size_limits(processes, feeder):
     """Refused with the reason, the motion kept: a trajectory that ended before it arrived

@@ -17,7 +17,8 @@ import pytest
 from cea_arm_model import TRACKING_TOLERANCE, check_torques, load_params, tool_position
 from cea_arm_ros import qos
 from cea_arm_ros.messages import duration_from_seconds, to_seconds
-from cea_arm_ros.testing import TEST_NODE_NAME, diagnostics_of, status_values
+from cea_arm_ros.diagnostics import status_values
+from cea_arm_ros.testing import TEST_NODE_NAME, diagnostics_of
 
 PARAMS = load_params()
 JOINTS = [f"joint{i}" for i in range(1, 7)]

@@ -72,6 +72,11 @@ class Threshold:
         return f"diagnostics.{self.key}.{level}"
 
 
+def status_values(status: DiagnosticStatus) -> dict:
+    """A DiagnosticStatus's key-value pairs as a dict (values as the strings sent)."""
+    return {kv.key: kv.value for kv in status.values}
+
+
 def level_of(value: float, warn: float, error: float, below: bool = False) -> int:
     """OK, WARN or ERROR for ``value`` against the thresholds (0 = that level off)."""
     if not math.isfinite(value):

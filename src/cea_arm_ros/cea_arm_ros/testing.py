@@ -181,7 +181,3 @@ def diagnostics_of(test_node: "TestNode", name: str) -> list:
         qos.DIAGNOSTICS)
     return got
 
-
-def status_values(status) -> dict:
-    """A DiagnosticStatus's key-value pairs as a dict (values as the strings sent)."""
-    return {kv.key: kv.value for kv in status.values}

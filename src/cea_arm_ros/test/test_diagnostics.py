@@ -15,10 +15,10 @@ from cea_arm_ros.diagnostics import (
     ThrottledLog,
     format_value,
     level_of,
+    status_values,
     threshold_parameters,
 )
 from cea_arm_ros.parameters import ParameterError, ParameterSpec
-from cea_arm_ros.testing import status_values
 
 THRESHOLDS = (Threshold("contacts", 1, 10, "new contacts per period"),
               Threshold("error", 0.05, 0.5, "the largest error [rad]"),

@@ -10,6 +10,7 @@ from std_srvs.srv import Trigger
 
 from cea_arm_model import gravity_torque, load_params, rk4_step
 from cea_arm_ros import qos
+from cea_arm_ros.diagnostics import status_values
 from cea_arm_ros.messages import time_from_ns, to_ns
 
 PARAMS = load_params()
@@ -356,9 +357,6 @@ def test_diagnostics_report_counters_with_levels_from_the_threshold_parameters(p
     ctl.wait_until(10 * MS)
     assert ros_node.spin_until(lambda: statuses, 20.0), "no /diagnostics from the simulator"
 
-    def values(s):
-        return {kv.key: kv.value for kv in s.values}
-
     def wait_for(predicate, what):
         n = len(statuses)
         assert ros_node.spin_until(lambda: any(predicate(s) for s in statuses[n:]), 30.0), \
@@ -366,7 +364,7 @@ def test_diagnostics_report_counters_with_levels_from_the_threshold_parameters(p
         return next(s for s in statuses[n:] if predicate(s))
 
     first = wait_for(lambda s: s.level == DiagnosticStatus.OK, "no OK status with a gravity controller")
-    v = values(first)
+    v = status_values(first)
     for key in ("simulated_time", "commands_accepted", "refused_commands", "saturations", "saturations.joint2",
                 "hard_stop_contacts", "hard_stop_contacts.joint2", "lockstep_timeouts", "missed_deadlines",
                 "brakes_engaged", "brake_engagements"):
@@ -375,14 +373,14 @@ def test_diagnostics_report_counters_with_levels_from_the_threshold_parameters(p
     phase["bad"] = True
     warned = wait_for(lambda s: s.level == DiagnosticStatus.WARN, "refusals did not make it WARN")
     assert "refused_commands +" in warned.message
-    assert int(values(warned)["refused_commands.unknown joint names"]) > 0
+    assert int(status_values(warned)["refused_commands.unknown joint names"]) > 0
     phase["bad"], phase["push"] = False, True
     failed = wait_for(lambda s: s.level == DiagnosticStatus.ERROR, "saturations did not make it ERROR")
-    assert "saturations +" in failed.message and int(values(failed)["saturations.joint2"]) > 0
+    assert "saturations +" in failed.message and int(status_values(failed)["saturations.joint2"]) > 0
     phase["push"] = False
-    ok = wait_for(lambda s: s.level == DiagnosticStatus.OK and int(values(s)["saturations"]) > 0,
+    ok = wait_for(lambda s: s.level == DiagnosticStatus.OK and int(status_values(s)["saturations"]) > 0,
                   "not OK again once the causes stopped")
-    assert int(values(ok)["commands_accepted"]) > int(v["commands_accepted"])
+    assert int(status_values(ok)["commands_accepted"]) > int(v["commands_accepted"])
 
 
 def test_hard_stop_warnings_are_throttled_and_counted(processes, ros_node):
