@@ -184,7 +184,6 @@ class ControllerNode(Node):
         self.exit_on_conflict = exit_on_conflict
         self.passive_reason: str | None = None  # why this controller does not command (another writer does)
         self._writers_checked = False  # the graph looked at, at the first state
-        self._unknown_writers = False  # passive beside a writer whose node was not known yet
         self._writers_seen = 1  # effort_commands writers counted by the watchdog (this one included)
         self.stopped = Future()  # done: node_main.run ends the process with exit_status
         self.exit_status = 0
@@ -573,19 +572,23 @@ class ControllerNode(Node):
         effort_commands; a node of this one's name counted once per writer beyond its own; a writer
         whose node the graph does not know yet (discovery under way) as ``UNKNOWN_WRITER``."""
         me = self.get_fully_qualified_name()
-        names = [endpoint_node(i) or UNKNOWN_WRITER for i in self.get_publishers_info_by_topic(self.command_pub.topic_name)]
+        names = [endpoint_node(i) or UNKNOWN_WRITER
+                 for i in self.get_publishers_info_by_topic(self.command_pub.topic_name)]
         others = [n for n in names if n != me]
         return others + [f"{me} (another node of this name)"] * max(0, names.count(me) - 1)
+
+    def _conflict(self, others: list) -> str:
+        """Why this controller does not command: the other writers ``others`` on effort_commands."""
+        return (f"another writer commands this arm: {', '.join(others)} publishes "
+                f"{self.command_pub.topic_name} (one commander per arm)")
 
     def _name_unknown_writers(self) -> None:
         """While passive because of a writer whose node was not known yet: once the graph knows
         every writer's node, say which they are (logged once)."""
         others = self._other_writers()
         if others and UNKNOWN_WRITER not in others:
-            self.passive_reason = (f"another writer commands this arm: {', '.join(others)} publishes "
-                                   f"{self.command_pub.topic_name} (one commander per arm)")
+            self.passive_reason = self._conflict(others)
             self.get_logger().error(f"not commanding: {self.passive_reason}")
-            self._unknown_writers = False
 
     def _another_commander(self) -> bool:
         """At the first state: does another writer command this arm? Then this controller does not
@@ -595,9 +598,7 @@ class ControllerNode(Node):
         self._writers_seen = 1 + len(others)
         if not others:
             return False
-        self.passive_reason = (f"another writer commands this arm: {', '.join(others)} publishes "
-                               f"{self.command_pub.topic_name} (one commander per arm)")
-        self._unknown_writers = UNKNOWN_WRITER in others
+        self.passive_reason = self._conflict(others)
         if self.exit_on_conflict:
             self.get_logger().fatal(f"cannot command: {self.passive_reason}; exiting ({EXIT_ON_CONFLICT})")
             self.exit_status = 1
@@ -628,7 +629,7 @@ class ControllerNode(Node):
         commanding, a writer appearing on effort_commands is warned about."""
         if self._writers_checked and self.passive_reason is None:
             self._watch_writers()
-        elif self._unknown_writers and not self.exit_on_conflict:
+        elif self.passive_reason is not None and UNKNOWN_WRITER in self.passive_reason and not self.exit_on_conflict:
             self._name_unknown_writers()
         if self._last_state_wall is None or self._stale:
             return
