@@ -17,8 +17,7 @@ def test_the_installed_profile_shortens_the_announcement_period_only():
     assert 0 < period < 3.0  # Fast DDS's default is 3 s
     # the lease itself stays Fast DDS's default (the docs' 20 s for a killed peer)
     assert participant.find("f:rtps/f:builtin/f:discovery_config/f:leaseDuration", NS) is None
-    # writers keep Fast DDS's defaults (a shorter heartbeat delayed the controller's answers
-    # while a long trajectory arrived: doc/measurements.md)
+    # writers keep Fast DDS's defaults (a shorter heartbeat was tried and not kept: doc/measurements.md)
     assert ET.parse(path).getroot().find("f:profiles/f:data_writer", NS) is None
 
 
