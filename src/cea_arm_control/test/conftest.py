@@ -125,7 +125,11 @@ class ControllerProbe:
         return max(self.errors) if self.errors else None
 
     def wait_for_sim_time(self, t_ns: int, timeout: float) -> bool:
-        return self.tn.spin_until(lambda: self.errors and max(self.errors) >= t_ns, timeout)
+        """Until every stream the probe records reaches stamp ``t_ns``. The streams arrive
+        separately: a reliable reader holds back the samples after one it is still repairing,
+        so one stream can lag the others by a repair (up to a writer heartbeat period)."""
+        streams = [self.errors, self.commands] + ([] if self.state_pub is not None else [self.states])
+        return self.tn.spin_until(lambda: all(s and max(s) >= t_ns for s in streams), timeout)
 
     def send(self, msg) -> None:
         self.trajectory_pub.publish(msg)
