@@ -1,7 +1,8 @@
 """The demo's speed and size: simulated / wall time of the scenario in lockstep (goal >= 2.5),
 its start-up until "stack up" (goal <= 2.5 s) and whole wall time (start-up, scenario,
 analysis, plots, animation; goal <= 8 s), and the peak RSS of each process of the arm's stack
-(goal: <= 400 MB in all), over a few runs.
+(goal: <= 400 MB in all), over a few runs; at each process's peak, what its RSS holds
+(``memory_map.breakdown``: libraries, shared memory, heap) and its PSS.
 
 Runs ``demo`` exactly as ``ros2 run cea_arm_bringup demo`` does (ament index, lib/<pkg>/<exe>),
 each run on a free ROS_DOMAIN_ID with LOCALHOST discovery, bag and output in a temporary
@@ -31,11 +32,14 @@ import numpy as np
 import psutil
 
 from cea_arm_ros.processes import acquire_domain_id, resolve_executable, ros_environment
+from memory_map import breakdown, describe
 
 
 #: The demo's start-up progress lines: (key, text the line starts with after its time).
 START_UP = (("peers", "recorder, controller and planner up and connected"),
             ("simulator", "simulator running"), ("stack_up", "stack up"))
+#: One arm's stack: the processes the memory goal counts.
+STACK = ("sim", "controller", "planner", "recorder", "arm_markers")
 GOALS = {"ratio": 2.5, "stack_up": 2.5, "whole": 8.0, "rss": 400.0}
 
 
@@ -50,7 +54,7 @@ def _node_name(proc) -> str | None:
 
 def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True) -> dict:
     domain_id, lock = acquire_domain_id()
-    peak: dict = {}
+    by_pid: dict = {}   # pid -> [executable, peak RSS MB, memory_map.breakdown at (about) that peak]
     try:
         started = time.monotonic()
         args = [str(demo), "--bag-dir", str(folder)] + (["--realtime"] if realtime else [])
@@ -64,8 +68,13 @@ def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True) -> 
                     name = _node_name(child)
                     if name is not None:
                         try:
-                            peak[name] = max(peak.get(name, 0.0), child.memory_info().rss / 2**20)
-                        except psutil.Error:
+                            rss = child.memory_info().rss / 2**20
+                            seen = by_pid.setdefault(child.pid, [name, 0.0, None])
+                            if rss > seen[1]:
+                                if seen[2] is None or rss > seen[2][1] + 2.0:   # a new peak: what it holds
+                                    seen[2] = breakdown(child.pid)
+                                seen[1] = rss
+                        except (psutil.Error, OSError):
                             pass
                 time.sleep(0.2)
             returncode = proc.wait(timeout=30)
@@ -78,7 +87,13 @@ def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True) -> 
     summary = json.loads(next(folder.glob("demo_*/summary.json")).read_text())
     summary["process_wall"] = wall
     summary["exit"] = returncode
-    summary["rss"] = peak
+    peak, parts = {}, {}   # per executable, its largest process (one of each in the stack)
+    for name, rss, parts_at_peak in by_pid.values():
+        if rss > peak.get(name, 0.0) and parts_at_peak is not None:
+            peak[name], parts[name] = rss, parts_at_peak
+    summary["rss"] = {n: mb for n, mb in peak.items() if n in STACK}
+    summary["memory"] = {n: p for n, p in parts.items() if n in STACK}
+    summary["others"] = {n: mb for n, mb in peak.items() if n not in STACK}
     for key, line in START_UP:
         found = re.search(r"\[demo +([0-9.]+) s\] " + re.escape(line), text)
         summary[key] = float(found.group(1)) if found else float("nan")
@@ -106,6 +121,12 @@ def main() -> None:
                   f"at {s['simulator']:.2f} s, stack up at {s['stack_up']:.2f} s", flush=True)
             print("  peak RSS: " + ", ".join(f"{n} {mb:.0f} MB" for n, mb in sorted(s["rss"].items()))
                   + f"; in all {sum(s['rss'].values()):.0f} MB", flush=True)
+            for name, (categories, rss, pss) in sorted(s["memory"].items()):
+                print(f"    {name} at its peak: RSS {rss:.0f} MB = {describe(categories)}; PSS {pss:.0f} MB", flush=True)
+            print(f"  PSS in all (shared pages counted once): "
+                  f"{sum(pss for _, _, pss in s['memory'].values()):.0f} MB"
+                  + "".join(f"; not in the stack: {n} {mb:.0f} MB" for n, mb in sorted(s["others"].items())),
+                  flush=True)
     ratio = np.array([r["sim_wall_ratio"] for r in rows])
     whole = np.array([r["process_wall"] for r in rows])
     mode = "realtime" if args.realtime else "lockstep"
@@ -116,6 +137,7 @@ def main() -> None:
               f"over {len(rows)} pairs")
     stack_up = np.array([r["stack_up"] for r in rows])
     rss = np.array([sum(r["rss"].values()) for r in rows])
+    pss = np.array([sum(p for _, _, p in r["memory"].values()) for r in rows])
 
     def verdict(ok: bool) -> str:
         return "MET" if ok else "NOT MET"
@@ -128,7 +150,8 @@ def main() -> None:
           f"max {whole.max():.2f}) over {len(rows)} runs; goal <= {GOALS['whole']:g} s: "
           f"{verdict(np.median(whole) <= GOALS['whole'])}")
     print(f"{mode}: peak RSS of the stack's processes, in all, median {np.median(rss):.0f} MB; goal <= "
-          f"{GOALS['rss']:g} MB: {verdict(np.median(rss) <= GOALS['rss'])}")
+          f"{GOALS['rss']:g} MB: {verdict(np.median(rss) <= GOALS['rss'])}; PSS in all (what the machine gives "
+          f"them) median {np.median(pss):.0f} MB")
     print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
 
 

@@ -50,6 +50,9 @@ rm -f log_colcon_build.txt
 # Interface packages PyPI lacks (control_msgs, tf2_msgs), generated and compiled from
 # interfaces/ without CMake; skipped when unchanged, or when a ROS install provides them.
 .venv/bin/python scripts/build_interfaces.py install/interfaces build/interfaces
+# Byte-compile the install space as an install normally is: where PYTHONDONTWRITEBYTECODE
+# is set, setuptools skips it, and every node start would compile its modules from source.
+.venv/bin/python -m compileall -q -j 0 install >/dev/null
 # Compile the model's numba kernels into their on-disk cache (a fresh install makes it stale).
 ( source "$ROOT/scripts/env.sh" && python -m cea_arm_model.warmup )
 echo "setup: done"
