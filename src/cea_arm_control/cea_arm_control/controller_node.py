@@ -72,7 +72,7 @@ from cea_arm_model.simulation import MODES
 from cea_arm_ros import qos, realtime
 from cea_arm_ros.graph import endpoint_node
 from cea_arm_ros.messages import JointStateDecoder, to_ns
-from cea_arm_ros.polled import SerializedTaker, SideSubscription
+from cea_arm_ros.polled import SerializedTaker, SideSubscription, SubscriptionWait
 from cea_arm_ros.realtime import realtime_parameters, settings_from
 from cea_arm_ros.trajectory_cdr import TooManyPoints, TrajectoryCdrError, decode_joint_trajectory
 
@@ -112,8 +112,8 @@ THRESHOLDS = (
 )
 #: The thresholds that judge the update time against the 1 ms period.
 DEADLINE_KEYS = ("update_time_p99", "update_time_max")
-#: How often the trajectory intake thread looks for a new joint_trajectory [s] (wall time).
-INTAKE_POLL = 0.002
+#: Longest wait [s] of the trajectory intake thread between two looks at its stop flag (wall time).
+INTAKE_WAIT = 0.1
 #: What the intake queues for a joint_trajectory with no points: stop and hold (see _stop_and_hold).
 STOP = "stop"
 
@@ -288,6 +288,7 @@ class ControllerNode(Node):
     def _intake_loop(self) -> None:
         """Thread ``trajectory_intake``: take each joint_trajectory (GIL released), read, check, queue."""
         taker = SerializedTaker(self._trajectory_sub)
+        waiter = SubscriptionWait(self._trajectory_sub, self._trajectory_side.node.context)
         try:
             tid = threading.get_native_id()
             os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + INTAKE_NICE))
@@ -295,23 +296,25 @@ class ControllerNode(Node):
             self.get_logger().info(f"trajectory intake thread keeps the process's priority ({err})")
         try:
             while self._intake_running and self.context.ok():
+                self._retired.clear()
                 try:
+                    waiter.wait(INTAKE_WAIT)
                     item = taker.take()
                 except RuntimeError as err:
-                    if not self.context.ok():  # shutting down under the take
+                    if not self.context.ok():  # shutting down under the wait or take
                         break
                     self.get_logger().error(f"joint_trajectory take failed: {err}", throttle_duration_sec=1.0)
-                    time.sleep(INTAKE_POLL)
+                    time.sleep(INTAKE_WAIT)
                     continue
-                self._retired.clear()
                 if item is None:
-                    time.sleep(INTAKE_POLL)
                     continue
+                waiter.took()
                 try:
                     self._on_trajectory(item[0])
                 except Exception as err:  # a bug must not end the intake: log it, keep taking
                     self.get_logger().error(f"trajectory intake failed: {type(err).__name__}: {err}")
         finally:
+            waiter.close()
             taker.close()
 
     def _on_trajectory(self, data) -> None:

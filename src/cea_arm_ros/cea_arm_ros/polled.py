@@ -284,6 +284,49 @@ class SerializedTaker:
             self._array = None
 
 
+# --- waiting for a detached subscription's messages, GIL released ----------------------------------
+
+class SubscriptionWait:
+    """Waits until a detached ``subscription`` (of a node of ``context``) has a message, with
+    rcl's wait (GIL released), instead of polling it: a thread that sleeps and looks takes the
+    GIL at every look, and a low-priority one may be preempted while it holds it.
+
+    ``wait(timeout)`` returns when a message is queued, the timeout passed or the context shut
+    down; the caller then takes what is queued and says ``took()``. A wait that keeps returning
+    early with nothing taken (``EMPTY_WAKES`` in a row) first sleeps 1 ms, so it cannot spin.
+    One waiter per subscription, used from one thread; ``close()`` before the subscription is
+    destroyed.
+    """
+
+    #: Early wakes (before half of the timeout) in a row with nothing taken, after which each wake first sleeps 1 ms.
+    EMPTY_WAKES = 100
+
+    def __init__(self, subscription, context):
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+
+        self.subscription = subscription
+        self._wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+        self._empty = 0   # early wakes in a row that took nothing
+
+    def wait(self, timeout: float) -> None:
+        with self.subscription.handle:
+            self._wait_set.clear_entities()
+            self._wait_set.add_subscription(self.subscription.handle)
+        waited = time.monotonic()
+        self._wait_set.wait(int(timeout * 1e9))
+        early = time.monotonic() - waited < timeout / 2
+        if self._empty > self.EMPTY_WAKES:  # this thread may run at a real-time priority: never spin
+            time.sleep(1e-3)
+        self._empty = self._empty + 1 if early else 0
+
+    def took(self) -> None:
+        """Something was taken after the last wait."""
+        self._empty = 0
+
+    def close(self) -> None:
+        self._wait_set.destroy_when_not_in_use()
+
+
 # --- messages with their writer's GID, on a thread of their own -----------------------------------
 
 class WriterSubscription:
@@ -305,17 +348,13 @@ class WriterSubscription:
 
     #: Longest wait [s] between two looks at the stop flag (a context shut down ends the wait too).
     WAIT = 0.1
-    #: Early wakes (before half of WAIT) in a row with nothing taken, after which each wake first sleeps 1 ms.
-    EMPTY_WAKES = 100
 
     def __init__(self, node, msg_type, topic: str, qos, callback, *, name: str = "writer_subscription"):
-        from rclpy.impl.implementation_singleton import rclpy_implementation
-
         self.subscription = detached_subscription(node, msg_type, topic, qos, raw=True)
         self.callback = callback
         self._node = node
         self._taker = SerializedTaker(self.subscription)
-        self._wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+        self._waiter = SubscriptionWait(self.subscription, node.context)
         self._running = True
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
@@ -324,22 +363,12 @@ class WriterSubscription:
         return self.subscription.get_publisher_count()
 
     def _loop(self) -> None:
-        wait_ns = int(self.WAIT * 1e9)
         context = self._node.context
-        empty = 0  # early wakes in a row that took nothing
         while self._running and context.ok():
             try:
-                with self.subscription.handle:
-                    self._wait_set.clear_entities()
-                    self._wait_set.add_subscription(self.subscription.handle)
-                waited = time.monotonic()
-                self._wait_set.wait(wait_ns)
-                early = time.monotonic() - waited < self.WAIT / 2
-                if empty > self.EMPTY_WAKES:  # a wait that keeps returning with nothing to take must not
-                    time.sleep(1e-3)          # spin: this thread may run at a real-time priority
-                empty = empty + 1 if early else 0
+                self._waiter.wait(self.WAIT)
                 while self._running and (taken := self._taker.take_bytes()) is not None:
-                    empty = 0
+                    self._waiter.took()
                     try:
                         self.callback(*taken)
                     except Exception as err:  # noqa: BLE001 - one bad message must not end the intake
@@ -358,5 +387,5 @@ class WriterSubscription:
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=2 * self.WAIT + 1.0)
         self._taker.close()
-        self._wait_set.destroy_when_not_in_use()
+        self._waiter.close()
         self.subscription.destroy()
