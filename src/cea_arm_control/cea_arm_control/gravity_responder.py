@@ -42,6 +42,7 @@ class GravityResponder(Node):
         self.command.name = list(self.params.joint_names)
         self.states = JointStateDecoder(self.params.joint_names)
         self.pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS)
+        self.published = 0
         self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES)
 
     def _on_state(self, msg: JointState) -> None:
@@ -54,6 +55,11 @@ class GravityResponder(Node):
         self.command.header.stamp = msg.header.stamp
         self.command.effort = array.array("d", np.ascontiguousarray(tau, dtype=float).tobytes())
         self.pub.publish(self.command)
+        self.published += 1
+
+    def destroy_node(self):
+        self.get_logger().info(f"published {self.published} effort_commands")
+        return super().destroy_node()
 
 
 def main(args=None):

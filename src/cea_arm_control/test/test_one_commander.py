@@ -35,6 +35,7 @@ FOREIGN = {"lockstep": "/gravity_responder", "realtime": "/foreign_writer"}
 FOREIGN_WRITER = """
 import time
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import JointState
 from cea_arm_model import gravity_torque, load_params
 from cea_arm_report.scenario import load_report_scenario
@@ -51,8 +52,21 @@ msg = JointState(name=list(arm.joint_names), effort=[float(v) for v in tau])
 while pub.get_subscription_count() < 2:
     rclpy.spin_once(node, timeout_sec=0.05)
 time.sleep(0.5)
-node.create_timer(0.004, lambda: pub.publish(msg))
-rclpy.spin(node)
+published = 0
+
+
+def publish():
+    global published
+    pub.publish(msg)
+    published += 1
+
+
+node.create_timer(0.004, publish)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+print(f"published {published} effort_commands", flush=True)
 """
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(180)]
 
@@ -177,7 +191,12 @@ def test_a_second_controller_stays_passive_and_a_foreign_writer_is_refused(proce
     accepted = int(re.search(r"commands accepted (\d+)", line).group(1))
     foreign_counts = ast.literal_eval(re.search(r"refused from writers not commanding (\{.*?\})", line).group(1))
     assert SECOND not in published, published
-    assert foreign_counts == {FOREIGN[mode]: published[FOREIGN[mode]]}, (foreign_counts, published)
+    # Every command the simulator got from the foreign writer was refused: as many as the test saw
+    # it publish, or more (its last ones may reach the simulator and not the test before it exits),
+    # and no more than it says it published.
+    own = int(re.search(r"published (\d+) effort_commands", foreign.log_text()).group(1))
+    assert set(foreign_counts) == {FOREIGN[mode]}, (foreign_counts, published)
+    assert published[FOREIGN[mode]] <= foreign_counts[FOREIGN[mode]] <= own, (foreign_counts, published, own)
     assert accepted == published[FIRST], (accepted, published)
     assert "refused {}" in line and "(1 so far)" in line, line
 
