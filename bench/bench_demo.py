@@ -11,6 +11,10 @@ progress lines, and each child process's resident set size (``psutil``, every 0.
 ratio compares simulated with wall time measured in the same run.
 
     source scripts/env.sh && python bench/bench_demo.py [--runs N] [--realtime] [--markers-off-too]
+                                                        [--separate-processes]
+
+The demo runs the controller and the simulator as one process (``robot``) unless
+``--separate-processes`` (then passed to the demo too).
 
 ``--markers-off-too`` alternates runs with the 3D view (the default, ``arm_markers``) and
 without it (``--no-markers``) and prints both ratios, measured in the same session.
@@ -38,8 +42,9 @@ from memory_map import breakdown, describe
 #: The demo's start-up progress lines: (key, text the line starts with after its time).
 START_UP = (("peers", "recorder, controller and planner up and connected"),
             ("simulator", "simulator running"), ("stack_up", "stack up"))
-#: One arm's stack: the processes the memory goal counts.
-STACK = ("sim", "controller", "planner", "recorder", "arm_markers")
+#: One arm's stack: the processes the memory goal counts (``robot``: the controller and the
+#: simulator in one process, the demo's default; ``sim`` and ``controller`` with ``--separate-processes``).
+STACK = ("robot", "sim", "controller", "planner", "recorder", "arm_markers")
 GOALS = {"ratio": 2.5, "stack_up": 2.5, "whole": 8.0, "rss": 400.0}
 
 
@@ -52,13 +57,14 @@ def _node_name(proc) -> str | None:
     return match.group(2) if match else None
 
 
-def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True) -> dict:
+def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True, separate: bool = False) -> dict:
     domain_id, lock = acquire_domain_id()
     by_pid: dict = {}   # pid -> [executable, peak RSS MB, memory_map.breakdown at (about) that peak]
     try:
         started = time.monotonic()
         args = [str(demo), "--bag-dir", str(folder)] + (["--realtime"] if realtime else [])
         args += [] if markers else ["--no-markers"]
+        args += ["--separate-processes"] if separate else []
         log = folder / "demo_stdout.txt"
         with open(log, "w") as out:
             proc = subprocess.Popen(args, env=ros_environment(domain_id), stdout=out, stderr=subprocess.STDOUT)
@@ -70,6 +76,7 @@ def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True) -> 
                         try:
                             rss = child.memory_info().rss / 2**20
                             seen = by_pid.setdefault(child.pid, [name, 0.0, None])
+                            seen[0] = name   # a child read between its fork and its exec had the demo's name
                             if rss > seen[1]:
                                 if seen[2] is None or rss > seen[2][1] + 2.0:   # a new peak: what it holds
                                     seen[2] = breakdown(child.pid)
@@ -104,6 +111,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--realtime", action="store_true", help="measure --realtime instead of lockstep")
+    parser.add_argument("--separate-processes", action="store_true",
+                        help="run the demo with --separate-processes (the controller and the simulator as two)")
     parser.add_argument("--markers-off-too", action="store_true",
                         help="alternate runs with and without arm_markers (--no-markers) and compare")
     args = parser.parse_args()
@@ -112,7 +121,7 @@ def main() -> None:
     for k in range(args.runs):
         for markers in ((True, False) if args.markers_off_too else (True,)):
             with tempfile.TemporaryDirectory() as tmp:
-                s = run_once(demo, Path(tmp), args.realtime, markers)
+                s = run_once(demo, Path(tmp), args.realtime, markers, args.separate_processes)
             (rows if markers else plain).append(s)
             print(f"run {k + 1}{'' if markers else ' (--no-markers)'}: exit {s['exit']}, scenario "
                   f"{s['scenario_sim_duration']:.3f} s simulated in {s['scenario_wall_duration']:.3f} s wall -> "

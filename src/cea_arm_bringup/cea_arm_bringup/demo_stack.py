@@ -2,7 +2,8 @@
 
 ``stack_nodes`` reads ``stack.launch.xml`` (``launch_xml``) with the demo's arguments
 (``launch_arguments``) and puts the simulator last; ``start_stack`` starts each node as its
-own process (``cea_arm_ros.processes.ProcessGroup``), all at once on one host (the simulator
+own process (``cea_arm_ros.processes.ProcessGroup``), or the controller and the simulator as
+one (``robot_arguments``, the demo's default on one host), all at once on one host (the simulator
 holds time 0 until the others read ``joint_states``; the recorder gets the first messages of
 every other stream from its writer's transient-local history), and ``bring_up`` waits until
 they have found each other (``loop_may_start``) and listen to their topics. ``wait_until_ready``
@@ -22,7 +23,8 @@ from cea_arm_ros.controller_names import trajectory_reader
 
 #: Node names the demo needs from the launch file; the simulator starts last (``start_stack``).
 SIM_NODE = "cea_arm_sim"
-STACK_NODES = ("cea_arm_recorder", "cea_arm_controller", "cea_arm_planner", SIM_NODE)
+CONTROLLER_NODE = "cea_arm_controller"
+STACK_NODES = ("cea_arm_recorder", CONTROLLER_NODE, "cea_arm_planner", SIM_NODE)
 #: The controller's node that subscribes to joint_trajectory (on a participant of its own:
 #: cea_arm_control's README, "Trajectory intake"), which also serves the controller's action.
 TRAJECTORY_READER = trajectory_reader()
@@ -215,24 +217,63 @@ def loop_may_start(client) -> bool:
             and "cea_arm_planner" in client.subscribers_of("joint_goal"))
 
 
-def start_stack(group, stack, ros_args, before_simulator, progress) -> None:
+def robot_arguments(controller, sim) -> list:
+    """The ``--ros-args`` of ``cea_arm_bringup robot`` (the controller and the simulator in one
+    process) that give each node what its launch-file node gives it: the parameter files (keyed
+    by node name) for both, each name/value parameter and remapping scoped to its node
+    (``-p cea_arm_sim:name:=value``, ``-r cea_arm_controller:from:=to``). RunFailed if the two
+    are in different namespaces or the launch file renames one (one process cannot rename them)."""
+    for node, default in ((controller, CONTROLLER_NODE), (sim, SIM_NODE)):
+        if node.name != default:
+            raise RunFailed(f"the launch file names the node of {node.package} {node.executable} {node.name!r}; "
+                            f"the robot process runs it as {default!r} (use --separate-processes)")
+    if (controller.namespace or "") != (sim.namespace or ""):
+        raise RunFailed(f"the controller's namespace {controller.namespace!r} is not the simulator's "
+                        f"{sim.namespace!r} (use --separate-processes)")
+    args = ["--ros-args"]
+    if sim.namespace:
+        args += ["-r", f"__ns:={sim.namespace}"]
+    for path in dict.fromkeys([*controller.param_files, *sim.param_files]):
+        args += ["--params-file", path]
+    for node in (controller, sim):
+        for name, value in node.params:
+            args += ["-p", f"{node.name}:{name}:={value}"]
+        for source, target in node.remaps:
+            args += ["-r", f"{node.name}:{source}:={target}"]
+    return args
+
+
+def start_stack(group, stack, ros_args, before_simulator, progress, *, robot_process: bool = False) -> None:
     """Start every node of ``stack`` in order, each with its launch-file command line and
-    ``ros_args``; ``before_simulator()`` runs (waits) just before the simulator starts."""
+    ``ros_args``; ``before_simulator()`` runs (waits) just before the simulator starts. With
+    ``robot_process`` the controller and the simulator are one process, ``cea_arm_bringup robot``
+    (``robot_arguments``), started where the simulator would be."""
+    nodes = {node.name: node for node in stack}
     for node in stack:
+        if robot_process and node.name == CONTROLLER_NODE:
+            continue
         if node.name == SIM_NODE:
             before_simulator()
+        if robot_process and node.name == SIM_NODE:
+            args = robot_arguments(nodes[CONTROLLER_NODE], node)
+            proc = group.start("cea_arm_bringup", "robot", [*args, *ros_args])
+            progress(f"started cea_arm_bringup robot: {CONTROLLER_NODE} and {SIM_NODE} in one process "
+                     f"(pid {proc.popen.pid}, log {proc.log_path})")
+            continue
         proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
         progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
 
 
-def bring_up(client, group, stack, ros_args, markers: bool, timeout: float, progress) -> None:
-    """Start the stack (all or workstation part) and wait until the simulator runs and every node
-    listens to its topics, the recorder to every one the verdicts need."""
+def bring_up(client, group, stack, ros_args, markers: bool, timeout: float, progress, *,
+             robot_process: bool = False) -> None:
+    """Start the stack (all or workstation part; ``robot_process``: see ``start_stack``) and wait
+    until the simulator runs and every node listens to its topics, the recorder to every one the
+    verdicts need."""
 
     # Every process starts at once: the simulator holds time 0 until the recorder, the
     # controller, the planner (and arm_markers) read joint_states (start_subscribers), so the
     # run is recorded from time 0 however discovery goes.
-    start_stack(group, stack, ros_args, lambda: None, progress)
+    start_stack(group, stack, ros_args, lambda: None, progress, robot_process=robot_process)
     spin_until(client, group, lambda: loop_may_start(client),
                timeout, "the recorder, the controller and the planner to find each other")
     progress("recorder, controller and planner up and connected")

@@ -51,7 +51,9 @@ import os
 import re
 import signal
 import sys
+import threading
 from pathlib import Path
+from typing import Callable, NamedTuple
 
 import rclpy
 import rclpy.logging
@@ -267,3 +269,89 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
         node.destroy_node()
         rclpy.try_shutdown()
     exit_process(int(getattr(node, "exit_status", 0)))
+
+
+class NodeSpec(NamedTuple):
+    """One node of a process that runs several (``run_together``): ``make`` builds it, ``name``
+    is its logger's name, ``events`` and ``until`` as for ``run``."""
+
+    make: Callable
+    name: str
+    events: bool = False
+    until: Callable | None = None
+
+
+def run_together(specs, *, errors=(ValueError,)) -> int:
+    """A main after ``init`` for several nodes in one process (the 1 kHz pair: the simulator's
+    state and the controller's answer then go through one DDS participant, not shared memory).
+
+    Each node is built on a thread of its own, in ``specs`` order and one after the other (a
+    node's real-time settings are its thread's), then all spin, each on its own executor and
+    thread, until a signal, the context's shutdown or one node's ``until`` done (a node that
+    stops itself stops the process). An exception of a type in ``errors`` while one is built is
+    logged in one line by its logger and gives 1, after the ones already built are destroyed.
+    Then every node is destroyed, in the reverse order, rclpy is shut down and the process ends
+    with the largest ``exit_status`` of its nodes (0 by default), through ``exit_process``:
+    this does not return.
+    """
+    from rclpy.task import Future
+
+    stop = Future()
+    nodes: list = []
+    failed: list = []
+
+    def finish(_=None) -> None:
+        if not stop.done():
+            stop.set_result(None)
+
+    def serve(spec: NodeSpec, built: threading.Event, go: threading.Event) -> None:
+        try:
+            node = spec.make()
+        except errors as err:
+            text = f"invalid parameter {err}" if isinstance(err, ParameterError) else f"cannot start: {err}"
+            rclpy.logging.get_logger(spec.name).fatal(text)
+            failed.append(spec.name)
+            built.set()
+            return
+        nodes.append(node)
+        built.set()
+        go.wait()
+        if failed:
+            return
+        done = Future()
+        stop.add_done_callback(lambda _: done.done() or done.set_result(None))
+        if spec.until is not None:
+            spec.until(node).add_done_callback(lambda _: finish())
+        try:
+            spin(node, done, events=spec.events)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            finish()
+
+    go = threading.Event()
+    threads = []
+    for spec in specs:
+        built = threading.Event()
+        thread = threading.Thread(target=serve, args=(spec, built, go), name=spec.name, daemon=True)
+        thread.start()
+        threads.append(thread)
+        built.wait()
+        if failed:
+            break
+    go.set()
+    try:
+        while not failed and any(t.is_alive() for t in threads):
+            for t in threads:
+                t.join(POLL_PERIOD)
+    finally:
+        finish()
+        for t in threads:
+            t.join(EXIT_DEADLINE)
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown()
+    if failed:
+        return 1
+    exit_process(max(int(getattr(node, "exit_status", 0)) for node in nodes))
+
