@@ -13,6 +13,9 @@ it, stops it and prints both. Sources of states:
 
 * ``--source sim`` (default): the simulator in lockstep, closed loop, the report's
   quintic sent as a joint_trajectory, then holding;
+* ``--source robot``: the same with the controller and the simulator in one process
+  (``cea_arm_bringup container controller sim``); ``--mode realtime`` paces the simulator by the wall clock
+  (the goal on the callback, p99 <= 0.3 of the period, is a realtime one);
 * ``--source feeder``: this process publishes the states itself (fixed q) and waits
   for each answer (no simulator; isolates the controller).
 
@@ -21,7 +24,8 @@ loop (``TrajectorySampler.segment_at`` + the law's ``update``) for comparison: t
 node's number is higher because each update runs with cold caches between messages,
 on a machine shared with the simulator and the test processes.
 
-Usage: source scripts/env.sh && python bench/bench_controller.py [--source sim|feeder] [--seconds S]
+Usage: source scripts/env.sh && python bench/bench_controller.py [--source sim|robot|feeder]
+       [--mode lockstep|realtime] [--seconds S]
        [--law pd_gravity|computed_torque|both]
 (uses $ROS_DOMAIN_ID if set, else a free test domain).
 """
@@ -90,12 +94,19 @@ def in_process_reference(params, sc, law_name="pd_gravity", n=20000):
     return np.percentile(d * 1e-9, [50, 99])
 
 
-def run_sim(group, probe, sc, names, seconds, law):
+def run_sim(group, probe, sc, names, seconds, law, *, robot: bool = False, mode: str = "lockstep"):
+    """The loop with the simulator in ``mode``: two processes, or one (``robot``: cea_arm_bringup
+    container controller sim). The process whose log holds the controller's timing lines."""
     errors = []
     probe.node.create_subscription(JointState, "tracking_error", lambda m: errors.append(m.header.stamp), 1000)
     pub = probe.node.create_publisher(JointTrajectory, "joint_trajectory", 10)
-    group.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep"])
-    ctl = group.start("cea_arm_control", "controller", ["--ros-args", "-p", "use_sim_time:=true", "-p", f"law:={law}"])
+    if robot:
+        ctl = group.start("cea_arm_bringup", "container", ["controller", "sim", "--ros-args", "-p", f"mode:={mode}",
+                                                       "-p", f"cea_arm_controller:law:={law}"])
+    else:
+        group.start("cea_arm_sim", "sim", ["--ros-args", "-p", f"mode:={mode}"])
+        ctl = group.start("cea_arm_control", "controller", ["--ros-args", "-p", "use_sim_time:=true",
+                                                            "-p", f"law:={law}", "-p", f"mode:={mode}"])
     if not probe.spin_until(lambda: pub.get_subscription_count() > 0 and len(errors) > 100, 60.0):
         raise RuntimeError("the loop did not start within 60 s")
     pub.publish(quintic_trajectory(sc, names))
@@ -104,7 +115,7 @@ def run_sim(group, probe, sc, names, seconds, law):
     probe.spin_until(lambda: (errors[-1].sec * NS + errors[-1].nanosec) - (errors[n0].sec * NS + errors[n0].nanosec)
                      >= seconds * NS if len(errors) > n0 else False, 10 * seconds + 30)
     wall = time.monotonic() - t_wall
-    print(f"closed loop (sim lockstep): {len(errors) - n0} updates in {wall:.2f} s wall")
+    print(f"closed loop (sim {mode}{', one process' if robot else ''}): {len(errors) - n0} updates in {wall:.2f} s wall")
     return ctl
 
 
@@ -131,7 +142,10 @@ def run_feeder(group, probe, sc, names, seconds, law):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--source", choices=("sim", "feeder"), default="sim")
+    ap.add_argument("--source", choices=("sim", "robot", "feeder"), default="sim",
+                    help="sim: simulator and controller as two processes; robot: as one (cea_arm_bringup container controller sim)")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                    help="the simulator's mode with --source sim or robot")
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds to run (default 5)")
     ap.add_argument("--law", choices=("pd_gravity", "computed_torque", "both"), default="both",
                     help="the controller's law (default: both, one run each)")
@@ -147,8 +161,11 @@ def main(argv=None) -> int:
         log_dir = Path(tempfile.mkdtemp(prefix="bench_controller_"))
         try:
             with ProcessGroup(env=ros_environment(domain), log_dir=log_dir) as group:
-                run = run_sim if args.source == "sim" else run_feeder
-                ctl = run(group, probe, sc, params.joint_names, args.seconds, law)
+                if args.source == "feeder":
+                    ctl = run_feeder(group, probe, sc, params.joint_names, args.seconds, law)
+                else:
+                    ctl = run_sim(group, probe, sc, params.joint_names, args.seconds, law,
+                                  robot=args.source == "robot", mode=args.mode)
                 group.stop(ctl, timeout=10.0)
                 text = ctl.log_text()
         finally:
@@ -162,7 +179,8 @@ def main(argv=None) -> int:
         for what, count, p50, f50, p99, f99, mx, fmax in found:
             print(f"controller node ({law}), {what}, over {count} updates ({args.source}):")
             print(f"  p50 = {float(p50) * 1e3:.1f} us = {float(f50):.3f} of the 1 ms period")
-            goal = f"   (goal <= 0.2: {'met' if float(f99) <= 0.2 else 'NOT met'})" if what.startswith("update compute") else ""
+            bound = 0.2 if what.startswith("update compute") else 0.3   # the callback's: in realtime
+            goal = f"   (goal <= {bound:g}: {'met' if float(f99) <= bound else 'NOT met'})"
             print(f"  p99 = {float(p99) * 1e3:.1f} us = {float(f99):.3f} of the 1 ms period{goal}")
             print(f"  max = {float(mx) * 1e3:.1f} us = {float(fmax):.3f} of the 1 ms period")
             p99_of[(law, what)] = float(f99)

@@ -13,8 +13,9 @@ ratio compares simulated with wall time measured in the same run.
     source scripts/env.sh && python bench/bench_demo.py [--runs N] [--realtime] [--markers-off-too]
                                                         [--separate-processes]
 
-The demo runs the controller and the simulator as one process (``robot``) unless
-``--separate-processes`` (then passed to the demo too).
+The demo runs its nodes in two container processes (``container``: controller, planner and
+simulator; recorder and arm_markers) unless ``--separate-processes`` (then passed to the demo too);
+the containers' lines are named by their nodes.
 
 ``--markers-off-too`` alternates runs with the 3D view (the default, ``arm_markers``) and
 without it (``--no-markers``) and prints both ratios, measured in the same session.
@@ -42,19 +43,28 @@ from memory_map import breakdown, describe
 #: The demo's start-up progress lines: (key, text the line starts with after its time).
 START_UP = (("peers", "recorder, controller and planner up and connected"),
             ("simulator", "simulator running"), ("stack_up", "stack up"))
-#: One arm's stack: the processes the memory goal counts (``robot``: the controller and the
-#: simulator in one process, the demo's default; ``sim`` and ``controller`` with ``--separate-processes``).
-STACK = ("robot", "sim", "controller", "planner", "recorder", "arm_markers")
+#: One arm's stack: the processes the memory goal counts (the demo's default: two containers,
+#: ``cea_arm_bringup container``; every node its own with ``--separate-processes``).
+STACK = ("container", "sim", "controller", "planner", "recorder", "arm_markers")
 GOALS = {"ratio": 2.5, "stack_up": 2.5, "whole": 8.0, "rss": 400.0}
 
 
 def _node_name(proc) -> str | None:
-    """The stack executable a child process runs (lib/<package>/<executable>), else None."""
+    """The stack executable a child process runs (lib/<package>/<executable>), a container
+    named by its nodes (``container controller+planner+sim``), else None."""
     try:
-        match = re.search(r"/lib/(cea_arm_\w+)/(\w+)", " ".join(proc.cmdline()))
+        command = proc.cmdline()
     except psutil.Error:
         return None
-    return match.group(2) if match else None
+    match = re.search(r"/lib/(cea_arm_\w+)/(\w+)", " ".join(command))
+    if not match:
+        return None
+    if match.group(2) != "container":
+        return match.group(2)
+    at = next(k for k, arg in enumerate(command) if arg.endswith("/container"))
+    rest = command[at + 1:]
+    nodes = rest[:rest.index("--ros-args")] if "--ros-args" in rest else rest
+    return "container " + "+".join(nodes)
 
 
 def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True, separate: bool = False) -> dict:
@@ -96,11 +106,12 @@ def run_once(demo: Path, folder: Path, realtime: bool, markers: bool = True, sep
     summary["exit"] = returncode
     peak, parts = {}, {}   # per executable, its largest process (one of each in the stack)
     for name, rss, parts_at_peak in by_pid.values():
+        rss = max(rss, parts_at_peak[1] if parts_at_peak is not None else 0.0)   # smaps read at its peak
         if rss > peak.get(name, 0.0) and parts_at_peak is not None:
             peak[name], parts[name] = rss, parts_at_peak
-    summary["rss"] = {n: mb for n, mb in peak.items() if n in STACK}
-    summary["memory"] = {n: p for n, p in parts.items() if n in STACK}
-    summary["others"] = {n: mb for n, mb in peak.items() if n not in STACK}
+    summary["rss"] = {n: mb for n, mb in peak.items() if n.split()[0] in STACK}
+    summary["memory"] = {n: p for n, p in parts.items() if n.split()[0] in STACK}
+    summary["others"] = {n: mb for n, mb in peak.items() if n.split()[0] not in STACK}
     for key, line in START_UP:
         found = re.search(r"\[demo +([0-9.]+) s\] " + re.escape(line), text)
         summary[key] = float(found.group(1)) if found else float("nan")

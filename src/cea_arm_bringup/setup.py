@@ -28,7 +28,7 @@ setup(
         "console_scripts": [
             "demo = cea_arm_bringup.demo:main",
             "arm_markers = cea_arm_bringup.arm_markers:main",
-            "robot = cea_arm_bringup.robot:main",
+            "container = cea_arm_bringup.container:main",
         ],
     },
 )

@@ -32,8 +32,8 @@ def _demo(processes, tmp_path, *extra, timeout=240):
 @pytest.mark.parametrize("law", ["pd_gravity", "computed_torque"])
 def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_capture):
     # The plots and the animation once (pd_gravity); the capture judges both runs (test_no_network).
-    # The controller and the simulator in one process (the demo's default) with pd_gravity, as two
-    # processes (--separate-processes, as the launch file starts them) with computed_torque.
+    # Two containers (the demo's default) with pd_gravity, every node a process of its own
+    # (--separate-processes, as the launch file starts them) with computed_torque.
     separate = law != "pd_gravity"
     proc, code = _demo(processes, tmp_path,
                        *(() if law == "pd_gravity" else ("--law", law, "--no-plots", "--separate-processes")))
@@ -179,8 +179,10 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     # before the controller) is a fault, and lockstep has no deadline for the controller's
     # update times to miss (its /diagnostics report them without a level).
     logs = sorted((out_dir / "logs").glob("*.log"))
-    assert {p.stem for p in logs} >= ({"sim", "controller"} if separate else {"robot"}) | {"planner", "recorder"}, logs
-    assert ("cea_arm_bringup robot: cea_arm_controller and cea_arm_sim in one process" in log) is not separate, log
+    assert {p.stem for p in logs} >= ({"sim", "controller", "planner", "recorder", "arm_markers"} if separate
+                                      else {"controller+planner+sim", "recorder+arm_markers"}), logs
+    assert ("started cea_arm_bringup container controller planner sim: cea_arm_controller, cea_arm_planner, "
+            "cea_arm_sim in one process" in log) is not separate, log
     errors = [f"{p.name}: {line}" for p in logs for line in p.read_text().splitlines() if "[ERROR]" in line]
     errors += [f"demo: {line}" for line in log.splitlines() if "[ERROR]" in line]
     assert not errors, "ERROR lines in a passing run:\n" + "\n".join(errors)
@@ -239,7 +241,7 @@ def test_demo_interrupted_ends_every_process(processes, tmp_path, sig, code):
         assert proc.running and time.monotonic() < deadline, proc.log_text()[-3000:]
         time.sleep(0.1)
     pids = [int(p) for p in re.findall(r"started \S+ \S+[: ].*?\(pid (\d+)", proc.log_text())]
-    assert len(pids) == 4, proc.log_text()           # recorder, planner, arm_markers, robot (controller and sim)
+    assert len(pids) == 2, proc.log_text()           # the containers: controller + planner + sim, recorder + markers
     assert all(_alive(pid) for pid in pids)
     proc.popen.send_signal(sig)
     assert proc.popen.wait(timeout=60) == code, proc.log_text()[-3000:]

@@ -27,7 +27,7 @@ PACKAGES = ("cea_arm_model", "cea_arm_report", "cea_arm_ros", "cea_arm_sim", "ce
 EXECUTABLES = {
     "cea_arm_sim": ("sim",),
     "cea_arm_bag": ("recorder", "replay", "bag"),
-    "cea_arm_bringup": ("demo", "robot"),
+    "cea_arm_bringup": ("demo", "container"),
     "cea_arm_control": ("controller",),
     "cea_arm_planner": ("planner",),
     "cea_arm_report": ("reproduce", "beyond"),
@@ -36,7 +36,7 @@ EXECUTABLES = {
 NODES = {("cea_arm_sim", "sim"): "cea_arm_sim", ("cea_arm_bag", "recorder"): "cea_arm_recorder",
          ("cea_arm_control", "controller"): "cea_arm_controller", ("cea_arm_planner", "planner"): "cea_arm_planner"}
 CLIS = (("cea_arm_bag", "bag"), ("cea_arm_report", "reproduce"), ("cea_arm_report", "beyond"), ("cea_arm_bringup", "demo"),
-        ("cea_arm_bringup", "robot"))
+        ("cea_arm_bringup", "container"))
 #: Old command names: they still answer, with one deprecation line naming the new command.
 MOVED_CLIS = {("cea_arm_model", "reproduce"): "ros2 run cea_arm_report reproduce",
               ("cea_arm_model", "beyond"): "ros2 run cea_arm_report beyond"}

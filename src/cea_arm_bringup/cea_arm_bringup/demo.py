@@ -1,8 +1,8 @@
 """``ros2 run cea_arm_bringup demo``: the report's scenario on the whole stack, recorded and checked.
 
 Three parts, one module each: start the stack (``demo_stack``: the simulator, controller,
-planner, recorder and 3D view as ``stack.launch.xml`` describes them, the controller and the
-simulator in one process, ``cea_arm_bringup robot``, unless ``--separate-processes``,
+planner, recorder and 3D view as ``stack.launch.xml`` describes them, in two container
+processes, ``cea_arm_bringup container``, unless ``--separate-processes``,
 on one ROS_DOMAIN_ID, the caller's or a free one), play the scenario (``demo_scenario``: its
 goals through the planner's topics, each motion followed on the simulator's ``/clock``) and
 judge the run (``demo_analysis``: the summary and verdicts from the recorded bag, the same
@@ -63,9 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-markers", action="store_true",
                         help="do not start arm_markers (no arm_markers / robot_description in the bag)")
     parser.add_argument("--separate-processes", action="store_true",
-                        help="run the controller and the simulator as two processes (as the launch file "
-                             "does) instead of one, cea_arm_bringup robot (the default on one host: each state "
-                             "and its answer stay in the process; the robot part always runs two)")
+                        help="run every node as a process of its own (as the launch file does) instead of two "
+                             "containers, controller + planner + simulator and recorder + arm_markers "
+                             "(cea_arm_bringup container; the default with --part all: each state and its "
+                             "answer stay in one process, and the stack takes half the memory)")
     parser.add_argument("--part", choices=tuple(PART_NODES), default="all",
                         help="which part of the stack to run here: all (default), robot (simulator and "
                              "controller; ends when the workstation's demo has come and gone) or workstation "
@@ -133,7 +134,8 @@ def run(args, ros_args) -> int:
             demo_stack.init_ros(ros_args, setup.domain_id)
             client = ScenarioClient()
             demo_stack.bring_up(client, setup.group, setup.stack, ros_args, setup.markers, args.timeout, progress,
-                                robot_process=not args.separate_processes)
+                                containers=() if args.separate_processes or args.part != "all"
+                                else demo_stack.CONTAINERS)
             sim_span, wall_span = play(client, setup.group, report_scenario(), args.settle, args.timeout, progress)
             demo_stack.stop_recorder(setup.group, setup.bag, progress)
         except RunFailed as err:

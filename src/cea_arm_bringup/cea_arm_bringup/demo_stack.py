@@ -2,8 +2,8 @@
 
 ``stack_nodes`` reads ``stack.launch.xml`` (``launch_xml``) with the demo's arguments
 (``launch_arguments``) and puts the simulator last; ``start_stack`` starts each node as its
-own process (``cea_arm_ros.processes.ProcessGroup``), or the controller and the simulator as
-one (``robot_arguments``, the demo's default on one host), all at once on one host (the simulator
+own process (``cea_arm_ros.processes.ProcessGroup``) or several as one container process
+(``container_arguments``: the demo's default on one host, ``CONTAINERS``), all at once on one host (the simulator
 holds time 0 until the others read ``joint_states``; the recorder gets the first messages of
 every other stream from its writer's transient-local history), and ``bring_up`` waits until
 they have found each other (``loop_may_start``) and listen to their topics. ``wait_until_ready``
@@ -21,6 +21,10 @@ from pathlib import Path
 
 from cea_arm_ros.controller_names import trajectory_reader
 
+#: The demo's processes on one host (``cea_arm_bringup container`` node keys): the 1 kHz loop with
+#: the planner (the controller's and the simulator's messages stay in the process; the planner
+#: adds its memory, not its interpreter), and the observers.
+CONTAINERS = (("controller", "planner", "sim"), ("recorder", "arm_markers"))
 #: Node names the demo needs from the launch file; the simulator starts last (``start_stack``).
 SIM_NODE = "cea_arm_sim"
 CONTROLLER_NODE = "cea_arm_controller"
@@ -217,25 +221,28 @@ def loop_may_start(client) -> bool:
             and "cea_arm_planner" in client.subscribers_of("joint_goal"))
 
 
-def robot_arguments(controller, sim) -> list:
-    """The ``--ros-args`` of ``cea_arm_bringup robot`` (the controller and the simulator in one
-    process) that give each node what its launch-file node gives it: the parameter files (keyed
-    by node name) for both, each name/value parameter and remapping scoped to its node
-    (``-p cea_arm_sim:name:=value``, ``-r cea_arm_controller:from:=to``). RunFailed if the two
-    are in different namespaces or the launch file renames one (one process cannot rename them)."""
-    for node, default in ((controller, CONTROLLER_NODE), (sim, SIM_NODE)):
-        if node.name != default:
+def container_arguments(nodes) -> list:
+    """The ``--ros-args`` of ``cea_arm_bringup container`` that give each of ``nodes`` (launch-file
+    nodes) what its launch-file node gives it: the parameter files (keyed by node name) for all,
+    each name/value parameter and remapping scoped to its node (``-p cea_arm_sim:name:=value``,
+    ``-r cea_arm_controller:from:=to``). RunFailed if they are in different namespaces or the
+    launch file renames one (a container runs each under its own name)."""
+    from .container import NODES
+
+    names = {name for name, _ in NODES.values()}
+    for node in nodes:
+        if node.name not in names:
             raise RunFailed(f"the launch file names the node of {node.package} {node.executable} {node.name!r}; "
-                            f"the robot process runs it as {default!r} (use --separate-processes)")
-    if (controller.namespace or "") != (sim.namespace or ""):
-        raise RunFailed(f"the controller's namespace {controller.namespace!r} is not the simulator's "
-                        f"{sim.namespace!r} (use --separate-processes)")
+                            "a container runs it under its own name (use --separate-processes)")
+    if len({node.namespace or "" for node in nodes}) > 1:
+        raise RunFailed(f"the nodes {[node.name for node in nodes]} are in different namespaces "
+                        "(use --separate-processes)")
     args = ["--ros-args"]
-    if sim.namespace:
-        args += ["-r", f"__ns:={sim.namespace}"]
-    for path in dict.fromkeys([*controller.param_files, *sim.param_files]):
+    if nodes[0].namespace:
+        args += ["-r", f"__ns:={nodes[0].namespace}"]
+    for path in dict.fromkeys(path for node in nodes for path in node.param_files):
         args += ["--params-file", path]
-    for node in (controller, sim):
+    for node in nodes:
         for name, value in node.params:
             args += ["-p", f"{node.name}:{name}:={value}"]
         for source, target in node.remaps:
@@ -243,37 +250,48 @@ def robot_arguments(controller, sim) -> list:
     return args
 
 
-def start_stack(group, stack, ros_args, before_simulator, progress, *, robot_process: bool = False) -> None:
+def start_stack(group, stack, ros_args, before_simulator, progress, *, containers=()) -> None:
     """Start every node of ``stack`` in order, each with its launch-file command line and
-    ``ros_args``; ``before_simulator()`` runs (waits) just before the simulator starts. With
-    ``robot_process`` the controller and the simulator are one process, ``cea_arm_bringup robot``
-    (``robot_arguments``), started where the simulator would be."""
-    nodes = {node.name: node for node in stack}
+    ``ros_args``; ``before_simulator()`` runs (waits) just before the simulator starts.
+    ``containers``: groups of node keys of ``cea_arm_bringup container`` (``container.NODES``);
+    the nodes of each group that the stack has run as one container process
+    (``container_arguments``), started where the group's last node would be."""
+    from .container import NODES
+
+    key_of = {name: key for key, (name, _) in NODES.items()}
+    group_of = {key: tuple(g) for g in containers for key in g}
+    members: dict = {}
     for node in stack:
-        if robot_process and node.name == CONTROLLER_NODE:
-            continue
+        members.setdefault(group_of.get(key_of.get(node.name)), []).append(node)
+    members.pop(None, None)
+    members = {g: nodes for g, nodes in members.items() if len(nodes) > 1}
+    for node in stack:
+        together = members.get(group_of.get(key_of.get(node.name)))
         if node.name == SIM_NODE:
             before_simulator()
-        if robot_process and node.name == SIM_NODE:
-            args = robot_arguments(nodes[CONTROLLER_NODE], node)
-            proc = group.start("cea_arm_bringup", "robot", [*args, *ros_args])
-            progress(f"started cea_arm_bringup robot: {CONTROLLER_NODE} and {SIM_NODE} in one process "
-                     f"(pid {proc.popen.pid}, log {proc.log_path})")
+        if together is not None:
+            if node is not together[-1]:
+                continue
+            keys = [key_of[n.name] for n in together]
+            proc = group.start("cea_arm_bringup", "container", [*keys, *container_arguments(together), *ros_args],
+                               name="+".join(keys))
+            progress(f"started cea_arm_bringup container {' '.join(keys)}: "
+                     f"{', '.join(n.name for n in together)} in one process (pid {proc.popen.pid}, log {proc.log_path})")
             continue
         proc = group.start(node.package, node.executable, [*node.ros_arguments(), *ros_args])
         progress(f"started {node.package} {node.executable} (pid {proc.popen.pid}, log {proc.log_path})")
 
 
 def bring_up(client, group, stack, ros_args, markers: bool, timeout: float, progress, *,
-             robot_process: bool = False) -> None:
-    """Start the stack (all or workstation part; ``robot_process``: see ``start_stack``) and wait
+             containers=()) -> None:
+    """Start the stack (all or workstation part; ``containers``: see ``start_stack``) and wait
     until the simulator runs and every node listens to its topics, the recorder to every one the
     verdicts need."""
 
     # Every process starts at once: the simulator holds time 0 until the recorder, the
     # controller, the planner (and arm_markers) read joint_states (start_subscribers), so the
     # run is recorded from time 0 however discovery goes.
-    start_stack(group, stack, ros_args, lambda: None, progress, robot_process=robot_process)
+    start_stack(group, stack, ros_args, lambda: None, progress, containers=containers)
     spin_until(client, group, lambda: loop_may_start(client),
                timeout, "the recorder, the controller and the planner to find each other")
     progress("recorder, controller and planner up and connected")
@@ -299,8 +317,9 @@ def bring_up(client, group, stack, ros_args, markers: bool, timeout: float, prog
 
 
 def stop_recorder(group, bag: Path, progress) -> None:
-    """End the recorder (SIGINT: it finishes the bag) before any other process."""
-    recorder = next(p for p in group.processes if p.name == "recorder")
+    """End the recorder's process (SIGINT: it finishes the bag; a container ends its other nodes
+    with it) before any other process."""
+    recorder = next(p for p in group.processes if "recorder" in p.name.split("+"))
     code = group.stop(recorder, timeout=10.0)
     progress(f"recorder stopped (exit {code}); bag {bag}")
 

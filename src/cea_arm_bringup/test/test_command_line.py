@@ -101,7 +101,7 @@ ROS_ARGS_MISTAKES = [
     ("cea_arm_bag", "replay", ("BAG",), "malformed"),
     ("cea_arm_bringup", "arm_markers", (), "trailing -p"),
     ("cea_arm_bringup", "demo", (), "missing"),
-    ("cea_arm_bringup", "robot", (), "malformed"),
+    ("cea_arm_bringup", "container", ("sim",), "malformed"),
 ]
 #: Concurrent processes of the bad-command-line test (each is an interpreter importing its node).
 WORKERS = 4

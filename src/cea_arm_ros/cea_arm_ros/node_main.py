@@ -273,23 +273,24 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
 
 class NodeSpec(NamedTuple):
     """One node of a process that runs several (``run_together``): ``make`` builds it, ``name``
-    is its logger's name, ``events`` and ``until`` as for ``run``."""
+    is its logger's name, ``events``, ``until`` and ``errors`` as for ``run``."""
 
     make: Callable
     name: str
     events: bool = False
     until: Callable | None = None
+    errors: tuple = (ValueError,)
 
 
-def run_together(specs, *, errors=(ValueError,)) -> int:
+def run_together(specs) -> int:
     """A main after ``init`` for several nodes in one process (the 1 kHz pair: the simulator's
     state and the controller's answer then go through one DDS participant, not shared memory).
 
     Each node is built on a thread of its own, in ``specs`` order and one after the other (a
     node's real-time settings are its thread's), then all spin, each on its own executor and
     thread, until a signal, the context's shutdown or one node's ``until`` done (a node that
-    stops itself stops the process). An exception of a type in ``errors`` while one is built is
-    logged in one line by its logger and gives 1, after the ones already built are destroyed.
+    stops itself stops the process). An exception of a type in its ``errors`` while one is built
+    is logged in one line by its logger and gives 1, after the ones already built are destroyed.
     Then every node is destroyed, in the reverse order, rclpy is shut down and the process ends
     with the largest ``exit_status`` of its nodes (0 by default), through ``exit_process``:
     this does not return.
@@ -307,12 +308,16 @@ def run_together(specs, *, errors=(ValueError,)) -> int:
     def serve(spec: NodeSpec, built: threading.Event, go: threading.Event) -> None:
         try:
             node = spec.make()
-        except errors as err:
+        except spec.errors as err:
             text = f"invalid parameter {err}" if isinstance(err, ParameterError) else f"cannot start: {err}"
             rclpy.logging.get_logger(spec.name).fatal(text)
             failed.append(spec.name)
             built.set()
             return
+        except BaseException:  # a bug: its traceback, and the others end
+            failed.append(spec.name)
+            built.set()
+            raise
         nodes.append(node)
         built.set()
         go.wait()

@@ -1,8 +1,9 @@
-"""``cea_arm_bringup robot``: the controller and the simulator in one process.
+"""``cea_arm_bringup container``: several nodes of the stack in one process.
 
-It runs the two nodes as their own executables do: in lockstep the same states, bit for bit,
-as the two processes; parameters scoped to one node reach that node only; a bad one stops the
-process in one line; SIGINT ends both nodes (each logs its summary) with status 0.
+It runs the nodes as their own executables do: the controller and the simulator in lockstep
+give the same states, bit for bit, as two processes; parameters scoped to one node reach that
+node only; a bad one stops the process in one line; SIGINT ends every node (each logs its
+summary) with status 0; a wrong command line is one usage line.
 """
 
 from __future__ import annotations
@@ -48,12 +49,12 @@ def _hold_run(processes, ros_node, start) -> dict:
 
 def test_one_process_gives_the_states_of_two(processes, ros_node):
     """Lockstep is deterministic: holding from the report's q_di with a 3 kg payload the controller
-    does not model (the arm sags), the states of the one-process robot equal those of the
-    simulator and the controller as two processes, bit for bit."""
+    does not model (the arm sags), the states of the controller and the simulator in one
+    container equal those of the two as processes of their own, bit for bit."""
     q0 = "[" + ", ".join(repr(float(v)) for v in load_report_scenario().q_di) + "]"
 
     def robot():   # mode: both nodes have it; initial_positions: the simulator's, scoped to it
-        return [processes.start("cea_arm_bringup", "robot", ["--ros-args", "-p", "mode:=lockstep",
+        return [processes.start("cea_arm_bringup", "container", ["controller", "sim", "--ros-args", "-p", "mode:=lockstep",
                                                             "-p", f"cea_arm_sim:initial_positions:={q0}",
                                                             "-p", "cea_arm_sim:payload_mass:=3.0"])]
 
@@ -75,18 +76,30 @@ def test_one_process_gives_the_states_of_two(processes, ros_node):
 
 def test_scoped_parameters_bad_values_and_sigint(processes, ros_node):
     states, _ = _states(ros_node)
-    robot = processes.start("cea_arm_bringup", "robot", [
-        "--ros-args", "-p", "mode:=lockstep", "-p", "cea_arm_controller:law:=computed_torque",
-        "-p", "cea_arm_sim:payload_mass:=2.0"], name="robot")
+    robot = processes.start("cea_arm_bringup", "container", [
+        "sim", "controller", "planner", "--ros-args", "-p", "cea_arm_sim:mode:=lockstep",
+        "-p", "cea_arm_controller:mode:=lockstep", "-p", "cea_arm_controller:law:=computed_torque",
+        "-p", "cea_arm_sim:payload_mass:=2.0", "-p", "cea_arm_planner:cartesian_speed:=0.5"], name="robot")
     assert ros_node.spin_until(lambda: len(states) > 50, 60.0), robot.log_text()[-3000:]
     log = robot.log_text()
     assert "ready: law=computed_torque" in log and "payload 2 kg" in log, log[-3000:]
+    assert ros_node.spin_until(lambda: "/cea_arm_planner" in {f"/{n}" for n in ros_node.node.get_node_names()}, 30.0)
     assert "unknown parameter" not in log, log[-3000:]          # each scoped -p reached its own node only
     assert processes.stop(robot, timeout=20.0) == 0, robot.log_text()[-3000:]
     log = robot.log_text()
     assert "[cea_arm_controller]: updates:" in log and "[cea_arm_sim]: diagnostics:" in log, log[-3000:]
 
-    bad = processes.start("cea_arm_bringup", "robot", ["--ros-args", "-p", "cea_arm_sim:mode:=warp"], name="bad")
+    bad = processes.start("cea_arm_bringup", "container", ["controller", "sim", "--ros-args",
+                                                           "-p", "cea_arm_sim:mode:=warp"], name="bad")
     assert bad.popen.wait(timeout=60) == 1, bad.log_text()[-3000:]
     lines = [line for line in bad.log_text().splitlines() if "FATAL" in line or "Traceback" in line]
     assert len(lines) == 1 and "[cea_arm_sim]: invalid parameter mode" in lines[0], bad.log_text()[-3000:]
+
+
+@pytest.mark.parametrize("argv, words", [([], "no node named"), (["sim", "wrist"], "unknown node wrist"),
+                                         (["sim", "sim"], "a node named twice"), (["sim", "--fast"], "unknown option --fast")])
+def test_a_wrong_command_line_is_one_usage_line(processes, argv, words):
+    proc = processes.start("cea_arm_bringup", "container", argv, name="wrong")
+    assert proc.popen.wait(timeout=60) == 2, proc.log_text()
+    lines = proc.log_text().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("usage: container") and words in lines[0], lines
