@@ -1,7 +1,8 @@
-"""``bag``: inspect recorded runs. Commands: info, plot, export, check, recover, animate.
+"""``bag``: inspect recorded runs. Commands: info, plot, export, check, compare, recover, animate.
 
 Every failure is one line on stderr (``bag <command>: error: ...``) and a non-zero exit:
-2 unreadable input or bad arguments, 1 a ``check`` that did not pass.
+2 unreadable input or bad arguments, 1 a ``check`` that did not pass or a ``compare`` whose
+runs differ beyond its tolerances.
 """
 
 from __future__ import annotations
@@ -127,6 +128,32 @@ def cmd_check(args) -> int:
     return 0 if passed else EXIT_FAILED_CHECK
 
 
+def cmd_compare(args) -> int:
+    from cea_arm_model import CONTROL_PERIOD, load_params
+
+    from .compare import compare_bags, report_lines
+    from .compare_plot import plot_comparison
+
+    tolerances = {"position": args.position_tol, "error": args.error_tol, "torque": args.torque_tol}
+    bad = [f"--{k}-tol" for k, v in tolerances.items() if not v >= 0]
+    if bad:
+        raise BagError(f"{', '.join(bad)} must be >= 0")
+    params = load_params()
+    started = time.monotonic()
+    comparison = compare_bags(args.a, args.b, params.joint_names, params.torque_limit, tolerances, args.namespace,
+                              align=args.align, period=CONTROL_PERIOD)
+    print(f"A: {args.a}\nB: {args.b}")
+    for line in report_lines(comparison, params.joint_names):
+        print(line)
+    if not args.no_plots:
+        out = _output_folder(Path(args.output) if args.output
+                             else Path(args.a).with_name(f"{Path(args.a).stem}_vs_{Path(args.b).stem}"))
+        for path in plot_comparison(comparison, params.joint_names, out):
+            print(f"wrote {path}")
+    print(f"compared in {time.monotonic() - started:.2f} s")
+    return 0 if comparison.agrees else EXIT_FAILED_CHECK
+
+
 def cmd_recover(args) -> int:
     from .recover import recover_bag
 
@@ -183,6 +210,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="1 kHz streams checked for gaps")
     p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("compare", help="two runs on simulated time: per joint differences, saturations, motions, "
+                       "outcomes, overlay plots; exit 0 only if they agree within the tolerances")
+    p.add_argument("a", help="bag A")
+    p.add_argument("b", help="bag B")
+    p.add_argument("--position-tol", type=float, default=0.0, help="joint positions [rad] (default 0: identical)")
+    p.add_argument("--error-tol", type=float, default=0.0, help="tracking error [rad] (default 0)")
+    p.add_argument("--torque-tol", type=float, default=0.0, help="applied torques and commands [N m] (default 0)")
+    p.add_argument("-o", "--output", help="folder for the overlay plots (default <A>_vs_<B> beside A)")
+    p.add_argument("--no-plots", action="store_true", help="only the report and the exit status")
+    p.add_argument("--align", choices=("stamps", "motions"), default="stamps",
+                   help="stamps: the simulated times both runs have (default; a re-run of the same goals); "
+                        "motions: B shifted motion by motion onto A's motion starts (goals sent at other times)")
+    p.add_argument("--namespace", default="/", help="the arm's namespace in both bags (default /)")
+    p.set_defaults(func=cmd_compare)
     p = sub.add_parser("recover", help="salvage a truncated/damaged bag into a new valid one")
     p.add_argument("bag")
     p.add_argument("-o", "--output", help="new bag (default <bag>.recovered.mcap; never overwritten)")
@@ -206,14 +247,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    where = getattr(args, "bag", None) or f"{args.a} / {args.b}"   # compare has two bags
     try:
         return args.func(args)
     except BagError as err:
         print(f"bag {args.command}: error: {err}", file=sys.stderr)
     except OSError as err:  # named by the file it is about: the bag or an output
-        print(f"bag {args.command}: error: {err.filename or args.bag}: {err.strerror or err}", file=sys.stderr)
+        print(f"bag {args.command}: error: {err.filename or where}: {err.strerror or err}", file=sys.stderr)
     except Exception as err:  # noqa: BLE001 - never a traceback for the user
-        print(f"bag {args.command}: error: {args.bag}: {type(err).__name__}: {err}", file=sys.stderr)
+        print(f"bag {args.command}: error: {where}: {type(err).__name__}: {err}", file=sys.stderr)
     return EXIT_ERROR
 
 

@@ -1,5 +1,5 @@
 """A recorded arm run as arrays: joint states, tracking error and effort commands from one bag,
-and which of its topics holds the plans (``plan_topic``).
+which of its topics holds the plans (``plan_topic``) and the plans themselves (``load_plans``).
 
 Times are the messages' ``header.stamp`` [s] (ROS time, simulated under use_sim_time); joint
 columns follow ``joint1``..``joint6`` whatever order a message lists its names in.
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cea_arm_model.joints import JointOrderError
-from cea_arm_ros.messages import JointStateDecoder, to_seconds
+from cea_arm_model.joints import JointOrderError, reorder
+from cea_arm_ros.messages import JointStateDecoder, ns_to_seconds, to_seconds
 
 from .errors import BagError
 from .reader import BagReader
@@ -33,6 +33,20 @@ class JointStream:
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+
+
+@dataclass
+class RecordedMotion:
+    """One recorded plan (``plan_topic``): the time the recorder received it [s] (the motion's
+    start, on the bag's clock), point times [s] (K,) and positions (K, n_joints)."""
+
+    t_receive: float
+    times: np.ndarray
+    positions: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1]) if len(self.times) else 0.0
 
 
 def stream_topic(bag: BagReader, name: str, namespace: str = "/") -> str | None:
@@ -79,3 +93,24 @@ def load_run(bag: BagReader, joint_names, namespace: str = "/") -> dict[str, Joi
         if topic is not None:
             out[name] = load_joint_stream(bag, topic, joint_names)
     return out
+
+
+def load_plans(bag: BagReader, joint_names, namespace: str = "/") -> list[RecordedMotion]:
+    """Every plan of the bag (``plan_topic``; none without it), in receive order, positions over
+    ``joint_names``. Raises BagError naming the topic for a plan without those joints or with
+    ragged points."""
+    topic = plan_topic(bag, namespace)
+    plans = []
+    if topic is None:
+        return plans
+    for log_ns, msg in bag.deserialized(topic):
+        times = np.array([to_seconds(p.time_from_start) for p in msg.points])
+        try:
+            given = np.array([p.positions for p in msg.points], dtype=float)
+            positions = reorder(msg.joint_names, given.reshape(len(msg.points), len(msg.joint_names)),
+                                joint_names, "positions")
+        except ValueError as err:  # JointOrderError, or ragged points
+            raise BagError(f"unusable plan on {topic} ({err})") from err
+        plans.append(RecordedMotion(ns_to_seconds(log_ns), times, positions))
+    return sorted(plans, key=lambda plan: plan.t_receive)
+

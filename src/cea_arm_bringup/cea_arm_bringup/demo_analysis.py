@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from cea_arm_bag.run_check import Check, check_applied_torques, check_gaps, check_tracking, peak_per_joint
-from cea_arm_model import TRACKING_TOLERANCE, ArmParams, jacobian, reorder, tool_position
+from cea_arm_model import TRACKING_TOLERANCE, ArmParams, jacobian, tool_position
 from cea_arm_model.cartesian import segment_distance
 
 TOPICS = ("joint_states", "tracking_error", "cartesian_goal")
@@ -63,21 +63,6 @@ class Thresholds:
 
 
 @dataclass
-class RecordedMotion:
-    """One recorded plan (``cea_arm_bag.run_data.plan_topic``: ``planned_trajectory``, or
-    ``joint_trajectory`` in older bags): the time the recorder received it [s] (the motion's start,
-    on the bag's clock), point times [s] and positions (K, 6)."""
-
-    t_receive: float
-    times: np.ndarray
-    positions: np.ndarray
-
-    @property
-    def duration(self) -> float:
-        return float(self.times[-1]) if len(self.times) else 0.0
-
-
-@dataclass
 class Run:
     """The recorded run, as arrays ordered by stamp; joint order joint1..joint6."""
 
@@ -87,7 +72,7 @@ class Run:
     effort: np.ndarray  # (N, 6) applied torque [N·m]
     t_error: np.ndarray  # (M,) tracking_error stamps [s]
     error: np.ndarray  # (M, 6) q_d - q [rad]
-    trajectories: list  # [RecordedMotion], in receive order
+    trajectories: list  # [cea_arm_bag.run_data.RecordedMotion], in receive order
     cartesian_goals: list  # [(3,) ndarray] [m]
     streams: dict = field(default_factory=dict)  # cea_arm_bag.run_data.load_run's JointStreams (for plot_run)
 
@@ -114,41 +99,30 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
     """Read the verdicts' topics of ``<namespace>/...`` from ``bag`` with the project's bag reader."""
     from cea_arm_bag.errors import BagError
     from cea_arm_bag.reader import BagReader
-    from cea_arm_bag.run_data import load_run, plan_topic, stream_topic
-    from cea_arm_ros.messages import ns_to_seconds, to_seconds
+    from cea_arm_bag.run_data import load_plans, load_run, stream_topic
 
-    plans = None
     try:
         with BagReader(bag) as reader:
             topics = {name: stream_topic(reader, name, namespace) for name in TOPICS}
-            plans = plan_topic(reader, namespace)
             missing = [name for name in ("joint_states", "tracking_error") if topics[name] is None]
             if missing:
                 raise BagReadError(f"{bag}: no {', '.join(missing)} topic under namespace '{namespace}'")
             streams = load_run(reader, joint_names, namespace)
             js, te = streams["joint_states"], streams["tracking_error"]
-            trajs, goals = [], []
-            if plans is not None:
-                for log_ns, msg in reader.deserialized(plans):
-                    times = np.array([to_seconds(p.time_from_start) for p in msg.points])
-                    given = np.array([p.positions for p in msg.points], dtype=float)  # (K, names)
-                    pos = reorder(msg.joint_names, given.reshape(len(msg.points), len(msg.joint_names)),
-                                  joint_names, "positions")
-                    trajs.append(RecordedMotion(ns_to_seconds(log_ns), times, pos))
+            trajs = load_plans(reader, joint_names, namespace)
+            goals = []
             if topics["cartesian_goal"] is not None:
                 goals = [np.array([m.point.x, m.point.y, m.point.z])
                          for _, m in reader.deserialized(topics["cartesian_goal"])]
     except BagError as err:
-        raise BagReadError(str(err)) from err
-    except ValueError as err:  # a trajectory without our joint names (JointOrderError) or ragged points
-        raise BagReadError(f"{bag}: unusable plan on {plans} ({err})") from err
+        raise BagReadError(f"{bag}: {err}" if str(err).startswith("unusable plan") else str(err)) from err
     if not len(js.t):
         raise BagReadError(f"{bag}: no joint_states messages")
     js_order, te_order = np.argsort(js.t, kind="stable"), np.argsort(te.t, kind="stable")
     return Run(
         t=js.t[js_order], q=js.position[js_order], qdot=js.velocity[js_order], effort=js.effort[js_order],
         t_error=te.t[te_order], error=te.position[te_order],
-        trajectories=sorted(trajs, key=lambda tr: tr.t_receive), cartesian_goals=goals, streams=streams,
+        trajectories=trajs, cartesian_goals=goals, streams=streams,
     )
 
 

@@ -8,7 +8,8 @@ import numpy as np
 
 from cea_arm_model import gravity_torque, load_params, tool_position
 from cea_arm_report.scenario import load_report_scenario
-from cea_arm_bringup.demo_analysis import RecordedMotion, Run, evaluate
+from cea_arm_bag.run_data import RecordedMotion
+from cea_arm_bringup.demo_analysis import Run, evaluate
 
 
 def _still_run(params, q, line_end):
