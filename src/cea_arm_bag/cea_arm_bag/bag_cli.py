@@ -1,8 +1,8 @@
-"""``bag``: inspect recorded runs. Commands: info, plot, export, check, compare, recover, animate.
+"""``bag``: inspect recorded runs. Commands: info, plot, export, check, compare, resimulate, recover, animate.
 
 Every failure is one line on stderr (``bag <command>: error: ...``) and a non-zero exit:
-2 unreadable input or bad arguments, 1 a ``check`` that did not pass or a ``compare`` whose
-runs differ beyond its tolerances.
+2 unreadable input or bad arguments, 1 a ``check`` that did not pass, a ``compare`` whose
+runs differ beyond its tolerances or a ``resimulate`` whose states are not the recorded ones.
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ import argparse
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from . import BagError, BagReader
 
@@ -154,6 +156,24 @@ def cmd_compare(args) -> int:
     return 0 if comparison.agrees else EXIT_FAILED_CHECK
 
 
+def cmd_resimulate(args) -> int:
+    from .resimulate import resimulate
+
+    result = resimulate(args.bag, args.namespace)
+    r = result.record
+    print(f"{args.bag}: simulated in {r['mode']} with physics_step {r['physics_step']:g} s, publish_rate "
+          f"{r['publish_rate']:g} Hz, payload {r['payload_mass']:g} kg at {r['payload_position']} m, model sha256 "
+          f"{r['model_sha256'][:12]}... (this install's)")
+    print(f"re-simulated {result.periods} periods ({result.braked} braked) from the recorded applied torques: "
+          f"{result.simulated:.3f} s simulated in {result.wall:.3f} s ({result.simulated / result.wall:.1f}x real time)")
+    if result.identical:
+        print("joint_states: IDENTICAL, bit for bit, positions and velocities at every stamp")
+        return 0
+    print(f"joint_states: DIFFER from {result.first_divergence:.3f} s; largest |recorded - re-simulated| position "
+          f"{np.round(result.largest_position, 9).tolist()} rad, velocity {np.round(result.largest_velocity, 9).tolist()} rad/s")
+    return EXIT_FAILED_CHECK
+
+
 def cmd_recover(args) -> int:
     from .recover import recover_bag
 
@@ -224,6 +244,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "motions: B shifted motion by motion onto A's motion starts (goals sent at other times)")
     p.add_argument("--namespace", default="/", help="the arm's namespace in both bags (default /)")
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("resimulate", help="the recorded applied torques through the simulator core again, with the "
+                       "run's recorded parameters: exit 0 only if every state comes out bit for bit the same")
+    p.add_argument("bag")
+    p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
+    p.set_defaults(func=cmd_resimulate)
     p = sub.add_parser("recover", help="salvage a truncated/damaged bag into a new valid one")
     p.add_argument("bag")
     p.add_argument("-o", "--output", help="new bag (default <bag>.recovered.mcap; never overwritten)")

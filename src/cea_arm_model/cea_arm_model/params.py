@@ -183,6 +183,15 @@ def read_params_file(path: str | Path | None = None) -> tuple[Path, dict]:
     return path, read_toml(path, "parameter file")
 
 
+def params_digest(path: str | Path | None = None) -> str:
+    """SHA-256 (hex) of the parameter file's bytes (the packaged one when None): which model a
+    recorded run was simulated with."""
+    import hashlib
+
+    path = Path(path) if path is not None else DEFAULT_PARAMS_PATH
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def load_params(path: str | Path | None = None) -> ArmParams:
     """Load and validate the parameter file (the packaged one when ``path`` is None).
 

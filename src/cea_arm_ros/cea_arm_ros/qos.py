@@ -77,6 +77,9 @@ ROBOT_DESCRIPTION = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 ARM_MARKERS = QoSProfile(depth=10)
 #: The controller's ~/controller_state (control_msgs/JointTrajectoryControllerState), as JTC offers it.
 CONTROLLER_STATE = QoSProfile(depth=10)
+#: The simulator's ``~/run_parameters`` (what a recorded run was simulated with): latched, as
+#: robot_description, so a recorder that matches late still records it.
+RUN_PARAMETERS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /tf and /tf_static as tf2_ros's broadcasters offer them (what every TF listener asks for).
 TF = QoSProfile(depth=100)
 TF_STATIC = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

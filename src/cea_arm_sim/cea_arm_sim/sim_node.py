@@ -40,12 +40,14 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String as StringMsg
 from std_srvs.srv import Trigger
 
 from cea_arm_model import READY, ArmParams, load_params
+from cea_arm_model.params import params_digest
 from cea_arm_model.payload import with_payload
 
-from cea_arm_ros import node_main, qos, realtime
+from cea_arm_ros import node_main, qos, realtime, run_parameters
 from cea_arm_ros.diagnostics import WARN, Diagnostics, Threshold, ThrottledLog, threshold_parameters
 from cea_arm_ros.graph import endpoint_node
 from cea_arm_ros.messages import serialized_stamp_ns, time_from_ns
@@ -177,6 +179,7 @@ class SimNode(Node):
         # Best effort, depth 1: ROS's clock QoS, what rclpy's and rclcpp's time sources ask for;
         # a reliable writer costs more CPU per message (acknowledgements; doc/measurements.md).
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos.CLOCK)
+        self._publish_run_parameters(values)
         self.state_pub = self.create_publisher(JointState, "joint_states", qos.JOINT_STATES_WRITER)
         # Lockstep: EFFORT_COMMANDS_SIM (depth 10000), and raw, so that the answer it waits for is picked
         # by its stamp, read from the bytes, before any other message on the topic costs a
@@ -218,6 +221,17 @@ class SimNode(Node):
             f"initial_positions={self.sim.q_init.tolist()}, payload {values['payload_mass']:g} kg at "
             f"{values['payload_position']} m (tool frame); effort_commands from "
             f"{self.named_commander or 'the first writer whose command is accepted'}, one writer at a time")
+
+    def _publish_run_parameters(self, values: dict) -> None:
+        """``~/run_parameters``, latched: what this run is simulated with (``cea_arm_ros.run_parameters``)."""
+        self.run_parameters_pub = self.create_publisher(StringMsg, run_parameters.TOPIC, qos.RUN_PARAMETERS)
+        record = {"model_sha256": params_digest(), "joint_names": self.joint_names, "mode": self.mode,
+                  "physics_step": float(self.sim.physics_step), "publish_rate": 1e9 / self.sim.period_ns,
+                  "payload_mass": float(values["payload_mass"]),
+                  "payload_position": [float(v) for v in values["payload_position"]],
+                  "initial_positions": self.sim.q_init.tolist(), "initial_velocities": self.sim.qdot_init.tolist(),
+                  "torque_limits": self.sim.torque_limit.tolist()}
+        self.run_parameters_pub.publish(StringMsg(data=run_parameters.encode(record)))
 
     # ---- parameters ----------------------------------------------------------------
     def _on_set_parameters(self, values: dict) -> str:
