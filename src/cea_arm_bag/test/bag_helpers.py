@@ -65,11 +65,12 @@ def run_bag(*args, timeout: float = 60) -> subprocess.CompletedProcess:
     return subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True, timeout=timeout)
 
 
-def copy_bag(source, path, topics: dict, keep=None, only=None) -> set:
+def copy_bag(source, path, topics: dict, keep=None, only=None, transform=None) -> set:
     """Write ``path`` from the bag ``source``: each topic under the names ``topics`` maps it to
     (itself when absent; several names: one copy under each), of the source's topics ``only`` (all
     without it), the messages ``keep(name, index)`` accepts (all without ``keep``; index counts that
-    topic's messages from 0). Log and publish times, channel metadata and schemas are the source's:
+    topic's messages from 0), each as ``transform(name, index, data)`` returns it (as it is without
+    ``transform``). Log and publish times, channel metadata and schemas are the source's:
     a bag of the new layout made from a recorded one. Returns the names that got messages (every
     topic stays registered, empty when ``keep`` took none)."""
     from cea_arm_bag.reader import BagReader
@@ -87,6 +88,6 @@ def copy_bag(source, path, topics: dict, keep=None, only=None) -> set:
             k = counts[topic] = counts.get(topic, -1) + 1
             for name, channel in ids[topic]:
                 if keep is None or keep(name, k):
-                    out.write(channel, data, log, pub)
+                    out.write(channel, data if transform is None else transform(name, k, data), log, pub)
                     kept.add(name)
     return kept

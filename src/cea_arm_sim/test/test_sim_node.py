@@ -535,3 +535,24 @@ def test_the_commander_parameter_names_the_one_writer_applied(processes, ros_nod
         q_before = watcher.states[t - MS][0]
         np.testing.assert_allclose(watcher.states[t][2], gravity_torque(PARAMS, q_before), atol=1e-9)
     assert "/responder_b commands the arm (named by the commander parameter)" in sim.log_text()
+
+
+def test_run_parameters_say_what_the_run_is_simulated_with(processes, ros_node):
+    """~/run_parameters (latched): the model file's digest, the payload, step, rate and initial state
+    the node was started with, for a recorder that matches even after it was sent."""
+    from std_msgs.msg import String
+
+    from cea_arm_model.params import params_digest
+    from cea_arm_ros.run_parameters import decode
+
+    processes.start("cea_arm_sim", "sim", ["--ros-args", "-p", "mode:=lockstep", "-p", "payload_mass:=2.5",
+                                           "-p", "payload_position:=[0.0, 0.0, 0.1]", "-p", "physics_step:=0.0005"])
+    records = []
+    ros_node.node.create_subscription(String, "/cea_arm_sim/run_parameters", lambda m: records.append(decode(m.data)),
+                                      qos.RUN_PARAMETERS)
+    assert ros_node.spin_until(lambda: records, 30.0), "no run_parameters"
+    r = records[0]
+    assert r["model_sha256"] == params_digest() and r["joint_names"] == list(load_params().joint_names)
+    assert (r["mode"], r["payload_mass"], r["payload_position"]) == ("lockstep", 2.5, [0.0, 0.0, 0.1])
+    assert (r["physics_step"], r["publish_rate"]) == (0.0005, 1000.0)
+    assert r["torque_limits"] == load_params().torque_limit.tolist() and len(r["initial_positions"]) == 6
