@@ -206,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     from .run_check import CHECKED_STREAMS
 
     parser = argparse.ArgumentParser(prog="bag", description="Inspect cea_arm MCAP bags (rosbag2 format).")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                help="info, plot, export, check, compare, resimulate, recover or animate")
     p = sub.add_parser("info", help="file, size, duration, start/end, per-topic type, count, rate")
     p.add_argument("bag")
     p.set_defaults(func=cmd_info)
