@@ -23,7 +23,7 @@ import numpy as np
 
 from .errors import BagError
 from .reader import BagReader
-from .run_data import JointStream, load_plans, load_run, stream_topic
+from .run_data import JointStream, load_plans, load_run, stamps_ns, stream_topic
 
 #: (stream, field, what it is, unit, tolerance key): the quantities compared.
 QUANTITIES = (
@@ -82,11 +82,6 @@ class Comparison:
     @property
     def agrees(self) -> bool:
         return all(d.agrees for d in self.differences) and self.facts_a.outcomes == self.facts_b.outcomes
-
-
-def stamps_ns(t: np.ndarray) -> np.ndarray:
-    """Stamps [s] (float) back to integer nanoseconds, the recorded values."""
-    return np.round(np.asarray(t) * 1e9).astype(np.int64)
 
 
 def motion_shift(starts_a, starts_b, period: float):

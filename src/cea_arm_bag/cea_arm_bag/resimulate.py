@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import BagError
 from .reader import BagReader
-from .run_data import load_run, stream_topic
+from .run_data import load_run, stamps_ns, stream_topic
 
 #: Where the simulator's run parameters are, under the run's namespace.
 RUN_PARAMETERS = "cea_arm_sim/run_parameters"
@@ -85,7 +85,7 @@ def resimulate(path, namespace: str = "/") -> Resimulation:
     states = streams.get("joint_states")
     if states is None or len(states.t) < 2:
         raise BagError(f"fewer than two joint_states messages under namespace '{namespace}'")
-    stamps = np.round(states.t * 1e9).astype(np.int64)
+    stamps = stamps_ns(states.t)
     order = np.argsort(stamps, kind="stable")
     keep = order[np.concatenate(([True], np.diff(stamps[order]) != 0))]   # a state sent twice (start-up): once
     stamps, q, qdot, tau = stamps[keep], states.position[keep], states.velocity[keep], states.effort[keep]

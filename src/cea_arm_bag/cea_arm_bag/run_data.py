@@ -49,6 +49,11 @@ class RecordedMotion:
         return float(self.times[-1]) if len(self.times) else 0.0
 
 
+def stamps_ns(t) -> np.ndarray:
+    """Stamps [s] (a JointStream's ``t``, floats) back to the recorded integer nanoseconds."""
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
+
+
 def stream_topic(bag: BagReader, name: str, namespace: str = "/") -> str | None:
     """The bag's topic ``<namespace>/<name>`` (None when absent)."""
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""

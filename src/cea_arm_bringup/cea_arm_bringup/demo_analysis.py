@@ -109,13 +109,16 @@ def read_run(bag: str | Path, joint_names, namespace: str = "/") -> Run:
                 raise BagReadError(f"{bag}: no {', '.join(missing)} topic under namespace '{namespace}'")
             streams = load_run(reader, joint_names, namespace)
             js, te = streams["joint_states"], streams["tracking_error"]
-            trajs = load_plans(reader, joint_names, namespace)
+            try:
+                trajs = load_plans(reader, joint_names, namespace)
+            except BagError as err:  # it names the topic, not the bag
+                raise BagReadError(f"{bag}: {err}") from err
             goals = []
             if topics["cartesian_goal"] is not None:
                 goals = [np.array([m.point.x, m.point.y, m.point.z])
                          for _, m in reader.deserialized(topics["cartesian_goal"])]
     except BagError as err:
-        raise BagReadError(f"{bag}: {err}" if str(err).startswith("unusable plan") else str(err)) from err
+        raise BagReadError(str(err)) from err
     if not len(js.t):
         raise BagReadError(f"{bag}: no joint_states messages")
     js_order, te_order = np.argsort(js.t, kind="stable"), np.argsort(te.t, kind="stable")

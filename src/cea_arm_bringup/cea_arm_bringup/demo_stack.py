@@ -260,13 +260,17 @@ def start_stack(group, stack, ros_args, before_simulator, progress, *, container
 
     key_of = {name: key for key, (name, _) in NODES.items()}
     group_of = {key: tuple(g) for g in containers for key in g}
+
+    def container_of(node):
+        return group_of.get(key_of.get(node.name))
+
     members: dict = {}
     for node in stack:
-        members.setdefault(group_of.get(key_of.get(node.name)), []).append(node)
-    members.pop(None, None)
+        if container_of(node) is not None:
+            members.setdefault(container_of(node), []).append(node)
     members = {g: nodes for g, nodes in members.items() if len(nodes) > 1}
     for node in stack:
-        together = members.get(group_of.get(key_of.get(node.name)))
+        together = members.get(container_of(node))
         if node.name == SIM_NODE:
             before_simulator()
         if together is not None:

@@ -244,6 +244,12 @@ def spin(node, future=None, *, events: bool = False) -> None:
         executor.shutdown()
 
 
+def _cannot_start(name: str, err: Exception) -> None:
+    """The one log line of a node that could not be built (logger ``name``)."""
+    text = f"invalid parameter {err}" if isinstance(err, ParameterError) else f"cannot start: {err}"
+    rclpy.logging.get_logger(name).fatal(text)
+
+
 def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool = False) -> int:
     """A node's main after ``init``: the exit status of building ``make_node()`` and spinning it.
 
@@ -257,8 +263,7 @@ def run(make_node, name: str, *, errors=(ValueError,), until=None, events: bool 
     try:
         node = make_node()
     except errors as err:
-        text = f"invalid parameter {err}" if isinstance(err, ParameterError) else f"cannot start: {err}"
-        rclpy.logging.get_logger(name).fatal(text)
+        _cannot_start(name, err)
         rclpy.try_shutdown()
         return 1
     try:
@@ -309,8 +314,7 @@ def run_together(specs) -> int:
         try:
             node = spec.make()
         except spec.errors as err:
-            text = f"invalid parameter {err}" if isinstance(err, ParameterError) else f"cannot start: {err}"
-            rclpy.logging.get_logger(spec.name).fatal(text)
+            _cannot_start(spec.name, err)
             failed.append(spec.name)
             built.set()
             return
