@@ -20,6 +20,8 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- exec_depend without a rosdep key: mcap (PyPI mcap; see README.md) -->
+  <!-- `bag rerun` becomes cea_arm_bringup's rerun (it starts the stack) when it runs: no
+       exec_depend, since cea_arm_bringup depends on this package. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>cea_arm_report</test_depend>

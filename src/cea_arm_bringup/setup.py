@@ -29,6 +29,7 @@ setup(
             "demo = cea_arm_bringup.demo:main",
             "arm_markers = cea_arm_bringup.arm_markers:main",
             "container = cea_arm_bringup.container:main",
+            "rerun = cea_arm_bringup.rerun:main",
         ],
     },
 )

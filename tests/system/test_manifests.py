@@ -53,10 +53,11 @@ PLUGIN_MARKERS = {"timeout": "pytest_timeout", "flaky": "pytest_rerunfailures"}
 # (package, import) that the package's code imports inside the one function that needs
 # it, for its tests and benchmarks only: a test_depend is enough.
 TEST_ONLY_IMPORTS = {("cea_arm_model", "pinocchio")}
-# (package, import) of an old command name forwarding, inside the function that runs it, to the
-# package the command moved to, which depends on this one: declaring it would be a cycle. The
-# package.xml says so in a comment naming the import.
-FORWARDED_COMMANDS = {("cea_arm_model", "cea_arm_report")}
+# (package, import) of a command forwarding, inside the function that runs it, to a package that
+# depends on this one: an old command name to the package it moved to (cea_arm_model's
+# reproduce), `bag rerun` to cea_arm_bringup's rerun (it starts the stack). Declaring it would be a
+# cycle. The package.xml says so in a comment naming the import.
+FORWARDED_COMMANDS = {("cea_arm_model", "cea_arm_report"), ("cea_arm_bag", "cea_arm_bringup")}
 # ROS 2 Jazzy packages that a Jazzy install has and this repository's PyPI set-up does not
 # (so neither its ament index nor src/ knows them): declared by name all the same, as
 # rosdep keys. cea_arm_bringup's launch file is read by launch_xml/launch_ros and may start

@@ -58,6 +58,8 @@ def cmd_info(args) -> int:
                          f"Serialization Format: {t.message_encoding} | Mean rate: {rate:.1f} Hz")
         if first:
             lines.append("Topic information: (none)")
+        for k, (key, value) in enumerate(sorted(bag.custom_data.items())):
+            lines.append(f"{'Custom data:       ' if k == 0 else ' ' * 19}{key}: {value}")
         print("\n".join(lines))
     return 0
 
@@ -207,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="bag", description="Inspect cea_arm MCAP bags (rosbag2 format).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
-                                help="info, plot, export, check, compare, resimulate, recover or animate")
+                                help="info, plot, export, check, compare, resimulate, rerun, recover or animate")
     p = sub.add_parser("info", help="file, size, duration, start/end, per-topic type, count, rate")
     p.add_argument("bag")
     p.set_defaults(func=cmd_info)
@@ -250,6 +252,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag")
     p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
     p.set_defaults(func=cmd_resimulate)
+    sub.add_parser("rerun", add_help=False,
+                   help="the run's goals again on a new lockstep stack with parameters changed (-p NAME:=VALUE), "
+                        "a new bag: cea_arm_bringup's rerun (`bag rerun --help`)")
     p = sub.add_parser("recover", help="salvage a truncated/damaged bag into a new valid one")
     p.add_argument("bag")
     p.add_argument("-o", "--output", help="new bag (default <bag>.recovered.mcap; never overwritten)")
@@ -270,7 +275,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def forward_rerun(argv) -> int:
+    """``bag rerun ...``: becomes cea_arm_bringup's ``rerun`` with the same arguments (it starts
+    the stack, which this package does not import). EXIT_ERROR when that is not installed."""
+    import os
+
+    from cea_arm_ros.processes import ExecutableNotFound, resolve_executable
+
+    try:
+        exe = resolve_executable("cea_arm_bringup", "rerun")
+    except ExecutableNotFound as err:
+        print(f"bag rerun: error: needs cea_arm_bringup's rerun (it starts the stack): {err}", file=sys.stderr)
+        return EXIT_ERROR
+    sys.stdout.flush()
+    os.execv(str(exe), [str(exe), *argv])
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["rerun"]:
+        return forward_rerun(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     where = getattr(args, "bag", None) or f"{args.a} / {args.b}"   # compare has two bags

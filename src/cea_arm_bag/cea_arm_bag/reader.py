@@ -99,6 +99,12 @@ class BagReader:
         return {}
 
     @property
+    def custom_data(self) -> dict:
+        """The metadata's ``custom_data`` (text keys and values; empty when none)."""
+        data = self.rosbag2_metadata.get("custom_data")
+        return {str(k): str(v) for k, v in data.items()} if isinstance(data, dict) else {}
+
+    @property
     def duration_ns(self) -> int:
         return max(0, self.end_ns - self.start_ns) if self.message_count else 0
 

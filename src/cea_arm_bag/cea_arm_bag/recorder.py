@@ -55,6 +55,19 @@ THRESHOLDS = (
     Threshold("lost", 1, 0, "the number of messages published but never received in the last period (all topics)"),
     Threshold("free_disk", 1.0, 0.1, "the free space on the bag's file system [GB]", below=True),
 )
+def custom_data(entries, name: str = "custom_data") -> dict:
+    """``KEY=VALUE`` texts as a dict (empty entries ignored); ValueError naming one without a key or '='."""
+    out = {}
+    for entry in entries:
+        if not entry:
+            continue
+        key, sep, value = entry.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"{name}: expected KEY=VALUE, got {entry!r}")
+        out[key.strip()] = value
+    return out
+
+
 PARAMETERS = ParameterSpec(
     Param("output", str, "", "bag file to create (never overwritten) in an existing folder (only ./bags/ is "
           "created when missing); empty: bags/<UTC time>.mcap", read_only=True),
@@ -70,6 +83,9 @@ PARAMETERS = ParameterSpec(
     Param("compression", str, "zstd", "chunk compression: zstd | lz4 | none", read_only=True,
           validator=one_of(sorted(COMPRESSIONS))),
     Param("chunk_size", int, 1 << 20, "chunk size [bytes]", read_only=True, validator=at_least(1024)),
+    Param("custom_data", list[str], [""], "KEY=VALUE texts for the bag's metadata custom_data (rosbag2's "
+          "--custom-data), e.g. the stack's parameters; empty entries are ignored", read_only=True,
+          validator=custom_data),
     *threshold_parameters(THRESHOLDS),
 )
 
@@ -102,7 +118,7 @@ class Recorder(Node):
         values = PARAMETERS.declare(self, self._on_set_parameters)
 
         self.writer = BagWriter(self._output_path(values["output"]), compression=values["compression"],
-                                chunk_size=values["chunk_size"])
+                                chunk_size=values["chunk_size"], custom_data=custom_data(values["custom_data"]))
         wanted = [t for t in values["topics"] if t]
         self._wanted = {self.resolve_topic_name(t) for t in wanted} if wanted else None
         self._depth = values["queue_depth"]

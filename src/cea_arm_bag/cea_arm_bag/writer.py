@@ -43,12 +43,18 @@ class TopicRecord:
 class BagWriter:
     """A new MCAP bag at ``path`` (never an existing file); a context manager.
 
-    ``compression``: ``zstd`` | ``lz4`` | ``none``; ``chunk_size``: bytes of messages per chunk.
+    ``compression``: ``zstd`` | ``lz4`` | ``none``; ``chunk_size``: bytes of messages per chunk;
+    ``custom_data``: text keys and values for the metadata's ``custom_data`` (rosbag2's
+    ``--custom-data``: what the run was, e.g. what it was re-run from).
     Call ``flush()`` periodically: it ends the chunk in progress and pushes it to the file, so
     a process killed later loses nothing written before.
     """
 
-    def __init__(self, path, *, compression: str = "zstd", chunk_size: int = 1 << 20):
+    def __init__(self, path, *, compression: str = "zstd", chunk_size: int = 1 << 20, custom_data=None):
+        custom_data = dict(custom_data or {})
+        if not all(isinstance(k, str) and k and isinstance(v, str) for k, v in custom_data.items()):
+            raise ValueError(f"custom_data: expected non-empty text keys with text values, got {custom_data!r}")
+        self.custom_data = custom_data
         if compression not in COMPRESSIONS:
             raise ValueError(f"compression: expected one of {sorted(COMPRESSIONS)}, got '{compression}'")
         if int(chunk_size) < 1024:
@@ -136,7 +142,7 @@ class BagWriter:
                 "duration": {"nanoseconds": duration},
                 "message_count": self.message_count,
             }],
-            "custom_data": None,
+            "custom_data": self.custom_data or None,
             "ros_distro": ROS_DISTRO,
         }
         return dump_yaml(info)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bag_helpers import JOINTS, copy_bag, reliable_qos_yaml, run_bag, write_run  # noqa: E402
+from bag_helpers import JOINTS, reliable_qos_yaml, run_bag, write_run  # noqa: E402
+from cea_arm_bag.testing import copy_bag  # noqa: E402
 
 from cea_arm_bag import BagReader, BagWriter  # noqa: E402
 from cea_arm_bag.animate import FIGSIZE, DPI, frame_times, read_run_view  # noqa: E402

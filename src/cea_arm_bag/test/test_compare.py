@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bag_helpers import copy_bag, run_bag, write_run  # noqa: E402
+from bag_helpers import run_bag, write_run  # noqa: E402
+from cea_arm_bag.testing import copy_bag  # noqa: E402
 from cea_arm_bag.compare import compare_bags  # noqa: E402
 from cea_arm_bag.reader import BagReader  # noqa: E402
 from cea_arm_bag.run_data import load_run  # noqa: E402

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bag_helpers import copy_bag, run_bag  # noqa: E402
+from bag_helpers import run_bag  # noqa: E402
+from cea_arm_bag.testing import copy_bag  # noqa: E402
 from cea_arm_bag.reader import BagReader  # noqa: E402
 from cea_arm_bag.resimulate import resimulate  # noqa: E402
 from cea_arm_bag.run_data import load_run  # noqa: E402

@@ -27,7 +27,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .demo_stack import PART_NODES, RunFailed, write_stack_parameters
+from .demo_stack import PART_NODES, RunFailed, demo_sections, write_stack_parameters
 
 EXIT_PASS, EXIT_CHECKS_FAILED, EXIT_RUN_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -100,6 +100,7 @@ class _Setup:
     namespace: str
     markers: bool
     stack: list  # launch_xml nodes, in start order
+    period_ns: int | None  # the simulator's period when the run is held (lockstep on one host), else None
     domain_id: int
     lock: object  # the domain's lock file, or None (the caller's ROS_DOMAIN_ID)
     group: object  # cea_arm_ros.processes.ProcessGroup
@@ -113,6 +114,7 @@ def run(args, ros_args) -> int:
     from . import demo_stack
     from .demo_client import ScenarioClient
     from .demo_scenario import play, report_scenario
+    from .held_run import HeldRun
 
     progress = Progress(label="demo", stream=sys.stdout)
     setup = _set_up(args, ros_args, progress)
@@ -133,10 +135,14 @@ def run(args, ros_args) -> int:
         try:
             demo_stack.init_ros(ros_args, setup.domain_id)
             client = ScenarioClient()
+            held = None if setup.period_ns is None else HeldRun(
+                client, setup.group, setup.namespace.rstrip("/") + "/" + demo_stack.SIM_NODE, setup.period_ns,
+                args.timeout)
             demo_stack.bring_up(client, setup.group, setup.stack, ros_args, setup.markers, args.timeout, progress,
                                 containers=() if args.separate_processes or args.part != "all"
                                 else demo_stack.CONTAINERS)
-            sim_span, wall_span = play(client, setup.group, report_scenario(), args.settle, args.timeout, progress)
+            sim_span, wall_span = play(client, setup.group, report_scenario(), args.settle, args.timeout, progress,
+                                       held)
             demo_stack.stop_recorder(setup.group, setup.bag, progress)
         except RunFailed as err:
             print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
@@ -157,7 +163,12 @@ def _set_up(args, ros_args, progress) -> _Setup | None:
     bag, out_dir = demo_stack.run_paths(args.bag_dir, "robot" if args.part == "robot" else "demo")  # robot: no bag
     mode = "realtime" if args.realtime else "lockstep"
     namespace = demo_stack.namespace_of(ros_args)
-    params_file = write_stack_parameters(out_dir / "stack.yaml", args.law, args.payload, args.payload_position)
+    # Named by its place in the package's share folder: the install's absolute path says nothing
+    # the run's record needs (and would tie the output folder to this machine).
+    sections = demo_sections(args.law, args.payload, args.payload_position)
+    params_file = write_stack_parameters(
+        out_dir / "stack.yaml", sections,
+        "cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload")
     markers = not args.no_markers
     try:
         stack = demo_stack.stack_nodes(
@@ -165,6 +176,17 @@ def _set_up(args, ros_args, progress) -> _Setup | None:
     except (LaunchFileError, RunFailed) as err:
         print(f"demo FAILED: {err}", file=sys.stderr, flush=True)
         return None
+    period_ns = None
+    if mode == "lockstep" and args.part == "all":  # held at each goal (held_run): a deterministic run
+        from cea_arm_model import load_params
+        from cea_arm_sim.sim_node import parameter_spec
+
+        from .held_run import first_pause
+
+        rate = float(sections.get(demo_stack.SIM_NODE, {}).get(
+            "publish_rate", parameter_spec(load_params())["publish_rate"].default))
+        period_ns = int(round(1e9 / rate))
+        stack = [first_pause(node, period_ns) if node.name == demo_stack.SIM_NODE else node for node in stack]
     domain_id, lock = domain_id_from_environment()
     env = ros_environment(domain_id, discovery_range=args.discovery_range)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = args.discovery_range
@@ -172,7 +194,7 @@ def _set_up(args, ros_args, progress) -> _Setup | None:
              f"ROS_AUTOMATIC_DISCOVERY_RANGE={args.discovery_range}; "
              + (f"logs in {out_dir}" if args.part == "robot" else f"bag {bag}; output folder {out_dir}")
              + f"; {_law_and_payload(args)}; parameters {params_file}")
-    return _Setup(bag, out_dir, mode, namespace, markers, stack, domain_id, lock,
+    return _Setup(bag, out_dir, mode, namespace, markers, stack, period_ns, domain_id, lock,
                   ProcessGroup(env=env, log_dir=out_dir / "logs"))
 
 

@@ -9,7 +9,10 @@
 
 Angles [rad], positions [m] in the base frame 0, durations [s]. The numbers are those of
 the report's, read from its scenario file (``cea_arm_report.scenario``).
-``play`` sends them to the planner one after the other and follows each to its end.
+``play`` sends them to the planner one after the other and follows each to its end. Held
+(``held_run.HeldRun``: lockstep on one host), each goal goes out while the run holds at a
+simulated time fixed by the motions before it (the first after ``settle`` of holding q_di, each
+next one ``settle`` after the previous motion's planned end), so two runs are identical.
 """
 
 from __future__ import annotations
@@ -58,24 +61,40 @@ def report_scenario() -> Scenario:
     )
 
 
-def play(client, group, scenario: Scenario, settle: float, timeout: float, progress) -> tuple[float, float]:
+#: Wall time [s] a held run waits at a motion's end for the controller's result (sent by then
+#: if it was sent at all: the run holds) before it runs on for another ``settle``.
+RESULT_WAIT = 2.0
+
+
+def play(client, group, scenario: Scenario, settle: float, timeout: float, progress,
+         held=None) -> tuple[float, float]:
     """Play ``scenario``'s motions in order through ``client`` (``demo_client.ScenarioClient``)
-    while the processes of ``group`` run; (simulated, wall) duration [s] of the whole."""
+    while the processes of ``group`` run, ``held`` (a ``held_run.HeldRun``, the simulator held
+    at its first period) or not; (simulated, wall) duration [s] of the whole."""
     import time
 
     wall_start, sim_start = time.monotonic(), client.sim_time
+    if held is not None:
+        held.wait_matched()
+        held.hold_at(whole_periods(settle, held), "the first goal")
     for k, motion in enumerate(scenario.motions, 1):
         progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
-        execute(client, group, motion, settle, timeout, progress)
+        execute(client, group, motion, settle, timeout, progress, held)
         progress(f"motion {k} done at t = {client.sim_time:.3f} s")
     return client.sim_time - sim_start, time.monotonic() - wall_start
 
 
-def execute(client, group, motion, settle: float, timeout: float, progress) -> None:
+def whole_periods(seconds: float, held) -> int:
+    """``seconds`` [s] as whole periods of the held run [ns] (at least one)."""
+    return max(1, int(round(seconds * 1e9 / held.period_ns))) * held.period_ns
+
+
+def execute(client, group, motion, settle: float, timeout: float, progress, held=None) -> None:
     """Send one motion's goal, wait for the planner's answer and for the motion's end plus
-    ``settle`` [s] of simulated time; ``demo_stack.RunFailed`` if the planner refuses it. A goal
-    the controller accepted through its action (phase ``accepted``) must then have succeeded:
-    its result is waited for, and any other is RunFailed with the controller's words."""
+    ``settle`` [s] of simulated time (``held``: hold there; see ``play``); ``demo_stack.RunFailed``
+    if the planner refuses it. A goal the controller accepted through its action (phase
+    ``accepted``) must then have succeeded: its result is waited for, and any other is
+    RunFailed with the controller's words."""
     from diagnostic_msgs.msg import DiagnosticStatus
 
     from cea_arm_ros.messages import to_seconds
@@ -105,7 +124,11 @@ def execute(client, group, motion, settle: float, timeout: float, progress) -> N
                    f"planned_trajectory for '{motion.name}'")
         duration = to_seconds(client.trajectories[-1].points[-1].time_from_start)
     progress(f"planned: {status.message} (duration {duration:.4f} s, starting at t = {t_begin:.3f} s)")
-    wait_sim_time(client, group, t_begin + duration + settle, timeout, 15.0, progress)
+    if held is None:
+        wait_sim_time(client, group, t_begin + duration + settle, timeout, 15.0, progress)
+    else:  # taken over in the next period; the next goal goes out settle after the planned end
+        held.hold_at(held.clock_ns() + held.period_ns + whole_periods(duration + settle, held),
+                     f"the end of '{motion.name}'")
     if status_values(status).get("phase") != "accepted":  # sent on joint_trajectory: no result comes
         return
     goal = status_values(status).get("goal")
@@ -114,6 +137,19 @@ def execute(client, group, motion, settle: float, timeout: float, progress) -> N
         return [s for s in client.statuses if status_values(s).get("phase") == "result"
                 and status_values(s).get("goal") == goal]
 
+    if held is not None:
+        import time
+
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                spin_until(client, group, result, RESULT_WAIT, "a result")
+                break
+            except RunFailed:
+                if time.monotonic() > deadline:
+                    raise RunFailed(f"timed out after {timeout:.0f} s waiting for the controller's result of "
+                                    f"'{motion.name}' (goal {goal})") from None
+                held.hold_at(held.clock_ns() + whole_periods(settle, held), f"the result of '{motion.name}'")
     spin_until(client, group, result, timeout, f"the controller's result of '{motion.name}' (goal {goal})")
     outcome = result()[0]
     if status_values(outcome).get("result") != "succeeded":

@@ -69,26 +69,47 @@ def run_paths(bag_dir: Path, prefix: str) -> tuple[Path, Path]:
     return bag, out_dir
 
 
-def write_stack_parameters(path: Path, law: str, payload_mass: float, payload_position) -> Path:
-    """The installed stack parameter file with ``law`` in its /** section and the payload in the
-    simulator's, written to ``path`` (for the launch file's ``params_file``)."""
+#: The recorder's custom data key for the parameter sections of the run's stack (JSON).
+STACK_PARAMETERS_KEY = "stack_parameters"
+RECORDER_NODE = "cea_arm_recorder"
+
+
+def installed_stack_parameters() -> dict:
+    """The installed ``config/stack.yaml`` (package share): its sections, each ``{name: value}``."""
     import yaml
     from ament_index_python.packages import get_package_share_directory
 
     source = Path(get_package_share_directory("cea_arm_bringup")) / "config" / "stack.yaml"
-    doc = yaml.safe_load(source.read_text())
-    for section in ("/**", SIM_NODE):
-        if not isinstance(doc.get(section, {}).get("ros__parameters"), dict):
-            doc.setdefault(section, {})["ros__parameters"] = {}
-    doc["/**"]["ros__parameters"]["law"] = law
-    sim = doc[SIM_NODE]["ros__parameters"]
+    doc = yaml.safe_load(source.read_text()) or {}
+    return {section: dict((body or {}).get("ros__parameters") or {}) for section, body in doc.items()}
+
+
+def write_stack_parameters(path: Path, sections: dict, what: str, custom_data: dict | None = None) -> Path:
+    """Write ``sections`` (``{node name or '/**': {name: value}}``) as a ROS parameter file at
+    ``path`` (for the launch file's ``params_file``), headed by ``what`` (a comment line). The
+    recorder's section gets ``custom_data``: the sections of the other nodes as JSON under
+    STACK_PARAMETERS_KEY (what the run ran with, for ``rerun``), and ``custom_data``'s entries."""
+    import json
+
+    import yaml
+
+    ran_with = {section: values for section, values in sections.items() if section != RECORDER_NODE}
+    entries = {STACK_PARAMETERS_KEY: json.dumps(ran_with, sort_keys=True), **(custom_data or {})}
+    doc = {section: {"ros__parameters": dict(values)} for section, values in sections.items()}
+    doc.setdefault(RECORDER_NODE, {"ros__parameters": {}})["ros__parameters"]["custom_data"] = [
+        f"{key}={value}" for key, value in entries.items()]
+    path.write_text(f"# {what}\n" + yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def demo_sections(law: str, payload_mass: float, payload_position) -> dict:
+    """The installed stack parameters with ``law`` in the /** section and the payload in the simulator's."""
+    sections = installed_stack_parameters()
+    sections.setdefault("/**", {})["law"] = law
+    sim = sections.setdefault(SIM_NODE, {})
     sim["payload_mass"] = float(payload_mass)
     sim["payload_position"] = [float(v) for v in payload_position]
-    # Named by its place in the package's share folder: the install's absolute path says
-    # nothing the run's record needs (and would tie the output folder to this machine).
-    path.write_text("# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload\n"
-                    + yaml.safe_dump(doc, sort_keys=False))
-    return path
+    return sections
 
 
 def launch_arguments(params_file: Path, bag: Path, namespace: str, part: str, mode: str, markers: bool) -> dict:

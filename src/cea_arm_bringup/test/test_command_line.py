@@ -151,6 +151,12 @@ def _bad_command_lines(tmp_path):
          f"bag plot: error: -o {existing}: exists and is not a folder"),
         ("bag missing input", "cea_arm_bag", "bag", ["info", tmp_path / "missing.mcap"], 2, 1,
          f"bag info: error: {tmp_path / 'missing.mcap'}: no such file"),
+        ("rerun unknown option", "cea_arm_bringup", "rerun", [bag, "--bogus"], 2, 2,
+         "error: unrecognized arguments: --bogus"),
+        ("rerun missing input", "cea_arm_bringup", "rerun", [tmp_path / "missing.mcap"], 2, 1,
+         f"rerun: cannot re-run {tmp_path / 'missing.mcap'}: {tmp_path / 'missing.mcap'}: no such file"),
+        ("bag rerun (cea_arm_bringup's) missing input", "cea_arm_bag", "bag", ["rerun", tmp_path / "missing.mcap"],
+         2, 1, f"rerun: cannot re-run {tmp_path / 'missing.mcap'}: {tmp_path / 'missing.mcap'}: no such file"),
     ]
     for package, exe, argv in (("cea_arm_bag", "bag", ["info", bag]), ("cea_arm_model", "urdf", []),
                                ("cea_arm_report", "reproduce", []), ("cea_arm_report", "beyond", [])):

@@ -4,11 +4,19 @@ import pytest
 import yaml
 
 from cea_arm_bringup.demo import build_parser
-from cea_arm_bringup.demo_stack import SIM_NODE, write_stack_parameters
+from cea_arm_bringup.demo_stack import RECORDER_NODE, SIM_NODE, STACK_PARAMETERS_KEY, demo_sections, write_stack_parameters
 from cea_arm_control.controller_node import parameter_spec as controller_spec
 from cea_arm_model import load_params
 from cea_arm_planner.planner_node import parameter_spec as planner_spec
 from cea_arm_sim.sim_node import parameter_spec as sim_spec
+
+
+HEADING = "cea_arm_bringup's config/stack.yaml (package share) with the demo's --law and --payload"
+
+
+def _demo_file(tmp_path, args):
+    return write_stack_parameters(tmp_path / "stack.yaml", demo_sections(args.law, args.payload, args.payload_position),
+                                  HEADING)
 
 
 def test_defaults_are_the_reports_law_and_no_payload():
@@ -31,7 +39,7 @@ def test_bad_options_are_refused(capsys, argv, words):
 def test_the_options_become_a_stack_parameter_file_the_nodes_accept(tmp_path):
     args = build_parser().parse_args(["--law", "computed_torque", "--payload", "2.5",
                                       "--payload-position", "0", "0.1", "0"])
-    path = write_stack_parameters(tmp_path / "stack.yaml", args.law, args.payload, args.payload_position)
+    path = _demo_file(tmp_path, args)
     doc = yaml.safe_load(path.read_text())
     shared, sim = doc["/**"]["ros__parameters"], doc[SIM_NODE]["ros__parameters"]
     assert shared["law"] == "computed_torque"
@@ -41,6 +49,14 @@ def test_the_options_become_a_stack_parameter_file_the_nodes_accept(tmp_path):
     planner_spec().check("law", shared["law"])
     for name, value in sim.items():
         sim_spec(arm).check(name, value)
+    # The recorder writes what the stack ran with into the bag (custom data), for `rerun`.
+    import json
+
+    from cea_arm_bag.recorder import PARAMETERS as recorder_spec, custom_data
+
+    entries = doc[RECORDER_NODE]["ros__parameters"]["custom_data"]
+    recorded = json.loads(custom_data(recorder_spec.check("custom_data", entries))[STACK_PARAMETERS_KEY])
+    assert recorded["/**"] == shared and recorded[SIM_NODE] == sim and RECORDER_NODE not in recorded
 
 
 def test_the_parameter_file_names_its_source_without_the_install_path(tmp_path):
@@ -49,10 +65,9 @@ def test_the_parameter_file_names_its_source_without_the_install_path(tmp_path):
     from ament_index_python.packages import get_package_share_directory
 
     args = build_parser().parse_args([])
-    text = write_stack_parameters(tmp_path / "stack.yaml", args.law, args.payload, args.payload_position).read_text()
+    text = _demo_file(tmp_path, args).read_text()
     assert get_package_share_directory("cea_arm_bringup") not in text
-    assert text.splitlines()[0] == ("# cea_arm_bringup's config/stack.yaml (package share) with the demo's --law "
-                                    "and --payload")
+    assert text.splitlines()[0] == f"# {HEADING}"
 
 
 def test_two_runs_of_one_second_get_a_bag_and_a_folder_each(tmp_path, monkeypatch):

@@ -9,7 +9,8 @@ effort = torque applied over the last period [N m], stamp = simulated time) and
   No command within ``lockstep_timeout`` (wall) -> logged, that period braked (as realtime
   does after ``command_timeout``), advance; the next command in time releases the brakes.
   The state at time 0 goes out once, when its readers and a command writer have matched
-  (see ``_lockstep_watchdog``), so a recording holds each stamp once.
+  (see ``_lockstep_watchdog``), so a recording holds each stamp once. ``pause_at`` holds
+  the run at a simulated time (the answer kept, no timeout) until it is set later.
 * ``realtime``: a loop thread paced by the wall clock applies the newest command
   (zero-order hold); no command for ``command_timeout`` -> brakes until commands resume.
 
@@ -92,6 +93,11 @@ def _check_node_name(value, name: str) -> None:
                          f"got {value!r}")
 
 
+def _pause_ns(pause_at: float):
+    """The ``pause_at`` parameter [s] as a stamp [ns] (None: never pause)."""
+    return None if pause_at < 0.0 else int(round(pause_at * 1e9))
+
+
 def parameter_spec(params: ArmParams) -> ParameterSpec:
     """The simulator's parameters (defaults from the model ``params``)."""
     return ParameterSpec(
@@ -117,6 +123,10 @@ def parameter_spec(params: ArmParams) -> ParameterSpec:
               "writer are refused and counted per writer; a commander that goes away (the brakes engage for its "
               "silence, or it leaves the graph) may be replaced by the next writer whose command is accepted",
               read_only=True, validator=_check_node_name),
+        Param("pause_at", float, -1.0, "lockstep: hold the run at the first state stamped at or after this "
+              "simulated time [s]: the command answering it is kept and applied once pause_at is set later, or "
+              "negative (never pause, the default); what `bag rerun` sends each recorded goal at. Realtime: must "
+              "stay negative"),
         Param("start_subscribers", int, 0, "hold the first state (simulated time 0) until joint_states has at least "
               "this many subscriptions, e.g. controller + recorder, so nothing they must see is published before "
               "they listen; 0 starts at once", read_only=True, validator=non_negative),
@@ -148,6 +158,10 @@ class SimNode(Node):
         self.lockstep_timeout = values["lockstep_timeout"]
         self.command_timeout = values["command_timeout"]
         self.start_subscribers = values["start_subscribers"]
+        if self.mode == "realtime" and values["pause_at"] >= 0.0:
+            raise ValueError(f"pause_at: lockstep only (mode realtime is paced by the wall clock), got {values['pause_at']}")
+        self.pause_at_ns = _pause_ns(values["pause_at"])
+        self.paused = False                   # lockstep: holding at pause_at, the answer kept
         named = values["commander"]
         self.named_commander = (None if not named else named if named.startswith("/")
                                 else (self.get_namespace().rstrip("/") + "/" + named))
@@ -236,7 +250,8 @@ class SimNode(Node):
     # ---- parameters ----------------------------------------------------------------
     def _on_set_parameters(self, values: dict) -> str:
         """Run-time changes (each already checked by the spec): the initial state and torque
-        limits must make a simulation; applied at once (the new initial state at the next reset)."""
+        limits must make a simulation; applied at once (the new initial state at the next reset);
+        a ``pause_at`` past the paused state resumes the run."""
         try:
             probe = ArmSimulation(self.params, self.sim.physics_step, 1e9 / self.sim.period_ns,
                                   values.get("initial_positions", self.sim.q_init),
@@ -244,12 +259,24 @@ class SimNode(Node):
                                   values.get("torque_limits", self.sim.torque_limit))
         except ValueError as err:
             return str(err)
+        if "pause_at" in values and self.mode == "realtime" and values["pause_at"] >= 0.0:
+            return f"pause_at: lockstep only (mode realtime is paced by the wall clock), got {values['pause_at']}"
         with self.lock:
             self.sim.set_torque_limit(probe.torque_limit)
             self.sim.set_initial_state(probe.q_init, probe.qdot_init)
             self.lockstep_timeout = values.get("lockstep_timeout", self.lockstep_timeout)
             self.command_timeout = values.get("command_timeout", self.command_timeout)
+            if "pause_at" in values:
+                self.pause_at_ns = _pause_ns(values["pause_at"])
+                if self.paused and not self._pause_due():
+                    self.paused = False
+                    self.get_logger().info(f"lockstep: resumed at t = {self.sim.time_ns * 1e-9:.3f} s")
+                    self._step_and_publish()
         return ""
+
+    def _pause_due(self) -> bool:
+        """Lockstep: the state waiting (answered) is at or past ``pause_at``."""
+        return self.pause_at_ns is not None and self.sim.time_ns >= self.pause_at_ns
 
     # ---- commands ------------------------------------------------------------------
     def _on_command(self, data: bytes, writer: bytes) -> None:
@@ -309,6 +336,11 @@ class SimNode(Node):
         if self.braked:
             self.braked = False
             self.get_logger().info("lockstep: effort_commands answer again: brakes released")
+        if self._pause_due():
+            self.paused = True
+            self.get_logger().info(f"lockstep: paused at t = {self.sim.time_ns * 1e-9:.3f} s (pause_at); "
+                                   "set pause_at later, or negative, to run on")
+            return
         self._step_and_publish()
 
     # ---- the commander -----------------------------------------------------------
@@ -496,6 +528,8 @@ class SimNode(Node):
                 self.sent_to = max(self.sent_to, readers)
                 self.startup_resends += 1
                 self._publish()
+            return
+        if self.paused:
             return
         if now - self.published_wall > self.lockstep_timeout:
             self.lockstep_timeouts += 1

@@ -556,3 +556,39 @@ def test_run_parameters_say_what_the_run_is_simulated_with(processes, ros_node):
     assert (r["mode"], r["payload_mass"], r["payload_position"]) == ("lockstep", 2.5, [0.0, 0.0, 0.1])
     assert (r["physics_step"], r["publish_rate"]) == (0.0005, 1000.0)
     assert r["torque_limits"] == load_params().torque_limit.tolist() and len(r["initial_positions"]) == 6
+
+
+def test_pause_at_holds_the_run_until_it_is_set_later_and_realtime_refuses_it(processes, ros_node):
+    """Lockstep with pause_at: the run holds at the first state at or after it (its answer kept, no
+    lockstep timeout however long), a later pause_at runs it on to there, a negative one runs on;
+    the held periods change nothing (the states equal a run never paused). Realtime refuses it."""
+    from rclpy.parameter_client import AsyncParameterClient
+
+    offset = np.array([5.0, -5.0, 3.0, 1.0, -1.0, 0.5])
+    ctl = Controller(ros_node, gravity_answer(offset))
+    sim = start_sim(processes, "mode:=lockstep", "pause_at:=0.1", "lockstep_timeout:=0.1")
+    client = AsyncParameterClient(ros_node.node, "cea_arm_sim")
+    ctl.wait_until(100 * MS)
+    ros_node.spin(0.5)                       # five lockstep timeouts' worth of wall time held
+    assert ctl.latest() == 100 * MS, f"ran past the pause to {ctl.latest()} ns"
+    assert ros_node.spin_until(client.services_are_ready, 60.0)
+    assert ros_node.set_parameter(client, "pause_at", 0.25).successful
+    ctl.wait_until(250 * MS)
+    ros_node.spin(0.3)
+    assert ctl.latest() == 250 * MS
+    assert ros_node.set_parameter(client, "pause_at", -1.0).successful
+    ctl.wait_until(400 * MS)
+    paused = ctl.positions(400 * MS)
+    log = diagnostics(sim, processes)
+    assert "lockstep timeouts 0" in log and "paused at t = 0.100 s" in sim.log_text() \
+        and "resumed at t = 0.250 s" in sim.log_text(), sim.log_text()[-3000:]
+
+    straight = Controller(ros_node, gravity_answer(offset))
+    start_sim(processes, "mode:=lockstep")
+    straight.wait_until(400 * MS)
+    assert np.abs(paused[-1] - Q_DI).max() > 1e-4          # the arm moved
+    np.testing.assert_array_equal(paused, straight.positions(400 * MS))
+
+    rt = start_sim(processes, "mode:=realtime", "pause_at:=1.0")
+    assert rt.popen.wait(timeout=60) == 1
+    assert "pause_at: lockstep only" in rt.log_text(), rt.log_text()
