@@ -161,6 +161,9 @@ def cmd_compare(args) -> int:
 def cmd_resimulate(args) -> int:
     from .resimulate import resimulate
 
+    if args.closed_loop:
+        return forward_rerun([args.bag, "--expect-identical", "--namespace", args.namespace])
+
     result = resimulate(args.bag, args.namespace)
     r = result.record
     print(f"{args.bag}: simulated in {r['mode']} with physics_step {r['physics_step']:g} s, publish_rate "
@@ -250,6 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("resimulate", help="the recorded applied torques through the simulator core again, with the "
                        "run's recorded parameters: exit 0 only if every state comes out bit for bit the same")
     p.add_argument("bag")
+    p.add_argument("--closed-loop", action="store_true",
+                   help="the run's goals through a new planner, controller and simulator instead (`bag rerun` with "
+                        "no change; its bag is written beside BAG): exit 0 only if the run comes out the same")
     p.add_argument("--namespace", default="/", help="the arm's namespace in the bag (default /)")
     p.set_defaults(func=cmd_resimulate)
     sub.add_parser("rerun", add_help=False,

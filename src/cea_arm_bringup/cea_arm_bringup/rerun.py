@@ -23,8 +23,11 @@ controller and planner), checked against that node's declared rules before anyth
 **The new bag** (``<bag-dir>/rerun_<source>_<time>.mcap``, with its folder of logs and the
 parameter file) records what it is in its custom data (``bag info``): ``rerun_of`` (the
 source's file name), ``rerun_of_sha256``, ``rerun_changes`` (the ``-p`` given) and
-``stack_parameters``. Exit status 0 when every goal was sent at its time and each plan was made
-from the state it was sent at; 1 when one was not (the rerun is then not a replay: said which);
+``stack_parameters``. At the end it prints how the rerun differs from the run (``bag compare``
+within 0: identical, or the largest difference per quantity and joint and where it began). Exit
+status 0 when every goal was sent at its time and each plan was made from the state it was sent
+at; 1 when one was not (the rerun is then not a replay: said which) or, with
+``--expect-identical`` (``bag resimulate --closed-loop``), when the rerun differs from the run;
 2 for a bag it cannot rerun, a bad parameter or a failed run; 130 on Ctrl-C.
 """
 
@@ -237,6 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--bag-dir", type=Path, default=None,
                         help="folder for the new bag and its output folder (default: the source bag's folder)")
     parser.add_argument("--namespace", default="/", help="the run's namespace in the bag (default /)")
+    parser.add_argument("--expect-identical", action="store_true",
+                        help="exit 1 unless the rerun equals the run within 0 (`bag resimulate --closed-loop`)")
     parser.add_argument("--timeout", type=float, default=120.0,
                         help="wall time [s] allowed for start-up and for each goal (default 120)")
     return parser
@@ -362,9 +367,25 @@ def run(args) -> int:
     problems = check_replay(bag, source, namespace)
     for line in problems:
         print(f"rerun: not a replay: {line}", file=sys.stderr, flush=True)
-    print(f"rerun {'done' if not problems else 'NOT A REPLAY'}: {bag} (compare: ros2 run cea_arm_bag bag compare "
-          f"{args.bag} {bag})", flush=True)
-    return EXIT_NOT_REPLAYED if problems else EXIT_DONE
+    same = _report_against_the_run(args.bag, bag, namespace)
+    print(f"rerun {'done' if not problems else 'NOT A REPLAY'}: {bag} (overlay plots: ros2 run cea_arm_bag bag "
+          f"compare {args.bag} {bag})", flush=True)
+    if problems or (args.expect_identical and not same):
+        return EXIT_NOT_REPLAYED
+    return EXIT_DONE
+
+
+def _report_against_the_run(run: Path, rerun_bag: Path, namespace: str) -> bool:
+    """Print how the rerun differs from the run, per quantity and joint (``bag compare``, within 0);
+    True when they are the same run."""
+    from cea_arm_bag.compare import compare_bags, report_lines
+    from cea_arm_model import load_params
+
+    params = load_params()
+    comparison = compare_bags(run, rerun_bag, params.joint_names, params.torque_limit,
+                              {"position": 0.0, "error": 0.0, "torque": 0.0}, namespace)
+    print("\n".join(report_lines(comparison, params.joint_names, "run", "rerun")), flush=True)
+    return comparison.agrees
 
 
 def main(argv=None) -> int:

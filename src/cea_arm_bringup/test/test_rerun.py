@@ -49,20 +49,26 @@ def _agree(a, b, **tolerance):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_a_rerun_with_the_runs_parameters_is_the_same_run_bit_for_bit(processes, tmp_path):
+    """Through ``bag resimulate --closed-loop`` (a rerun without changes, expected identical),
+    on a copy of the sample: the new bag goes beside it."""
     import hashlib
+    import shutil
 
-    code, log, bag = _rerun(processes, tmp_path)
-    assert code == 0 and bag is not None, log[-4000:]
-    comparison = _agree(SAMPLE, bag)
+    copy = tmp_path / SAMPLE.name
+    shutil.copyfile(SAMPLE, copy)
+    proc = processes.start("cea_arm_bag", "bag", ["resimulate", "--closed-loop", str(copy)])
+    code, log = proc.popen.wait(timeout=240), proc.log_text()
+    made = sorted(tmp_path.glob("rerun_*.mcap"))
+    assert code == 0 and len(made) == 1 and "AGREE" in log, log[-4000:]
+    comparison = _agree(SAMPLE, made[0])
     assert comparison.agrees, "\n".join(report_lines(comparison, ARM.joint_names))
-    with BagReader(bag) as new, BagReader(SAMPLE) as old:
+    with BagReader(made[0]) as new, BagReader(SAMPLE) as old:
         custom, sample_custom = new.custom_data, old.custom_data
         assert set(new.topics) >= {"/joint_states", "/tracking_error", "/effort_commands", "/planned_trajectory",
                                    "/planner_status", "/joint_goal", "/cartesian_goal", "/cea_arm_sim/run_parameters"}
     assert custom["rerun_of"] == SAMPLE.name and custom["rerun_changes"] == ""
     assert custom["rerun_of_sha256"] == hashlib.sha256(SAMPLE.read_bytes()).hexdigest()
-    ran_with = json.loads(custom["stack_parameters"])
-    assert ran_with["/**"] == json.loads(sample_custom["stack_parameters"])["/**"]
+    assert json.loads(custom["stack_parameters"])["/**"] == json.loads(sample_custom["stack_parameters"])["/**"]
     assert "planned from the state at" in log and "rerun done" in log
 
 
@@ -109,7 +115,7 @@ def test_a_rerun_with_a_3_kg_payload_rests_and_tracks_as_the_payload_model_predi
     print(f"3 kg: first motion max |error| rerun {np.abs(real).max(axis=0).round(5)}, payload sweep (beyond, "
           f"from q_di) {sweep.round(5)}; rerun against the model's closed loop {worst:.2e} rad")
     assert worst < ERROR_TOLERANCE, f"the rerun's tracking error differs from the model's by {worst} rad"
-    assert not _agree(SAMPLE, bag).agrees
+    assert not _agree(SAMPLE, bag).agrees and "DIFFER" in log
 
 
 def _with_record(tmp_path, name, **changes):
