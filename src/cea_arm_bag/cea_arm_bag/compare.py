@@ -4,9 +4,9 @@ The runs are aligned on the stamps both have (``header.stamp``, simulated time: 
 a run has one, 1 ms apart), or (``align="motions"``) motion by motion: run B's stamps are
 shifted, from each of its motions' start to the next, by the whole periods that put that
 motion's start on run A's (the two runs must have as many motions; the hold before the first
-goes with the first). That compares two runs whose goals came at different times (the demo
-sends each goal once the previous motion has settled, by the wall clock); a re-run that
-replays the goals at their recorded times aligns on the stamps. Compared per joint: the positions and the applied
+goes with the first). That compares two runs whose goals came at different times (two demo
+runs with different laws: each goal goes out a settling time after the previous plan's end);
+a rerun, which replays the goals at their recorded times, aligns on the stamps. Compared per joint: the positions and the applied
 torques (``joint_states``), the tracking error (``tracking_error``) and the commands
 (``effort_commands``); each with its largest absolute difference and the first stamp where it
 exceeds its tolerance. Each run also gets its own facts: the commands at a joint's torque limit

@@ -392,7 +392,10 @@ def main(argv=None) -> int:
     from cea_arm_ros import node_main
 
     argv = sys.argv if argv is None else argv
-    args = build_parser().parse_args(node_main.without_ros_args(argv, "rerun")[1:])
+    # Not rcl's argument filter: it takes NAME:=VALUE for a (deprecated) remap rule whenever
+    # VALUE is a name, e.g. the -p law:=computed_torque this program is for. It takes no ROS
+    # arguments (--namespace names the run's namespace): argparse refuses --ros-args.
+    args = build_parser().parse_args(argv[1:])
     node_main.install_signal_handlers()
     try:
         code = run(args)

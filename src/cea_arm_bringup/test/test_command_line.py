@@ -6,10 +6,14 @@ not take is one line and exit status 2."""
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import pytest
 
 from cea_arm_ros.processes import resolve_executable, ros_environment
+
+#: The recorded sample run (a bag rerun can take).
+SAMPLE = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
 
 #: (package, executable, a bad start-up parameter, the words of its refusal, positional arguments)
 NODES = [
@@ -155,6 +159,8 @@ def _bad_command_lines(tmp_path):
          "error: unrecognized arguments: --bogus"),
         ("rerun missing input", "cea_arm_bringup", "rerun", [tmp_path / "missing.mcap"], 2, 1,
          f"rerun: cannot re-run {tmp_path / 'missing.mcap'}: {tmp_path / 'missing.mcap'}: no such file"),
+        ("rerun a value the controller refuses", "cea_arm_bringup", "rerun", [SAMPLE, "-p", "law:=pid"], 2, 1,
+         "-p law: cea_arm_controller refuses it"),
         ("bag rerun (cea_arm_bringup's) missing input", "cea_arm_bag", "bag", ["rerun", tmp_path / "missing.mcap"],
          2, 1, f"rerun: cannot re-run {tmp_path / 'missing.mcap'}: {tmp_path / 'missing.mcap'}: no such file"),
     ]
