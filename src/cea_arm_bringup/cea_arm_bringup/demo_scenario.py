@@ -103,6 +103,7 @@ def execute(client, group, motion, settle: float, timeout: float, progress, held
 
     from .demo_client import status_duration
     from .demo_stack import RunFailed, spin_until
+    from .held_run import POLL
 
     n_status, n_traj = len(client.statuses), len(client.trajectories)
     if isinstance(motion, JointMove):
@@ -113,7 +114,8 @@ def execute(client, group, motion, settle: float, timeout: float, progress, held
     def answers():  # a goal's answer (accepted, sent or refused), not an earlier goal's result
         return [s for s in client.statuses[n_status:] if status_values(s).get("phase") != "result"]
 
-    spin_until(client, group, answers, timeout, f"planner_status after the goal '{motion.name}'")
+    spin_until(client, group, answers, timeout, f"planner_status after the goal '{motion.name}'",
+               POLL if held is not None else 0.02)
     status = answers()[0]
     t_begin = client.sim_time
     if status.level != DiagnosticStatus.OK:
@@ -143,7 +145,7 @@ def execute(client, group, motion, settle: float, timeout: float, progress, held
         deadline = time.monotonic() + timeout
         while True:
             try:
-                spin_until(client, group, result, RESULT_WAIT, "a result")
+                spin_until(client, group, result, RESULT_WAIT, "a result", POLL)
                 break
             except RunFailed:
                 if time.monotonic() > deadline:

@@ -198,13 +198,14 @@ def poll(client, period: float = 0.02, burst: int = 50) -> None:
             break
 
 
-def spin_until(client, group, predicate, timeout: float, what: str) -> None:
-    """Poll ``client`` until ``predicate()``; RunFailed after ``timeout`` [s] or when a process exits."""
+def spin_until(client, group, predicate, timeout: float, what: str, period: float = 0.02) -> None:
+    """Poll ``client`` every ``period`` [s] until ``predicate()``; RunFailed after ``timeout`` [s] or
+    when a process exits."""
     deadline = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > deadline:
             raise RunFailed(f"timed out after {timeout:.0f} s waiting for {what}")
-        poll(client)
+        poll(client, period)
         check_alive(group)
 
 

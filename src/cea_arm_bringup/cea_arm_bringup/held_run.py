@@ -12,6 +12,10 @@ from __future__ import annotations
 
 import time
 
+#: Wall time [s] between two looks while a held run is awaited (at a hold the loop is idle, so
+#: looking often costs it nothing; the stack's own 20 ms polls would add that much per goal).
+POLL = 0.002
+
 
 def first_pause(node, period_ns: int):
     """The launch-file ``node`` with ``pause_at`` at the first period (``period_ns`` [ns]) added."""
@@ -84,7 +88,7 @@ class HeldRun:
         from .demo_stack import spin_until
 
         spin_until(self.client, self.group, lambda: self.clock_ns() == t_ns and self._answered(t_ns), self.timeout,
-                   f"the simulator to hold at {t_ns * 1e-9:.3f} s ({what})")
+                   f"the simulator to hold at {t_ns * 1e-9:.3f} s ({what})", POLL)
 
     def hold_at(self, t_ns: int, what: str) -> None:
         """Run on to ``t_ns`` [ns] (later than now) and wait there (``wait_held``)."""

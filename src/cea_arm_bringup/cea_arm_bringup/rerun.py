@@ -261,6 +261,7 @@ def play(client, held, group, source: _Source, timeout: float, progress) -> None
     simulator held at its first period); run to the source's end, and on while results of
     accepted goals are missing (up to RESULT_GRACE)."""
     from .demo_stack import spin_until
+    from .held_run import POLL
 
     publishers = {"joint_goal": client.joint_goal_pub, "cartesian_goal": client.cartesian_goal_pub}
     held.wait_matched()
@@ -272,7 +273,7 @@ def play(client, held, group, source: _Source, timeout: float, progress) -> None
         publishers[goal.topic].publish(goal.data)
         spin_until(client, group, lambda n=str(number): any(_status_values(s).get("goal") == n
                                                              for s in client.statuses),
-                   timeout, f"the planner's answer to goal {number}")
+                   timeout, f"the planner's answer to goal {number}", POLL)
         answer = next(s for s in reversed(client.statuses) if _status_values(s).get("goal") == str(number))
         progress(f"goal {number} ({goal.topic}) sent at {goal.send_ns * 1e-9:.3f} s ({goal.source} that time in "
                  f"the run): {answer.message[:100]}")
