@@ -5,7 +5,9 @@ It is served on the controller's trajectory intake node (its own DDS participant
 executor thread of its own at low priority, never by the 1 kHz loop's executor: a goal is
 taken without rclpy's per-point conversion (``cea_arm_ros.trajectory_goal``), read and
 checked as a ``joint_trajectory`` message is (``ControllerNode._read_trajectory``), then
-queued exactly as one (``ControllerNode._queue``). The loop only compares the error it
+queued exactly as one (``ControllerNode._queue``), before the client is told it was accepted:
+a client that lets the loop run on only after that answer (a held run, ``bag rerun``) finds
+it taken over at the next state. The loop only compares the error it
 computes with the goal's tolerances (``ActiveGoal.check``) and records the outcome; this
 thread sends feedback and results at ``action_monitor_rate``. Codes and the choices where
 JTC has none are in the controller's README ("The follow_joint_trajectory action").
@@ -210,6 +212,7 @@ class TrajectoryAction:
         self.server = TrajectoryGoalServer(
             side_node, FollowJointTrajectory, self.name, max_points=controller.max_trajectory_points,
             goal_callback=self._on_goal, cancel_callback=self._on_cancel, execute_callback=self._execute,
+            queue_callback=self._queue_accepted,
             goal_service_qos_profile=qos.ACTION_REQUESTS, result_service_qos_profile=qos.ACTION_REQUESTS,
             cancel_service_qos_profile=qos.ACTION_REQUESTS)
         side_node.create_timer(1.0 / values["action_monitor_rate"], self._monitor,
@@ -299,26 +302,33 @@ class TrajectoryAction:
             self.controller._cancel(goal)
         return CancelResponse.ACCEPT
 
-    async def _execute(self, goal_handle):
+    def _queue_accepted(self, goal_handle) -> None:
+        """An accepted goal (the action thread, before its client is told): queued for the loop
+        (``ControllerNode._queue``) unless its check refused it (``_execute`` aborts it)."""
         taken = goal_handle.request
         checked = taken.checked
         self._count += 1
         name = f"{self._count} ({bytes(goal_handle.goal_id.uuid).hex()[:8]})"
         if isinstance(checked, Refusal):
+            taken.queued = (name, None)
+            return
+        traj, start_ns = checked.pending.trajectory, checked.pending.start_ns
+        goal = ActiveGoal(goal_handle, name, checked.tolerances)
+        self._live[bytes(goal_handle.goal_id.uuid)] = goal
+        taken.queued = (name, goal)
+        self.controller._queue(checked.pending._replace(goal=goal), f"goal {name}")
+        when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
+        self.logger.info(f"accepted goal {name}: {len(traj.times)} points over {traj.duration:.4f} s, "
+                         f"starting {when} (read and checked in {taken.check_ms:.1f} ms off the control thread)")
+
+    async def _execute(self, goal_handle):
+        taken = goal_handle.request
+        checked, (name, goal) = taken.checked, taken.queued
+        if isinstance(checked, Refusal):
             self.logger.error(f"refused goal {name}: {CODE_NAMES[checked.code]}: {checked.text}")
             goal_handle.abort()
             return Result(error_code=checked.code, error_string=checked.text)
-        traj, start_ns = checked.pending.trajectory, checked.pending.start_ns
-        goal = ActiveGoal(goal_handle, name, checked.tolerances)
         key = bytes(goal_handle.goal_id.uuid)
-        self._live[key] = goal
-        if goal_handle.is_cancel_requested:
-            goal.finish(CANCELED, Result.SUCCESSFUL, "canceled before it was queued")
-        else:
-            self.controller._queue(checked.pending._replace(goal=goal), f"goal {name}")
-            when = "on the next state" if start_ns == 0 else f"at t = {start_ns * 1e-9:.6f} s"
-            self.logger.info(f"accepted goal {name}: {len(traj.times)} points over {traj.duration:.4f} s, "
-                             f"starting {when} (read and checked in {taken.check_ms:.1f} ms off the control thread)")
         try:
             await goal.done
         finally:

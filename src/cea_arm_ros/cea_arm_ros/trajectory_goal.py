@@ -49,13 +49,15 @@ class LayoutError(RuntimeError):
 class TakenGoal:
     """One goal request: ``goal`` (the Goal message, ``trajectory.points`` empty), ``goal_id``
     (its UUID message), ``n_points`` (the trajectory's), ``trajectory_cdr`` (its CDR bytes as a
-    uint8 array, None when ``n_points`` exceeded the limit); ``checked``: the goal callback's."""
+    uint8 array, None when ``n_points`` exceeded the limit); ``checked``: the goal callback's,
+    ``queued``: the queue callback's."""
 
     goal: object
     goal_id: object
     n_points: int
     trajectory_cdr: np.ndarray | None
     checked: object = None
+    queued: object = None
 
 
 def _capsule_pointer(capsule) -> int:
@@ -231,11 +233,15 @@ class TrajectoryGoalServer(ActionServer):
     """rclpy's ``ActionServer`` for FollowJointTrajectory with goal requests taken by a
     ``GoalTaker`` (see the module docstring). ``goal_callback(TakenGoal) -> GoalResponse``;
     ``max_points``: a goal with more points is not serialized (``trajectory_cdr`` None);
-    the goal handle's ``request`` is the ``TakenGoal``. Everything else as ``ActionServer``."""
+    ``queue_callback(goal_handle)``: called once a goal is accepted and before its client is
+    told so (rclpy calls its accepted callback after), so that a client that lets the loop run
+    on only after the answer finds the goal queued; the goal handle's ``request`` is the
+    ``TakenGoal``. Everything else as ``ActionServer``."""
 
-    def __init__(self, node, action_type, action_name: str, *, max_points: int, **kwargs):
+    def __init__(self, node, action_type, action_name: str, *, max_points: int, queue_callback=None, **kwargs):
         self._taker = GoalTaker(action_type)
         self.max_points = max_points
+        self._queue_callback = queue_callback
         super().__init__(node, action_type, action_name, **kwargs)
 
     def take_data(self):
@@ -276,6 +282,8 @@ class TrajectoryGoalServer(ActionServer):
                 self._goal_handles[key] = goal_handle
                 self._result_futures[key] = Future()
                 self.add_future(self._result_futures[key])
+                if self._queue_callback is not None:
+                    self._queue_callback(goal_handle)
         response_msg = self._action_type.Impl.SendGoalService.Response(accepted=accepted, stamp=goal_info.stamp)
         with self._lock, self._handle:
             sent = self._taker.respond(self._handle.pointer, request_header, response_msg)
