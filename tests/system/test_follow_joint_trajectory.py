@@ -263,6 +263,7 @@ def test_a_client_that_dies_mid_goal(arm, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.timeout(240)
+@pytest.mark.serial  # the goals must come faster than each ends: wall-clock timing
 def test_100_goals_a_second_keep_the_loop_answering(arm):
     """100 goals in one second (10 ms apart), each preempting the one before: every goal gets
     its result (all but the last aborted as preempted, the last succeeded), and the largest gap

@@ -42,6 +42,7 @@ def cpu_load():
 
 
 @pytest.mark.slow
+@pytest.mark.serial  # it loads every core on purpose
 @pytest.mark.timeout(420)
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_no_recorded_message_lost_under_cpu_load(processes, ros_node, tmp_path, sysh, cpu_load, mode):

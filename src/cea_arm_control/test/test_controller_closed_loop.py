@@ -47,7 +47,14 @@ def _run_quintic(processes, probe, gains_file, label, settle=0.3):
     sent_after = probe.latest_stamp()
     probe.send(probe.trajectory(NAMES, t, q, qd, qdd))
     assert probe.log_has(ctl, "accepted trajectory: 51 points over 0.5000 s, quintic", timeout=10)
-    end = sent_after + int((SC.t_f + settle + 0.1) * NS)
+    # The motion starts when the controller takes the trajectory, which may be well after the
+    # newest stamp the probe had when sending it (its readers lag a loaded machine's lockstep):
+    # at the first error that is not zero (the arm rests exactly at q_di before).
+    def started():
+        return next((s for s in sorted(probe.errors) if s > sent_after and np.any(probe.errors[s][0])), None)
+
+    assert probe.tn.spin_until(lambda: started() is not None, 60.0), "the motion did not start"
+    end = started() + int((SC.t_f + settle) * NS)
     assert probe.wait_for_sim_time(end, timeout=90.0), "simulated time did not advance far enough"
     probe.tn.spin(0.2)
     stamps = sorted(s for s in probe.errors if s > sent_after)
