@@ -64,23 +64,31 @@ def read_run_parameters(bag: BagReader, namespace: str = "/") -> dict:
     raise BagError(f"{topic}: no message")
 
 
+def read_this_arms_run_parameters(bag: BagReader, params, namespace: str = "/") -> dict:
+    """``read_run_parameters``, checked to be of this install's arm ``params``: BagError when the
+    run was simulated with another model file (its SHA-256) or another robot's joints."""
+    from cea_arm_model.params import params_digest
+
+    record = read_run_parameters(bag, namespace)
+    if record["model_sha256"] != params_digest():
+        raise BagError(f"simulated with another model file (sha256 {record['model_sha256'][:12]}...) than this "
+                       f"install's cea_arm.toml ({params_digest()[:12]}...)")
+    if record["joint_names"] != list(params.joint_names):
+        raise BagError(f"another robot's joints: the run's {record['joint_names']}, this arm's "
+                       f"{list(params.joint_names)}")
+    return record
+
+
 def resimulate(path, namespace: str = "/") -> Resimulation:
     """Re-simulate the run of the bag at ``path`` (see the module docstring). BagError naming
     what is wrong: no run parameters, another model file or robot, no joint_states, a gap."""
     from cea_arm_model import load_params
-    from cea_arm_model.params import params_digest
     from cea_arm_model.payload import with_payload
     from cea_arm_model.simulation import ArmSimulation
 
     params = load_params()
     with BagReader(path) as bag:
-        record = read_run_parameters(bag, namespace)
-        if record["model_sha256"] != params_digest():
-            raise BagError(f"simulated with another model file (sha256 {record['model_sha256'][:12]}...) than this "
-                           f"install's cea_arm.toml ({params_digest()[:12]}...)")
-        if record["joint_names"] != list(params.joint_names):
-            raise BagError(f"another robot's joints: the run's {record['joint_names']}, this arm's "
-                           f"{list(params.joint_names)}")
+        record = read_this_arms_run_parameters(bag, params, namespace)
         streams = load_run(bag, params.joint_names, namespace)
     states = streams.get("joint_states")
     if states is None or len(states.t) < 2:

@@ -196,21 +196,14 @@ def read_source(path: Path, namespace: str) -> _Source:
     """The bag's run parameters, parameter sections, goal schedule and last state; RerunError
     (or BagError) naming what is missing or wrong."""
     from cea_arm_bag.reader import BagReader
-    from cea_arm_bag.resimulate import read_run_parameters
+    from cea_arm_bag.resimulate import read_this_arms_run_parameters
     from cea_arm_model import load_params
-    from cea_arm_model.params import params_digest
 
     from .demo_stack import STACK_PARAMETERS_KEY, installed_stack_parameters
 
     params = load_params()
     with BagReader(path) as bag:
-        record = read_run_parameters(bag, namespace)
-        if record["model_sha256"] != params_digest():
-            raise RerunError(f"simulated with another model file (sha256 {record['model_sha256'][:12]}...) than "
-                             f"this install's cea_arm.toml ({params_digest()[:12]}...)")
-        if record["joint_names"] != list(params.joint_names):
-            raise RerunError(f"another robot's joints: the run's {record['joint_names']}, this arm's "
-                             f"{list(params.joint_names)}")
+        record = read_this_arms_run_parameters(bag, params, namespace)
         period_ns = int(round(1e9 / record["publish_rate"]))
         goals = goal_schedule(bag, params.joint_names, period_ns, namespace)
         stack = bag.custom_data.get(STACK_PARAMETERS_KEY)
