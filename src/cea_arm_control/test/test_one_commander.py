@@ -57,8 +57,8 @@ published = 0
 
 def publish():
     global published
+    published += 1  # first: the SIGINT that ends it may come right after a publish
     pub.publish(msg)
-    published += 1
 
 
 node.create_timer(0.004, publish)
