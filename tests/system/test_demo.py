@@ -123,6 +123,19 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     q_ref, _, _ = quintic(rep.q_di, rep.q_df, rep.t_f, t[inside] - t1[k0])
     assert np.all(np.abs(q[inside] - q_ref).max(axis=0) < 0.05)
 
+    # Held at each goal (lockstep on one host): motion 1 is taken over one period after the
+    # hold of --settle (0.5 s) at q_di, and the run is the recorded sample's (the same demo)
+    # again, bit for bit (re-record bags/sample_demo.mcap when a change is meant to change the
+    # run: bags/README.md).
+    assert t1[k0] == pytest.approx(0.5 + 1e-3, abs=1e-9), f"motion 1 started at {t1[k0]} s"
+    if law == "pd_gravity":
+        from cea_arm_bag.compare import compare_bags, report_lines
+
+        sample = Path(__file__).resolve().parents[2] / "bags" / "sample_demo.mcap"
+        same = compare_bags(sample, bags[0], params.joint_names, params.torque_limit,
+                            {"position": 0.0, "error": 0.0, "torque": 0.0})
+        assert same.agrees, "\n".join(report_lines(same, params.joint_names, "sample", "this run"))
+
     # Each joint move ends at its goal before the next motion starts.
     for k, goal in ((0, rep.q_df), (1, rep.q_i)):
         at = np.searchsorted(t, t_recv[k + 1]) - 1
