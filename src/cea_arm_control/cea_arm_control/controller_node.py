@@ -62,7 +62,6 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
-from control_msgs.msg import JointTrajectoryControllerState
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -83,6 +82,7 @@ from cea_arm_ros.diagnostics import ERROR, WARN, Diagnostics, Threshold, thresho
 from cea_arm_ros.parameters import Param, ParameterSpec, one_of
 from cea_arm_model.control_law import check_limits, make_law
 
+from .controller_state import ControllerStatePublisher
 from .trajectory_action import ABORTED, CANCELED, Result, TrajectoryAction, action_parameters
 from .trajectory_sampler import (
     DesiredState,
@@ -229,12 +229,8 @@ class ControllerNode(Node):
         # Both keep RECORDED_HISTORY samples for reliable repair of a lagging recorder (cea_arm_ros.qos).
         self.command_pub = self.create_publisher(JointState, "effort_commands", qos.EFFORT_COMMANDS_WRITER)
         self.error_pub = self.create_publisher(JointState, "tracking_error", qos.TRACKING_ERROR_WRITER)
-        self.controller_state_pub = None
-        if self._state_step_ns:
-            self._controller_state = JointTrajectoryControllerState(joint_names=list(self.joint_names),
-                                                                    speed_scaling_factor=1.0)
-            self.controller_state_pub = self.create_publisher(
-                JointTrajectoryControllerState, "~/controller_state", qos.CONTROLLER_STATE)
+        # Built and published by a thread of its own (controller_state), off the control thread.
+        self.controller_state = ControllerStatePublisher(self, self.joint_names) if self._state_step_ns else None
         # Depth 1: a controller that fell behind answers the newest state, not a backlog
         # (lockstep has one state in flight anyway).
         self._state_sub = self.create_subscription(JointState, "joint_states", self._on_state, qos.JOINT_STATES_NEWEST)
@@ -518,9 +514,9 @@ class ControllerNode(Node):
         cpu_computed = time.thread_time_ns()
         self.command_pub.publish(cmd)
         self.error_pub.publish(err)
-        if self.controller_state_pub is not None:
-            self._publish_controller_state(msg.header.stamp, t_ns, state, out, coeffs, t_segment)
         t_published = time.perf_counter_ns()
+        if self.controller_state is not None:
+            self._controller_state_due(t_ns, state, out, coeffs, t_segment)
         goal = self._goal
         if goal is not None:  # after publishing: a cheap check, the action thread reports
             if goal.outcome is not None:  # decided elsewhere (a cancel)
@@ -547,26 +543,16 @@ class ControllerNode(Node):
                 f"torque saturated on {joints} (counts so far {self.saturation_counts.tolist()})",
                 throttle_duration_sec=1.0)
 
-    def _publish_controller_state(self, stamp, t_ns: int, state: np.ndarray, out: np.ndarray,
-                                  coeffs: np.ndarray, t_segment: float) -> None:
-        """~/controller_state at ``controller_state_rate`` of simulated time, as ros2_control's JTC
-        has it: reference = the desired state (q_d, qdot_d, qddot_d), feedback = the measured one
-        (q, qdot), error = reference - feedback, output = the commanded effort (after saturation).
-        ``coeffs``, ``t_segment``: the segment this update's law evaluated (its qddot_d)."""
+    def _controller_state_due(self, t_ns: int, state: np.ndarray, out: np.ndarray, coeffs: np.ndarray,
+                              t_segment: float) -> None:
+        """~/controller_state at ``controller_state_rate`` of simulated time: this update's numbers
+        to its publisher (``controller_state.ControllerStatePublisher``) at the first update at or
+        after each step. ``coeffs``, ``t_segment``: the segment this update's law evaluated."""
         if self._next_controller_state_ns is not None and t_ns < self._next_controller_state_ns:
             return
         step = self._state_step_ns
         self._next_controller_state_ns = (t_ns // step + 1) * step
-        desired = DesiredState(*evaluate_polynomial(coeffs, t_segment))
-        msg = self._controller_state
-        msg.header.stamp = stamp
-        msg.reference.positions = (state[0] + out[1]).tolist()
-        msg.reference.velocities = (state[1] + out[2]).tolist()
-        msg.reference.accelerations = np.asarray(desired.qddot, dtype=float).tolist()
-        msg.feedback.positions, msg.feedback.velocities = state[0].tolist(), state[1].tolist()
-        msg.error.positions, msg.error.velocities = out[1].tolist(), out[2].tolist()
-        msg.output.effort = out[0].tolist()
-        self.controller_state_pub.publish(msg)
+        self.controller_state.put(t_ns, state, out, coeffs, t_segment)
 
     # --- one commander per arm ------------------------------------------------------------------
 
@@ -692,6 +678,8 @@ class ControllerNode(Node):
     def destroy_node(self):
         self.realtime.close()
         self.action.close()
+        if self.controller_state is not None:
+            self.controller_state.close()
         self._intake_running = False
         self._intake.join(timeout=2.0)
         if not self._intake.is_alive():
