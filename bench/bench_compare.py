@@ -13,7 +13,6 @@ ratio to the floor. The overlay plots (``bag compare`` without ``--no-plots``) a
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import tempfile
 import time
@@ -23,11 +22,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "cea_arm_bag" / "test"))
 from bag_helpers import write_run  # noqa: E402
-from cea_arm_bag.compare import compare_bags  # noqa: E402
+from cea_arm_bag.compare import EXACT, compare_bags  # noqa: E402
 from cea_arm_bag.compare_plot import plot_comparison  # noqa: E402
 from cea_arm_bag.reader import BagReader  # noqa: E402
 from cea_arm_bag.run_data import load_run  # noqa: E402
 from cea_arm_model import load_params  # noqa: E402
+from timing import load_line  # noqa: E402
 
 
 def main() -> int:
@@ -37,7 +37,6 @@ def main() -> int:
     args = parser.parse_args()
     arm = load_params()
     n = int(args.seconds * 1000)
-    tolerances = {"position": 0.0, "error": 0.0, "torque": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
         a, b = Path(tmp) / "a.mcap", Path(tmp) / "b.mcap"
         write_run(a, n, seed=1)
@@ -51,7 +50,7 @@ def main() -> int:
                     load_run(bag, arm.joint_names)
             floor.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            result = compare_bags(a, b, arm.joint_names, arm.torque_limit, tolerances)
+            result = compare_bags(a, b, arm.joint_names, arm.torque_limit, EXACT)
             compare.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             plot_comparison(result, arm.joint_names, Path(tmp) / "plots")
@@ -61,7 +60,7 @@ def main() -> int:
     print(f"reading both bags (floor): {f:.2f} s, {f * per_minute:.2f} s per minute of recording")
     print(f"compare_bags: {c:.2f} s, {c * per_minute:.2f} s per minute of recording, {c / f:.2f}x the floor")
     print(f"overlay plots: {p:.2f} s")
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 0
 
 

@@ -38,6 +38,7 @@ import psutil
 
 from cea_arm_ros.processes import acquire_domain_id, resolve_executable, ros_environment
 from memory_map import breakdown, describe
+from timing import load_line
 
 
 #: The demo's start-up progress lines: (key, text the line starts with after its time).
@@ -172,7 +173,7 @@ def main() -> None:
     print(f"{mode}: peak RSS of the stack's processes, in all, median {np.median(rss):.0f} MB; goal <= "
           f"{GOALS['rss']:g} MB: {verdict(np.median(rss) <= GOALS['rss'])}; PSS in all (what the machine gives "
           f"them) median {np.median(pss):.0f} MB")
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ import tempfile
 from pathlib import Path
 
 from cea_arm_ros.processes import discovery_profile, domain_id_from_environment, ros_environment
+from timing import load_line
 
 READER = """
 import rclpy
@@ -151,7 +152,7 @@ def main() -> int:
     print(f"acknowledgement: stack / default: median {ack['stack'] / ack['default']:.2f}x"
           + (f" (the stack's side with a {args.heartbeat:g} s heartbeat)" if args.heartbeat is not None else
              " (both sides with Fast DDS's heartbeat)"))
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 0
 
 

@@ -41,6 +41,7 @@ from cea_arm_ros.trajectory_goal import GoalTaker
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_trajectory_intake import trajectory_bytes  # noqa: E402
+from timing import load_line  # noqa: E402
 
 PROBE_SLEEP = 5e-4  # [s]
 
@@ -116,7 +117,7 @@ def main(argv=None) -> int:
                                    ("free", t_free, w_free))))
     finally:
         probe.close()
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 0
 
 

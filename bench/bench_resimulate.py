@@ -11,7 +11,6 @@ seconds per wall second of each and the ratio.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
@@ -23,6 +22,7 @@ from cea_arm_bag.resimulate import resimulate
 from cea_arm_bag.run_data import load_run
 from cea_arm_model import load_params
 from cea_arm_model.simulation import ArmSimulation
+from timing import load_line
 
 SAMPLE = Path(__file__).resolve().parents[1] / "bags" / "sample_demo.mcap"
 
@@ -52,7 +52,7 @@ def main() -> int:
     print(f"bag resimulate (read, re-simulate, compare): {w:.3f} s, {simulated / w:.1f}x real time")
     print(f"simulator core alone (ArmSimulation.advance): {c:.3f} s, {simulated / c:.1f}x real time")
     print(f"resimulate / core speed: {c / w:.2f}")
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 0
 
 

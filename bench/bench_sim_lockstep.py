@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 from cea_arm_ros.testing import TestNode
 from ros_floor import measure_floor
 from sim_processes import bench_processes, last_diagnostics, start_responder
+from timing import load_line
 
 GOALS = {"responder": 1.0, "controller": 3.0, "robot": 3.0}
 
@@ -102,7 +103,7 @@ def main() -> int:
             print(f"lockstep ({peer}): CPU per 1 ms period: sim {sim_us:.0f} us ({sim_us / pinger_us:.2f}x the "
                   f"floor's pinger), {peer} {peer_us:.0f} us ({peer_us / answerer_us:.2f}x the floor's answerer)",
                   flush=True)
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 1 if failed else 0
 
 

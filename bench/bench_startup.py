@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from cea_arm_ros.processes import acquire_domain_id, ros_environment
+from timing import load_line
 
 #: node key -> (module, how to build the node in the child after rclpy.init, whether it runs the
 #: model's numba kernels).
@@ -104,7 +105,7 @@ def main() -> int:
         med = {p: float(np.median([r[p] for r in runs])) for p in (*PHASES, "cpu")}
         print(f"{name:26s}" + "".join(f"{med[p]:18.3f}" for p in PHASES) + f"{med['cpu']:8.2f}"
               f"{med['in all'] / floor:8.2f}x")
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 0
 
 

@@ -55,6 +55,7 @@ from cea_arm_ros.testing import TestNode
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from sim_processes import bench_processes  # noqa: E402
+from timing import load_line  # noqa: E402
 
 SIZES = (10, 1471, 10_000, 100_000)
 GOAL = 1.5
@@ -248,7 +249,7 @@ def main(argv=None) -> int:
             print(f"{mode}: {abs(key):6d} points arriving ({how}): largest gap {gap * 1e3:7.2f} ms, ratio {ratio:5.2f}x "
                   f"(goal <= {GOAL}x){vs_topic} (rounds: {', '.join(f'{r[0] * 1e3:.1f}' for r in rounds)} ms), "
                   f"p99 {np.median([r[1] for r in rounds]) * 1e3:.2f} ms; controller: {took}{_split(mode, rounds)}")
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 1 if failed else 0
 
 

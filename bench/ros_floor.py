@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import psutil
+from timing import load_line
 
 EXECUTORS = ("single_threaded", "events")
 _RESULT = re.compile(r"floor result: (\d+) round trips in ([0-9.]+) s wall, ([0-9.]+) s CPU")
@@ -201,7 +202,7 @@ def main() -> int:
     with bench_processes("ros_floor") as (_domain, group):
         for executor in EXECUTORS:
             print(measure_floor(group, args.seconds, executor).line(), flush=True)
-    print(f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    print(load_line())
     return 0
 
 

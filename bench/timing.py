@@ -21,3 +21,10 @@ def per_call(fn, *, number: int, repeat: int = 7) -> tuple[float, float]:
 def report(label: str, ours: float, ref: float, goal: str) -> None:
     """Print one ratio line: ours / reference and the goal."""
     print(f"{label}: ours {ours * 1e6:10.2f} us, reference {ref * 1e6:10.2f} us, ratio {ours / ref:6.2f}x  (goal {goal})")
+
+
+def load_line() -> str:
+    """The machine's 1-minute load average and core count, the line every benchmark ends with."""
+    import os
+
+    return f"machine load average (1 min): {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
