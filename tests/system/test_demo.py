@@ -129,11 +129,10 @@ def test_demo_scenario_end_to_end(processes, tmp_path, sysh, law, off_machine_ca
     # run: bags/README.md).
     assert t1[k0] == pytest.approx(0.5 + 1e-3, abs=1e-9), f"motion 1 started at {t1[k0]} s"
     if law == "pd_gravity":
-        from cea_arm_bag.compare import compare_bags, report_lines
+        from cea_arm_bag.compare import EXACT, compare_bags, report_lines
 
         sample = Path(__file__).resolve().parents[2] / "bags" / "sample_demo.mcap"
-        same = compare_bags(sample, bags[0], params.joint_names, params.torque_limit,
-                            {"position": 0.0, "error": 0.0, "torque": 0.0})
+        same = compare_bags(sample, bags[0], params.joint_names, params.torque_limit, EXACT)
         assert same.agrees, "\n".join(report_lines(same, params.joint_names, "sample", "this run"))
 
     # Each joint move ends at its goal before the next motion starts.

@@ -25,6 +25,8 @@ from .errors import BagError
 from .reader import BagReader
 from .run_data import JointStream, load_plans, load_run, stamps_ns, stream_topic
 
+#: Tolerances of two runs that must be the same run: every difference 0.
+EXACT = {"position": 0.0, "error": 0.0, "torque": 0.0}
 #: (stream, field, what it is, unit, tolerance key): the quantities compared.
 QUANTITIES = (
     ("joint_states", "position", "position", "rad", "position"),

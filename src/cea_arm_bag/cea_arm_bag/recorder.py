@@ -55,6 +55,8 @@ THRESHOLDS = (
     Threshold("lost", 1, 0, "the number of messages published but never received in the last period (all topics)"),
     Threshold("free_disk", 1.0, 0.1, "the free space on the bag's file system [GB]", below=True),
 )
+
+
 def custom_data(entries, name: str = "custom_data") -> dict:
     """``KEY=VALUE`` texts as a dict (empty entries ignored); ValueError naming one without a key or '='."""
     out = {}

@@ -11,14 +11,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from bag_helpers import run_bag, write_run  # noqa: E402
 from cea_arm_bag.testing import copy_bag  # noqa: E402
-from cea_arm_bag.compare import compare_bags  # noqa: E402
+from cea_arm_bag.compare import EXACT, compare_bags  # noqa: E402
 from cea_arm_bag.reader import BagReader  # noqa: E402
 from cea_arm_bag.run_data import load_run  # noqa: E402
 from cea_arm_model import load_params  # noqa: E402
 
 SAMPLE = Path(__file__).resolve().parents[3] / "bags" / "sample_demo.mcap"
 ARM = load_params()
-EXACT = {"position": 0.0, "error": 0.0, "torque": 0.0}
 N = 400
 
 

@@ -136,8 +136,7 @@ def run(args, ros_args) -> int:
             demo_stack.init_ros(ros_args, setup.domain_id)
             client = ScenarioClient()
             held = None if setup.period_ns is None else HeldRun(
-                client, setup.group, setup.namespace.rstrip("/") + "/" + demo_stack.SIM_NODE, setup.period_ns,
-                args.timeout)
+                client, setup.group, setup.namespace, setup.period_ns, args.timeout)
             demo_stack.bring_up(client, setup.group, setup.stack, ros_args, setup.markers, args.timeout, progress,
                                 containers=() if args.separate_processes or args.part != "all"
                                 else demo_stack.CONTAINERS)

@@ -76,17 +76,12 @@ def play(client, group, scenario: Scenario, settle: float, timeout: float, progr
     wall_start, sim_start = time.monotonic(), client.sim_time
     if held is not None:
         held.wait_matched()
-        held.hold_at(whole_periods(settle, held), "the first goal")
+        held.hold_at(held.whole_periods(settle), "the first goal")
     for k, motion in enumerate(scenario.motions, 1):
         progress(f"motion {k}/{len(scenario.motions)}: {motion.name}")
         execute(client, group, motion, settle, timeout, progress, held)
         progress(f"motion {k} done at t = {client.sim_time:.3f} s")
     return client.sim_time - sim_start, time.monotonic() - wall_start
-
-
-def whole_periods(seconds: float, held) -> int:
-    """``seconds`` [s] as whole periods of the held run [ns] (at least one)."""
-    return max(1, int(round(seconds * 1e9 / held.period_ns))) * held.period_ns
 
 
 def execute(client, group, motion, settle: float, timeout: float, progress, held=None) -> None:
@@ -129,7 +124,7 @@ def execute(client, group, motion, settle: float, timeout: float, progress, held
     if held is None:
         wait_sim_time(client, group, t_begin + duration + settle, timeout, 15.0, progress)
     else:  # taken over in the next period; the next goal goes out settle after the planned end
-        held.hold_at(held.clock_ns() + held.period_ns + whole_periods(duration + settle, held),
+        held.hold_at(held.clock_ns() + held.period_ns + held.whole_periods(duration + settle),
                      f"the end of '{motion.name}'")
     if status_values(status).get("phase") != "accepted":  # sent on joint_trajectory: no result comes
         return
@@ -151,7 +146,7 @@ def execute(client, group, motion, settle: float, timeout: float, progress, held
                 if time.monotonic() > deadline:
                     raise RunFailed(f"timed out after {timeout:.0f} s waiting for the controller's result of "
                                     f"'{motion.name}' (goal {goal})") from None
-                held.hold_at(held.clock_ns() + whole_periods(settle, held), f"the result of '{motion.name}'")
+                held.hold_at(held.clock_ns() + held.whole_periods(settle), f"the result of '{motion.name}'")
     spin_until(client, group, result, timeout, f"the controller's result of '{motion.name}' (goal {goal})")
     outcome = result()[0]
     if status_values(outcome).get("result") != "succeeded":

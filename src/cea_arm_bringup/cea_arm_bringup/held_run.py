@@ -25,23 +25,29 @@ def first_pause(node, period_ns: int):
 
 
 class HeldRun:
-    """The simulator ``sim_node`` (fully qualified name; its period ``period_ns`` [ns]) held by
-    ``client`` (a ``demo_client.ScenarioClient``) while the processes of ``group`` run; waits
-    fail with ``demo_stack.RunFailed`` after ``timeout`` [s] of wall time."""
+    """The simulator of ``namespace`` (its period ``period_ns`` [ns]) held by ``client`` (a
+    ``demo_client.ScenarioClient``) while the processes of ``group`` run; waits fail with
+    ``demo_stack.RunFailed`` after ``timeout`` [s] of wall time."""
 
-    def __init__(self, client, group, sim_node: str, period_ns: int, timeout: float):
+    def __init__(self, client, group, namespace: str, period_ns: int, timeout: float):
         from rclpy.parameter_client import AsyncParameterClient
         from sensor_msgs.msg import JointState
 
         from cea_arm_ros import qos
         from cea_arm_ros.polled import passive_subscription
 
+        from .demo_stack import SIM_NODE
+
         self.client, self.group, self.period_ns, self.timeout = client, group, period_ns, timeout
-        self._parameters = AsyncParameterClient(client, sim_node)
+        self._parameters = AsyncParameterClient(client, namespace.rstrip("/") + "/" + SIM_NODE)
         # Made before the stack runs: the controller's writer has matched it long before the
         # first pause is moved on (``wait_matched``), so no answer it waits for is missed.
         self._answers = passive_subscription(client, JointState, "effort_commands", qos.EFFORT_COMMANDS, raw=True)
         self._answered_ns = None
+
+    def whole_periods(self, seconds: float) -> int:
+        """``seconds`` [s] as whole periods [ns] (at least one)."""
+        return max(1, int(round(seconds * 1e9 / self.period_ns))) * self.period_ns
 
     def clock_ns(self):
         """The newest ``/clock`` [ns] (None before the first)."""

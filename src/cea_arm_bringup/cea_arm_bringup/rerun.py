@@ -8,10 +8,11 @@ goal that got no plan, the time it was recorded. The new stack (simulator, contr
 planner, recorder; ``demo_stack``) runs in lockstep; the simulator holds the run at each
 goal's time (its ``pause_at``) until the planner has answered the goal, so the plan is made
 from that state and takes over one period later, however fast the machine is. A rerun is
-therefore deterministic: a rerun of a rerun, with the same parameters, is identical to it.
-A demo run's plans took over a few periods after the state they were planned from (the
-planner's time, while the arm ran on), so a rerun of a demo run starts those motions earlier
-by those periods; ``bag compare --align motions`` lines them up.
+therefore deterministic: a rerun of a held run (the demo's, in lockstep on one host, or a
+rerun's) with the same parameters is identical to it. A run that was not held (realtime, a
+split stack) took each plan over a few periods after the state it was planned from (the
+planner's time, while the arm ran on), so its rerun starts those motions earlier by those
+periods; ``bag compare --align motions`` lines them up.
 
 **Parameters.** The simulator's come from the bag's run parameters (``cea_arm_sim/run_parameters``:
 initial state, step, rate, torque limits, payload); the other nodes' from the parameter
@@ -79,6 +80,7 @@ def goal_schedule(bag, joint_names, period_ns: int, namespace: str = "/") -> lis
     """The bag's goals in recorded order, each with the simulated time a rerun sends it at (see
     the module docstring). RerunError when the bag has no goals."""
     from cea_arm_bag.run_data import load_joint_stream, load_plans, stamps_ns, stream_topic
+    from cea_arm_ros.diagnostics import status_values
 
     topics = [t for t in (stream_topic(bag, name, namespace) for name in GOAL_TOPICS) if t is not None]
     for topic in topics:
@@ -92,7 +94,7 @@ def goal_schedule(bag, joint_names, period_ns: int, namespace: str = "/") -> lis
     status_topic = stream_topic(bag, "planner_status", namespace)
     if status_topic is not None:
         for _log, status in bag.deserialized(status_topic):
-            values = {kv.key: kv.value for kv in status.values}
+            values = status_values(status)
             if values.get("phase") == "accepted" and values.get("goal", "").isdigit():
                 accepted.add(int(values["goal"]))
     plans = iter(load_plans(bag, joint_names, namespace))
@@ -181,10 +183,10 @@ def rerun_sections(base: dict, record: dict, changes: dict) -> dict:
 
 @dataclass
 class _Source:
-    """What a rerun takes from its bag."""
+    """What a rerun takes from its bag (``period_ns``: the simulator's period [ns])."""
 
-    path: Path
     sha256: str
+    period_ns: int
     record: dict
     base: dict
     base_from: str
@@ -216,7 +218,7 @@ def read_source(path: Path, namespace: str) -> _Source:
     else:
         base, base_from = installed_stack_parameters(), "the installed config/stack.yaml (the bag records none)"
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    return _Source(path, digest, record, base, base_from, goals, (end_ns // period_ns) * period_ns)
+    return _Source(digest, period_ns, record, base, base_from, goals, (end_ns // period_ns) * period_ns)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -240,19 +242,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _status_values(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
-
-
 def _goals_in_phase(client, phase: str) -> set:
     """Numbers (text) of the goals with a planner_status of ``phase`` (accepted, result)."""
-    return {_status_values(s).get("goal") for s in client.statuses if _status_values(s).get("phase") == phase}
+    from cea_arm_ros.diagnostics import status_values
+
+    return {status_values(s).get("goal") for s in client.statuses if status_values(s).get("phase") == phase}
 
 
 def play(client, held, group, source: _Source, timeout: float, progress) -> None:
     """Send each goal while the run holds at its time (``held``: a ``held_run.HeldRun``, the
     simulator held at its first period); run to the source's end, and on while results of
     accepted goals are missing (up to RESULT_GRACE)."""
+    from cea_arm_ros.diagnostics import status_values
+
     from .demo_stack import spin_until
     from .held_run import POLL
 
@@ -264,10 +266,10 @@ def play(client, held, group, source: _Source, timeout: float, progress) -> None
         if goal.send_ns != held.clock_ns():
             held.hold_at(goal.send_ns, f"goal {number}")
         publishers[goal.topic].publish(goal.data)
-        spin_until(client, group, lambda n=str(number): any(_status_values(s).get("goal") == n
+        spin_until(client, group, lambda n=str(number): any(status_values(s).get("goal") == n
                                                              for s in client.statuses),
                    timeout, f"the planner's answer to goal {number}", POLL)
-        answer = next(s for s in reversed(client.statuses) if _status_values(s).get("goal") == str(number))
+        answer = next(s for s in reversed(client.statuses) if status_values(s).get("goal") == str(number))
         progress(f"goal {number} ({goal.topic}) sent at {goal.send_ns * 1e-9:.3f} s ({goal.source} that time in "
                  f"the run): {answer.message[:100]}")
     period = held.period_ns
@@ -289,9 +291,8 @@ def check_replay(bag_path: Path, source: _Source, namespace: str) -> list[str]:
     from cea_arm_model import load_params
 
     params = load_params()
-    period_ns = int(round(1e9 / source.record["publish_rate"]))
     with BagReader(bag_path) as bag:
-        replayed = goal_schedule(bag, params.joint_names, period_ns, namespace)
+        replayed = goal_schedule(bag, params.joint_names, source.period_ns, namespace)
     problems = []
     for number, (want, got) in enumerate(zip(source.goals, replayed), start=1):
         if got.source == "planned from the state at" and got.send_ns != want.send_ns:
@@ -337,19 +338,17 @@ def run(args) -> int:
         print(f"rerun FAILED: {err}", file=sys.stderr, flush=True)
         return EXIT_FAILED
     # The simulator holds at its first period until the rerun follows the controller's answers (play).
-    period_ns = int(round(1e9 / source.record["publish_rate"]))
-    stack = [first_pause(node, period_ns) if node.name == demo_stack.SIM_NODE else node for node in stack]
+    stack = [first_pause(node, source.period_ns) if node.name == demo_stack.SIM_NODE else node for node in stack]
     domain_id, lock = domain_id_from_environment()
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # this node's, as every process's it starts
     group = ProcessGroup(env=ros_environment(domain_id), log_dir=out_dir / "logs")
     progress(f"ROS_DOMAIN_ID={domain_id}; new bag {bag}; parameters {params_file}")
-    sim_node = (namespace.rstrip("/") + "/" + demo_stack.SIM_NODE)
     client = None
     with signals_deferred():
         try:
             demo_stack.init_ros(ros_args, domain_id)
             client = ScenarioClient()
-            held = HeldRun(client, group, sim_node, period_ns, args.timeout)
+            held = HeldRun(client, group, namespace, source.period_ns, args.timeout)
             demo_stack.bring_up(client, group, stack, ros_args, False, args.timeout, progress, containers=CONTAINERS)
             play(client, held, group, source, args.timeout, progress)
             demo_stack.stop_recorder(group, bag, progress)
@@ -372,12 +371,11 @@ def run(args) -> int:
 def _report_against_the_run(run: Path, rerun_bag: Path, namespace: str) -> bool:
     """Print how the rerun differs from the run, per quantity and joint (``bag compare``, within 0);
     True when they are the same run."""
-    from cea_arm_bag.compare import compare_bags, report_lines
+    from cea_arm_bag.compare import EXACT, compare_bags, report_lines
     from cea_arm_model import load_params
 
     params = load_params()
-    comparison = compare_bags(run, rerun_bag, params.joint_names, params.torque_limit,
-                              {"position": 0.0, "error": 0.0, "torque": 0.0}, namespace)
+    comparison = compare_bags(run, rerun_bag, params.joint_names, params.torque_limit, EXACT, namespace)
     print("\n".join(report_lines(comparison, params.joint_names, "run", "rerun")), flush=True)
     return comparison.agrees
 

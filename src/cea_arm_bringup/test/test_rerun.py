@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cea_arm_bag.compare import compare_bags, report_lines
+from cea_arm_bag.compare import EXACT, compare_bags, report_lines
 from cea_arm_bag.reader import BagReader
 from cea_arm_bag.run_data import load_plans, load_run, stamps_ns
 from cea_arm_bag.testing import copy_bag
@@ -41,9 +41,8 @@ def _rerun(processes, tmp_path, *args, bag=SAMPLE):
     return code, proc.log_text(), made[-1] if made else None
 
 
-def _agree(a, b, **tolerance):
-    tolerances = {"position": 0.0, "error": 0.0, "torque": 0.0, **tolerance}
-    return compare_bags(a, b, ARM.joint_names, ARM.torque_limit, tolerances)
+def _agree(a, b):
+    return compare_bags(a, b, ARM.joint_names, ARM.torque_limit, EXACT)
 
 
 @pytest.mark.slow

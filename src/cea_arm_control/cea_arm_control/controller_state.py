@@ -31,7 +31,6 @@ class ControllerStatePublisher:
         self.publisher = node.create_publisher(JointTrajectoryControllerState, "~/controller_state",
                                                qos.CONTROLLER_STATE)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self.published = 0
         self._thread = threading.Thread(target=self._run, name="controller_state", daemon=True)
         self._thread.start()
 
@@ -56,7 +55,6 @@ class ControllerStatePublisher:
             msg.error.positions, msg.error.velocities = out[1].tolist(), out[2].tolist()
             msg.output.effort = out[0].tolist()
             self.publisher.publish(msg)
-            self.published += 1
 
     def close(self, timeout: float = 2.0) -> None:
         """Publish what was put, then end the thread (at most ``timeout`` [s])."""

@@ -98,6 +98,13 @@ def _pause_ns(pause_at: float):
     return None if pause_at < 0.0 else int(round(pause_at * 1e9))
 
 
+def _pause_refusal(mode: str, pause_at: float) -> str:
+    """Why ``pause_at`` cannot be taken in ``mode`` ('' when it can)."""
+    if mode == "realtime" and pause_at >= 0.0:
+        return f"pause_at: lockstep only (mode realtime is paced by the wall clock), got {pause_at}"
+    return ""
+
+
 def parameter_spec(params: ArmParams) -> ParameterSpec:
     """The simulator's parameters (defaults from the model ``params``)."""
     return ParameterSpec(
@@ -158,8 +165,9 @@ class SimNode(Node):
         self.lockstep_timeout = values["lockstep_timeout"]
         self.command_timeout = values["command_timeout"]
         self.start_subscribers = values["start_subscribers"]
-        if self.mode == "realtime" and values["pause_at"] >= 0.0:
-            raise ValueError(f"pause_at: lockstep only (mode realtime is paced by the wall clock), got {values['pause_at']}")
+        refusal = _pause_refusal(self.mode, values["pause_at"])
+        if refusal:
+            raise ValueError(refusal)
         self.pause_at_ns = _pause_ns(values["pause_at"])
         self.paused = False                   # lockstep: holding at pause_at, the answer kept
         named = values["commander"]
@@ -259,8 +267,9 @@ class SimNode(Node):
                                   values.get("torque_limits", self.sim.torque_limit))
         except ValueError as err:
             return str(err)
-        if "pause_at" in values and self.mode == "realtime" and values["pause_at"] >= 0.0:
-            return f"pause_at: lockstep only (mode realtime is paced by the wall clock), got {values['pause_at']}"
+        refusal = _pause_refusal(self.mode, values["pause_at"]) if "pause_at" in values else ""
+        if refusal:
+            return refusal
         with self.lock:
             self.sim.set_torque_limit(probe.torque_limit)
             self.sim.set_initial_state(probe.q_init, probe.qdot_init)
